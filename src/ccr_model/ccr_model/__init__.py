@@ -1,0 +1,1 @@
+"""Closed-chain GVS model of the CCR (pure numpy/scipy; never imports rclpy)."""

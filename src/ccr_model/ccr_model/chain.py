@@ -1,0 +1,369 @@
+"""The closed chain: bodies with fixed or free bases, loop-closing fixed joints, tendons, task point.
+
+Bodies are open chains of their own (a base is a fixed pose or a free 6-DOF base), so M, K and D
+are block diagonal and every body's Jacobian has non-zero columns only in its own coordinates;
+the loops are closed by the Pfaffian constraints A(q) qdot = 0 (eq. pfaffian_constraint).
+All terms that carry the screw inertia are linear in theta = [rho Jx, rho Jy, rho Jz, rho A] per
+body (eq. M_linear_decomp); they are evaluated from one kinematics pass for any theta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import se3
+from .body import Body
+from .kinematics import BodyKinematics, NodeState, body_kinematics
+
+#: Rows of the screw inertia that each inertial parameter scales (selectors E_x, E_y, E_z, E_A).
+PARAMETER_ROWS: tuple[tuple[int, ...], ...] = ((0,), (1,), (2,), (3, 4, 5))
+PARAMETER_NAMES: tuple[str, ...] = ("rho_Jx", "rho_Jy", "rho_Jz", "rho_A")
+
+
+class ConstraintRankError(RuntimeError):
+    """The constraint Jacobian A lost row rank: the projector of Lemma 1 is undefined."""
+
+
+@dataclass(frozen=True)
+class BodyEnd:
+    body: int  # index into ClosedChain.bodies
+    end: str  # "base" or "tip"
+
+
+@dataclass
+class FixedJoint:
+    """Fixed joint: frame b coincides with frame a composed with the offset, g_b = g_a g_off.
+
+    b is a body end or the world (then world_pose is g_b). Constraint rows
+    A_i = Ad_{g_off^-1} J_a - J_b (eq. A_matrix_form with B_p = I6), position error
+    e_i = log(g_b^-1 g_a g_off), whose rate is A_i qdot on the constraint manifold.
+    """
+
+    a: BodyEnd
+    b: BodyEnd | None
+    offset: np.ndarray = field(default_factory=lambda: np.eye(4))
+    world_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    name: str = ""
+
+
+@dataclass
+class Tendon:
+    """A straight-routed tendon (or a signed antagonistic pair) at a section offset (y, z)."""
+
+    name: str
+    body: int
+    offset: np.ndarray  # (y, z) in the section, m
+    paired: bool = True
+    actuated: bool = True
+
+    @property
+    def r(self) -> np.ndarray:
+        return np.array([0.0, self.offset[0], self.offset[1]])
+
+
+@dataclass
+class TaskPoint:
+    body: int
+    X: float
+
+
+@dataclass
+class ChainKinematics:
+    """Kinematics of every body at one (q, qdot)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    bodies: list[BodyKinematics]
+
+
+class ClosedChain:
+    """Closed chain of Cosserat rods with the GVS model of the paper (Section III)."""
+
+    def __init__(self, bodies: list[Body], joints: list[FixedJoint], tendons: list[Tendon],
+                 task_point: TaskPoint, gravity: np.ndarray) -> None:
+        self.bodies = bodies
+        self.joints = joints
+        self.tendons = tendons
+        self.task_point = task_point
+        self.gravity = np.asarray(gravity, dtype=float)
+        sizes = [b.ndof for b in bodies]
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self.slices = [slice(int(starts[i]), int(starts[i + 1])) for i in range(len(bodies))]
+        self.n = int(starts[-1])
+        self.n_c = 6 * len(joints)
+        self.n_theta = 4 * len(bodies)
+        self.theta_nominal = np.concatenate([b.theta() for b in bodies])
+        self.K = np.zeros((self.n, self.n))
+        self.D = np.zeros((self.n, self.n))
+        for b, sl in zip(bodies, self.slices):
+            self.K[sl, sl] = b.stiffness_matrix()
+            self.D[sl, sl] = b.damping_matrix()
+        self.actuated = [i for i, t in enumerate(tendons) if t.actuated]
+
+    # ------------------------------------------------------------------ kinematics
+    def body_index(self, name: str) -> int:
+        for i, b in enumerate(self.bodies):
+            if b.name == name:
+                return i
+        raise KeyError(f"no body named '{name}' (bodies: {[b.name for b in self.bodies]})")
+
+    def kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> ChainKinematics:
+        q = np.asarray(q, dtype=float)
+        qd = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float)
+        if q.shape != (self.n,) or qd.shape != (self.n,):
+            raise ValueError(f"q and qdot must have shape ({self.n},), got {q.shape}, {qd.shape}")
+        return ChainKinematics(q, qd, [body_kinematics(b, q[sl], qd[sl])
+                                       for b, sl in zip(self.bodies, self.slices)])
+
+    def _global(self, i: int, local: np.ndarray) -> np.ndarray:
+        out = np.zeros(local.shape[:-1] + (self.n,))
+        out[..., self.slices[i]] = local
+        return out
+
+    def end_state(self, kin: ChainKinematics, end: BodyEnd) -> NodeState:
+        bk = kin.bodies[end.body]
+        return bk.base if end.end == "base" else bk.tip
+
+    def point(self, kin: ChainKinematics, body: int, X: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World position p of (body, X), its Jacobian dp/dq (3 x n) and Jdot qdot (3,)."""
+        st = kin.bodies[body].at(X)
+        R = st.g[:3, :3]
+        qd = kin.qd[self.slices[body]]
+        eta = st.J @ qd
+        # pdot = R v, so pddot = R (Jdot qd + J qdd)_v + R (w x v)
+        Jp = self._global(body, R @ st.J[3:])
+        Jdot_qd = R @ (st.Jdot[3:] @ qd + np.cross(eta[:3], eta[3:]))
+        return st.g[:3, 3].copy(), Jp, Jdot_qd
+
+    def task(self, kin: ChainKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Task point x, its Jacobian J (3 x n) and Jdot qdot: the rod midpoint by default."""
+        return self.point(kin, self.task_point.body, self.task_point.X)
+
+    # ------------------------------------------------------------------ dynamics
+    @staticmethod
+    def _quad(bk: BodyKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        J = np.array([s.J for s in bk.quadrature])  # (N, 6, nb)
+        Jd = np.array([s.Jdot for s in bk.quadrature])
+        R = np.array([s.g[:3, :3] for s in bk.quadrature])
+        return J, Jd, R, bk.body.quad_w
+
+    def _split_theta(self, theta: np.ndarray | None) -> np.ndarray:
+        theta = self.theta_nominal if theta is None else np.asarray(theta, dtype=float)
+        if theta.shape != (self.n_theta,):
+            raise ValueError(f"theta must have shape ({self.n_theta},), got {theta.shape}")
+        return theta.reshape(len(self.bodies), 4)
+
+    @staticmethod
+    def screw_inertia(theta_b: np.ndarray) -> np.ndarray:
+        """M_s = theta_x E_x + theta_y E_y + theta_z E_z + theta_A E_A (eq. M_linear_decomp)."""
+        return np.array([theta_b[0], theta_b[1], theta_b[2], theta_b[3], theta_b[3], theta_b[3]])
+
+    def mass_matrix(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+        """M = int J^T M_s J dX (eq. generalized_dynamics), block diagonal over bodies."""
+        th = self._split_theta(theta)
+        M = np.zeros((self.n, self.n))
+        for i, bk in enumerate(kin.bodies):
+            J, _, _, w = self._quad(bk)
+            ms = self.screw_inertia(th[i])
+            M[self.slices[i], self.slices[i]] = np.einsum("q,qak,a,qal->kl", w, J, ms, J)
+        return M
+
+    def coriolis_matrix(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+        """C = int J^T (M_s Jdot - Abar(M_s eta) J) dX: same C qdot as the paper's, Lemma 2 holds."""
+        th = self._split_theta(theta)
+        C = np.zeros((self.n, self.n))
+        for i, bk in enumerate(kin.bodies):
+            J, Jd, _, w = self._quad(bk)
+            ms = self.screw_inertia(th[i])
+            qd = kin.qd[self.slices[i]]
+            block = np.einsum("q,qak,a,qal->kl", w, J, ms, Jd)
+            for k in range(len(w)):
+                mu = ms * (J[k] @ qd)
+                block -= w[k] * J[k].T @ se3.abar(mu) @ J[k]
+            C[self.slices[i], self.slices[i]] = block
+        return C
+
+    def gravity_force(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+        """F_g = int J^T M_s Ad_g^-1 G dX (eq. Fg_compact) with G = [0; gravity]."""
+        th = self._split_theta(theta)
+        F = np.zeros(self.n)
+        for i, bk in enumerate(kin.bodies):
+            J, _, R, w = self._quad(bk)
+            a_local = np.einsum("qji,j->qi", R, self.gravity)  # R^T gravity per point
+            F[self.slices[i]] = th[i, 3] * np.einsum("q,qak,qa->k", w, J[:, 3:], a_local)
+        return F
+
+    def regressor(self, kin: ChainKinematics, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
+        """Y(q, qdot, qdot_r, qddot_r) with Y theta = M qddot_r + C(q, qdot) qdot_r - F_g.
+
+        (eqs. Mddq_compact_all - Y_total_def, with the Lemma-2 factorization of C.)
+        """
+        Y = np.zeros((self.n, self.n_theta))
+        for i, bk in enumerate(kin.bodies):
+            sl = self.slices[i]
+            J, Jd, R, w = self._quad(bk)
+            qd, qdr, qddr = kin.qd[sl], qd_r[sl], qdd_r[sl]
+            eta = J @ qd  # (N, 6)
+            beta = J @ qdr
+            alpha = J @ qddr + Jd @ qdr
+            alpha[:, 3:] -= np.einsum("qji,j->qi", R, self.gravity)
+            # Z[:, :, p]: the wrench per point that parameter p multiplies
+            Z = np.zeros((len(w), 6, 4))
+            for p, rows in enumerate(PARAMETER_ROWS):
+                sel = np.zeros(6)
+                sel[list(rows)] = 1.0
+                mu = eta * sel
+                # -Abar(mu) beta = [-(mu_w x b_w + mu_v x b_v); -(mu_v x b_w)]
+                Z[:, :, p] = alpha * sel
+                Z[:, :3, p] -= np.cross(mu[:, :3], beta[:, :3]) + np.cross(mu[:, 3:], beta[:, 3:])
+                Z[:, 3:, p] -= np.cross(mu[:, 3:], beta[:, :3])
+            Y[sl, 4 * i:4 * i + 4] = np.einsum("q,qak,qap->kp", w, J, Z)
+        return Y
+
+    def kinetic_energy(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> float:
+        return float(0.5 * kin.qd @ self.mass_matrix(kin, theta) @ kin.qd)
+
+    def potential_energy(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> float:
+        """Elastic 1/2 q^T K q plus gravity -int rho A gravity . p dX."""
+        th = self._split_theta(theta)
+        U = 0.5 * float(kin.q @ self.K @ kin.q)
+        for i, bk in enumerate(kin.bodies):
+            p = np.array([s.g[:3, 3] for s in bk.quadrature])
+            U -= th[i, 3] * float(bk.body.quad_w @ (p @ self.gravity))
+        return U
+
+    # ------------------------------------------------------------------ constraints
+    def constraints(self, kin: ChainKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A (n_c x n), Adot qdot (n_c,) and the position error e (n_c,)."""
+        A = np.zeros((self.n_c, self.n))
+        Adot_qd = np.zeros(self.n_c)
+        e = np.zeros(self.n_c)
+        for j, joint in enumerate(self.joints):
+            rows = slice(6 * j, 6 * j + 6)
+            sa = self.end_state(kin, joint.a)
+            ia = joint.a.body
+            Ad_off_inv = se3.Ad_inv(joint.offset)
+            A[rows, self.slices[ia]] = Ad_off_inv @ sa.J
+            Adot_qd[rows] = Ad_off_inv @ (sa.Jdot @ kin.qd[self.slices[ia]])
+            if joint.b is None:
+                g_b = joint.world_pose
+            else:
+                sb = self.end_state(kin, joint.b)
+                ib = joint.b.body
+                A[rows, self.slices[ib]] -= sb.J
+                Adot_qd[rows] -= sb.Jdot @ kin.qd[self.slices[ib]]
+                g_b = sb.g
+            e[rows] = se3.log_se3(se3.inv(g_b) @ sa.g @ joint.offset)
+        return A, Adot_qd, e
+
+    @staticmethod
+    def projector(A: np.ndarray, rcond: float = 1e-9) -> np.ndarray:
+        """P = I - A^+ A (Lemma 1), from the SVD of A; refuses a rank-deficient A."""
+        n = A.shape[1]
+        if A.shape[0] == 0:
+            return np.eye(n)
+        _, sv, Vt = np.linalg.svd(A, full_matrices=False)
+        if sv[-1] <= rcond * sv[0]:
+            raise ConstraintRankError(
+                f"constraint Jacobian A ({A.shape[0]}x{n}) lost row rank: singular values "
+                f"{sv[0]:.3e} .. {sv[-1]:.3e}; the projector P = I - A^+ A is undefined")
+        return np.eye(n) - Vt.T @ Vt
+
+    # ------------------------------------------------------------------ tendons
+    def _tendon_length_change(self, kin: ChainKinematics, ti: int, side: float
+                              ) -> tuple[float, np.ndarray]:
+        """S and dS/dq (n,) of tendon ti routed at offset side * r."""
+        t = self.tendons[ti]
+        body = self.bodies[t.body]
+        sl = self.slices[t.body]
+        q_s = kin.q[sl][body.n_base:]
+        r = side * t.r
+        S = 0.0
+        grad = np.zeros(body.n_strain)
+        for w, phi in zip(body.quad_w, body.phi_quad):
+            xi = phi @ q_s
+            xi[3] += 1.0
+            path = xi[3:] + np.cross(xi[:3], r)
+            length = float(np.linalg.norm(path))
+            tangent = path / length
+            S -= w * (length - 1.0)
+            grad -= w * (np.concatenate([np.cross(r, tangent), tangent]) @ phi)
+        dS = np.zeros(self.n)
+        dS[sl][body.n_base:] = grad
+        return S, dS
+
+    def tendon_geometry(self, kin: ChainKinematics, which: list[int] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """Tendon displacements S (length pulled in, m) and dS/dq (m x n).
+
+        S = -int (|v + k x r| - 1) dX for a tendon routed straight at offset r; the generalized
+        force of a tension u is u (dS/dq)^T, so B = (dS/dq)^T (virtual work). For bending-only
+        bases the tendon stays parallel to the backbone and S is linear in q: S = r_t int kappa.
+        """
+        which = self.actuated if which is None else which
+        S = np.zeros(len(which))
+        dS = np.zeros((len(which), self.n))
+        for row, ti in enumerate(which):
+            S[row], dS[row] = self._tendon_length_change(kin, ti, 1.0)
+        return S, dS
+
+    def tendon_map(self, kin: ChainKinematics) -> np.ndarray:
+        """B (n x m) of the actuated tendons: tau = B u (eq. compact_dynamics)."""
+        return self.tendon_geometry(kin)[1].T
+
+    def tendon_force(self, kin: ChainKinematics, u: np.ndarray) -> np.ndarray:
+        """Generalized force of signed pair tensions u: the pulling side of each pair acts.
+
+        A negative u pulls the antagonist at -r with |u|; for bending-only bases this equals B u.
+        """
+        u = np.asarray(u, dtype=float)
+        if u.shape != (len(self.actuated),):
+            raise ValueError(f"expected {len(self.actuated)} tensions, got shape {u.shape}")
+        tau = np.zeros(self.n)
+        for ui, ti in zip(u, self.actuated):
+            side = -1.0 if (ui < 0.0 and self.tendons[ti].paired) else 1.0
+            tau += (abs(ui) if side < 0.0 else ui) * self._tendon_length_change(kin, ti, side)[1]
+        return tau
+
+    # ------------------------------------------------------------------ convenience
+    def state_slices(self) -> dict[str, slice]:
+        return {b.name: sl for b, sl in zip(self.bodies, self.slices)}
+
+
+def seat_free_bases(chain: ClosedChain) -> None:
+    """Give every free base without an initial pose the pose of the frame it is joined to.
+
+    The partner is evaluated in the reference (q = 0) configuration, so the assembled chain starts
+    with that loop closed; other loops are closed by the statics' assembly continuation.
+    """
+    q0 = np.zeros(chain.n)
+    for _ in range(len(chain.bodies)):
+        pending = [i for i, b in enumerate(chain.bodies) if not b.seated]
+        if not pending:
+            return
+        kin = chain.kinematics(q0)
+        for joint in chain.joints:
+            sides = [(joint.a, joint.b), (joint.b, joint.a)]
+            for mine, other in sides:
+                if mine is None or mine.end != "base" or chain.bodies[mine.body].seated:
+                    continue
+                if other is not None and not chain.bodies[other.body].seated:
+                    continue
+                g_other = (joint.world_pose if other is None
+                           else chain.end_state(kin, other).g)
+                # g_b = g_a g_off: solve for the unseated side
+                if mine is joint.b:
+                    g_mine = g_other @ joint.offset
+                else:
+                    g_mine = g_other @ se3.inv(joint.offset)
+                body = chain.bodies[mine.body]
+                body.base_pose = g_mine
+                body.seated = True
+                kin = chain.kinematics(q0)
+    for b in chain.bodies:
+        if not b.seated:
+            raise ValueError(f"free body '{b.name}' has no initial_pose and its base is not "
+                             "joined to a fixed body or the world")

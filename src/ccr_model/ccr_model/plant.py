@@ -1,0 +1,105 @@
+"""Constrained forward dynamics of the closed chain and its time integrators.
+
+M qdd + C qd + K q + D qd = tau + F_g + A^T lambda (eq. compact_dynamics_constrain) with the
+loop constraints kept by Baumgarte stabilisation, A qdd + Adot qd + 2/T A qd + e/T^2 = 0, and
+lambda from the Schur complement of the KKT system [M A^T; A 0].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .chain import ClosedChain
+
+INTEGRATORS = ("euler", "semi_implicit", "rk4")
+
+
+@dataclass
+class Accelerations:
+    qdd: np.ndarray
+    multipliers: np.ndarray
+    constraint_error: np.ndarray
+
+
+class Plant:
+    """The simulated closed chain with its true inertial parameters theta."""
+
+    def __init__(self, chain: ClosedChain, theta: np.ndarray | None = None,
+                 inertia_scale: float = 1.0, baumgarte_time: float = 0.01,
+                 integrator: str = "semi_implicit") -> None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator '{integrator}', expected one of {INTEGRATORS}")
+        if baumgarte_time <= 0.0:
+            raise ValueError("baumgarte_time must be positive")
+        self.chain = chain
+        base = chain.theta_nominal if theta is None else np.asarray(theta, dtype=float)
+        self.theta = inertia_scale * base
+        self.baumgarte_time = baumgarte_time
+        self.integrator = integrator
+
+    def accelerations(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray,
+                      external: np.ndarray | None = None) -> Accelerations:
+        """qdd and the multipliers at (q, qd) under tendon tensions (signed pairs, N)."""
+        ch = self.chain
+        kin = ch.kinematics(q, qd)
+        M = ch.mass_matrix(kin, self.theta)
+        f = (ch.gravity_force(kin, self.theta) - ch.K @ q - ch.D @ qd
+             - ch.coriolis_matrix(kin, self.theta) @ qd)
+        if len(tensions):
+            f += ch.tendon_force(kin, tensions)
+        if external is not None:
+            f += external
+        cho = sla.cho_factor(M)
+        Minv_f = sla.cho_solve(cho, f)
+        if ch.n_c == 0:
+            return Accelerations(Minv_f, np.zeros(0), np.zeros(0))
+        A, Adot_qd, e = ch.constraints(kin)
+        T = self.baumgarte_time
+        gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+        Minv_At = sla.cho_solve(cho, A.T)
+        lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
+        return Accelerations(Minv_f + Minv_At @ lam, lam, e)
+
+    def step(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray, dt: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """One step of the chosen integrator with the tensions held over the step."""
+        def f(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
+            return self.accelerations(qq, vv, tensions).qdd
+        return integrate(self.integrator, f, q, qd, dt)
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        """Kinetic and potential (elastic + gravity) energy with the true parameters."""
+        kin = self.chain.kinematics(q, qd)
+        return (self.chain.kinetic_energy(kin, self.theta),
+                self.chain.potential_energy(kin, self.theta))
+
+
+def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,
+              qd: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One step of a second-order ODE qdd = f(q, qd).
+
+    euler: y_{k+1} = y_k + dt f(y_k) (the paper's); semi_implicit: velocity first, then the
+    position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta.
+    """
+    if method == "euler":
+        a = f(q, qd)
+        return q + dt * qd, qd + dt * a
+    if method == "semi_implicit":
+        qd_new = qd + dt * f(q, qd)
+        return q + dt * qd_new, qd_new
+    if method == "rk4":
+        a1 = f(q, qd)
+        q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
+        a2 = f(q2, v2)
+        q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
+        a3 = f(q3, v3)
+        q4, v4 = q + dt * v3, qd + dt * a3
+        a4 = f(q4, v4)
+        q_new = q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
+        qd_new = qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q_new, qd_new
+    raise ValueError(f"unknown integrator '{method}', expected one of {INTEGRATORS}")

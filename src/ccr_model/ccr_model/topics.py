@@ -1,0 +1,21 @@
+"""Topic names of the CCR graph (DESIGN.md section 2), the one place that defines them.
+
+Plain strings, so that every node can share them without depending on one another; ccr_model
+stays free of ROS imports.
+"""
+
+CLOCK = "/clock"
+MARKERS = "/ccr/vicon/markers"
+MIDPOINT = "/ccr/midpoint"
+TIP_POSES = "/ccr/tip_poses"
+REFERENCE = "/ccr/reference"
+TENDON_COMMAND = "/ccr/tendon_command"
+CONTROLLER_STATE = "/ccr/controller_state"
+PLANT_STATE = "/ccr/plant_state"
+MOTOR_STATES = "/ccr/motor_states"
+DIAGNOSTICS = "/diagnostics"
+
+#: keep-last depth of sensor streams (markers, midpoint): late samples are worthless
+SENSOR_DEPTH = 5
+#: keep-last depth of reliable command and state streams
+COMMAND_DEPTH = 10
