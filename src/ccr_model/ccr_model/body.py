@@ -93,7 +93,8 @@ class Body:
         self.nodes = np.concatenate([[0.0], self.quad_X, [self.length]])
         self.steps = np.diff(self.nodes)
         self.phi_zanna = np.array([
-            [self.basis(X0 + c * h) for c in ZANNA_C] for X0, h in zip(self.nodes[:-1], self.steps)
+            [self.basis(X0 + c * h) for c in ZANNA_C]
+            for X0, h in zip(self.nodes[:-1], self.steps, strict=True)
         ])  # (n_steps, 2, 6, n_strain)
         self.phi_quad = np.array([self.basis(X) for X in self.quad_X])  # (N, 6, n_strain)
         self.n_base = 6 if self.free_base else 0

@@ -1,4 +1,4 @@
-"""The closed chain: bodies with fixed or free bases, loop-closing fixed joints, tendons, task point.
+"""The closed chain: bodies with fixed or free bases, loop-closing joints, tendons, a task point.
 
 Bodies are open chains of their own (a base is a fixed pose or a free 6-DOF base), so M, K and D
 are block diagonal and every body's Jacobian has non-zero columns only in its own coordinates;
@@ -16,6 +16,13 @@ import numpy as np
 from . import se3
 from .body import Body
 from .kinematics import BodyKinematics, NodeState, body_kinematics
+
+try:  # the compiled fast path; the plain implementation stays the reference and the fallback
+    from . import fast
+except ImportError:  # pragma: no cover - numba missing
+    fast = None
+
+BACKENDS = ("fast", "reference")
 
 #: Rows of the screw inertia that each inertial parameter scales (selectors E_x, E_y, E_z, E_A).
 PARAMETER_ROWS: tuple[tuple[int, ...], ...] = ((0,), (1,), (2,), (3, 4, 5))
@@ -46,6 +53,15 @@ class FixedJoint:
     offset: np.ndarray = field(default_factory=lambda: np.eye(4))
     world_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     name: str = ""
+
+    @property
+    def Ad_offset_inv(self) -> np.ndarray:
+        """Ad_{g_off^-1}, cached per offset (the offset is constant in use)."""
+        cached = getattr(self, "_ad_cache", None)
+        if cached is None or cached[0] is not self.offset:
+            cached = (self.offset, se3.Ad_inv(self.offset))
+            self._ad_cache = cached
+        return cached[1]
 
 
 @dataclass
@@ -82,7 +98,7 @@ class ClosedChain:
     """Closed chain of Cosserat rods with the GVS model of the paper (Section III)."""
 
     def __init__(self, bodies: list[Body], joints: list[FixedJoint], tendons: list[Tendon],
-                 task_point: TaskPoint, gravity: np.ndarray) -> None:
+                 task_point: TaskPoint, gravity: np.ndarray, backend: str | None = None) -> None:
         self.bodies = bodies
         self.joints = joints
         self.tendons = tendons
@@ -97,10 +113,14 @@ class ClosedChain:
         self.theta_nominal = np.concatenate([b.theta() for b in bodies])
         self.K = np.zeros((self.n, self.n))
         self.D = np.zeros((self.n, self.n))
-        for b, sl in zip(bodies, self.slices):
+        for b, sl in zip(bodies, self.slices, strict=True):
             self.K[sl, sl] = b.stiffness_matrix()
             self.D[sl, sl] = b.damping_matrix()
         self.actuated = [i for i, t in enumerate(tendons) if t.actuated]
+        self.backend = ("fast" if fast is not None else "reference") if backend is None else backend
+        if self.backend not in BACKENDS or (self.backend == "fast" and fast is None):
+            raise ValueError(f"backend '{self.backend}' unavailable (choose from {BACKENDS}; "
+                             "'fast' needs numba)")
 
     # ------------------------------------------------------------------ kinematics
     def body_index(self, name: str) -> int:
@@ -114,8 +134,17 @@ class ClosedChain:
         qd = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float)
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qdot must have shape ({self.n},), got {q.shape}, {qd.shape}")
+        if self.backend == "fast":
+            bodies = []
+            for b, sl in zip(self.bodies, self.slices, strict=True):
+                qb = np.ascontiguousarray(q[sl])
+                qdb = np.ascontiguousarray(qd[sl])
+                G, J, Jd = fast.body_kinematics(b.free_base, b.base_pose, b.phi_zanna, b.steps,
+                                                qb, qdb)
+                bodies.append(BodyKinematics(b, qb, qdb, G, J, Jd))
+            return ChainKinematics(q, qd, bodies)
         return ChainKinematics(q, qd, [body_kinematics(b, q[sl], qd[sl])
-                                       for b, sl in zip(self.bodies, self.slices)])
+                                       for b, sl in zip(self.bodies, self.slices, strict=True)])
 
     def _global(self, i: int, local: np.ndarray) -> np.ndarray:
         out = np.zeros(local.shape[:-1] + (self.n,))
@@ -145,10 +174,8 @@ class ClosedChain:
     # ------------------------------------------------------------------ dynamics
     @staticmethod
     def _quad(bk: BodyKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        J = np.array([s.J for s in bk.quadrature])  # (N, 6, nb)
-        Jd = np.array([s.Jdot for s in bk.quadrature])
-        R = np.array([s.g[:3, :3] for s in bk.quadrature])
-        return J, Jd, R, bk.body.quad_w
+        """J, Jdot (N, 6, nb), R (N, 3, 3) and weights at the quadrature nodes."""
+        return bk.J[1:-1], bk.Jdot[1:-1], np.ascontiguousarray(bk.G[1:-1, :3, :3]), bk.body.quad_w
 
     def _split_theta(self, theta: np.ndarray | None) -> np.ndarray:
         theta = self.theta_nominal if theta is None else np.asarray(theta, dtype=float)
@@ -168,17 +195,23 @@ class ClosedChain:
         for i, bk in enumerate(kin.bodies):
             J, _, _, w = self._quad(bk)
             ms = self.screw_inertia(th[i])
+            if self.backend == "fast":
+                M[self.slices[i], self.slices[i]] = fast.body_mass(J, w, ms)
+                continue
             M[self.slices[i], self.slices[i]] = np.einsum("q,qak,a,qal->kl", w, J, ms, J)
         return M
 
     def coriolis_matrix(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
-        """C = int J^T (M_s Jdot - Abar(M_s eta) J) dX: same C qdot as the paper's, Lemma 2 holds."""
+        """C = int J^T (M_s Jdot - Abar(M_s eta) J) dX: the paper's C qdot, and Lemma 2 holds."""
         th = self._split_theta(theta)
         C = np.zeros((self.n, self.n))
         for i, bk in enumerate(kin.bodies):
             J, Jd, _, w = self._quad(bk)
             ms = self.screw_inertia(th[i])
             qd = kin.qd[self.slices[i]]
+            if self.backend == "fast":
+                C[self.slices[i], self.slices[i]] = fast.body_coriolis(J, Jd, w, ms, bk.qd)
+                continue
             block = np.einsum("q,qak,a,qal->kl", w, J, ms, Jd)
             for k in range(len(w)):
                 mu = ms * (J[k] @ qd)
@@ -192,6 +225,9 @@ class ClosedChain:
         F = np.zeros(self.n)
         for i, bk in enumerate(kin.bodies):
             J, _, R, w = self._quad(bk)
+            if self.backend == "fast":
+                F[self.slices[i]] = fast.body_gravity(J, R, w, th[i, 3], self.gravity)
+                continue
             a_local = np.einsum("qji,j->qi", R, self.gravity)  # R^T gravity per point
             F[self.slices[i]] = th[i, 3] * np.einsum("q,qak,qa->k", w, J[:, 3:], a_local)
         return F
@@ -206,6 +242,11 @@ class ClosedChain:
             sl = self.slices[i]
             J, Jd, R, w = self._quad(bk)
             qd, qdr, qddr = kin.qd[sl], qd_r[sl], qdd_r[sl]
+            if self.backend == "fast":
+                Y[sl, 4 * i:4 * i + 4] = fast.body_regressor(
+                    J, Jd, R, w, bk.qd, np.ascontiguousarray(qdr), np.ascontiguousarray(qddr),
+                    self.gravity)
+                continue
             eta = J @ qd  # (N, 6)
             beta = J @ qdr
             alpha = J @ qddr + Jd @ qdr
@@ -231,7 +272,7 @@ class ClosedChain:
         th = self._split_theta(theta)
         U = 0.5 * float(kin.q @ self.K @ kin.q)
         for i, bk in enumerate(kin.bodies):
-            p = np.array([s.g[:3, 3] for s in bk.quadrature])
+            p = bk.G[1:-1, :3, 3]
             U -= th[i, 3] * float(bk.body.quad_w @ (p @ self.gravity))
         return U
 
@@ -245,7 +286,7 @@ class ClosedChain:
             rows = slice(6 * j, 6 * j + 6)
             sa = self.end_state(kin, joint.a)
             ia = joint.a.body
-            Ad_off_inv = se3.Ad_inv(joint.offset)
+            Ad_off_inv = joint.Ad_offset_inv
             A[rows, self.slices[ia]] = Ad_off_inv @ sa.J
             Adot_qd[rows] = Ad_off_inv @ (sa.Jdot @ kin.qd[self.slices[ia]])
             if joint.b is None:
@@ -256,7 +297,10 @@ class ClosedChain:
                 A[rows, self.slices[ib]] -= sb.J
                 Adot_qd[rows] -= sb.Jdot @ kin.qd[self.slices[ib]]
                 g_b = sb.g
-            e[rows] = se3.log_se3(se3.inv(g_b) @ sa.g @ joint.offset)
+            if self.backend == "fast":
+                e[rows] = fast.joint_error(sa.g, joint.offset, np.ascontiguousarray(g_b))
+            else:
+                e[rows] = se3.log_se3(se3.inv(g_b) @ sa.g @ joint.offset)
         return A, Adot_qd, e
 
     @staticmethod
@@ -281,16 +325,20 @@ class ClosedChain:
         sl = self.slices[t.body]
         q_s = kin.q[sl][body.n_base:]
         r = side * t.r
-        S = 0.0
-        grad = np.zeros(body.n_strain)
-        for w, phi in zip(body.quad_w, body.phi_quad):
-            xi = phi @ q_s
-            xi[3] += 1.0
-            path = xi[3:] + np.cross(xi[:3], r)
-            length = float(np.linalg.norm(path))
-            tangent = path / length
-            S -= w * (length - 1.0)
-            grad -= w * (np.concatenate([np.cross(r, tangent), tangent]) @ phi)
+        if self.backend == "fast":
+            S, grad = fast.tendon_length_change(body.phi_quad, body.quad_w,
+                                                np.ascontiguousarray(q_s), r)
+            dS = np.zeros(self.n)
+            dS[sl][body.n_base:] = grad
+            return S, dS
+        xi = body.phi_quad @ q_s  # (N, 6)
+        xi[:, 3] += 1.0
+        path = xi[:, 3:] + np.cross(xi[:, :3], r)
+        length = np.sqrt(np.einsum("qi,qi->q", path, path))
+        tangent = path / length[:, None]
+        S = -float(body.quad_w @ (length - 1.0))
+        wrench = np.concatenate([np.cross(r, tangent), tangent], axis=1)  # (N, 6)
+        grad = -np.einsum("q,qa,qak->k", body.quad_w, wrench, body.phi_quad)
         dS = np.zeros(self.n)
         dS[sl][body.n_base:] = grad
         return S, dS
@@ -323,14 +371,14 @@ class ClosedChain:
         if u.shape != (len(self.actuated),):
             raise ValueError(f"expected {len(self.actuated)} tensions, got shape {u.shape}")
         tau = np.zeros(self.n)
-        for ui, ti in zip(u, self.actuated):
+        for ui, ti in zip(u, self.actuated, strict=True):
             side = -1.0 if (ui < 0.0 and self.tendons[ti].paired) else 1.0
             tau += (abs(ui) if side < 0.0 else ui) * self._tendon_length_change(kin, ti, side)[1]
         return tau
 
     # ------------------------------------------------------------------ convenience
     def state_slices(self) -> dict[str, slice]:
-        return {b.name: sl for b, sl in zip(self.bodies, self.slices)}
+        return {b.name: sl for b, sl in zip(self.bodies, self.slices, strict=True)}
 
 
 def seat_free_bases(chain: ClosedChain) -> None:

@@ -72,44 +72,60 @@ def _step(state: NodeState, h: float, phi1: np.ndarray, phi2: np.ndarray, q_s: n
 
 @dataclass
 class BodyKinematics:
-    """Kinematics of one body at its nodes [base, quadrature points..., tip]."""
+    """Kinematics of one body at its nodes [base, quadrature points..., tip].
+
+    G (nodes, 4, 4) world poses, J and Jdot (nodes, 6, ndof) body Jacobians and their rates.
+    """
 
     body: Body
     q: np.ndarray
     qd: np.ndarray
-    nodes: list[NodeState]
+    G: np.ndarray
+    J: np.ndarray
+    Jdot: np.ndarray
+
+    def node(self, k: int) -> NodeState:
+        return NodeState(self.G[k], self.J[k], self.Jdot[k])
 
     @property
-    def base(self) -> NodeState:
-        return self.nodes[0]
-
-    @property
-    def tip(self) -> NodeState:
-        return self.nodes[-1]
+    def nodes(self) -> list[NodeState]:
+        return [self.node(k) for k in range(len(self.G))]
 
     @property
     def quadrature(self) -> list[NodeState]:
-        return self.nodes[1:-1]
+        return [self.node(k) for k in range(1, len(self.G) - 1)]
+
+    @property
+    def base(self) -> NodeState:
+        return self.node(0)
+
+    @property
+    def tip(self) -> NodeState:
+        return self.node(len(self.G) - 1)
 
     def at(self, X: float) -> NodeState:
         """g, J, Jdot at any X in [0, L]: one Magnus step from the node below X."""
         body = self.body
         if not 0.0 <= X <= body.length:
             raise ValueError(f"X = {X} outside [0, {body.length}] of body '{body.name}'")
-        k = int(np.searchsorted(body.nodes, X, side="right")) - 1
+        k = int(np.searchsorted(body.nodes, X + _NODE_TOL, side="right")) - 1
         k = min(k, len(body.nodes) - 1)
         h = X - body.nodes[k]
-        if h <= 0.0:
-            return self.nodes[k]
+        if h <= _NODE_TOL:
+            return self.node(k)
         X0 = body.nodes[k]
         phi1 = body.basis(X0 + ZANNA_C[0] * h)
         phi2 = body.basis(X0 + ZANNA_C[1] * h)
         nb = body.n_base
-        return _step(self.nodes[k], h, phi1, phi2, self.q[nb:], self.qd[nb:], nb)
+        return _step(self.node(k), h, phi1, phi2, self.q[nb:], self.qd[nb:], nb)
+
+
+#: an X this close to a node is that node (the rod midpoint is a Gauss point)
+_NODE_TOL = 1e-12
 
 
 def body_kinematics(body: Body, q: np.ndarray, qd: np.ndarray) -> BodyKinematics:
-    """Kinematics of body at its coordinates q (ndof,) and rates qd."""
+    """Kinematics of body at its coordinates q (ndof,) and rates qd (reference implementation)."""
     nb = body.n_base
     J0 = np.zeros((6, body.ndof))
     Jd0 = np.zeros((6, body.ndof))
@@ -128,4 +144,5 @@ def body_kinematics(body: Body, q: np.ndarray, qd: np.ndarray) -> BodyKinematics
     for k, h in enumerate(body.steps):
         state = _step(state, float(h), body.phi_zanna[k, 0], body.phi_zanna[k, 1], q_s, qd_s, nb)
         nodes.append(state)
-    return BodyKinematics(body, q, qd, nodes)
+    return BodyKinematics(body, q, qd, np.array([s.g for s in nodes]),
+                          np.array([s.J for s in nodes]), np.array([s.Jdot for s in nodes]))

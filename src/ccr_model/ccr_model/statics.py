@@ -120,7 +120,7 @@ class _Assembly:
     def chain_at(self, s: float) -> ClosedChain:
         staged = copy.copy(self.chain)
         staged.joints = [copy.copy(j) for j in self.chain.joints]
-        for joint, (start, target, w) in zip(staged.joints, self.paths):
+        for joint, (start, target, w) in zip(staged.joints, self.paths, strict=True):
             g = np.eye(4)
             g[:3, :3] = start[:3, :3] @ se3.exp_se3(np.concatenate([s * w, np.zeros(3)]))[:3, :3]
             g[:3, 3] = (1.0 - s) * start[:3, 3] + s * target[:3, 3]
