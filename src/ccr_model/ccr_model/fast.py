@@ -27,15 +27,6 @@ def _hat3_into(w, out, r0, c0):
 
 
 @njit(cache=True)
-def ad(xi):
-    out = np.zeros((6, 6))
-    _hat3_into(xi[:3], out, 0, 0)
-    _hat3_into(xi[:3], out, 3, 3)
-    _hat3_into(xi[3:], out, 3, 0)
-    return out
-
-
-@njit(cache=True)
 def mm(a, b):
     n, k = a.shape
     m = b.shape[1]
@@ -90,23 +81,6 @@ def exp_se3(xi):
 
 
 @njit(cache=True)
-def Ad_inv(g):
-    out = np.zeros((6, 6))
-    P = np.zeros((3, 3))
-    _hat3_into(g[:3, 3], P, 0, 0)
-    for i in range(3):
-        for j in range(3):
-            rt = g[j, i]
-            out[i, j] = rt
-            out[3 + i, 3 + j] = rt
-            s = 0.0
-            for k in range(3):
-                s += g[k, i] * P[k, j]
-            out[3 + i, j] = -s
-    return out
-
-
-@njit(cache=True)
 def tangent_coefficients(theta):
     c = np.empty(4)
     d = np.empty(4)
@@ -140,90 +114,6 @@ def tangent_coefficients(theta):
         d[2] = n1 / (2.0 * t**6)
         d[3] = n2 / (2.0 * t**7)
     return c, d
-
-
-@njit(cache=True)
-def tangent_and_rate(Om, Omd):
-    theta = np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2)
-    c, d = tangent_coefficients(theta)
-    wdw = Om[0] * Omd[0] + Om[1] * Omd[1] + Om[2] * Omd[2]
-    a1 = ad(Om)
-    b1 = ad(Omd)
-    a2 = mm(a1, a1)
-    a3 = mm(a2, a1)
-    a4 = mm(a3, a1)
-    da2 = mm(b1, a1) + mm(a1, b1)
-    da3 = mm(da2, a1) + mm(a2, b1)
-    da4 = mm(da3, a1) + mm(a3, b1)
-    T = np.eye(6) + c[0] * a1 + c[1] * a2 + c[2] * a3 + c[3] * a4
-    Td = (wdw * (d[0] * a1 + d[1] * a2 + d[2] * a3 + d[3] * a4)
-          + c[0] * b1 + c[1] * da2 + c[2] * da3 + c[3] * da4)
-    return T, Td
-
-
-@njit(cache=True)
-def step(g, J, Jd, h, phi1, phi2, q_s, qd_s, n_base):
-    """One Magnus step of g, J, Jdot (kinematics._step)."""
-    xi1 = mv(phi1, q_s)
-    xi2 = mv(phi2, q_s)
-    xi1[3] += 1.0
-    xi2[3] += 1.0
-    A1 = ad(xi1)
-    A2 = ad(xi2)
-    c = _MAGNUS * h * h
-    Om = 0.5 * h * (xi1 + xi2) + c * mv(A1, xi2)
-    S = 0.5 * h * (phi1 + phi2) + c * (mm(A1, phi2) - mm(A2, phi1))
-    Sd = c * (mm(ad(mv(phi1, qd_s)), phi2) - mm(ad(mv(phi2, qd_s)), phi1))
-    Omd = mv(S, qd_s)
-    T, Td = tangent_and_rate(Om, Omd)
-    E = exp_se3(Om)
-    AdEi = Ad_inv(E)
-    J_moved = mm(AdEi, J)
-    TS = mm(T, S)
-    J_new = J_moved.copy()
-    ns = S.shape[1]
-    for i in range(6):
-        for j in range(ns):
-            J_new[i, n_base + j] += TS[i, j]
-    Jd_new = mm(AdEi, Jd) - mm(ad(mv(T, Omd)), J_moved)
-    TdS = mm(Td, S) + mm(T, Sd)
-    for i in range(6):
-        for j in range(ns):
-            Jd_new[i, n_base + j] += TdS[i, j]
-    return mm(g, E), J_new, Jd_new
-
-
-@njit(cache=True)
-def body_kinematics(free, base_pose, phi_z, steps, q, qd):
-    """g, J, Jdot at the nodes [base, quadrature points, tip] (kinematics.body_kinematics)."""
-    n_base = 6 if free else 0
-    nb = q.shape[0]
-    nn = steps.shape[0] + 1
-    G = np.zeros((nn, 4, 4))
-    Js = np.zeros((nn, 6, nb))
-    Jds = np.zeros((nn, 6, nb))
-    J = np.zeros((6, nb))
-    Jd = np.zeros((6, nb))
-    if free:
-        T, Td = tangent_and_rate(q[:6].copy(), qd[:6].copy())
-        g = mm(base_pose, exp_se3(q[:6].copy()))
-        for i in range(6):
-            for j in range(6):
-                J[i, j] = T[i, j]
-                Jd[i, j] = Td[i, j]
-    else:
-        g = base_pose.copy()
-    G[0] = g
-    Js[0] = J
-    Jds[0] = Jd
-    q_s = q[n_base:].copy()
-    qd_s = qd[n_base:].copy()
-    for k in range(steps.shape[0]):
-        g, J, Jd = step(g, J, Jd, steps[k], phi_z[k, 0], phi_z[k, 1], q_s, qd_s, n_base)
-        G[k + 1] = g
-        Js[k + 1] = J
-        Jds[k + 1] = Jd
-    return G, Js, Jds
 
 
 @njit(cache=True)
@@ -416,3 +306,152 @@ def tendon_length_change(phi_quad, w, q_s, r):
                 s += wr[a] * phi_quad[i, a, k]
             grad[k] -= w[i] * s
     return S, grad
+
+
+# --------------------------------------------------------------------------- structured step
+# The operators of a step (ad_xi, T(Omega), dT/dt, Ad_{E^-1}) are all applied to 6 x m blocks
+# column by column with cross products instead of being formed as 6 x 6 matrices: same
+# arithmetic as the matrix form up to rounding, several times fewer operations.
+
+
+@njit(cache=True)
+def ad_apply(xi, X, out):
+    """out = ad_xi X for X (6, m): [w x Xw; v x Xw + w x Xv]."""
+    w0, w1, w2, v0, v1, v2 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
+    for k in range(X.shape[1]):
+        a0, a1, a2 = X[0, k], X[1, k], X[2, k]
+        b0, b1, b2 = X[3, k], X[4, k], X[5, k]
+        out[0, k] = w1 * a2 - w2 * a1
+        out[1, k] = w2 * a0 - w0 * a2
+        out[2, k] = w0 * a1 - w1 * a0
+        out[3, k] = v1 * a2 - v2 * a1 + w1 * b2 - w2 * b1
+        out[4, k] = v2 * a0 - v0 * a2 + w2 * b0 - w0 * b2
+        out[5, k] = v0 * a1 - v1 * a0 + w0 * b1 - w1 * b0
+
+
+@njit(cache=True)
+def tangent_apply(Om, Omd, X, TX, TdX, want_rate):
+    """TX = T(Omega) X and TdX = dT/dt X (dOmega/dt = Omd), for X (6, m)."""
+    theta = np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2)
+    c, d = tangent_coefficients(theta)
+    m = X.shape[1]
+    Y = np.empty((5, 6, m))
+    Y[0] = X
+    for j in range(1, 5):
+        ad_apply(Om, Y[j - 1], Y[j])
+    for i in range(6):
+        for k in range(m):
+            TX[i, k] = X[i, k] + c[0] * Y[1, i, k] + c[1] * Y[2, i, k] + c[2] * Y[3, i, k] \
+                + c[3] * Y[4, i, k]
+    if not want_rate:
+        return
+    wdw = Om[0] * Omd[0] + Om[1] * Omd[1] + Om[2] * Omd[2]
+    # P_k = D(ad^k) X = add Y_{k-1} + ad P_{k-1}, with add = ad_{Omega_dot}
+    P = np.empty((6, m))
+    tmp = np.empty((6, m))
+    ad_apply(Omd, X, P)
+    for i in range(6):
+        for k in range(m):
+            TdX[i, k] = wdw * (d[0] * Y[1, i, k] + d[1] * Y[2, i, k] + d[2] * Y[3, i, k]
+                               + d[3] * Y[4, i, k]) + c[0] * P[i, k]
+    for j in range(2, 5):
+        ad_apply(Om, P, tmp)
+        ad_apply(Omd, Y[j - 1], P)
+        for i in range(6):
+            for k in range(m):
+                P[i, k] += tmp[i, k]
+                TdX[i, k] += c[j - 1] * P[i, k]
+
+
+@njit(cache=True)
+def adinv_apply(E, X, out):
+    """out = Ad_{E^-1} X = R^T [Xw; Xv - p x Xw]."""
+    p0, p1, p2 = E[0, 3], E[1, 3], E[2, 3]
+    for k in range(X.shape[1]):
+        a0, a1, a2 = X[0, k], X[1, k], X[2, k]
+        b0 = X[3, k] - (p1 * a2 - p2 * a1)
+        b1 = X[4, k] - (p2 * a0 - p0 * a2)
+        b2 = X[5, k] - (p0 * a1 - p1 * a0)
+        for i in range(3):
+            out[i, k] = E[0, i] * a0 + E[1, i] * a1 + E[2, i] * a2
+            out[3 + i, k] = E[0, i] * b0 + E[1, i] * b1 + E[2, i] * b2
+
+
+@njit(cache=True)
+def step_structured(g, J, Jd, h, phi1, phi2, q_s, qd_s, n_base, g_out, J_out, Jd_out):
+    """kinematics._step written with structured operators; results into *_out."""
+    ns = phi1.shape[1]
+    nb = J.shape[1]
+    xi1 = mv(phi1, q_s)
+    xi2 = mv(phi2, q_s)
+    xi1[3] += 1.0
+    xi2[3] += 1.0
+    c = _MAGNUS * h * h
+    a12 = np.empty((6, 1))
+    col = np.empty((6, 1))
+    col[:, 0] = xi2
+    ad_apply(xi1, col, a12)
+    Om = 0.5 * h * (xi1 + xi2) + c * a12[:, 0]
+    t1 = np.empty((6, ns))
+    t2 = np.empty((6, ns))
+    ad_apply(xi1, phi2, t1)
+    ad_apply(xi2, phi1, t2)
+    S = 0.5 * h * (phi1 + phi2) + c * (t1 - t2)
+    ad_apply(mv(phi1, qd_s), phi2, t1)
+    ad_apply(mv(phi2, qd_s), phi1, t2)
+    Sd = c * (t1 - t2)
+    Omd = mv(S, qd_s)
+    TS = np.empty((6, ns))
+    TdS = np.empty((6, ns))
+    tangent_apply(Om, Omd, S, TS, TdS, True)
+    TSd = np.empty((6, ns))
+    dummy = np.empty((6, ns))
+    tangent_apply(Om, Omd, Sd, TSd, dummy, False)
+    col[:, 0] = Omd
+    zeta = np.empty((6, 1))
+    tangent_apply(Om, Omd, col, zeta, a12, False)
+    E = exp_se3(Om)
+    adinv_apply(E, J, J_out)
+    adinv_apply(E, Jd, Jd_out)
+    ad_z = np.empty((6, nb))
+    ad_apply(zeta[:, 0], J_out, ad_z)
+    for i in range(6):
+        for k in range(nb):
+            Jd_out[i, k] -= ad_z[i, k]
+        for k in range(ns):
+            J_out[i, n_base + k] += TS[i, k]
+            Jd_out[i, n_base + k] += TdS[i, k] + TSd[i, k]
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for k in range(4):
+                s += g[i, k] * E[k, j]
+            g_out[i, j] = s
+
+
+@njit(cache=True)
+def body_kinematics(free, base_pose, phi_z, steps, q, qd):
+    """g, J, Jdot at the nodes [base, quadrature points, tip] (kinematics.body_kinematics)."""
+    n_base = 6 if free else 0
+    nb = q.shape[0]
+    nn = steps.shape[0] + 1
+    G = np.zeros((nn, 4, 4))
+    Js = np.zeros((nn, 6, nb))
+    Jds = np.zeros((nn, 6, nb))
+    if free:
+        psi = q[:6].copy()
+        eye = np.eye(6)
+        T = np.empty((6, 6))
+        Td = np.empty((6, 6))
+        tangent_apply(psi, qd[:6].copy(), eye, T, Td, True)
+        G[0] = mm(base_pose, exp_se3(psi))
+        Js[0, :, :6] = T
+        Jds[0, :, :6] = Td
+    else:
+        G[0] = base_pose
+    q_s = q[n_base:].copy()
+    qd_s = qd[n_base:].copy()
+    for k in range(steps.shape[0]):
+        step_structured(G[k], Js[k], Jds[k], steps[k], phi_z[k, 0], phi_z[k, 1], q_s, qd_s,
+                        n_base, G[k + 1], Js[k + 1], Jds[k + 1])
+    return G, Js, Jds
