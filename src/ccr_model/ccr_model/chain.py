@@ -29,6 +29,14 @@ PARAMETER_ROWS: tuple[tuple[int, ...], ...] = ((0,), (1,), (2,), (3, 4, 5))
 PARAMETER_NAMES: tuple[str, ...] = ("rho_Jx", "rho_Jy", "rho_Jz", "rho_A")
 
 
+class UnseatedBaseError(ValueError):
+    """A free base has no initial pose and no joint to seat it on."""
+
+    def __init__(self, body: int, message: str) -> None:
+        super().__init__(message)
+        self.body = body
+
+
 class ConstraintRankError(RuntimeError):
     """The constraint Jacobian A lost row rank: the projector of Lemma 1 is undefined."""
 
@@ -365,15 +373,18 @@ class ClosedChain:
     def tendon_force(self, kin: ChainKinematics, u: np.ndarray) -> np.ndarray:
         """Generalized force of signed pair tensions u: the pulling side of each pair acts.
 
-        A negative u pulls the antagonist at -r with |u|; for bending-only bases this equals B u.
+        A negative u pulls the antagonist at -r with |u| (for bending-only bases this equals B u);
+        an unpaired tendon with u < 0 is slack.
         """
         u = np.asarray(u, dtype=float)
         if u.shape != (len(self.actuated),):
             raise ValueError(f"expected {len(self.actuated)} tensions, got shape {u.shape}")
         tau = np.zeros(self.n)
         for ui, ti in zip(u, self.actuated, strict=True):
-            side = -1.0 if (ui < 0.0 and self.tendons[ti].paired) else 1.0
-            tau += (abs(ui) if side < 0.0 else ui) * self._tendon_length_change(kin, ti, side)[1]
+            if ui < 0.0 and not self.tendons[ti].paired:
+                continue  # a lone tendon cannot push: it goes slack
+            side = -1.0 if ui < 0.0 else 1.0
+            tau += abs(ui) * self._tendon_length_change(kin, ti, side)[1]
         return tau
 
     # ------------------------------------------------------------------ convenience
@@ -411,7 +422,7 @@ def seat_free_bases(chain: ClosedChain) -> None:
                 body.base_pose = g_mine
                 body.seated = True
                 kin = chain.kinematics(q0)
-    for b in chain.bodies:
+    for i, b in enumerate(chain.bodies):
         if not b.seated:
-            raise ValueError(f"free body '{b.name}' has no initial_pose and its base is not "
-                             "joined to a fixed body or the world")
+            raise UnseatedBaseError(i, f"free body '{b.name}' has no initial_pose and its base "
+                                    "is not joined to a fixed body or the world")

@@ -13,7 +13,15 @@ import yaml
 
 from . import se3
 from .body import MODE_NAMES, Body, Section, StrainBasis
-from .chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint, Tendon, seat_free_bases
+from .chain import (
+    BodyEnd,
+    ClosedChain,
+    FixedJoint,
+    TaskPoint,
+    Tendon,
+    UnseatedBaseError,
+    seat_free_bases,
+)
 
 
 class SystemConfigError(ValueError):
@@ -225,7 +233,12 @@ def system_from_dict(data: Any, source: str = "<system>") -> ClosedChain:
         last = len(bodies) - 1
         task = TaskPoint(last, 0.5 * bodies[last].length)
     chain = ClosedChain(bodies, joints, tendons, task, gravity)
-    seat_free_bases(chain)
+    try:
+        seat_free_bases(chain)
+    except UnseatedBaseError as exc:
+        raise r.fail(f"bodies[{exc.body}].initial_pose",
+                     "a pose {position, rotation_rpy}, or a joint seating this free base on a "
+                     f"fixed body or the world ({exc})") from None
     return chain
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .se3 import SERIES_SWITCH
+from .se3 import NEAR_PI, SERIES_SWITCH
 
 _MAGNUS = np.sqrt(3.0) / 12.0
 _SW = SERIES_SWITCH
@@ -220,28 +220,29 @@ def body_regressor(J, Jd, R, w, qd, qdr, qddr, gravity):
 def log_se3(g):
     """se3.log_se3 (principal branch), compiled."""
     R = g[:3, :3]
-    cos_t = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5))
-    theta = np.arccos(cos_t)
     sk = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    sin_t = 0.5 * np.sqrt(sk[0] ** 2 + sk[1] ** 2 + sk[2] ** 2)
+    cos_t = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    theta = np.arctan2(sin_t, cos_t)
     if theta < 1e-4:
         w = 0.5 * (1.0 + theta * theta / 6.0) * sk
-    elif np.pi - theta < 1e-4:
-        k = 0
+    elif theta > NEAR_PI:
+        j = 0
         best = -1.0
         for i in range(3):
-            bi = 0.5 * (R[i, i] + 1.0)
-            if bi > best:
-                best = bi
-                k = i
+            if R[i, i] > best:
+                best = R[i, i]
+                j = i
+        kjj = (R[j, j] - cos_t) / (1.0 - cos_t)
         axis = np.empty(3)
         for i in range(3):
-            axis[i] = 0.5 * (R[i, k] + (1.0 if i == k else 0.0))
-        axis /= np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+            axis[i] = (0.5 * (R[i, j] + R[j, i]) - (cos_t if i == j else 0.0)) / (1.0 - cos_t)
+        axis /= np.sqrt(kjj)
         if sk[0] * axis[0] + sk[1] * axis[1] + sk[2] * axis[2] < 0.0:
             axis = -axis
         w = theta * axis
     else:
-        w = theta / (2.0 * np.sin(theta)) * sk
+        w = theta / (2.0 * sin_t) * sk
     W = np.zeros((3, 3))
     _hat3_into(w, W, 0, 0)
     if theta < _SW:

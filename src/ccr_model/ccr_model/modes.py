@@ -16,7 +16,8 @@ from .statics import equilibrium_residual
 
 
 def tangent_stiffness(chain: ClosedChain, q: np.ndarray, multipliers: np.ndarray,
-                      tensions: np.ndarray | None = None, step: float = 1e-7) -> np.ndarray:
+                      tensions: np.ndarray | None = None, theta: np.ndarray | None = None,
+                      step: float = 1e-7) -> np.ndarray:
     """K_t by central differences of the static force balance (symmetrised)."""
     u = np.zeros(len(chain.actuated)) if tensions is None else np.asarray(tensions, float)
     n = chain.n
@@ -24,8 +25,8 @@ def tangent_stiffness(chain: ClosedChain, q: np.ndarray, multipliers: np.ndarray
     for i in range(n):
         dq = np.zeros(n)
         dq[i] = step
-        rp, _ = equilibrium_residual(chain, q + dq, multipliers, u)
-        rm, _ = equilibrium_residual(chain, q - dq, multipliers, u)
+        rp, _ = equilibrium_residual(chain, q + dq, multipliers, u, theta=theta)
+        rm, _ = equilibrium_residual(chain, q - dq, multipliers, u, theta=theta)
         Kt[:, i] = -(rp[:n] - rm[:n]) / (2.0 * step)
     return 0.5 * (Kt + Kt.T)
 
@@ -36,7 +37,7 @@ def natural_frequencies(chain: ClosedChain, q: np.ndarray, multipliers: np.ndarr
     """Frequencies (Hz, ascending) of the constrained linearisation about (q, multipliers)."""
     kin = chain.kinematics(q)
     M = chain.mass_matrix(kin, theta)
-    Kt = tangent_stiffness(chain, q, multipliers, tensions)
+    Kt = tangent_stiffness(chain, q, multipliers, tensions, theta)
     if chain.n_c:
         A, _, _ = chain.constraints(kin)
         N = sla.null_space(A)

@@ -119,24 +119,32 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
     return g
 
 
+#: above this angle the rotation axis is taken from the symmetric part of R
+NEAR_PI = np.pi - 0.1
+
+
 def log_so3(R: np.ndarray) -> np.ndarray:
-    """Rotation vector of R, robust near 0 and near pi."""
-    cos_t = np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0)
-    theta = float(np.arccos(cos_t))
+    """Rotation vector of R, accurate at every angle in [0, pi].
+
+    The angle is atan2(sin, cos), well conditioned everywhere (arccos is not near 0 and pi).
+    Near a half turn the skew part vanishes, so the axis comes from
+    sym(R) - cos(theta) I = (1 - cos(theta)) k k^T instead.
+    """
+    sk = vee3(R - R.T)
+    sin_t = 0.5 * float(np.sqrt(sk @ sk))
+    cos_t = 0.5 * (float(np.trace(R)) - 1.0)
+    theta = float(np.arctan2(sin_t, cos_t))
     if theta < 1e-4:
-        # first order plus the cubic correction of theta/sin(theta)
-        return 0.5 * (1.0 + theta * theta / 6.0) * vee3(R - R.T)
-    if np.pi - theta < 1e-4:
-        # near pi the skew part vanishes: take the axis from the symmetric part
-        B = 0.5 * (R + np.eye(3))
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
-        axis /= np.linalg.norm(axis)
-        # fix the sign with the (small) skew part
-        if vee3(R - R.T) @ axis < 0.0:
+        # theta / sin(theta) to second order
+        return 0.5 * (1.0 + theta * theta / 6.0) * sk
+    if theta > NEAR_PI:
+        kk = (0.5 * (R + R.T) - cos_t * np.eye(3)) / (1.0 - cos_t)
+        j = int(np.argmax(np.diag(kk)))
+        axis = kk[:, j] / np.sqrt(kk[j, j])
+        if sk @ axis < 0.0:
             axis = -axis
         return theta * axis
-    return theta / (2.0 * np.sin(theta)) * vee3(R - R.T)
+    return theta / (2.0 * sin_t) * sk
 
 
 def log_se3(g: np.ndarray) -> np.ndarray:

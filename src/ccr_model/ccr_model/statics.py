@@ -35,22 +35,26 @@ class Equilibrium:
 
 
 def equilibrium_residual(chain: ClosedChain, q: np.ndarray, lam: np.ndarray,
-                         tensions: np.ndarray, gravity_scale: float = 1.0
-                         ) -> tuple[np.ndarray, np.ndarray]:
-    """[F_g + tau - K q + A^T lambda; e] and A at q."""
+                         tensions: np.ndarray, gravity_scale: float = 1.0,
+                         theta: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """[F_g + tau - K q + A^T lambda; e] and A at q (gravity with the parameters theta)."""
     kin = chain.kinematics(q)
     A, _, e = chain.constraints(kin)
-    F = gravity_scale * chain.gravity_force(kin) - chain.K @ q + A.T @ lam
+    F = gravity_scale * chain.gravity_force(kin, theta) - chain.K @ q + A.T @ lam
     if len(tensions):
         F += chain.tendon_force(kin, tensions)
     return np.concatenate([F, _CONSTRAINT_WEIGHT * e]), A
 
 
 def _newton(chain: ClosedChain, q: np.ndarray, lam: np.ndarray, tensions: np.ndarray,
-            gravity_scale: float, tol: float, max_iter: int, fd_step: float = 1e-7
-            ) -> tuple[np.ndarray, np.ndarray, float, int, bool]:
+            gravity_scale: float, tol: float, max_iter: int, theta: np.ndarray | None,
+            fd_step: float = 1e-7) -> tuple[np.ndarray, np.ndarray, float, int, bool]:
     n, nc = chain.n, chain.n_c
-    r, A = equilibrium_residual(chain, q, lam, tensions, gravity_scale)
+
+    def residual(qq: np.ndarray, ll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return equilibrium_residual(chain, qq, ll, tensions, gravity_scale, theta)
+
+    r, A = residual(q, lam)
     norm = float(np.linalg.norm(r))
     for it in range(1, max_iter + 1):
         if norm < tol:
@@ -59,8 +63,8 @@ def _newton(chain: ClosedChain, q: np.ndarray, lam: np.ndarray, tensions: np.nda
         for i in range(n):
             dq = np.zeros(n)
             dq[i] = fd_step
-            rp, _ = equilibrium_residual(chain, q + dq, lam, tensions, gravity_scale)
-            rm, _ = equilibrium_residual(chain, q - dq, lam, tensions, gravity_scale)
+            rp, _ = residual(q + dq, lam)
+            rm, _ = residual(q - dq, lam)
             Jac[:, i] = (rp - rm) / (2.0 * fd_step)
         Jac[:n, n:] = A.T
         try:
@@ -70,7 +74,7 @@ def _newton(chain: ClosedChain, q: np.ndarray, lam: np.ndarray, tensions: np.nda
         alpha = 1.0
         while alpha > 1e-4:
             q_new, lam_new = q + alpha * step[:n], lam + alpha * step[n:]
-            r_new, A_new = equilibrium_residual(chain, q_new, lam_new, tensions, gravity_scale)
+            r_new, A_new = residual(q_new, lam_new)
             norm_new = float(np.linalg.norm(r_new))
             if norm_new < (1.0 - 1e-4 * alpha) * norm:
                 break
@@ -133,8 +137,10 @@ class _Assembly:
 
 def solve_equilibrium(chain: ClosedChain, tensions: np.ndarray | None = None,
                       q0: np.ndarray | None = None, tol: float = 1e-9, max_iter: int = 30,
-                      ) -> Equilibrium:
+                      theta: np.ndarray | None = None) -> Equilibrium:
     """Equilibrium q, multipliers and residual norm; raises EquilibriumError if not converged.
+
+    theta (default nominal) sets the weight through rho A (a plant with scaled inertia).
 
     With q0 given, Newton starts there; otherwise the chain is assembled from q = 0 by
     continuation (joint targets, gravity and tensions ramped together).
@@ -144,7 +150,8 @@ def solve_equilibrium(chain: ClosedChain, tensions: np.ndarray | None = None,
         raise ValueError(f"expected {len(chain.actuated)} tensions, got shape {u.shape}")
     lam = np.zeros(chain.n_c)
     if q0 is not None:
-        q, lam, res, it, ok = _newton(chain, np.asarray(q0, float), lam, u, 1.0, tol, max_iter)
+        q, lam, res, it, ok = _newton(chain, np.asarray(q0, float), lam, u, 1.0, tol, max_iter,
+                                      theta)
         if ok:
             return Equilibrium(q, lam, res, it)
     q = np.zeros(chain.n)
@@ -154,7 +161,7 @@ def solve_equilibrium(chain: ClosedChain, tensions: np.ndarray | None = None,
         s_next = min(1.0, s + ds)
         staged = assembly.chain_at(s_next) if assembly.needed() else chain
         q_try, lam_try, res, it, ok = _newton(staged, q, lam, s_next * u, s_next,
-                                              tol if s_next == 1.0 else 1e-6, max_iter)
+                                              tol if s_next == 1.0 else 1e-6, max_iter, theta)
         total += it
         if ok:
             q, lam, s = q_try, lam_try, s_next
