@@ -1,0 +1,48 @@
+# CCR workspace. The two commands: `make demo` (the main job) and `make test`.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+
+# The main job: change this one line to change what `make demo` runs.
+DEMO_CMD = $(VENV)/bin/ccr-model equilibrium src/ccr_model/config/ccr_two_arm.yaml
+
+# A ROS-wheel guard variable inherited from another venv's Python would keep this
+# venv's interpreter from setting its own library path.
+unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
+
+.PHONY: setup demo test lint pytest clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(DEMO_CMD)
+
+# Lint and tests both run (so one CI log shows every problem); either failing fails.
+test: setup
+	@rc=0; \
+	  $(MAKE) --no-print-directory lint || rc=1; \
+	  $(MAKE) --no-print-directory pytest || rc=1; \
+	  exit $$rc
+
+lint:
+	$(VENV)/bin/ruff check src tests scripts conftest.py
+
+# pytest exits 5 when it collects no test; that must fail too (and it does: any
+# non-zero status fails the recipe), with a message saying why.
+pytest:
+	@$(PY) -m pytest tests $(wildcard src/*/test); rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; \
+	  exit $$rc
+
+# Side-by-side with PyElastica (issue 7): its extras go into the same venv, then the run
+# (a few minutes: PyElastica steps below 1 us).
+.PHONY: bench
+bench: setup
+	@# under set-up's lock: a concurrent `make setup` must not pip-install into .venv meanwhile
+	lock=$$(command -v flock >/dev/null && echo "flock .setup.lock"); \
+	  $$lock $(PY) -m pip install -q -r requirements-bench.txt
+	$(PY) -m ccr_model.bench_elastica
+
+clean:
+	rm -rf $(VENV) build install log

@@ -1,0 +1,1 @@
+"""Launch, recording, replay and analysis tools of the CCR stack."""

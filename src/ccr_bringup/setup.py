@@ -1,0 +1,36 @@
+"""Packaging of ccr_bringup (colcon ament_python on ROS 2; pip -e in the venv)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "ccr_bringup"
+
+# Executables, "name = module:function". Add a line only once its module exists;
+# colcon installs them under lib/ccr_bringup/ (setup.cfg), pip under .venv/bin/.
+CONSOLE_SCRIPTS: list[str] = [
+    # "ccr_recorder = ccr_bringup.recorder:main",  (module not written yet)
+    # "ccr_player = ccr_bringup.player:main",  (module not written yet)
+    # "ccr-launch = ccr_bringup.launcher:main",  (module not written yet)
+    # "ccr-analyze = ccr_bringup.analyze:main",  (module not written yet)
+    # "ccr-experiment = ccr_bringup.experiment:main",  (module not written yet)
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + PACKAGE + "/launch", sorted(glob("launch/*.launch.py"))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="CCR team",
+    maintainer_email="ccr@example.com",
+    description="Launch, recording, replay and analysis tools of the CCR stack",
+    license="Apache-2.0",
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)

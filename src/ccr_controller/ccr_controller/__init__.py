@@ -1,0 +1,1 @@
+"""Midpoint controllers of the CCR (adaptive, nominal, baseline) and their node."""

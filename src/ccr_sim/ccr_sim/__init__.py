@@ -1,0 +1,1 @@
+"""Simulated CCR plant node."""

@@ -1,0 +1,1 @@
+"""Motion-capture marker sources and the marker-to-midpoint bridge node."""
