@@ -1,0 +1,674 @@
+"""ROS-free core of the AX-12A tendon driver.
+
+Tendon displacement S (m, positive = tendon shortened/pulled by this servo's pair) becomes a
+motor angle theta = S / (shaft_diameter / 2) (DESIGN.md section 4: motor angle = S / shaft
+radius), then goal ticks = zero_ticks + direction * theta / RAD_PER_TICK (0..1023 over 300
+degrees), rounded and clamped to [min_ticks, max_ticks] (a clamp is flagged).
+
+One cycle: choose targets (the latest command if younger than command_timeout, else hold
+the position read when the command went stale), one SYNC_WRITE of the goals of every servo
+that is not in alarm, then one READ per servo of the feedback block (position, speed, load,
+voltage, temperature). A hardware alarm bit (overload, overheating, input voltage) in any
+status packet latches that servo as faulted and it is no longer commanded.
+
+Serial loss (an I/O exception from the port, or no servo answering for several cycles)
+switches to reconnecting: the port is reopened with exponential backoff through a new
+PortHandler, and commanding resumes only after every ID answers a ping and the start-up
+configuration has been applied again. shutdown() turns torque off on every servo (each one
+attempted) and closes the port. Not thread-safe: one thread drives a TendonDriver.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import MISSING, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from ccr_dynamixel_driver import protocol as p
+from ccr_dynamixel_driver.bus import (
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    BusLostError,
+    DxlBus,
+    Reply,
+    usb_latency_timer_ms,
+)
+
+#: Baud rates both the AX-12A and the SDK's PortHandler accept.
+SUPPORTED_BAUD_RATES = (9600, 19200, 57600, 115200, 500000, 1000000)
+
+#: Consecutive cycles in which no servo answered before the bus counts as lost.
+SILENT_CYCLES_BEFORE_LOST = 5
+
+#: Tries of each start-up transaction: one lost or garbled status packet is no reason to
+#: refuse to start (every start-up write is idempotent).
+HANDSHAKE_ATTEMPTS = 3
+
+
+#: Used when a parameter is absent; the same values as config/driver.yaml.
+DEFAULT_PARAMETERS: dict[str, Any] = {
+    "port": "/dev/ttyUSB0",
+    "baud_rate": 1000000,
+    "ids": [1, 2, 3],
+    "tendons": ["u1", "u2", "u3"],
+    "directions": [1, 1, 1],
+    "zero_ticks": [512, 512, 512],
+    "min_ticks": [212, 212, 212],
+    "max_ticks": [812, 812, 812],
+    "shaft_diameter": 0.01,
+    "rate": 25.0,
+    "command_timeout": 0.25,
+    "moving_speed": 300,
+    "torque_limit": 512,
+    "return_delay": 0,
+}
+
+
+class ConfigError(ValueError):
+    """A driver parameter is missing or invalid; ``key`` names it."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"parameter '{key}': {message}")
+        self.key = key
+
+
+class StartupError(RuntimeError):
+    """The bus handshake failed (no answer, wrong model, register not taking a value)."""
+
+
+class CommandError(ValueError):
+    """A TendonCommand that the driver cannot use."""
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """Parameters of the driver node; names are exactly the ROS parameter names."""
+
+    port: str
+    ids: tuple[int, ...]
+    tendons: tuple[str, ...]
+    directions: tuple[int, ...]
+    zero_ticks: tuple[int, ...]
+    min_ticks: tuple[int, ...]
+    max_ticks: tuple[int, ...]
+    shaft_diameter: float
+    baud_rate: int = 1_000_000
+    rate: float = 25.0
+    command_timeout: float = 0.5
+    moving_speed: int = 0
+    torque_limit: int = 1023
+    return_delay: int = 0
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> DriverConfig:
+        """Validate raw parameter values; ConfigError names the first bad key."""
+        known = set(cls.names())
+        for key in values:
+            if key not in known:
+                raise ConfigError(str(key), f"unknown parameter (known: {sorted(known)})")
+        defaults = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+
+        def get(key: str) -> Any:
+            if key in values and values[key] is not None:
+                return values[key]
+            if key not in defaults:
+                raise ConfigError(key, "is required")
+            return defaults[key]
+
+        port = get("port")
+        if not isinstance(port, str) or not port:
+            raise ConfigError("port", f"must be a non-empty string, got {port!r}")
+        baud = _int("baud_rate", get("baud_rate"))
+        if baud not in SUPPORTED_BAUD_RATES:
+            raise ConfigError("baud_rate", f"{baud} not one of {SUPPORTED_BAUD_RATES}")
+        ids = _int_list("ids", get("ids"))
+        if not ids:
+            raise ConfigError("ids", "needs at least one servo id")
+        for i in ids:
+            if not 0 <= i <= p.MAX_SERVO_ID:
+                raise ConfigError("ids", f"id {i} outside 0..{p.MAX_SERVO_ID}")
+        if len(set(ids)) != len(ids):
+            raise ConfigError("ids", f"duplicate ids in {list(ids)}")
+        n = len(ids)
+        tendons_raw = get("tendons")
+        if not isinstance(tendons_raw, (list, tuple)) or not all(
+                isinstance(t, str) and t for t in tendons_raw):
+            raise ConfigError("tendons", f"must be a list of non-empty names, got {tendons_raw!r}")
+        tendons = tuple(tendons_raw)
+        _same_length("tendons", tendons, n)
+        if len(set(tendons)) != n:
+            raise ConfigError("tendons", f"duplicate names in {list(tendons)}")
+        directions = _int_list("directions", get("directions"))
+        _same_length("directions", directions, n)
+        if any(d not in (-1, 1) for d in directions):
+            raise ConfigError("directions", f"each must be +1 or -1, got {list(directions)}")
+        lists = {}
+        for key in ("zero_ticks", "min_ticks", "max_ticks"):
+            lists[key] = _int_list(key, get(key))
+            _same_length(key, lists[key], n)
+            for v in lists[key]:
+                if not 0 <= v <= p.TICKS_MAX:
+                    raise ConfigError(key, f"{v} outside 0..{p.TICKS_MAX}")
+        for k in range(n):
+            lo, zero, hi = (lists[key][k] for key in ("min_ticks", "zero_ticks", "max_ticks"))
+            if not lo < hi:
+                raise ConfigError("min_ticks", f"servo {ids[k]}: min_ticks {lo} must be below "
+                                  f"max_ticks {hi}")
+            if not lo <= zero <= hi:
+                raise ConfigError("zero_ticks", f"servo {ids[k]}: zero_ticks {zero} outside "
+                                  f"[{lo}, {hi}]")
+        diameter = _float("shaft_diameter", get("shaft_diameter"))
+        if not 0.0 < diameter < 1.0:
+            raise ConfigError("shaft_diameter", f"{diameter} m is not a plausible diameter")
+        rate = _float("rate", get("rate"))
+        if not 0.0 < rate <= 1000.0:
+            raise ConfigError("rate", f"{rate} Hz outside (0, 1000]")
+        timeout = _float("command_timeout", get("command_timeout"))
+        if not timeout > 0.0:
+            raise ConfigError("command_timeout", f"must be positive, got {timeout}")
+        moving_speed = _int("moving_speed", get("moving_speed"))
+        if not 0 <= moving_speed <= 1023:
+            raise ConfigError("moving_speed", f"{moving_speed} outside 0..1023 (0 = no limit)")
+        torque_limit = _int("torque_limit", get("torque_limit"))
+        if not 1 <= torque_limit <= 1023:
+            raise ConfigError("torque_limit", f"{torque_limit} outside 1..1023")
+        return_delay = _int("return_delay", get("return_delay"))
+        if not 0 <= return_delay <= 254:
+            raise ConfigError("return_delay", f"{return_delay} outside 0..254 (2 us units)")
+        return cls(
+            port=port, ids=ids, tendons=tendons, directions=directions,
+            zero_ticks=lists["zero_ticks"], min_ticks=lists["min_ticks"],
+            max_ticks=lists["max_ticks"], shaft_diameter=diameter, baud_rate=baud,
+            rate=rate, command_timeout=timeout, moving_speed=moving_speed,
+            torque_limit=torque_limit, return_delay=return_delay,
+        )
+
+    @property
+    def shaft_radius(self) -> float:
+        return self.shaft_diameter / 2.0
+
+    def goal_ticks(self, index: int, displacement: float) -> tuple[int, bool]:
+        """(clamped goal ticks, clamped?) for a tendon displacement S in metres."""
+        angle = displacement / self.shaft_radius
+        raw = self.zero_ticks[index] + self.directions[index] * p.rad_to_ticks(angle)
+        lo, hi = self.min_ticks[index], self.max_ticks[index]
+        ticks = round(raw)
+        if ticks < lo:
+            return lo, True
+        if ticks > hi:
+            return hi, True
+        return ticks, False
+
+    def angle_of(self, index: int, ticks: float) -> float:
+        """Motor angle (rad) from zero in the tendon's sign convention: S = angle * radius."""
+        return self.directions[index] * p.ticks_to_rad(ticks - self.zero_ticks[index])
+
+
+def _int(key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise ConfigError(key, f"must be an integer, got {value!r}")
+    return value
+
+
+def _float(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(key, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(key, f"must be finite, got {value!r}")
+    return float(value)
+
+
+def _int_list(key: str, value: Any) -> tuple[int, ...]:
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(key, f"must be a list of integers, got {value!r}")
+    return tuple(_int(key, v) for v in value)
+
+
+def _same_length(key: str, value: Sequence[Any], n: int) -> None:
+    if len(value) != n:
+        raise ConfigError(key, f"has {len(value)} entries, expected {n} (one per id)")
+
+
+def load_parameters(path: str | Path) -> dict[str, Any]:
+    """The ros__parameters mapping of a ROS parameter file (first node entry)."""
+    import yaml
+
+    with open(path, encoding="utf-8") as fh:
+        doc = yaml.safe_load(fh)
+    if not isinstance(doc, dict):
+        raise ConfigError("<file>", f"{path} is not a ROS parameter file")
+    for entry in doc.values():
+        if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
+            return dict(entry["ros__parameters"])
+    raise ConfigError("<file>", f"{path} has no ros__parameters section")
+
+
+def load_config(path: str | Path, **overrides: Any) -> DriverConfig:
+    values = load_parameters(path)
+    values.update(overrides)
+    return DriverConfig.from_mapping(values)
+
+
+class DriverState(enum.Enum):
+    IDLE = "idle"
+    RUNNING = "running"
+    RECONNECTING = "reconnecting"
+    STOPPED = "stopped"
+
+
+@dataclass
+class ServoStatus:
+    """What the driver knows about one servo."""
+
+    servo_id: int
+    tendon: str
+    index: int
+    model_number: int = 0
+    present_ticks: int | None = None
+    speed_raw: int = 0  # signed, CCW (increasing ticks) positive, 0.111 rpm units
+    load_raw: int = 0  # signed, CCW positive, about 0.1 % of max torque per unit
+    voltage_v: float = 0.0
+    temperature_c: float = 0.0
+    goal_ticks: int | None = None
+    clamped: bool = False
+    last_error: int = 0  # error byte of the latest status packet
+    alarm_bits: int = 0  # hardware alarms seen (latched)
+    faulted: bool = False
+    fresh: bool = False  # this cycle's feedback read succeeded
+    last_comm: int = 0
+    reads_ok: int = 0
+    rx_timeouts: int = 0
+    rx_corrupt: int = 0
+    rx_other: int = 0
+    command_errors: int = 0  # status packets with angle/range/checksum/instruction bits
+    clamp_events: int = 0
+
+
+@dataclass(frozen=True)
+class CycleReport:
+    state: DriverState
+    holding: bool
+    command_age: float | None
+    duration: float
+    cycle_index: int
+    message: str
+    servos: tuple[ServoStatus, ...] = field(default_factory=tuple)
+
+
+class TendonDriver:
+    """The driver core; ``bus_factory(port, baud_rate)`` makes the bus (DxlBus by default)."""
+
+    def __init__(
+        self,
+        config: DriverConfig,
+        bus_factory: Callable[[str, int], DxlBus] = DxlBus,
+        clock: Callable[[], float] = time.monotonic,
+        reconnect_initial: float = 0.1,
+        reconnect_max: float = 2.0,
+        log: Callable[[str], None] | None = None,
+    ) -> None:
+        self.config = config
+        self.bus = bus_factory(config.port, config.baud_rate)
+        self.clock = clock
+        self.reconnect_initial = reconnect_initial
+        self.reconnect_max = reconnect_max
+        self.log = log or (lambda _msg: None)
+        self.servos = [ServoStatus(i, t, k) for k, (i, t) in
+                       enumerate(zip(config.ids, config.tendons, strict=True))]
+        self.state = DriverState.IDLE
+        self.message = "not started"
+        self.holding = True
+        self._command: tuple[int, ...] | None = None
+        self._command_clamped: tuple[bool, ...] = ()
+        self._command_time = -math.inf
+        self._hold_goals: list[int | None] = [None] * len(self.servos)
+        self._backoff = reconnect_initial
+        self._next_attempt = 0.0
+        self._silent_cycles = 0
+        self.cycles = 0
+        self.sync_writes = 0
+        self.commands_accepted = 0
+        self.commands_rejected = 0
+        self.reconnects = 0
+        self.bus_losses = 0
+        self.shutdown_results: dict[int, str] = {}
+        self._configured = False  # a register was written: shutdown must torque off
+
+    # --- start-up --------------------------------------------------------------------
+    def start(self) -> None:
+        """Open the port and run the handshake; raises StartupError or BusLostError."""
+        self.bus.open()
+        failures = self._ping_all()
+        if failures:
+            self.bus.close()
+            raise StartupError("; ".join(failures))
+        self._configure()
+        self.state = DriverState.RUNNING
+        self.message = "running"
+        ids = ", ".join(f"{s.tendon}=id {s.servo_id}" for s in self.servos)
+        self.log(f"AX-12A bus on {self.config.port} ready ({ids})")
+        latency = usb_latency_timer_ms(self.config.port)
+        if latency is not None and latency > 2:
+            self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
+                     "each servo read waits for it (set it to 1 ms)")
+
+    def _ping_all(self) -> list[str]:
+        failures = []
+        for s in self.servos:
+            model, reply = self._attempt(lambda s=s: self.bus.ping(s.servo_id))
+            if not reply.ok:
+                failures.append(f"servo id {s.servo_id} ({s.tendon}) did not answer a ping on "
+                                f"{self.config.port}: {self.bus.comm_text(reply.comm)}")
+                continue
+            s.model_number = model
+            if model != p.AX12A_MODEL_NUMBER:
+                failures.append(f"servo id {s.servo_id} ({s.tendon}) reports model number "
+                                f"{model}, not an AX-12A ({p.AX12A_MODEL_NUMBER}); refusing "
+                                "to drive it")
+            self._note_error(s, reply.error)
+        return failures
+
+    def _configure(self) -> None:
+        """Status return, return delay, angle limits, torque limit, speed, goal, torque on."""
+        cfg = self.config
+        self._configured = True
+        for s in self.servos:
+            level, reply = self._read_value(s, p.ADDR_STATUS_RETURN_LEVEL, 1)
+            self._require(s, reply, "read Status Return Level")
+            if level != p.STATUS_RETURN_ALL:
+                # below level 2 this WRITE may or may not be answered (the new level may
+                # already apply): wait for a reply either way so that no late status packet
+                # is taken for the answer to the next READ, then verify
+                self.bus.write(s.servo_id, p.ADDR_STATUS_RETURN_LEVEL, p.STATUS_RETURN_ALL, 1)
+                self._verify(s, p.ADDR_STATUS_RETURN_LEVEL, 1, p.STATUS_RETURN_ALL,
+                             "Status Return Level")
+            k = s.index
+            self._ensure(s, p.ADDR_RETURN_DELAY, 1, cfg.return_delay, "Return Delay Time")
+            self._ensure(s, p.ADDR_CW_ANGLE_LIMIT, 2, cfg.min_ticks[k], "CW Angle Limit")
+            self._ensure(s, p.ADDR_CCW_ANGLE_LIMIT, 2, cfg.max_ticks[k], "CCW Angle Limit")
+            # An Alarm Shutdown zeroed the Torque Limit; rewriting it would re-arm the servo,
+            # so one in alarm stays as the alarm left it (and is never commanded).
+            if not s.faulted:
+                self._set(s, p.ADDR_TORQUE_LIMIT, 2, cfg.torque_limit, "Torque Limit")
+            self._set(s, p.ADDR_MOVING_SPEED, 2, cfg.moving_speed, "Moving Speed")
+            present, reply = self._read_value(s, p.ADDR_PRESENT_POSITION, 2)
+            self._require(s, reply, "read Present Position")
+            s.present_ticks = present
+            # goal = where it is, before torque comes on: no jump to a stale goal
+            hold = min(max(present, cfg.min_ticks[k]), cfg.max_ticks[k])
+            self._set(s, p.ADDR_GOAL_POSITION, 2, hold, "Goal Position")
+            s.goal_ticks = hold
+            self._hold_goals[k] = hold
+        for s in self.servos:
+            if not s.faulted:
+                self._set(s, p.ADDR_TORQUE_ENABLE, 1, 1, "Torque Enable")
+        for s in self.servos:
+            self._read_feedback(s)
+        self.holding = False  # next cycle decides hold vs command afresh
+        self._silent_cycles = 0
+
+    def _require(self, s: ServoStatus, reply: Reply, what: str) -> None:
+        if not reply.ok:
+            raise StartupError(f"servo id {s.servo_id} ({s.tendon}): {what} failed: "
+                               f"{self.bus.comm_text(reply.comm)}")
+        self._note_error(s, reply.error)
+
+    def _attempt(self, call: Callable[[], tuple[Any, Reply]]) -> tuple[Any, Reply]:
+        for _ in range(HANDSHAKE_ATTEMPTS):
+            value, reply = call()
+            if reply.ok:
+                break
+        return value, reply
+
+    def _read_value(self, s: ServoStatus, address: int, size: int) -> tuple[int, Reply]:
+        return self._attempt(lambda: self.bus.read_value(s.servo_id, address, size))
+
+    def _set(self, s: ServoStatus, address: int, size: int, value: int, name: str) -> None:
+        _, reply = self._attempt(lambda: (None, self.bus.write(s.servo_id, address, value,
+                                                               size)))
+        self._require(s, reply, f"write {name} ({address}) = {value}")
+        bad = reply.error & (p.ERR_RANGE | p.ERR_INSTRUCTION | p.ERR_CHECKSUM)
+        if bad:
+            raise StartupError(f"servo id {s.servo_id} ({s.tendon}): write {name} ({address})"
+                               f" = {value} refused: {', '.join(p.decode_error_bits(bad))}")
+        self._verify(s, address, size, value, name)
+
+    def _ensure(self, s: ServoStatus, address: int, size: int, value: int, name: str) -> None:
+        """EEPROM field: write only when it differs (each write wears the EEPROM)."""
+        current, reply = self._read_value(s, address, size)
+        self._require(s, reply, f"read {name} ({address})")
+        if current != value:
+            self._set(s, address, size, value, name)
+
+    def _verify(self, s: ServoStatus, address: int, size: int, value: int,
+                name: str = "") -> None:
+        got, reply = self._read_value(s, address, size)
+        self._require(s, reply, f"read back {name or address}")
+        if got != value:
+            raise StartupError(f"servo id {s.servo_id} ({s.tendon}): {name or address} reads "
+                               f"{got} after writing {value}")
+
+    # --- commands --------------------------------------------------------------------
+    def set_command(self, displacement: Sequence[float], names: Sequence[str] = (),
+                    now: float | None = None) -> None:
+        """Accept tendon displacements (m), matched by name (or by order if names is empty)."""
+        n = len(self.servos)
+        values = [float(v) for v in displacement]
+        if names:
+            if len(names) != len(values):
+                self.commands_rejected += 1
+                raise CommandError(f"{len(names)} names but {len(values)} displacements")
+            by_name = dict(zip(names, values, strict=True))
+            missing = [t for t in self.config.tendons if t not in by_name]
+            if missing:
+                self.commands_rejected += 1
+                raise CommandError(f"command lacks tendons {missing} (has {list(names)})")
+            ordered = [by_name[t] for t in self.config.tendons]
+        else:
+            if len(values) != n:
+                self.commands_rejected += 1
+                raise CommandError(f"{len(values)} displacements for {n} tendons and no names")
+            ordered = values
+        if not all(math.isfinite(v) for v in ordered):
+            self.commands_rejected += 1
+            raise CommandError(f"non-finite displacement in {ordered}")
+        goals = [self.config.goal_ticks(k, v) for k, v in enumerate(ordered)]
+        self._command = tuple(g for g, _ in goals)
+        self._command_clamped = tuple(c for _, c in goals)
+        self._command_time = self.clock() if now is None else now
+        self.commands_accepted += 1
+
+    def command_age(self, now: float) -> float | None:
+        return None if self._command is None else now - self._command_time
+
+    # --- the cycle -------------------------------------------------------------------
+    def cycle(self, now: float | None = None) -> CycleReport:
+        t0 = time.perf_counter()
+        now = self.clock() if now is None else now
+        self.cycles += 1
+        if self.state is DriverState.RECONNECTING:
+            self._try_reconnect(now)
+        elif self.state is DriverState.RUNNING:
+            try:
+                self._run_cycle(now)
+            except BusLostError as exc:
+                self._lost(f"serial I/O failed: {exc}", now)
+        return CycleReport(self.state, self.holding, self.command_age(now),
+                           time.perf_counter() - t0, self.cycles, self.message,
+                           tuple(replace(s) for s in self.servos))  # snapshots
+
+    def _run_cycle(self, now: float) -> None:
+        age = self.command_age(now)
+        fresh = age is not None and age <= self.config.command_timeout
+        if fresh:
+            assert self._command is not None
+            targets: list[int | None] = list(self._command)
+            clamped = list(self._command_clamped)
+            self.holding = False
+        else:
+            if not self.holding:
+                # stale or no command: freeze where the servos are now
+                for s in self.servos:
+                    if s.present_ticks is not None:
+                        k = s.index
+                        self._hold_goals[k] = min(max(s.present_ticks, self.config.min_ticks[k]),
+                                                  self.config.max_ticks[k])
+                    else:
+                        self._hold_goals[s.index] = s.goal_ticks
+                self.holding = True
+                if age is not None:
+                    self.log(f"command is {age:.3f} s old (timeout "
+                             f"{self.config.command_timeout} s): holding position")
+            targets = list(self._hold_goals)
+            clamped = [False] * len(self.servos)
+        goals: dict[int, int] = {}
+        for s in self.servos:
+            target = targets[s.index]
+            if s.faulted or target is None:
+                continue
+            goals[s.servo_id] = target
+            if clamped[s.index] and not s.clamped:
+                s.clamp_events += 1
+            s.clamped = clamped[s.index]
+        if goals:
+            self.bus.sync_write_goals(goals)
+            self.sync_writes += 1
+            for s in self.servos:
+                if s.servo_id in goals:
+                    s.goal_ticks = goals[s.servo_id]
+        answered = 0
+        for s in self.servos:
+            if self._read_feedback(s):
+                answered += 1
+        if answered == 0:
+            self._silent_cycles += 1
+            if self._silent_cycles >= SILENT_CYCLES_BEFORE_LOST:
+                self._lost(f"no servo answered for {self._silent_cycles} cycles", now)
+                return
+        else:
+            self._silent_cycles = 0
+        faulted = [s.tendon for s in self.servos if s.faulted]
+        self.message = ("holding position (no fresh command)" if self.holding else "running")
+        if faulted:
+            self.message += f"; not commanding {faulted} (servo alarm)"
+
+    def _read_feedback(self, s: ServoStatus) -> bool:
+        reply = self.bus.read(s.servo_id, p.FEEDBACK_ADDR, p.FEEDBACK_LEN)
+        s.last_comm = reply.comm
+        s.fresh = reply.ok
+        if not reply.ok:
+            if reply.comm == COMM_RX_TIMEOUT:
+                s.rx_timeouts += 1
+            elif reply.comm == COMM_RX_CORRUPT:
+                s.rx_corrupt += 1
+            else:
+                s.rx_other += 1
+            return False
+        d = reply.data
+        s.reads_ok += 1
+        s.present_ticks = p.word(d[0], d[1])
+        s.speed_raw = p.signed_direction_value(p.word(d[2], d[3]))
+        s.load_raw = p.signed_direction_value(p.word(d[4], d[5]))
+        s.voltage_v = d[6] / 10.0
+        s.temperature_c = float(d[7])
+        self._note_error(s, reply.error)
+        return True
+
+    def _note_error(self, s: ServoStatus, error: int) -> None:
+        s.last_error = error
+        alarms = error & p.HARDWARE_ALARM_BITS
+        if alarms:
+            if not s.faulted:
+                self.log(f"servo id {s.servo_id} ({s.tendon}) alarm "
+                         f"{p.decode_error_bits(alarms)}: no longer commanded")
+            s.alarm_bits |= alarms
+            s.faulted = True
+        if error & ~p.HARDWARE_ALARM_BITS:
+            s.command_errors += 1
+
+    # --- serial loss -----------------------------------------------------------------
+    def _lost(self, why: str, now: float) -> None:
+        self.bus.close()
+        self.bus_losses += 1
+        self.state = DriverState.RECONNECTING
+        self.message = f"reconnecting: {why}"
+        self._backoff = self.reconnect_initial
+        self._next_attempt = now + self._backoff
+        for s in self.servos:
+            s.fresh = False
+        self.log(f"bus lost ({why}); reopening with backoff")
+
+    def _try_reconnect(self, now: float) -> None:
+        if now < self._next_attempt:
+            return
+        try:
+            if not self.bus.is_open:
+                self.bus.open()
+            failures = self._ping_all()
+            if failures:
+                self.message = "reconnecting: " + "; ".join(failures)
+            else:
+                self._configure()
+                self.state = DriverState.RUNNING
+                self.reconnects += 1
+                self.message = "running (reconnected)"
+                self.log(f"bus {self.config.port} back; every id answered; resuming")
+                return
+        except (BusLostError, StartupError) as exc:
+            if isinstance(exc, BusLostError):
+                self.bus.close()
+            self.message = f"reconnecting: {exc}"
+        self._next_attempt = now + self._backoff
+        self._backoff = min(self._backoff * 2.0, self.reconnect_max)
+
+    # --- shutdown --------------------------------------------------------------------
+    def shutdown(self) -> dict[int, str]:
+        """Torque off on every servo (each attempted, one retry), then close the port."""
+        if self.state is DriverState.STOPPED:
+            return self.shutdown_results
+        results: dict[int, str] = {}
+        if not self._configured:
+            # refused before any write (e.g. wrong model): leave the devices alone
+            self.bus.close()
+            self.state = DriverState.STOPPED
+            self.shutdown_results = {s.servo_id: "never configured" for s in self.servos}
+            return self.shutdown_results
+        for s in self.servos:
+            results[s.servo_id] = self._torque_off(s.servo_id)
+        if any(r != "ok" for r in results.values()) and self.bus.is_open:
+            # last resort for servos that did not confirm: broadcast, no reply
+            with contextlib.suppress(BusLostError):
+                self.bus.write_no_reply(p.BROADCAST_ID, p.ADDR_TORQUE_ENABLE, 0, 1)
+        self.bus.close()
+        self.state = DriverState.STOPPED
+        self.message = "stopped (torque off)"
+        self.shutdown_results = results
+        self.log(f"torque off: {results}; port closed")
+        return results
+
+    def _torque_off(self, servo_id: int) -> str:
+        outcome = "not attempted"
+        for _attempt in range(HANDSHAKE_ATTEMPTS):
+            try:
+                if not self.bus.is_open:
+                    self.bus.open()
+                reply = self.bus.write(servo_id, p.ADDR_TORQUE_ENABLE, 0, 1)
+            except BusLostError as exc:
+                outcome = f"port failed: {exc}"
+                continue
+            if reply.ok:
+                return "ok"
+            outcome = self.bus.comm_text(reply.comm) or f"comm {reply.comm}"
+        return outcome
+
