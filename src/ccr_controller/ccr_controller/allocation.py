@@ -1,0 +1,56 @@
+"""Tension allocation for the underactuated chain: least squares of P B u = tau_p, then clipping.
+
+The law (eq. u_adapt) asks for a generalized force tau_p in the n-dimensional range of P, but
+only m = 3 tendon pairs act (tau = B u), so u is the least-squares solution of P B u = tau_p,
+clipped to the tension bound. Saturation events count transitions into the bound, per tendon
+(a tension that stays at the bound is one event; leaving and re-entering is another), summed over
+the tendons: the "Sat." column of Table III.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Allocation:
+    u_raw: np.ndarray  # least-squares tensions before clipping [N]
+    u: np.ndarray  # clipped tensions [N]
+    saturated: np.ndarray  # bool per tendon: |u_raw| >= bound
+
+
+class TensionAllocator:
+    """u = argmin |P B u - tau_p|, clipped to [-bound, bound], with a saturation-event counter."""
+
+    def __init__(self, n_tendons: int, bound: float = 20.0, rcond: float = 1e-10) -> None:
+        if not np.isfinite(bound) or bound <= 0.0:
+            raise ValueError(f"tension bound must be a positive finite number, got {bound}")
+        self.m = int(n_tendons)
+        self.bound = float(bound)
+        self.rcond = float(rcond)
+        self.reset()
+
+    def reset(self) -> None:
+        self.previous = np.zeros(self.m, dtype=bool)
+        self.events_per_tendon = np.zeros(self.m, dtype=int)
+
+    @property
+    def events(self) -> int:
+        return int(self.events_per_tendon.sum())
+
+    def solve(self, PB: np.ndarray, tau_p: np.ndarray) -> np.ndarray:
+        """Least-squares tensions (minimum norm if P B loses rank)."""
+        return np.linalg.lstsq(PB, tau_p, rcond=self.rcond)[0]
+
+    def clip(self, u_raw: np.ndarray, count: bool = True) -> Allocation:
+        u_raw = np.asarray(u_raw, dtype=float)
+        saturated = np.abs(u_raw) >= self.bound
+        if count:
+            self.events_per_tendon += saturated & ~self.previous
+            self.previous = saturated.copy()
+        return Allocation(u_raw, np.clip(u_raw, -self.bound, self.bound), saturated)
+
+    def allocate(self, PB: np.ndarray, tau_p: np.ndarray, count: bool = True) -> Allocation:
+        return self.clip(self.solve(PB, tau_p), count)

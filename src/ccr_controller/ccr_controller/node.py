@@ -1,0 +1,230 @@
+"""ccr_controller_node: the midpoint controller as a ROS 2 node (a thin shell over ControllerCore).
+
+Subscribes ccr_model.topics.MIDPOINT (geometry_msgs/PointStamped, best effort: it hears either
+kind of publisher) and, with state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable).
+Publishes TENDON_COMMAND (ccr_msgs/TendonCommand), CONTROLLER_STATE (ccr_msgs/ControllerState),
+REFERENCE (geometry_msgs/PointStamped) for every control update, stamped with the input's stamp,
+and DIAGNOSTICS. Parameters: config/controller.yaml (params.py says what each one means).
+
+Safety: a midpoint older than midpoint_timeout (wall clock, so it also works while sim time is
+stopped) or never received: the last command is held and republished at watchdog_rate, and
+/diagnostics says WARN. Non-finite input: refused and logged. Non-finite result: zero tension
+with the last finite displacements, ERROR on /diagnostics, until the ~/reset service
+(std_srvs/Trigger). No NaN is ever published in a command. ControllerState.lyapunov is NaN when
+the true inertia is unknown (true_inertia_scale: 0), as the message definition says.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped, Vector3
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from ccr_model import topics
+from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
+
+from .core import ControllerCore, InputError, Output
+from .params import ControllerParameters, ParameterError, validate
+
+NODE_NAME = "ccr_controller"
+
+
+def _stamp_seconds(stamp) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def _to_stamp(msg_stamp, t: float) -> None:
+    sec = int(np.floor(t))
+    msg_stamp.sec = sec
+    msg_stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
+
+
+class ControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
+        self.params: ControllerParameters = validate(given)
+        p = self.params
+        self.core = ControllerCore(p)
+        self.frame_id = p.frame_id
+        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
+                                reliability=ReliabilityPolicy.BEST_EFFORT)
+        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.COMMAND_DEPTH,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_cmd = self.create_publisher(TendonCommand, topics.TENDON_COMMAND, reliable)
+        self.pub_state = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, reliable)
+        self.pub_ref = self.create_publisher(PointStamped, topics.REFERENCE, reliable)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, reliable)
+        self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint, sensor_qos)
+        if p.state_source == "plant":
+            self.create_subscription(PlantState, topics.PLANT_STATE, self._on_plant_state,
+                                     reliable)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.started_wall = time.monotonic()
+        self.last_midpoint_wall: float | None = None
+        self.refused = 0
+        self.updates = 0
+        self.holding = False
+        self.fault_logged = False
+        self.create_timer(1.0 / p.watchdog_rate, self._watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"ccr_controller_node ready: mode={p.mode} state_source={p.state_source} "
+            f"scenario={p.scenario} frame={p.reference_frame} n={self.core.chain.n} "
+            f"tendons={self.core.names}")
+
+    # ------------------------------------------------------------------ inputs
+    def _time_of(self, header) -> float:
+        t = _stamp_seconds(header.stamp)
+        return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_midpoint(self, msg: PointStamped) -> None:
+        x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        try:
+            out = self.core.on_midpoint(self._time_of(msg.header), x)
+        except InputError as exc:
+            self._refuse(exc)
+            return
+        self.last_midpoint_wall = time.monotonic()
+        self._publish(out)
+
+    def _on_plant_state(self, msg: PlantState) -> None:
+        try:
+            out = self.core.on_plant_state(self._time_of(msg.header), np.array(msg.q),
+                                           np.array(msg.qdot), time.monotonic())
+        except InputError as exc:
+            self._refuse(exc)
+            return
+        self._publish(out)
+
+    def _refuse(self, exc: Exception) -> None:
+        self.refused += 1
+        self.get_logger().error(f"input refused: {exc}", throttle_duration_sec=1.0)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self.core.reset()
+        self.fault_logged = False
+        response.success = True
+        response.message = "controller reset: theta_hat nominal, model at rest, fault cleared"
+        self.get_logger().info(response.message)
+        return response
+
+    # ------------------------------------------------------------------ outputs
+    def _command_msg(self, t: float) -> TendonCommand:
+        c = self.core.last_command
+        msg = TendonCommand()
+        _to_stamp(msg.header.stamp, t)
+        msg.header.frame_id = self.frame_id
+        msg.names = list(self.core.names)
+        msg.tension = [float(v) for v in c.tension]
+        msg.displacement = [float(v) for v in c.displacement]
+        msg.saturated = [bool(v) for v in c.saturated]
+        return msg
+
+    def _publish(self, out: Output | None) -> None:
+        if out is None:
+            if self.core.fault is not None:
+                self._on_fault()
+            return
+        self.updates += 1
+        self.holding = False
+        self.pub_cmd.publish(self._command_msg(out.t))
+        s = out.step
+        st = ControllerState()
+        _to_stamp(st.header.stamp, out.t)
+        st.header.frame_id = self.frame_id
+        st.mode = self.params.mode
+        st.x = Point(x=float(s.x[0]), y=float(s.x[1]), z=float(s.x[2]))
+        st.x_desired = Point(x=float(s.x_d[0]), y=float(s.x_d[1]), z=float(s.x_d[2]))
+        st.error = Vector3(x=float(s.e[0]), y=float(s.e[1]), z=float(s.e[2]))
+        st.error_norm = float(np.linalg.norm(s.e))
+        st.s = [float(v) for v in s.s]
+        st.theta_hat = [float(v) for v in s.theta_hat]
+        st.tau = [float(v) for v in s.tau_p]
+        st.lyapunov = float(s.V)
+        st.saturation_events = int(s.saturation_events)
+        self.pub_state.publish(st)
+        ref = PointStamped()
+        ref.header = st.header
+        ref.point = st.x_desired
+        self.pub_ref.publish(ref)
+
+    def _on_fault(self) -> None:
+        if not self.fault_logged:
+            self.get_logger().error(f"controller fault, commanding zero tension and holding the "
+                                    f"displacements: {self.core.fault}")
+            self.fault_logged = True
+        self.pub_cmd.publish(self._command_msg(self.get_clock().now().nanoseconds * 1e-9))
+
+    def _watchdog(self) -> None:
+        now = time.monotonic()
+        self._publish(self.core.poll(now))
+        last = self.last_midpoint_wall
+        age = now - (last if last is not None else self.started_wall)
+        stale = age > self.params.midpoint_timeout
+        status = DiagnosticStatus(name=f"{NODE_NAME}: control", hardware_id="ccr")
+        if self.core.fault is not None:
+            self._on_fault()
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"fault, zero tension: {self.core.fault}"
+        elif stale:
+            if not self.holding:
+                what = "missing" if last is None else f"stale ({age:.2f} s)"
+                self.get_logger().warning(f"midpoint {what}: holding the last command")
+                self.holding = True
+            self.pub_cmd.publish(self._command_msg(self.get_clock().now().nanoseconds * 1e-9))
+            status.level = DiagnosticStatus.WARN
+            status.message = ("midpoint missing: holding the initial command" if last is None
+                              else f"midpoint stale for {age:.2f} s: holding the last command")
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "running"
+        status.values = [
+            KeyValue(key="mode", value=self.params.mode),
+            KeyValue(key="state_source", value=self.params.state_source),
+            KeyValue(key="midpoint_age_s", value="inf" if last is None else f"{age:.3f}"),
+            KeyValue(key="updates", value=str(self.updates)),
+            KeyValue(key="refused_inputs", value=str(self.refused)),
+            KeyValue(key="saturation_events", value=str(self.core.controller.saturation_events)),
+        ]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self.pub_diag.publish(arr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node: ControllerNode | None = None
+    try:
+        node = ControllerNode()
+    except ParameterError as exc:
+        print(f"ccr_controller_node: invalid parameters: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    except (OSError, ValueError) as exc:
+        print(f"ccr_controller_node: cannot start: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

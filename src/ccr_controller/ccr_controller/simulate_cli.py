@@ -1,0 +1,184 @@
+"""ccr-simulate: the paper's simulation study offline (plant and controller in one process).
+
+    ccr-simulate --scenario regulation --controller all --duration 20
+
+Prints rmse_mm, tv_e, tv_s, saturation_events, final_error_mm, steps, wall_s and
+real_time_factor per run; ``--controller all`` runs the three controllers with identical gains
+and prints a Table III-style comparison beside the paper's values. Units: RMSE, TV_e and the
+final error in mm of ||e||, TV_S in mm of ||S||.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ccr_model import config as model_config
+from ccr_model import statics
+from ccr_model.plant import INTEGRATORS
+
+from .gains import GAIN_SETS
+from .law import MODES
+from .metrics import PAPER_TABLE_III
+from .reference import REFERENCE_FRAMES, ReferenceConfigError, load_reference
+from .simulation import STATE_SOURCES, SimulationConfig, SimulationResult, simulate
+
+PRINTED = ("rmse_mm", "tv_e", "tv_s", "saturation_events", "final_error_mm", "steps", "wall_s",
+           "real_time_factor")
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ccr-simulate", description=__doc__.split("\n\n")[0])
+    p.add_argument("--system", type=Path, default=None,
+                   help="system YAML (default: ccr_model's config/ccr_two_arm.yaml)")
+    p.add_argument("--scenario", choices=("regulation", "tracking"), default="regulation")
+    p.add_argument("--controller", choices=(*MODES, "all"), default="adaptive")
+    p.add_argument("--duration", type=_positive, default=20.0, help="simulated time, s")
+    p.add_argument("--dt", type=_positive, default=None,
+                   help="plant step, s (default: the scenario's, 3.5e-4 / 4e-4)")
+    p.add_argument("--control-period", type=_positive, default=None,
+                   help="controller period, s (default: every plant step)")
+    p.add_argument("--gains", choices=tuple(GAIN_SETS), default=None,
+                   help="gain set: 'tuned' (default with --state-source plant), 'model' (default "
+                        "with --state-source model) or 'paper' (Table II read in SI)")
+    p.add_argument("--reference-frame", choices=REFERENCE_FRAMES, default="equilibrium",
+                   help="'equilibrium' (default): the scenario's motion relative to this model's "
+                        "rest midpoint; 'paper': the paper's absolute coordinates")
+    p.add_argument("--trajectory", type=Path, default=None,
+                   help="trajectory YAML replacing the scenario's reference (gains and dt stay "
+                        "the scenario's)")
+    p.add_argument("--state-source", choices=STATE_SOURCES, default="plant")
+    p.add_argument("--measurement-period", type=_positive, default=0.04,
+                   help="model state source: midpoint sampling period, s (25 Hz rig)")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="euler")
+    p.add_argument("--inertia-scale", type=_positive, default=0.7,
+                   help="true screw inertia / nominal (0.7 in the paper)")
+    p.add_argument("--tension-bound", type=_positive, default=20.0, help="N")
+    p.add_argument("--output", type=Path, default=None,
+                   help="write the time series (t, x, x_d, e, u, S, theta_hat, V) to this .npz; "
+                        "with --controller all, one file per controller (name_<controller>.npz)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    return p
+
+
+def _output_path(base: Path, mode: str, several: bool) -> Path:
+    if not several:
+        return base
+    stem = base.name[:-4] if base.name.endswith(".npz") else base.name
+    return base.with_name(f"{stem}_{mode}.npz")
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.1f}"
+    return str(value)
+
+
+def comparison_table(scenario: str, results: dict[str, SimulationResult]) -> str:
+    """Table III-style text: measured metrics beside the paper's simulation values."""
+    paper = PAPER_TABLE_III[scenario]
+    head = (f"{'controller':<10} {'RMSE[mm]':>9} {'TV_e':>9} {'TV_S':>8} {'Sat.':>6} "
+            f"{'final[mm]':>9} | {'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
+    lines = [head, "-" * len(head)]
+    for mode in ("adaptive", "baseline", "nominal"):
+        if mode not in results:
+            continue
+        m = results[mode].metrics
+        pr = paper[mode]
+        lines.append(f"{mode:<10} {m['rmse_mm']:9.3f} {m['tv_e']:9.2f} {m['tv_s']:8.3f} "
+                     f"{m['saturation_events']:6d} {m['final_error_mm']:9.3f} | {pr[0]:10.2f} "
+                     f"{pr[1]:8.2f} {pr[2]:8.2f} {pr[3]:6d}")
+        if results[mode].failure:
+            lines.append(f"{'':<10} stopped early: {results[mode].failure}")
+    lines.append("units: RMSE, TV_e and final error in mm of ||e||; TV_S in mm of ||S|| "
+                 "(paper units not stated)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        path = args.system if args.system is not None else model_config.default_system_path()
+        chain = model_config.load_system(path)
+        reference = load_reference(args.trajectory) if args.trajectory is not None else None
+    except (ValueError, OSError, ReferenceConfigError) as exc:
+        print(f"ccr-simulate: {exc}", file=sys.stderr)
+        return 2
+    try:
+        q0 = statics.solve_equilibrium(chain).q
+    except statics.EquilibriumError as exc:
+        print(f"ccr-simulate: no zero-tension equilibrium: {exc}", file=sys.stderr)
+        return 1
+    if args.gains is None:
+        args.gains = "model" if args.state_source == "model" else "tuned"
+    defaults = GAIN_SETS[args.gains][args.scenario]
+    gains = defaults.gains(chain.n, chain.n_theta)
+    modes = list(MODES) if args.controller == "all" else [args.controller]
+    results: dict[str, SimulationResult] = {}
+    for mode in modes:
+        cfg = SimulationConfig(
+            scenario=args.scenario, mode=mode, duration=args.duration,
+            dt=args.dt if args.dt is not None else defaults.dt,
+            control_period=args.control_period, gains=gains, inertia_scale=args.inertia_scale,
+            integrator=args.integrator, tension_bound=args.tension_bound,
+            state_source=args.state_source, measurement_period=args.measurement_period,
+            reference_frame=args.reference_frame)
+        res = simulate(chain, cfg, q0, reference=reference)
+        results[mode] = res
+        if args.output is not None:
+            res.save(str(_output_path(args.output, mode, len(modes) > 1)))
+    summaries = {mode: {k: r.summary()[k] for k in (*PRINTED, "failure")}
+                 for mode, r in results.items()}
+    if args.json:
+        payload = summaries if len(modes) > 1 else summaries[modes[0]]
+        print(json.dumps(_finite_or_none(payload), indent=2, default=_json_default))
+    else:
+        res0 = results[modes[0]]
+        print(f"scenario {args.scenario} ({args.reference_frame} frame), {args.duration:g} s, "
+              f"dt {res0.dt:g} s, gains '{args.gains}': Lambda diag "
+              f"{np.diag(gains.Lambda).tolist()}, K_s {gains.Ks[0, 0]:g} I, Gamma "
+              f"{gains.Gamma[0, 0]:g} I; state source {args.state_source}; true inertia "
+              f"{args.inertia_scale:g} x nominal")
+        for mode, summ in summaries.items():
+            print(f"[{mode}]")
+            for key in PRINTED:
+                print(f"  {key:<18} {_fmt(summ[key])}")
+            if summ["failure"]:
+                print(f"  stopped early: {summ['failure']}")
+        if len(modes) > 1:
+            print()
+            print(comparison_table(args.scenario, results))
+    return 1 if any(r.failure for r in results.values()) else 0
+
+
+def _finite_or_none(obj: object) -> object:
+    """NaN and inf are not JSON: write null instead."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, float | np.floating) and not math.isfinite(float(obj)):
+        return None
+    return obj
+
+
+def _json_default(obj: object) -> object:
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,259 @@
+"""Offline closed loop: the plant (true theta = 0.7 nominal) and a controller in one process.
+
+The paper's single loop (Section V): at every step the controller reads the plant's (q, qdot) and
+midpoint, the tensions act on the plant over the step, and the plant is integrated with explicit
+Euler. One kinematics evaluation per step serves both: the plant's terms at the true theta and
+the controller's at theta_hat come from the same StepTerms.
+
+State sources: ``plant`` (the controller reads the plant state; the tensions drive the plant) and
+``model`` (the paper's experimental scheme: a ModelPropagator integrates the nominal model over
+each measurement period with the measured midpoint, and the plant is driven by the tendon
+displacements through position-controlled tendons, see TendonServo).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.plant import INTEGRATORS
+
+from .gains import SCENARIO_DEFAULTS, Gains, default_gains
+from .law import ControllerFaultError, ProjectedController
+from .metrics import run_metrics
+from .model_source import ModelPropagator
+from .reference import Reference, scenario_reference
+from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
+
+STATE_SOURCES = ("plant", "model")
+
+
+@dataclass
+class TendonServo:
+    """Position-controlled tendon pair of the rig, for the displacement-driven plant.
+
+    The servo pulls the pair with a stiff, damped tendon between the commanded displacement and
+    the plant's own tendon displacement: u = clip(k (S_cmd - S) - c Sdot, +-bound). The chain
+    itself yields about 1e5 N/m at a tendon (16 N for 0.16 mm), so k = 1e7 N/m makes the servo a
+    practically rigid position control (20 N at 2 um of error); c = 3e4 N s/m keeps the explicit
+    Euler step stable with it. A softer tendon only reaches part of the commanded displacement.
+    """
+
+    stiffness: float = 1.0e7
+    damping: float = 3.0e4
+    bound: float = 20.0
+
+    def tension(self, S_cmd: np.ndarray, S: np.ndarray, S_rate: np.ndarray) -> np.ndarray:
+        return np.clip(self.stiffness * (S_cmd - S) - self.damping * S_rate,
+                       -self.bound, self.bound)
+
+
+@dataclass
+class SimulationConfig:
+    scenario: str = "regulation"
+    mode: str = "adaptive"
+    duration: float = 20.0
+    dt: float | None = None  # plant step; None: the scenario's
+    control_period: float | None = None  # None: every plant step
+    gains: Gains | None = None  # None: the scenario's defaults
+    inertia_scale: float = 0.7
+    integrator: str = "euler"
+    tension_bound: float = 20.0
+    baumgarte_time: float = 0.01
+    state_source: str = "plant"
+    reference_frame: str = "equilibrium"  # or "paper" (reference.scenario_reference)
+    measurement_period: float = 0.04  # model source: the rig's 25 Hz
+    servo: TendonServo = field(default_factory=TendonServo)
+    #: apply tau_p itself as the generalized force (no allocation, no clipping): the
+    #: fully actuated "exact model" case of the stability proof, for tests
+    ideal_actuation: bool = False
+    record_every: int = 1
+
+
+@dataclass
+class SimulationResult:
+    config: SimulationConfig
+    t: np.ndarray
+    x: np.ndarray
+    x_d: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+    S: np.ndarray
+    theta_hat: np.ndarray
+    V: np.ndarray
+    metrics: dict[str, float]
+    steps: int
+    wall_s: float
+    failure: str | None = None  # why the run stopped early (non-finite state, rank loss)
+
+    @property
+    def real_time_factor(self) -> float:
+        simulated = self.steps * self.dt
+        return simulated / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def dt(self) -> float:
+        return float(self.config.dt)  # resolved by simulate()
+
+    def summary(self) -> dict[str, float | int | str | None]:
+        out: dict[str, float | int | str | None] = dict(self.metrics)
+        out.update(steps=self.steps, wall_s=self.wall_s, real_time_factor=self.real_time_factor)
+        out["failure"] = self.failure
+        return out
+
+    def save(self, path: str) -> None:
+        np.savez(path, t=self.t, x=self.x, x_d=self.x_d, e=self.e, u=self.u, S=self.S,
+                 saturated=self.saturated, theta_hat=self.theta_hat, V=self.V)
+
+
+def _resolve(chain: ClosedChain, cfg: SimulationConfig) -> SimulationConfig:
+    if cfg.state_source not in STATE_SOURCES:
+        raise ValueError(f"unknown state source '{cfg.state_source}', expected {STATE_SOURCES}")
+    if cfg.integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator '{cfg.integrator}', expected {INTEGRATORS}")
+    if cfg.scenario not in SCENARIO_DEFAULTS:
+        raise ValueError(f"unknown scenario '{cfg.scenario}', expected {tuple(SCENARIO_DEFAULTS)}")
+    defaults = default_gains(cfg.scenario, cfg.state_source)
+    dt = defaults.dt if cfg.dt is None else float(cfg.dt)
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    gains = cfg.gains if cfg.gains is not None else defaults.gains(chain.n, chain.n_theta)
+    return SimulationConfig(**{**cfg.__dict__, "dt": dt, "gains": gains})
+
+
+def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
+             reference: Reference | None = None, theta_true: np.ndarray | None = None
+             ) -> SimulationResult:
+    """Run one closed loop from (q0, 0) for cfg.duration seconds.
+
+    q0 is the start state (the zero-tension equilibrium; computed once by the caller, it takes
+    seconds). theta_true defaults to cfg.inertia_scale x nominal.
+    """
+    cfg = _resolve(chain, cfg)
+    dt = float(cfg.dt)
+    terms0 = StepTerms.at(chain, q0, np.zeros(chain.n))
+    ref = reference if reference is not None else scenario_reference(
+        cfg.scenario, cfg.reference_frame, terms0.task[0])
+    theta_p = (cfg.inertia_scale * chain.theta_nominal if theta_true is None
+               else np.asarray(theta_true, dtype=float))
+    S_ref = terms0.tendons[0].copy()
+    assert cfg.gains is not None
+    ctrl = ProjectedController(chain, cfg.gains, cfg.mode, cfg.tension_bound, theta_true=theta_p,
+                               displacement_reference=S_ref)
+    linear = tendon_force_is_linear(chain)
+    n_steps = int(round(cfg.duration / dt))
+    every = 1 if cfg.control_period is None else max(1, int(round(cfg.control_period / dt)))
+    model: ModelPropagator | None = None
+    m_every = 1
+    if cfg.state_source == "model":
+        model = ModelPropagator(chain, ctrl, q0, dt=dt, baumgarte_time=cfg.baumgarte_time)
+        m_every = max(1, int(round(cfg.measurement_period / dt)))
+    rec = max(1, int(cfg.record_every))
+    n_rec = n_steps // rec + 1
+    m, p = len(chain.actuated), chain.n_theta
+    out = {k: np.full((n_rec, d), np.nan) for k, d in
+           (("x", 3), ("x_d", 3), ("e", 3), ("u", m), ("S", m), ("theta_hat", p), ("V", 1))}
+    out["t"] = np.full(n_rec, np.nan)
+    sat = np.zeros((n_rec, m), dtype=bool)
+    q, qd = np.array(q0, dtype=float), np.zeros(chain.n)
+    u = np.zeros(m)
+    force = np.zeros(chain.n)
+    S_cmd = np.zeros(m)
+    step_info = None
+    failure: str | None = None
+    terms = terms0
+    k_done = 0
+    r = 0
+    _warm_up(chain, terms0, theta_p)
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n_steps + 1):
+            t = k * dt
+            if k > 0:
+                terms = StepTerms.at(chain, q, qd)
+            x = terms.task[0]
+            if model is None:
+                if k % every == 0:
+                    step_info = ctrl.update(t, terms, ref(t), x=x)
+                    u = step_info.u
+                    force = (step_info.tau_p if cfg.ideal_actuation
+                             else terms.tendon_force(u, linear))
+                S_now = terms.tendons[0] - S_ref
+            else:
+                if k % m_every == 0:
+                    step_info = model.advance(t, t + m_every * dt, x, ref)
+                    S_cmd = model.displacement
+                S_abs, dS = terms.tendons
+                S_now = S_abs - S_ref
+                u_plant = cfg.servo.tension(S_cmd, S_now, dS @ qd)
+                force = terms.tendon_force(u_plant, linear)
+                u = step_info.u
+            if k % rec == 0 and r < n_rec:
+                out["t"][r] = t
+                out["x"][r] = x
+                xd = ref(t).x
+                out["x_d"][r] = xd
+                out["e"][r] = xd - x
+                out["u"][r] = u
+                sat[r] = step_info.saturated
+                out["S"][r] = S_now
+                out["theta_hat"][r] = step_info.theta_hat
+                out["V"][r] = step_info.V
+                r += 1
+            k_done = k
+            if k == n_steps:
+                break
+            qdd = constrained_accelerations(terms, theta_p, force, cfg.baumgarte_time)
+            if cfg.integrator == "euler":
+                q, qd = q + dt * qd, qd + dt * qdd
+            elif cfg.integrator == "semi_implicit":
+                qd = qd + dt * qdd
+                q = q + dt * qd
+            else:
+                q, qd = _rk4(chain, terms, theta_p, force, cfg.baumgarte_time, dt, qdd)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+                failure = f"plant state became non-finite at t = {t + dt:.6f} s"
+                break
+    except (ControllerFaultError, ConstraintRankError, np.linalg.LinAlgError) as exc:
+        failure = f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - wall0
+    data = {k: v[:r] for k, v in out.items()}
+    sat = sat[:r]
+    metrics = run_metrics(data["e"], data["S"], sat)
+    metrics["saturation_events"] = ctrl.saturation_events
+    return SimulationResult(config=cfg, t=data["t"], x=data["x"], x_d=data["x_d"], e=data["e"],
+                            u=data["u"], saturated=sat, S=data["S"], theta_hat=data["theta_hat"],
+                            V=data["V"][:, 0], metrics=metrics, steps=k_done, wall_s=wall,
+                            failure=failure)
+
+
+def _warm_up(chain: ClosedChain, terms: StepTerms, theta: np.ndarray) -> None:
+    """Evaluate every term once so that lazy compilation stays out of the timed loop."""
+    n = chain.n
+    t = StepTerms(chain, terms.kin)
+    _ = (t.P, t.task, t.tendons)
+    chain.regressor(t.kin, np.zeros(n), np.zeros(n))
+    constrained_accelerations(t, theta, np.zeros(n), 0.01)
+    chain.tendon_force(t.kin, np.zeros(len(chain.actuated)))
+
+
+def _rk4(chain: ClosedChain, terms: StepTerms, theta: np.ndarray, force: np.ndarray,
+         T: float, dt: float, a1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Classical RK4 with the generalized force held over the step (first stage shared)."""
+    q, qd = terms.q, terms.qd
+
+    def acc(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
+        return constrained_accelerations(StepTerms.at(chain, qq, vv), theta, force, T)
+
+    q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
+    a2 = acc(q2, v2)
+    q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
+    a3 = acc(q3, v3)
+    q4, v4 = q + dt * v3, qd + dt * a3
+    a4 = acc(q4, v4)
+    return (q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4),
+            qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))

@@ -1,0 +1,27 @@
+# ccr_controller_node parameters (ccr_controller/params.py validates them; unknown names are
+# refused). SI units. A gain not given here takes the default of the scenario and state source
+# (ccr_controller/gains.py: the same for the three modes; its docstring has the gain study).
+# The gains below are the `model` source's regulation defaults (0.03 x the paper's Lambda);
+# for state_source: plant use Lambda [9.0e+5, 4.5e+4, 2.25e+5] (or delete the gains block).
+ccr_controller:
+  ros__parameters:
+    mode: adaptive               # adaptive | nominal | baseline (identical gains)
+    state_source: model          # model: the rig's scheme (own model, displacements) | plant: sim ground truth
+    scenario: regulation         # regulation | tracking (Section V) | trajectory (trajectory_file)
+    trajectory_file: ""          # trajectory YAML (ccr_controller/reference.py) for scenario: trajectory
+    reference_frame: equilibrium # equilibrium: the scenario's motion from this model's rest midpoint | paper: absolute
+    system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
+    gains:
+      lambda: [9.0e+5, 4.5e+4, 2.25e+5]  # Lambda: 1 (x I3), 3 (diagonal) or 9 (row-major) entries, 1/s
+      ks: [1.0e-3]                     # K_s: 1 (x I_n), n or n*n entries
+      gamma: [1.0e-4]                  # Gamma: 1 (x I_p), p or p*p entries
+    tension_bound: 20.0          # N, per tendon pair
+    model_dt: 3.5e-4             # s, model substep (state_source: model)
+    measurement_period: 0.04     # s, midpoint period the model integrates per sample (25 Hz rig)
+    max_period: 0.2              # s, a longer gap restarts the model clock instead of integrating it
+    midpoint_timeout: 0.25       # s (wall clock) without a midpoint: hold the last command, WARN
+    watchdog_rate: 10.0          # Hz: diagnostics, held commands while stale
+    sync_midpoint: true          # plant source: pair each plant state with the midpoint of its stamp
+    sync_timeout: 0.05           # s (wall clock) to wait for that midpoint
+    true_inertia_scale: 0.0      # > 0 (simulation): V computed with theta = scale x nominal
+    frame_id: world
