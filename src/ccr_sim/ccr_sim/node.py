@@ -1,0 +1,539 @@
+"""``ccr_sim_node``: the simulated rig as a ROS 2 node (thin shell around simulation.py).
+
+Publishes /clock (rosgraph_msgs/Clock, the graph's sim time), /ccr/plant_state (ground
+truth), /ccr/vicon/markers (simulated Vicon frames) and, with ``publish_midpoint``, the true
+midpoint on /ccr/midpoint (perfect sensing); /diagnostics once per ``diagnostics_period`` of
+wall time and at once when a command is rejected. Subscribes /ccr/tendon_command.
+Services: ``~/reset`` (std_srvs/Trigger: back to the zero-tension equilibrium at rest, sim time
+goes on) and ``~/pause`` (std_srvs/SetBool: true pauses, false resumes).
+
+Threads: the executor (main thread) runs the callbacks; one simulation thread steps the plant
+and publishes. Realtime: a command is validated in its callback and handed over through a
+mailbox; the simulation thread applies the newest one at its next output event (within ~1 ms
+of sim time with the default clock_rate), so commands never wait for the simulation lock.
+Lockstep: the callback takes the lock and wakes the waiting simulation thread. Services take the
+lock, which the simulation thread holds for at most ``max_chunk`` sim seconds at a time. The GIL
+switch interval is lowered to 1 ms so a busy simulation thread cannot delay callbacks by 5 ms.
+The simulator's own clock is wall time; it never follows /clock (it is /clock).
+Run: ``ccr_sim_node --ros-args --params-file src/ccr_sim/config/sim.yaml [-p key:=value]``.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import traceback
+from collections import deque
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_srvs.srv import SetBool, Trigger
+
+from ccr_model import topics
+from ccr_model.config import SystemConfigError
+from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
+
+from .actuation import MODES, CommandError, parse_command
+from .markers import MarkerConfigError
+from .simulation import (
+    DEFAULTS,
+    NODE_NAME,
+    LockstepGate,
+    Pacer,
+    ParameterError,
+    PlantSnapshot,
+    RtfMeter,
+    SimParams,
+    Simulation,
+)
+
+WORLD_FRAME = "world"
+VICON_FRAME = "vicon"
+RESET_SERVICE = "~/reset"
+PAUSE_SERVICE = "~/pause"
+_DIAG_MIN_INTERVAL = 0.1  # s between rejection-triggered diagnostics
+#: parameters that may change while running (the rest need a restart)
+_DYNAMIC = {"actuation_mode"}
+#: parameters every rclpy node has; not ours to validate
+_ROS_OWN = {"use_sim_time", "start_type_description_service"}
+
+
+def stamp_of(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ns_of(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, list | tuple) or type(value).__name__ == "array":
+        return list(value)
+    return value
+
+
+def _kv(key: str, value: object) -> KeyValue:
+    return KeyValue(key=key, value=str(value))
+
+
+def _fmt(value: float | None) -> str:
+    return "none" if value is None else f"{value:.4f}"
+
+
+def plant_state_msg(snap: PlantSnapshot) -> PlantState:
+    msg = PlantState()
+    msg.header.stamp = stamp_of(snap.stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.q = snap.q.tolist()
+    msg.qdot = snap.qd.tolist()
+    x, y, z = snap.midpoint.tolist()
+    msg.midpoint = Point(x=x, y=y, z=z)
+    msg.constraint_error = snap.constraint_error
+    msg.kinetic_energy = float(snap.kinetic_energy)
+    msg.potential_energy = float(snap.potential_energy)
+    msg.tension = snap.tension.tolist()
+    return msg
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        any_type = ParameterDescriptor(dynamic_typing=True)
+        for name, default in DEFAULTS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, any_type)
+        values: dict[str, Any] = {}
+        for name, param in self.get_parameters_by_prefix("").items():
+            if (name in _ROS_OWN or name.startswith("qos_overrides.")
+                    or param.type_ == Parameter.Type.NOT_SET):
+                continue
+            values[name] = _plain(param.value)
+        bodies = values.get("marker_bodies", DEFAULTS["marker_bodies"])
+        for key in SimParams.template_keys(bodies if isinstance(bodies, list) else []):
+            if key not in values and not self.has_parameter(key):
+                self.declare_parameter(key, None, any_type)
+        self.params = SimParams.from_mapping(values)
+        p = self.params
+        self.get_logger().info(f"solving the zero-tension equilibrium of {p.system_path} "
+                               f"(inertia scale {p.inertia_scale})")
+        self.sim = Simulation(p)
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._paused = False
+        self._lockstep = p.timing_mode == "lockstep"
+        self._gate = LockstepGate()
+        self._pacer = Pacer(self.sim.dt, p.real_time_factor, p.overrun_tolerance, p.max_lag)
+        self._meter = RtfMeter()
+        self._boundary: list[tuple[Any, Any]] = []  # lockstep: messages of the last boundary
+        self._boundary_wall = 0.0
+        self.accepted = 0
+        self.rejected = 0
+        self.ignored = 0
+        self.param_rejections = 0
+        self.resends = 0
+        self.periods = 0
+        self.last_rejection = ""
+        self._logged_reason = ""
+        self._logged_at = 0.0
+        self._mailbox: deque[tuple[str, Any]] = deque()
+        self._diag_due = False
+        self._diverged_logged = False
+        self._last_diag = 0.0
+
+        reliable = ReliabilityPolicy.RELIABLE
+        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK,
+                                                QoSProfile(depth=10, reliability=reliable))
+        self._state_pub = self.create_publisher(
+            PlantState, topics.PLANT_STATE, QoSProfile(depth=topics.COMMAND_DEPTH,
+                                                       reliability=reliable))
+        self._marker_pub = self.create_publisher(
+            MarkerArray, topics.MARKERS, QoSProfile(depth=topics.SENSOR_DEPTH,
+                                                    reliability=reliable))
+        self._mid_pub = None
+        if p.publish_midpoint:
+            self._mid_pub = self.create_publisher(
+                PointStamped, topics.MIDPOINT, QoSProfile(depth=topics.SENSOR_DEPTH,
+                                                          reliability=reliable))
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
+                                 QoSProfile(depth=topics.COMMAND_DEPTH, reliability=reliable))
+        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        self.create_service(SetBool, PAUSE_SERVICE, self._on_pause)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(p.diagnostics_period, self._on_diag_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        mid0 = self.sim.midpoint().round(5)  # before the simulation thread owns the state
+        loop = self._lockstep_loop if self._lockstep else self._realtime_loop
+        self._thread = threading.Thread(target=self._run_guarded, args=(loop,),
+                                        name="ccr_sim", daemon=True)
+        self._thread.start()
+        p = self.params
+        self.get_logger().info(
+            f"ready: timing_mode={p.timing_mode} actuation_mode={self.sim.actuator.mode} "
+            f"dt={self.sim.dt:g} s control_period={p.control_period:g} s "
+            f"plant_state_rate={p.plant_state_rate:g} Hz marker_rate={p.marker_rate:g} Hz "
+            f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}")
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def _run_guarded(self, loop) -> None:
+        try:
+            loop()
+        except Exception:  # noqa: BLE001 - a dying sim thread must not leave a silent node
+            if self._stop.is_set() or not rclpy.ok():
+                return
+            self.get_logger().fatal("simulation thread failed:\n" + traceback.format_exc())
+            rclpy.try_shutdown()
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_due(self, due: frozenset[str]) -> list[tuple[Any, Any]]:
+        """Publish the outputs due at the current step; returns what was sent."""
+        if not due:
+            return []
+        sim = self.sim
+        stamp = stamp_of(sim.t_ns)
+        sent: list[tuple[Any, Any]] = []
+        clock = ClockMsg()
+        clock.clock = stamp
+        sent.append((self._clock_pub, clock))
+        if "plant_state" in due or "boundary" in due:
+            sent.append((self._state_pub, plant_state_msg(sim.snapshot())))
+        if self._mid_pub is not None and ("midpoint" in due or "boundary" in due):
+            mid = PointStamped()
+            mid.header.stamp = stamp
+            mid.header.frame_id = WORLD_FRAME
+            x, y, z = sim.midpoint().tolist()
+            mid.point = Point(x=x, y=y, z=z)
+            sent.append((self._mid_pub, mid))
+        if "markers" in due:
+            frame = sim.marker_frame()
+            msg = MarkerArray()
+            msg.header.stamp = stamp
+            msg.header.frame_id = VICON_FRAME
+            msg.names = list(frame.names)
+            msg.positions = [Point(x=a, y=b, z=c) for a, b, c in frame.positions.tolist()]
+            msg.occluded = frame.occluded.tolist()
+            msg.frame_number = frame.frame_number
+            sent.append((self._marker_pub, msg))
+        for pub, msg in sent:
+            pub.publish(msg)
+        return sent
+
+    def _check_diverged(self) -> None:
+        if self.sim.diverged and not self._diverged_logged:
+            self._diverged_logged = True
+            self.get_logger().error(f"{self.sim.diverged}; simulation halted, call "
+                                    f"{self.get_fully_qualified_name()}/reset")
+
+    # ------------------------------------------------------------------ loops
+    def _lockstep_loop(self) -> None:
+        sim = self.sim
+        steps = self.params.period_steps
+        resend = self.params.lockstep_resend_period
+        with self._cond:
+            self._meter.start(time.monotonic(), sim.t)
+            self._open_boundary(self._publish_due(sim.pop_due()))
+        while not self._stop.is_set():
+            with self._cond:
+                if not self._ready():
+                    self._cond.wait(timeout=0.05)
+                if self._stop.is_set():
+                    return
+                if not self._ready():
+                    now = time.monotonic()
+                    if (not self._paused and not sim.diverged
+                            and now - self._boundary_wall > resend):
+                        for pub, msg in self._boundary:
+                            pub.publish(msg)
+                        self._boundary_wall = now
+                        self.resends += 1
+                    continue
+                target = (sim.k // steps + 1) * steps  # the next boundary on the grid
+                while sim.k < target and not sim.diverged:
+                    sim.advance(target - sim.k)
+                    due = sim.pop_due()
+                    sent = self._publish_due(due)
+                    if "boundary" in due:
+                        self.periods += 1
+                        self._open_boundary(sent)
+                self._check_diverged()
+
+    def _ready(self) -> bool:
+        return self._gate.matched and not self._paused and not self.sim.diverged
+
+    def _open_boundary(self, sent: list[tuple[Any, Any]]) -> None:
+        self._boundary = sent
+        self._boundary_wall = time.monotonic()
+        self._gate.open(self.sim.t_ns)
+
+    def _realtime_loop(self) -> None:
+        sim = self.sim
+        pacer = self._pacer
+        chunk = max(1, round(self.params.max_chunk / sim.dt))
+        with self._cond:
+            self._publish_due(sim.pop_due())
+        running = False
+        while not self._stop.is_set():
+            if self._paused or sim.diverged:
+                with self._cond:
+                    if running:
+                        self._meter.stop(time.monotonic(), sim.t)
+                        running = False
+                    self._cond.wait(timeout=0.05)
+                continue
+            now = time.monotonic()
+            if not running:
+                with self._cond:
+                    pacer.anchor(now, sim.k)
+                    self._meter.start(now, sim.t)
+                running = True
+            target = pacer.target(now)
+            if target <= sim.k:
+                time.sleep(min(0.002, max(0.0, pacer.wall_of(sim.k + 1) - now)))
+                continue
+            with self._cond:
+                end = sim.k + min(target - sim.k, chunk)
+                while sim.k < end and not sim.diverged and not self._paused:
+                    if self._mailbox:
+                        self._apply_mailbox()
+                    sim.advance(end - sim.k)
+                    self._publish_due(sim.pop_due())
+                pacer.account(time.monotonic(), sim.k)
+                self._check_diverged()
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_command(self, msg: TendonCommand) -> None:
+        if not self._lockstep:
+            # realtime: validate here, hand over without the simulation lock (a busy simulation
+            # thread would otherwise delay commands by whole chunks); the loop applies the
+            # newest one at its next output event, at most ~1 ms of sim time later
+            mode = self.sim.actuator.mode
+            values = self._parse(msg, mode)
+            if values is not None:
+                self._mailbox.append((mode, values))
+        else:
+            self._lockstep_command(msg)
+        if self._diag_due:  # a rejection: say so at once (outside the lock)
+            self._diag_due = False
+            self._publish_diagnostics()
+
+    def _lockstep_command(self, msg: TendonCommand) -> None:
+        with self._cond:
+            verdict = self._gate.offer(ns_of(msg.header.stamp))
+            if verdict != "match":
+                self.ignored += 1
+                if verdict == "future":
+                    self.get_logger().warning(
+                        "lockstep: ignoring a tendon command stamped after the current "
+                        "period start (stamp commands with the state's stamp)",
+                        throttle_duration_sec=1.0)
+                return
+            values = self._parse(msg, self.sim.actuator.mode)
+            if values is not None:
+                self.sim.actuator.hold(values)
+            self._gate.accept()
+            self._cond.notify_all()
+
+    def _parse(self, msg: TendonCommand, mode: str):
+        """The command's values for ``mode``, or None (rejected: logged, counted, diagnosed)."""
+        try:
+            values = parse_command(mode, self.sim.actuator.names, list(msg.names),
+                                   list(msg.tension), list(msg.displacement))
+        except CommandError as exc:
+            self.rejected += 1
+            self.last_rejection = str(exc)
+            now = time.monotonic()
+            # every new reason is logged; a repeated one at most once a second
+            if self.last_rejection != self._logged_reason or now - self._logged_at > 1.0:
+                self._logged_reason, self._logged_at = self.last_rejection, now
+                self.get_logger().error(f"rejected tendon command: {exc}; keeping the "
+                                        "last valid command")
+            if now - self._last_diag > _DIAG_MIN_INTERVAL:
+                self._diag_due = True
+            return None
+        self.accepted += 1
+        return values
+
+    def _apply_mailbox(self) -> None:
+        """Realtime: hold the newest command handed over by the executor (sim thread, locked)."""
+        newest = None
+        while self._mailbox:
+            newest = self._mailbox.popleft()
+        if newest is not None:
+            mode, values = newest
+            if mode == self.sim.actuator.mode:
+                self.sim.actuator.hold(values)
+            else:  # parsed for the mode before a switch: its numbers mean something else
+                self.ignored += 1
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        with self._cond:
+            self.sim.reset()
+            self._diverged_logged = False
+            if self._lockstep:
+                # Re-send the period start with the reset state, same stamp. The gate is left
+                # as it is: a command already matched for this stamp stays matched (and the
+                # period runs from the reset state with zero tension), otherwise the
+                # controller's answer to either message matches. No controller can stall.
+                self._boundary = self._publish_due(frozenset({"boundary"}))
+                self._boundary_wall = time.monotonic()
+            self._cond.notify_all()
+            t = self.sim.t
+        response.success = True
+        response.message = f"reset to the zero-tension equilibrium at t = {t:.6f} s"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response
+                  ) -> SetBool.Response:
+        with self._cond:
+            self._paused = bool(request.data)
+            if self._lockstep:
+                now = time.monotonic()
+                if self._paused:
+                    self._meter.stop(now, self.sim.t)
+                else:
+                    self._meter.start(now, self.sim.t)
+            self._cond.notify_all()
+            t = self.sim.t
+        response.success = True
+        response.message = f"{'paused' if request.data else 'running'} at t = {t:.6f} s"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for prm in params:
+            if prm.name == "use_sim_time":
+                if prm.value:
+                    return self._refuse_parameter("use_sim_time: the simulator is the clock")
+                continue
+            if prm.name in _ROS_OWN or prm.name.startswith("qos_overrides."):
+                continue
+            if prm.name not in _DYNAMIC:
+                return self._refuse_parameter(f"{prm.name}: read-only while running "
+                                              "(restart the node to change it)")
+            if prm.value not in MODES:
+                return self._refuse_parameter(f"actuation_mode: unknown mode {prm.value!r}, "
+                                              f"expected one of {list(MODES)}")
+        for prm in params:
+            if prm.name == "actuation_mode":
+                with self._cond:
+                    self.sim.set_actuation_mode(prm.value)
+                self.get_logger().info(f"actuation mode now {prm.value}")
+        return SetParametersResult(successful=True)
+
+    def _refuse_parameter(self, reason: str) -> SetParametersResult:
+        self.param_rejections += 1
+        self.last_rejection = reason
+        self.get_logger().error(f"refused parameter change: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    # ------------------------------------------------------------------ diagnostics
+    def _on_diag_timer(self) -> None:
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        self._last_diag = now
+        with self._cond:
+            sim = self.sim
+            p = self.params
+            rtf = self._meter.window(now, sim.t)
+            rtf_total = self._meter.total(now, sim.t)
+            st = DiagnosticStatus()
+            st.name = f"{NODE_NAME}: simulation"
+            st.hardware_id = "simulated rig"
+            late = (not self._lockstep and not self._paused and rtf is not None
+                    and rtf < 0.95 * p.real_time_factor)
+            if sim.diverged:
+                st.level, st.message = DiagnosticStatus.ERROR, sim.diverged
+            elif self.rejected or self.param_rejections:
+                st.level = DiagnosticStatus.WARN
+                st.message = f"rejected commands: {self.rejected}; last: {self.last_rejection}"
+            elif late:
+                st.level = DiagnosticStatus.WARN
+                st.message = f"behind real time (RTF {rtf:.3f})"
+            else:
+                st.level = DiagnosticStatus.OK
+                st.message = "paused" if self._paused else "running"
+            st.values = [
+                _kv("timing_mode", p.timing_mode),
+                _kv("actuation_mode", sim.actuator.mode),
+                _kv("paused", self._paused),
+                _kv("sim_time", f"{sim.t:.6f}"),
+                _kv("steps", sim.k),
+                _kv("real_time_factor", _fmt(rtf)),
+                _kv("real_time_factor_total", _fmt(rtf_total)),
+                _kv("overruns", self._pacer.overruns),
+                _kv("slips", self._pacer.slips),
+                _kv("lag_ms", f"{1e3 * self._pacer.lag:.3f}"),
+                _kv("max_lag_ms", f"{1e3 * self._pacer.max_lag_seen:.3f}"),
+                _kv("commands_accepted", self.accepted),
+                _kv("commands_rejected", self.rejected),
+                _kv("commands_ignored", self.ignored),
+                _kv("parameter_rejections", self.param_rejections),
+                _kv("last_rejection", self.last_rejection or "none"),
+                _kv("lockstep_periods", self.periods),
+                _kv("lockstep_waiting", self._lockstep and not self._gate.matched),
+                _kv("lockstep_resends", self.resends),
+                _kv("tension", sim.actuator.tensions(sim.q, sim.qd).round(6).tolist()),
+                _kv("diverged", sim.diverged or "no"),
+            ]
+            arr = DiagnosticArray()
+            arr.header.stamp = stamp_of(sim.t_ns)
+            arr.status = [st]
+        self._diag_pub.publish(arr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    sys.setswitchinterval(0.001)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = SimNode()
+        except (ParameterError, MarkerConfigError, SystemConfigError, ValueError,
+                FileNotFoundError) as exc:
+            print(f"ccr_sim_node: {exc}", file=sys.stderr)
+            return 2
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 130
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.start()
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,656 @@
+"""The simulated plant without ROS: parameters, stepping, output schedule, lockstep, pacing.
+
+The node (node.py) is a shell around the classes here:
+
+- ``SimParams``: every parameter of ``config/sim.yaml``, validated, errors naming the key.
+- ``Simulation``: the closed chain integrated with its true parameters (inertia scaled by
+  ``inertia_scale``, DESIGN.md section 5) from the zero-tension equilibrium of that true plant
+  (``start_state: nominal_equilibrium`` starts from ccr_model's nominal one instead, as
+  ccr-simulate does; 0.1 mm apart on the rig), with the tendon command held between commands
+  (actuation.py). Time is an integer step count
+  k; the sim time of step k is exactly k * dt_ns nanoseconds, so stamps never drift.
+- ``Schedule``: which outputs fall due at which step. An output of rate f is due at the first
+  step at or after each sample instant j / f (j = 0, 1, ...), stamped with that step's exact
+  time; when 1 / (f dt) is an integer the samples are exactly periodic.
+- ``LockstepGate``: the matching rule of lockstep mode (below).
+- ``Pacer`` and ``RtfMeter``: wall-clock pacing and the real-time factor of realtime mode.
+
+Lockstep (deterministic) mode. The control period Tc is an integer multiple N of dt. At each
+period boundary t_k = k Tc the simulator publishes, in this order, /clock = t_k, the plant
+state, and (with ``publish_midpoint``) the midpoint, all stamped t_k; markers fall due on their
+own rate as in realtime mode. It then waits. The command for period k is the first tendon
+command whose ``header.stamp`` equals t_k exactly (nanoseconds): a controller answers the
+state stamped t_k with a command carrying that same stamp (its sim-time ``now()`` after
+/clock = t_k is the same number). Commands stamped before t_k are stale and ignored; later
+stamps cannot be right and are ignored too; a second command for t_k is ignored (the first
+one wins). A matching command that fails validation still ends the wait, and the period runs
+with the last valid command (so a bad command cannot stall the run). Then N steps run under
+the zero-order hold, and the next boundary is published. Nothing depends on wall time, so a run
+is the same message for message, run to run (a re-publication while waiting, for late joiners,
+repeats the boundary's messages unchanged). Pause holds the run at a boundary. Reset replaces
+the state and re-sends the boundary's messages with the same stamp and the reset state; a
+command already matched for that stamp stays matched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ccr_model import se3
+from ccr_model.chain import ClosedChain
+from ccr_model.config import default_system_path, load_system
+from ccr_model.plant import INTEGRATORS, Plant
+from ccr_model.statics import Equilibrium, solve_equilibrium
+
+from .actuation import (
+    DEFAULT_BOUND,
+    DEFAULT_DAMPING,
+    DEFAULT_STIFFNESS,
+    MODES,
+    Actuator,
+)
+from .markers import (
+    DEFAULT_BASE_MARKERS,
+    DEFAULT_TIP_TEMPLATE,
+    DEFAULT_TIP_TEMPLATE_2,
+    MarkerConfig,
+    MarkerFrame,
+    MarkerModel,
+)
+
+TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
+#: equilibrium: rest point of the true plant (inertia_scale x nominal); nominal_equilibrium:
+#: ccr_model's zero-tension equilibrium (nominal gravity), the start of ccr-simulate
+START_STATES: tuple[str, ...] = ("equilibrium", "nominal_equilibrium")
+NODE_NAME = "ccr_sim"
+
+#: Parameters of ccr_sim_node and their defaults (config/sim.yaml holds the same values; a
+#: test keeps them equal). Per marked body B listed in marker_bodies: tip_template_B.
+DEFAULTS: dict[str, Any] = {
+    "system_file": "",
+    "inertia_scale": 0.7,
+    "start_state": "equilibrium",
+    "dt": 3.5e-4,
+    "integrator": "semi_implicit",
+    "baumgarte_time": 0.01,
+    "actuation_mode": "tension",
+    "tension_bound": DEFAULT_BOUND,
+    "tendon_stiffness": DEFAULT_STIFFNESS,
+    "tendon_damping": DEFAULT_DAMPING,
+    "timing_mode": "realtime",
+    "real_time_factor": 1.0,
+    "control_period": 0.0035,
+    "plant_state_rate": 100.0,
+    "marker_rate": 25.0,
+    "publish_midpoint": False,
+    "midpoint_rate": 100.0,
+    "clock_rate": 1000.0,
+    "marker_noise_mm": 0.5,
+    "marker_occlusion_probability": 0.01,
+    "seed": 0,
+    "world_to_vicon": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    "marker_bodies": ["arm1", "arm2"],
+    "tip_template_arm1": list(DEFAULT_TIP_TEMPLATE),
+    "tip_template_arm2": list(DEFAULT_TIP_TEMPLATE_2),
+    "base_markers": list(DEFAULT_BASE_MARKERS),
+    "frame_number_start": 0,
+    "diagnostics_period": 1.0,
+    "overrun_tolerance": 0.005,
+    "max_lag": 0.25,
+    "max_chunk": 0.02,
+    "lockstep_resend_period": 0.5,
+}
+
+
+class ParameterError(ValueError):
+    """A simulator parameter is malformed; the message names it and the expected form."""
+
+
+def _fail(key: str, expected: str, got: Any) -> ParameterError:
+    return ParameterError(f"parameter '{key}': expected {expected}, got {got!r}")
+
+
+def _num(d: Mapping[str, Any], key: str, *, positive: bool = False, nonneg: bool = False,
+         minimum: float | None = None, maximum: float | None = None) -> float:
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _fail(key, "a number", v)
+    x = float(v)
+    if not math.isfinite(x):
+        raise _fail(key, "a finite number", v)
+    if positive and x <= 0.0:
+        raise _fail(key, "a positive number", v)
+    if nonneg and x < 0.0:
+        raise _fail(key, "a non-negative number", v)
+    if minimum is not None and x < minimum or maximum is not None and x > maximum:
+        raise _fail(key, f"a number in [{minimum}, {maximum}]", v)
+    return x
+
+
+def _int(d: Mapping[str, Any], key: str, minimum: int = 0) -> int:
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+        raise _fail(key, f"an integer >= {minimum}", v)
+    return int(v)
+
+
+def _choice(d: Mapping[str, Any], key: str, choices: tuple[str, ...]) -> str:
+    v = d[key]
+    if v not in choices:
+        raise _fail(key, f"one of {list(choices)}", v)
+    return str(v)
+
+
+def _floats(d: Mapping[str, Any], key: str, size: int | None = None) -> list[float]:
+    v = d[key]
+    if not isinstance(v, list | tuple) or (size is not None and len(v) != size):
+        raise _fail(key, f"a list of {size} numbers" if size else "a list of numbers", v)
+    out = []
+    for x in v:
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            raise _fail(key, "finite numbers", v)
+        out.append(float(x))
+    return out
+
+
+@dataclass(frozen=True)
+class SimParams:
+    system_file: str
+    inertia_scale: float
+    start_state: str
+    dt: float
+    integrator: str
+    baumgarte_time: float
+    actuation_mode: str
+    tension_bound: float
+    tendon_stiffness: float
+    tendon_damping: float
+    timing_mode: str
+    real_time_factor: float
+    control_period: float
+    plant_state_rate: float
+    marker_rate: float
+    publish_midpoint: bool
+    midpoint_rate: float
+    clock_rate: float
+    marker_noise_mm: float
+    marker_occlusion_probability: float
+    seed: int
+    world_to_vicon: tuple[float, ...]
+    marker_bodies: tuple[str, ...]
+    tip_templates: dict[str, tuple[float, ...]]
+    base_markers: tuple[float, ...]
+    frame_number_start: int
+    diagnostics_period: float
+    overrun_tolerance: float
+    max_lag: float
+    max_chunk: float
+    lockstep_resend_period: float
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.dt * 1e9)
+
+    @property
+    def period_steps(self) -> int:
+        """Steps per lockstep control period (validated to be an integer in lockstep)."""
+        return max(1, round(self.control_period * 1e9 / self.dt_ns))
+
+    @property
+    def system_path(self) -> Path:
+        return Path(self.system_file) if self.system_file else default_system_path()
+
+    @staticmethod
+    def template_keys(marker_bodies: list[str] | tuple[str, ...]) -> list[str]:
+        return [f"tip_template_{b}" for b in marker_bodies]
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> SimParams:
+        """Validate parameters given over the defaults; unknown keys are an error."""
+        d = dict(DEFAULTS)
+        bodies = values.get("marker_bodies", d["marker_bodies"])
+        if not isinstance(bodies, list | tuple) or not all(
+                isinstance(b, str) and b for b in bodies) or len(set(bodies)) != len(bodies):
+            raise _fail("marker_bodies", "a list of distinct body names", bodies)
+        known = set(DEFAULTS) | set(cls.template_keys(bodies))
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(f"parameter '{unknown[0]}': unknown (known: {sorted(known)})")
+        d.update(values)
+        for key in cls.template_keys(bodies):
+            if key not in d:
+                raise _fail(key, "a marker template (x, y, z per marker, m) for a marked body",
+                            None)
+        if not isinstance(d["system_file"], str):
+            raise _fail("system_file", "a path or '' (ccr_model's rig)", d["system_file"])
+        if not isinstance(d["publish_midpoint"], bool):
+            raise _fail("publish_midpoint", "true or false", d["publish_midpoint"])
+        dt = _num(d, "dt", positive=True)
+        if dt < 1e-6 or dt > 0.05:
+            raise _fail("dt", "a step in [1e-6, 0.05] s", dt)
+        control_period = _num(d, "control_period", positive=True)
+        dt_ns = round(dt * 1e9)
+        ratio = control_period * 1e9 / dt_ns
+        if d["timing_mode"] == "lockstep" and (round(ratio) < 1
+                                               or abs(ratio - round(ratio)) > 1e-6):
+            raise _fail("control_period", f"an integer multiple of dt = {dt} (lockstep)",
+                        control_period)
+        templates = {}
+        for b, key in zip(bodies, cls.template_keys(bodies), strict=True):
+            t = _floats(d, key)
+            if len(t) < 9 or len(t) % 3:
+                raise _fail(key, "3 numbers per marker, at least 3 markers", d[key])
+            templates[b] = tuple(t)
+        return cls(
+            system_file=d["system_file"],
+            inertia_scale=_num(d, "inertia_scale", positive=True),
+            start_state=_choice(d, "start_state", START_STATES),
+            dt=dt,
+            integrator=_choice(d, "integrator", INTEGRATORS),
+            baumgarte_time=_num(d, "baumgarte_time", positive=True),
+            actuation_mode=_choice(d, "actuation_mode", MODES),
+            tension_bound=_num(d, "tension_bound", positive=True),
+            tendon_stiffness=_num(d, "tendon_stiffness", positive=True),
+            tendon_damping=_num(d, "tendon_damping", nonneg=True),
+            timing_mode=_choice(d, "timing_mode", TIMING_MODES),
+            real_time_factor=_num(d, "real_time_factor", positive=True),
+            control_period=control_period,
+            plant_state_rate=_num(d, "plant_state_rate", positive=True),
+            marker_rate=_num(d, "marker_rate", positive=True),
+            publish_midpoint=d["publish_midpoint"],
+            midpoint_rate=_num(d, "midpoint_rate", positive=True),
+            clock_rate=_num(d, "clock_rate", positive=True),
+            marker_noise_mm=_num(d, "marker_noise_mm", nonneg=True),
+            marker_occlusion_probability=_num(d, "marker_occlusion_probability", minimum=0.0,
+                                              maximum=1.0),
+            seed=_int(d, "seed"),
+            world_to_vicon=tuple(_floats(d, "world_to_vicon", 6)),
+            marker_bodies=tuple(bodies),
+            tip_templates=templates,
+            base_markers=tuple(_floats(d, "base_markers", 9)),
+            frame_number_start=_int(d, "frame_number_start"),
+            diagnostics_period=_num(d, "diagnostics_period", positive=True),
+            overrun_tolerance=_num(d, "overrun_tolerance", positive=True),
+            max_lag=_num(d, "max_lag", positive=True),
+            max_chunk=_num(d, "max_chunk", positive=True),
+            lockstep_resend_period=_num(d, "lockstep_resend_period", positive=True),
+        )
+
+
+def load_param_file(path: str | Path, node_name: str = NODE_NAME) -> dict[str, Any]:
+    """The ros__parameters of a ROS 2 params file for this node ('/**' and its own name)."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    out: dict[str, Any] = {}
+    for key in ("/**", node_name, "/" + node_name):
+        section = data.get(key)
+        if isinstance(section, dict):
+            out.update(section.get("ros__parameters", {}) or {})
+    return out
+
+
+def default_param_file() -> Path:
+    """config/sim.yaml next to the package (source tree) or in its install share directory."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / "config" / "sim.yaml",
+                      here.parents[3] / "share" / "ccr_sim" / "config" / "sim.yaml"):
+        if candidate.exists():
+            return candidate
+    raise FileNotFoundError(f"ccr_sim's config/sim.yaml not found near {here}")
+
+
+def true_equilibrium(chain: ClosedChain, inertia_scale: float,
+                     tensions: np.ndarray | None = None, q0: np.ndarray | None = None
+                     ) -> Equilibrium:
+    """Static equilibrium of the plant whose screw inertia is inertia_scale x nominal.
+
+    At rest only gravity feels the inertia (through rho A). (With the rig, 0.7 x nominal moves
+    the zero-tension midpoint by about 0.1 mm.)
+    """
+    return solve_equilibrium(chain, tensions=tensions, q0=q0,
+                             theta=inertia_scale * chain.theta_nominal)
+
+
+class RateStream:
+    """Due steps of one output of rate f: the first step at or after each instant j / f."""
+
+    def __init__(self, name: str, steps_per_sample: float, k: int = 0) -> None:
+        if steps_per_sample <= 0.0:
+            raise ValueError("steps_per_sample must be positive")
+        self.name = name
+        self.sps = float(steps_per_sample)
+        self.j = 0
+        self.next_step = 0
+        self.restart(k)
+
+    def _step_of(self, j: int) -> int:
+        # the tolerance keeps exactly periodic streams (integer sps) from slipping a step
+        return math.ceil(j * self.sps - 1e-7)
+
+    def restart(self, k: int) -> None:
+        """Continue the sample grid from step k (sample instants stay on j / f)."""
+        self.j = max(0, math.ceil(k / self.sps - 1e-9))
+        while self._step_of(self.j) < k:
+            self.j += 1
+        self.next_step = self._step_of(self.j)
+
+    def pop(self) -> None:
+        self.j += 1
+        self.next_step = self._step_of(self.j)
+
+
+class Schedule:
+    """The outputs of one timing mode and the steps at which they fall due."""
+
+    def __init__(self, streams: list[RateStream]) -> None:
+        self.streams = streams
+
+    def steps_to_next(self, k: int) -> int:
+        return max(0, min(s.next_step for s in self.streams) - k)
+
+    def pop_due(self, k: int) -> frozenset[str]:
+        due = []
+        for s in self.streams:
+            if s.next_step <= k:
+                due.append(s.name)
+                while s.next_step <= k:
+                    s.pop()
+        return frozenset(due)
+
+
+@dataclass
+class PlantSnapshot:
+    """Ground truth at one step (what PlantState carries)."""
+
+    stamp_ns: int
+    q: np.ndarray
+    qd: np.ndarray
+    midpoint: np.ndarray
+    constraint_error: float
+    kinetic_energy: float
+    potential_energy: float
+    tension: np.ndarray
+
+
+class Simulation:
+    """The true plant, its actuation and its sensors, stepped in whole steps of dt."""
+
+    def __init__(self, params: SimParams, chain: ClosedChain | None = None,
+                 q_start: np.ndarray | None = None) -> None:
+        self.params = params
+        self.chain = load_system(params.system_path) if chain is None else chain
+        ch = self.chain
+        self.plant = Plant(ch, inertia_scale=params.inertia_scale,
+                           baumgarte_time=params.baumgarte_time, integrator=params.integrator)
+        if q_start is None:
+            q_start = (solve_equilibrium(ch).q if params.start_state == "nominal_equilibrium"
+                       else true_equilibrium(ch, params.inertia_scale).q)
+        self.q_start = np.array(q_start, dtype=float)
+        if self.q_start.shape != (ch.n,):
+            raise ValueError(f"q_start must have shape ({ch.n},)")
+        self.dt_ns = params.dt_ns
+        self.dt = self.dt_ns * 1e-9
+        self.actuator = Actuator(ch, params.actuation_mode, params.tension_bound,
+                                 params.tendon_stiffness, params.tendon_damping)
+        index = {b.name: i for i, b in enumerate(ch.bodies)}
+        wv = params.world_to_vicon
+        self.markers = MarkerModel(MarkerConfig(
+            tip_templates=params.tip_templates,
+            base_markers=params.base_markers,
+            world_to_vicon=se3.pose(np.array(wv[:3]), se3.rpy_to_rotation(np.array(wv[3:]))),
+            noise_mm=params.marker_noise_mm,
+            occlusion_probability=params.marker_occlusion_probability,
+            seed=params.seed,
+            frame_number_start=params.frame_number_start,
+        ), index)
+        self.k = 0
+        self.q = self.q_start.copy()
+        self.qd = np.zeros(ch.n)
+        self.actuator.neutral(self.q, self.qd)
+        self.diverged: str | None = None
+        self._kin = None
+        self._kin_key: tuple[int, int] | None = None
+        self._mid = np.zeros(3)
+        self._mid_key: tuple[int, int] | None = None
+        self._version = 0
+        self.schedule = self._make_schedule()
+
+    # ------------------------------------------------------------------ time and schedule
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.dt_ns
+
+    @property
+    def t(self) -> float:
+        return self.t_ns * 1e-9
+
+    def _sps(self, rate: float) -> float:
+        return 1.0 / (rate * self.dt)
+
+    def _make_schedule(self) -> Schedule:
+        p = self.params
+        streams = [RateStream("markers", self._sps(p.marker_rate))]
+        if p.timing_mode == "lockstep":
+            streams.append(RateStream("boundary", float(p.period_steps)))
+        else:
+            streams.append(RateStream("plant_state", self._sps(p.plant_state_rate)))
+            streams.append(RateStream("clock", self._sps(p.clock_rate)))
+            if p.publish_midpoint:
+                streams.append(RateStream("midpoint", self._sps(p.midpoint_rate)))
+        return Schedule(streams)
+
+    def pop_due(self) -> frozenset[str]:
+        """Outputs due at the current step (each reported once)."""
+        return self.schedule.pop_due(self.k)
+
+    def advance(self, limit: int) -> int:
+        """Run at most ``limit`` steps, stopping early where an output falls due."""
+        n = min(limit, self.schedule.steps_to_next(self.k))
+        return self.run(n)
+
+    # ------------------------------------------------------------------ stepping
+    def run(self, n: int) -> int:
+        """n plant steps under the held command; on divergence keep the last finite state."""
+        if n <= 0 or self.diverged:
+            return 0
+        q, qd = self.q, self.qd
+        step = self.plant.step
+        dt = self.dt
+        act = self.actuator
+        try:
+            with np.errstate(all="ignore"):
+                if act.per_step:
+                    for _ in range(n):
+                        q, qd = step(q, qd, act.tensions(q, qd), dt)
+                else:
+                    u = act.tensions(q, qd)
+                    for _ in range(n):
+                        q, qd = step(q, qd, u, dt)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, ArithmeticError) as exc:
+            self.diverged = f"plant step failed near t = {self.t:.4f} s: {exc}"
+            return 0
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            self.diverged = f"plant state became non-finite near t = {self.t:.4f} s"
+            return 0
+        self.q, self.qd = q, qd
+        self.k += n
+        self._version += 1
+        return n
+
+    def reset(self) -> None:
+        """Back to the zero-tension equilibrium at rest; time and frame numbers go on."""
+        self.q = self.q_start.copy()
+        self.qd = np.zeros(self.chain.n)
+        self.actuator.neutral(self.q, self.qd)
+        self.diverged = None
+        self._version += 1
+
+    def set_actuation_mode(self, mode: str) -> None:
+        self.actuator.set_mode(mode, self.q, self.qd)
+
+    # ------------------------------------------------------------------ outputs
+    def kinematics(self):
+        key = (self.k, self._version)
+        if self._kin_key != key:
+            self._kin = self.chain.kinematics(self.q, self.qd)
+            self._kin_key = key
+        return self._kin
+
+    def midpoint(self) -> np.ndarray:
+        key = (self.k, self._version)
+        if self._mid_key != key:
+            self._mid = self.chain.task(self.kinematics())[0]
+            self._mid_key = key
+        return self._mid.copy()
+
+    def tip_poses(self) -> list[np.ndarray]:
+        return [bk.tip.g for bk in self.kinematics().bodies]
+
+    def marker_frame(self) -> MarkerFrame:
+        return self.markers.frame(self.tip_poses())
+
+    def snapshot(self) -> PlantSnapshot:
+        kin = self.kinematics()
+        ch = self.chain
+        theta = self.plant.theta
+        e = ch.constraints(kin)[2] if ch.n_c else np.zeros(0)
+        return PlantSnapshot(
+            stamp_ns=self.t_ns,
+            q=self.q.copy(),
+            qd=self.qd.copy(),
+            midpoint=self.midpoint(),
+            constraint_error=float(np.linalg.norm(e)),
+            kinetic_energy=ch.kinetic_energy(kin, theta),
+            potential_energy=ch.potential_energy(kin, theta),
+            tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float),
+        )
+
+
+class LockstepGate:
+    """Lockstep matching: the command for the period that starts at t_k carries stamp t_k."""
+
+    def __init__(self) -> None:
+        self.stamp_ns: int | None = None
+        self.matched = False
+        self.stale = 0
+        self.future = 0
+        self.duplicates = 0
+
+    def open(self, stamp_ns: int) -> None:
+        self.stamp_ns = stamp_ns
+        self.matched = False
+
+    def offer(self, stamp_ns: int) -> str:
+        """'match' (caller applies it, then calls accept), 'stale', 'future', 'duplicate'."""
+        if self.stamp_ns is None or stamp_ns < self.stamp_ns:
+            self.stale += 1
+            return "stale"
+        if stamp_ns > self.stamp_ns:
+            self.future += 1
+            return "future"
+        if self.matched:
+            self.duplicates += 1
+            return "duplicate"
+        return "match"
+
+    def accept(self) -> None:
+        self.matched = True
+
+
+class Pacer:
+    """Realtime pacing: step k is due at wall0 + (k - k0) dt / rtf on a monotonic clock.
+
+    An overrun is an episode in which the simulation falls more than ``overrun_tolerance``
+    behind that schedule; more than ``max_lag`` behind, the schedule is re-anchored (a slip:
+    that sim time is lost for good, so the real-time factor drops below the target).
+    """
+
+    def __init__(self, dt: float, rtf: float = 1.0, overrun_tolerance: float = 0.005,
+                 max_lag: float = 0.25) -> None:
+        self.dt = dt
+        self.rtf = rtf
+        self.tolerance = overrun_tolerance
+        self.max_lag = max_lag
+        self.overruns = 0
+        self.slips = 0
+        self.max_lag_seen = 0.0
+        self.lag = 0.0
+        self._late = False
+        self.wall0 = 0.0
+        self.k0 = 0
+
+    def anchor(self, wall: float, k: int) -> None:
+        self.wall0, self.k0 = wall, k
+        self._late = False
+        self.lag = 0.0
+
+    def wall_of(self, k: int) -> float:
+        return self.wall0 + (k - self.k0) * self.dt / self.rtf
+
+    def target(self, wall: float) -> int:
+        """The last step due by wall time ``wall``."""
+        return self.k0 + math.floor((wall - self.wall0) * self.rtf / self.dt + 1e-9)
+
+    def account(self, wall: float, k: int) -> None:
+        """Book the lag after reaching step k at wall time ``wall``."""
+        lag = max(0.0, wall - self.wall_of(k))
+        self.lag = lag
+        self.max_lag_seen = max(self.max_lag_seen, lag)
+        if lag > self.tolerance:
+            if not self._late:
+                self.overruns += 1
+                self._late = True
+        else:
+            self._late = False
+        if lag > self.max_lag:
+            self.slips += 1
+            self.anchor(wall, k)
+
+
+class RtfMeter:
+    """Sim time over wall time, per window and over the whole run, paused time left out."""
+
+    def __init__(self) -> None:
+        self._active = False
+        self._w_wall = self._w_sim = 0.0  # completed parts of the window
+        self._t_wall = self._t_sim = 0.0  # completed parts of the run
+        self._wall0 = self._sim0 = 0.0
+
+    def start(self, wall: float, sim: float) -> None:
+        if not self._active:
+            self._active = True
+            self._wall0, self._sim0 = wall, sim
+
+    def stop(self, wall: float, sim: float) -> None:
+        if self._active:
+            self._fold(wall, sim)
+            self._active = False
+
+    def _fold(self, wall: float, sim: float) -> None:
+        dw, ds = wall - self._wall0, sim - self._sim0
+        self._w_wall += dw
+        self._w_sim += ds
+        self._t_wall += dw
+        self._t_sim += ds
+        self._wall0, self._sim0 = wall, sim
+
+    def window(self, wall: float, sim: float) -> float | None:
+        """RTF since the previous call (None if no active time passed); starts a new window."""
+        if self._active:
+            self._fold(wall, sim)
+        dw, ds = self._w_wall, self._w_sim
+        self._w_wall = self._w_sim = 0.0
+        return ds / dw if dw > 0.0 else None
+
+    def total(self, wall: float, sim: float) -> float | None:
+        tw, ts = self._t_wall, self._t_sim
+        if self._active:
+            tw += wall - self._wall0
+            ts += sim - self._sim0
+        return ts / tw if tw > 0.0 else None

@@ -1,0 +1,45 @@
+# ccr_sim_node parameters (ccr_sim_node --ros-args --params-file config/sim.yaml).
+# SI units unless a name says otherwise. The same defaults live in ccr_sim/simulation.py
+# (DEFAULTS); a test keeps the two equal.
+/**:
+  ros__parameters:
+    # --- plant -------------------------------------------------------------------------
+    system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
+    inertia_scale: 0.7           # true screw inertia = 0.7 x nominal (mass and gravity)
+    start_state: equilibrium     # equilibrium: the true plant's rest point | nominal_equilibrium: ccr_model's (as ccr-simulate)
+    dt: 3.5e-4                   # s, integration step (the paper's)
+    integrator: semi_implicit    # euler (the paper's) | semi_implicit | rk4
+    baumgarte_time: 0.01         # s, loop-closure stabilisation time constant
+    # --- actuation (ccr_sim/actuation.py documents the tendon model) -------------------
+    actuation_mode: tension      # tension (force-driven) | displacement (position-controlled)
+    tension_bound: 20.0          # N, |u| is clipped to this in both modes (Table I)
+    tendon_stiffness: 3.0e+6     # N/m, displacement mode: u = k (S_cmd - S) - c Sdot
+    tendon_damping: 4000.0       # N s/m
+    # --- timing ------------------------------------------------------------------------
+    timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
+    real_time_factor: 1.0        # realtime: sim seconds per wall second
+    control_period: 0.0035       # s, lockstep period (an integer multiple of dt)
+    clock_rate: 1000.0           # Hz of sim time, realtime /clock (lockstep: every output)
+    overrun_tolerance: 0.005     # s behind schedule that counts as an overrun
+    max_lag: 0.25                # s behind schedule before the schedule slips (time lost)
+    max_chunk: 0.02              # s of sim time stepped per lock hold, at most
+    lockstep_resend_period: 0.5  # s of wall time waiting before the boundary is re-sent
+    diagnostics_period: 1.0      # s of wall time between /diagnostics messages
+    # --- outputs -----------------------------------------------------------------------
+    plant_state_rate: 100.0      # Hz (lockstep: once per control period)
+    publish_midpoint: false      # perfect sensing: true midpoint on /ccr/midpoint
+    midpoint_rate: 100.0         # Hz (lockstep: once per control period)
+    marker_rate: 25.0            # Hz, as the rig's Vicon
+    # --- simulated Vicon (ccr_sim/markers.py documents the model) -----------------------
+    marker_noise_mm: 0.5         # mm, standard deviation per axis
+    marker_occlusion_probability: 0.01  # per marker and frame
+    seed: 0                      # of the marker noise and occlusion generator
+    frame_number_start: 0
+    world_to_vicon: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)
+    marker_bodies: [arm1, arm2]  # bodies whose tips carry markers; tip_template_<body> each
+    # x, y, z per marker (m) in the body's tip frame (x along the backbone); 4 markers each
+    tip_template_arm1: [0.0, 0.030, 0.0,  0.0, -0.015, 0.022,  0.0, -0.012, -0.025,  0.015, 0.006, 0.004]
+    tip_template_arm2: [0.0, 0.028, 0.004,  0.0, -0.020, 0.020,  0.0, -0.008, -0.026,  0.018, -0.004, 0.006]
+    # base plate p0, p1, p2 in the world frame (m); their frame (origin p0, x along p1 - p0,
+    # z = x cross (p2 - p0)) must be the world frame
+    base_markers: [0.0, 0.0, 0.0,  0.2, 0.0, 0.0,  0.05, 0.15, 0.0]

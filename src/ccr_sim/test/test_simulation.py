@@ -1,0 +1,229 @@
+"""The ROS-free simulation core: parameters, start state, schedule, lockstep gate, pacing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ccr_model.plant import Plant
+from ccr_model.statics import solve_equilibrium
+from ccr_sim.simulation import (
+    DEFAULTS,
+    LockstepGate,
+    Pacer,
+    ParameterError,
+    RateStream,
+    RtfMeter,
+    SimParams,
+    Simulation,
+    default_param_file,
+    load_param_file,
+)
+
+
+def make_sim(chain, true_start, **params) -> Simulation:
+    return Simulation(SimParams.from_mapping(params), chain=chain, q_start=true_start)
+
+
+# ------------------------------------------------------------------ parameters
+def test_sim_yaml_holds_exactly_the_code_defaults() -> None:
+    values = load_param_file(default_param_file())
+    assert values == DEFAULTS
+    SimParams.from_mapping(values)
+
+
+@pytest.mark.parametrize("key,value,expected", [
+    ("dt", -1e-3, "'dt'"),
+    ("dt", 0.5, "'dt'"),
+    ("integrator", "leapfrog", "'integrator'"),
+    ("actuation_mode", "torque", "'actuation_mode'"),
+    ("timing_mode", "fast", "'timing_mode'"),
+    ("marker_occlusion_probability", 1.5, "'marker_occlusion_probability'"),
+    ("world_to_vicon", [0.0, 0.0], "'world_to_vicon'"),
+    ("tip_template_arm1", [0.0] * 4, "'tip_template_arm1'"),
+    ("seed", -3, "'seed'"),
+    ("publish_midpoint", "yes", "'publish_midpoint'"),
+    ("marker_rate", float("nan"), "'marker_rate'"),
+    ("bogus_key", 1.0, "'bogus_key': unknown"),
+])
+def test_bad_parameters_name_the_key(key, value, expected) -> None:
+    with pytest.raises(ParameterError, match=expected):
+        SimParams.from_mapping({key: value})
+
+
+def test_lockstep_control_period_must_be_a_multiple_of_dt() -> None:
+    with pytest.raises(ParameterError, match="'control_period'"):
+        SimParams.from_mapping({"timing_mode": "lockstep", "dt": 1e-3, "control_period": 0.0035})
+    p = SimParams.from_mapping({"timing_mode": "lockstep", "dt": 3.5e-4, "control_period": 0.007})
+    assert p.period_steps == 20 and p.dt_ns == 350_000
+    # realtime does not use it
+    SimParams.from_mapping({"dt": 1e-3, "control_period": 0.0035})
+
+
+def test_marker_templates_follow_marker_bodies() -> None:
+    with pytest.raises(ParameterError, match="tip_template_rod"):
+        SimParams.from_mapping({"marker_bodies": ["arm1", "rod"]})
+    p = SimParams.from_mapping({"marker_bodies": ["rod"],
+                                "tip_template_rod": [0.0, 0.01, 0.0, 0.0, 0.0, 0.01,
+                                                     0.01, 0.0, 0.0]})
+    assert set(p.tip_templates) == {"rod"}
+
+
+# ------------------------------------------------------------------ start state
+def test_start_state_is_the_rest_point_of_the_true_plant(chain, true_start) -> None:
+    """The 0.7-inertia plant starts at rest at its own equilibrium, not at the nominal one."""
+    plant = Plant(chain, inertia_scale=0.7)
+    z = np.zeros(chain.n)
+    assert np.abs(plant.accelerations(true_start, z, np.zeros(3)).qdd).max() < 1e-6
+    nominal = solve_equilibrium(chain, q0=true_start).q
+    assert np.abs(plant.accelerations(nominal, z, np.zeros(3)).qdd).max() > 1.0
+
+
+# ------------------------------------------------------------------ schedule
+@pytest.mark.parametrize("rate,dt", [(250.0, 3.5e-4), (25.0, 3.5e-4), (100.0, 1e-3),
+                                     (333.0, 4e-4)])
+def test_rate_stream_samples_at_the_first_step_after_each_instant(rate, dt) -> None:
+    s = RateStream("x", 1.0 / (rate * dt))
+    steps = []
+    while s.next_step * dt < 2.0 - 1e-12:
+        steps.append(s.next_step)
+        s.pop()
+    assert len(steps) == round(2.0 * rate)  # exactly the configured rate
+    for j, k in enumerate(steps):
+        assert k * dt >= j / rate - 1e-12 and (k - 1) * dt < j / rate - 1e-12
+    spacing = 1.0 / (rate * dt)
+    if abs(spacing - round(spacing)) < 1e-9:  # exactly periodic when it can be
+        assert set(np.diff(steps)) == {round(spacing)}
+
+
+def test_simulation_publishes_each_stream_at_its_rate(chain, true_start) -> None:
+    sim = make_sim(chain, true_start, dt=1e-3, plant_state_rate=100.0, marker_rate=250.0,
+                   clock_rate=500.0, publish_midpoint=True, midpoint_rate=50.0)
+    counts: dict[str, int] = {}
+    due_at: dict[str, list[int]] = {}
+    for name in sim.pop_due():
+        counts[name] = 1
+        due_at[name] = [0]
+    while sim.k < 200:  # 0.2 s
+        sim.advance(200 - sim.k)
+        for name in sim.pop_due():
+            counts[name] = counts.get(name, 0) + 1
+            due_at.setdefault(name, []).append(sim.k)
+    assert sim.k == 200 and sim.t_ns == 200_000_000
+    assert counts == {"plant_state": 21, "markers": 51, "clock": 101, "midpoint": 11}
+    assert due_at["plant_state"][:3] == [0, 10, 20]
+    assert due_at["markers"][:4] == [0, 4, 8, 12]
+
+
+def test_lockstep_schedule_marks_period_boundaries(chain, true_start) -> None:
+    sim = make_sim(chain, true_start, timing_mode="lockstep", dt=1e-3, control_period=0.01,
+                   marker_rate=250.0)
+    assert sim.pop_due() == {"boundary", "markers"}
+    boundaries = []
+    while sim.k < 50:
+        sim.advance(50 - sim.k)
+        if "boundary" in sim.pop_due():
+            boundaries.append(sim.k)
+    assert boundaries == [10, 20, 30, 40, 50]
+
+
+# ------------------------------------------------------------------ stepping and outputs
+def test_held_tension_drives_the_plant_like_plant_step(chain, true_start) -> None:
+    sim = make_sim(chain, true_start, dt=1e-3)
+    u = np.array([4.0, -2.0, 1.0])
+    sim.actuator.hold(u)
+    sim.run(30)
+    plant = Plant(chain, inertia_scale=0.7)
+    q, qd = true_start.copy(), np.zeros(chain.n)
+    for _ in range(30):
+        q, qd = plant.step(q, qd, u, 1e-3)
+    np.testing.assert_array_equal(sim.q, q)
+    np.testing.assert_array_equal(sim.qd, qd)
+    snap = sim.snapshot()
+    assert snap.stamp_ns == 30_000_000
+    np.testing.assert_array_equal(snap.tension, u)
+    np.testing.assert_allclose(snap.midpoint, chain.task(chain.kinematics(q, qd))[0], atol=0)
+    assert snap.kinetic_energy > 0.0 and snap.constraint_error < 1e-6
+
+
+def test_reset_returns_to_the_start_state_and_keeps_time(chain, true_start) -> None:
+    sim = make_sim(chain, true_start, dt=1e-3)
+    sim.actuator.hold(np.array([5.0, 5.0, 5.0]))
+    sim.run(20)
+    sim.reset()
+    assert sim.k == 20
+    np.testing.assert_array_equal(sim.q, true_start)
+    np.testing.assert_array_equal(sim.qd, np.zeros(chain.n))
+    np.testing.assert_array_equal(sim.snapshot().tension, np.zeros(3))
+
+
+class _BlowUp:
+    """Stands in for the plant: finite for a few steps, then NaN."""
+
+    def __init__(self, good_steps: int) -> None:
+        self.left = good_steps
+
+    def step(self, q, qd, u, dt):
+        self.left -= 1
+        return (q + 1e-6, qd) if self.left >= 0 else (q * np.nan, qd)
+
+
+def test_divergence_halts_on_the_last_finite_state(chain, true_start) -> None:
+    sim = make_sim(chain, true_start, dt=1e-3)
+    sim.plant = _BlowUp(good_steps=5)
+    assert sim.run(5) == 5
+    q_good = sim.q.copy()
+    assert sim.run(5) == 0
+    assert sim.diverged and "non-finite" in sim.diverged
+    assert sim.k == 5 and np.array_equal(sim.q, q_good)
+    assert sim.run(1) == 0  # stays halted
+    sim.reset()
+    assert sim.diverged is None
+
+
+# ------------------------------------------------------------------ lockstep gate
+def test_lockstep_gate_matches_only_the_current_period_stamp() -> None:
+    gate = LockstepGate()
+    assert gate.offer(0) == "stale"  # nothing published yet
+    gate.open(3_500_000)
+    assert gate.offer(0) == "stale"
+    assert gate.offer(7_000_000) == "future"
+    assert gate.offer(3_500_000) == "match"
+    gate.accept()
+    assert gate.offer(3_500_000) == "duplicate"
+    gate.open(7_000_000)
+    assert not gate.matched and gate.offer(7_000_000) == "match"
+    assert (gate.stale, gate.future, gate.duplicates) == (2, 1, 1)
+
+
+# ------------------------------------------------------------------ pacing
+def test_pacer_targets_overruns_and_slips() -> None:
+    p = Pacer(dt=1e-3, rtf=1.0, overrun_tolerance=0.005, max_lag=0.1)
+    p.anchor(100.0, 0)
+    assert p.target(100.0) == 0 and p.target(100.0105) == 10
+    p.account(100.0105, 10)
+    assert p.overruns == 0 and p.lag == pytest.approx(0.0005)
+    p.account(100.020, 10)  # 10 ms behind: one overrun episode
+    p.account(100.021, 11)
+    assert p.overruns == 1
+    p.account(100.0125, 12)  # caught up
+    p.account(100.030, 12)  # late again: a second episode
+    assert p.overruns == 2 and p.slips == 0
+    p.account(100.5, 13)  # far behind: slip, re-anchored at (wall, k)
+    assert p.slips == 1 and p.target(100.5) == 13 and p.target(100.51) == 23
+    half = Pacer(dt=1e-3, rtf=0.5)
+    half.anchor(0.0, 0)
+    assert half.target(1.0) == 500
+
+
+def test_rtf_meter_leaves_out_paused_time() -> None:
+    m = RtfMeter()
+    m.start(0.0, 0.0)
+    m.stop(1.0, 2.0)  # 2 s of sim in 1 s
+    m.start(5.0, 2.0)  # 4 s paused
+    assert m.window(6.0, 3.0) == pytest.approx(1.5)  # (2 + 1) / (1 + 1)
+    assert m.window(7.0, 3.5) == pytest.approx(0.5)
+    assert m.total(7.0, 3.5) == pytest.approx(3.5 / 3.0)
+    assert math.isnan(float("nan")) and RtfMeter().window(1.0, 1.0) is None
