@@ -8,18 +8,20 @@ the controller's at theta_hat come from the same StepTerms.
 State sources: ``plant`` (the controller reads the plant state; the tensions drive the plant) and
 ``model`` (the paper's experimental scheme: a ModelPropagator integrates the nominal model over
 each measurement period with the measured midpoint, and the plant is driven by the tendon
-displacements through position-controlled tendons, see TendonServo).
+displacements through position-controlled tendons, ccr_model.tendon_servo.TendonServo).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ccr_model.chain import ClosedChain, ConstraintRankError
-from ccr_model.plant import INTEGRATORS
+from ccr_model.plant import INTEGRATORS, integrate
+from ccr_model.tendon_servo import TendonServo
 
 from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
@@ -30,25 +32,6 @@ from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
 STATE_SOURCES = ("plant", "model")
 
-
-@dataclass
-class TendonServo:
-    """Position-controlled tendon pair of the rig, for the displacement-driven plant.
-
-    The servo pulls the pair with a stiff, damped tendon between the commanded displacement and
-    the plant's own tendon displacement: u = clip(k (S_cmd - S) - c Sdot, +-bound). The chain
-    itself yields about 1e5 N/m at a tendon (16 N for 0.16 mm), so k = 1e7 N/m makes the servo a
-    practically rigid position control (20 N at 2 um of error); c = 3e4 N s/m keeps the explicit
-    Euler step stable with it. A softer tendon only reaches part of the commanded displacement.
-    """
-
-    stiffness: float = 1.0e7
-    damping: float = 3.0e4
-    bound: float = 20.0
-
-    def tension(self, S_cmd: np.ndarray, S: np.ndarray, S_rate: np.ndarray) -> np.ndarray:
-        return np.clip(self.stiffness * (S_cmd - S) - self.damping * S_rate,
-                       -self.bound, self.bound)
 
 
 @dataclass
@@ -207,14 +190,8 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
             k_done = k
             if k == n_steps:
                 break
-            qdd = constrained_accelerations(terms, theta_p, force, cfg.baumgarte_time)
-            if cfg.integrator == "euler":
-                q, qd = q + dt * qd, qd + dt * qdd
-            elif cfg.integrator == "semi_implicit":
-                qd = qd + dt * qdd
-                q = q + dt * qd
-            else:
-                q, qd = _rk4(chain, terms, theta_p, force, cfg.baumgarte_time, dt, qdd)
+            q, qd = integrate(cfg.integrator, _accelerations(chain, terms, theta_p, force,
+                                                             cfg.baumgarte_time), q, qd, dt)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
                 failure = f"plant state became non-finite at t = {t + dt:.6f} s"
                 break
@@ -241,19 +218,13 @@ def _warm_up(chain: ClosedChain, terms: StepTerms, theta: np.ndarray) -> None:
     chain.tendon_force(t.kin, np.zeros(len(chain.actuated)))
 
 
-def _rk4(chain: ClosedChain, terms: StepTerms, theta: np.ndarray, force: np.ndarray,
-         T: float, dt: float, a1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Classical RK4 with the generalized force held over the step (first stage shared)."""
-    q, qd = terms.q, terms.qd
+def _accelerations(chain: ClosedChain, terms: StepTerms, theta: np.ndarray, force: np.ndarray,
+                   T: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """qdd(q, qd) for ccr_model.plant.integrate, the force held over the step; the first stage
+    is at the state whose terms the controller already evaluated, so those are reused."""
 
     def acc(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        return constrained_accelerations(StepTerms.at(chain, qq, vv), theta, force, T)
+        st = terms if (qq is terms.q and vv is terms.qd) else StepTerms.at(chain, qq, vv)
+        return constrained_accelerations(st, theta, force, T)
 
-    q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
-    a2 = acc(q2, v2)
-    q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
-    a3 = acc(q3, v3)
-    q4, v4 = q + dt * v3, qd + dt * a3
-    a4 = acc(q4, v4)
-    return (q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4),
-            qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+    return acc

@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from ccr_model.chain import ChainKinematics, ClosedChain
+from ccr_model.plant import constrained_accelerations as plant_accelerations
 
 #: Strain modes under which a tendon's generalized force is exactly B u for either sign of u
 #: (the tendon stays parallel to the backbone; see ClosedChain.tendon_force).
@@ -86,9 +87,8 @@ def constrained_accelerations(terms: StepTerms, theta: np.ndarray, force: np.nda
                               baumgarte_time: float) -> np.ndarray:
     """qddot of M qdd + C qd + K q + D qd = F_g + force + A^T lambda with Baumgarte closure.
 
-    The same equations as ccr_model.plant.Plant.accelerations (a test checks they agree), from
-    terms that are already evaluated: A qdd + Adot qd + 2/T A qd + e/T^2 = 0, lambda from the
-    Schur complement of [M A^T; A 0].
+    ccr_model.plant's solve of the KKT system with Baumgarte closure, from terms that are
+    already evaluated (Plant.accelerations would repeat the kinematics).
     """
     ch, kin = terms.chain, terms.kin
     q, qd = kin.q, kin.qd
@@ -98,10 +98,4 @@ def constrained_accelerations(terms: StepTerms, theta: np.ndarray, force: np.nda
     if ch.n_c == 0:
         return np.linalg.solve(M, f)
     A, Adot_qd, e = terms.constraints
-    T = baumgarte_time
-    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
-    # one factorization of M for f and A^T together (M is SPD; LU is as accurate here)
-    sol = np.linalg.solve(M, np.column_stack([f, A.T]))
-    Minv_f, Minv_At = sol[:, 0], sol[:, 1:]
-    lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
-    return Minv_f + Minv_At @ lam
+    return plant_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time)[0]

@@ -53,16 +53,11 @@ class Plant:
             f += ch.tendon_force(kin, tensions)
         if external is not None:
             f += external
-        cho = sla.cho_factor(M)
-        Minv_f = sla.cho_solve(cho, f)
         if ch.n_c == 0:
-            return Accelerations(Minv_f, np.zeros(0), np.zeros(0))
+            return Accelerations(np.linalg.solve(M, f), np.zeros(0), np.zeros(0))
         A, Adot_qd, e = ch.constraints(kin)
-        T = self.baumgarte_time
-        gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
-        Minv_At = sla.cho_solve(cho, A.T)
-        lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
-        return Accelerations(Minv_f + Minv_At @ lam, lam, e)
+        qdd, lam = constrained_accelerations(M, f, A, Adot_qd, e, qd, self.baumgarte_time)
+        return Accelerations(qdd, lam, e)
 
     def step(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray, dt: float
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -76,6 +71,23 @@ class Plant:
         kin = self.chain.kinematics(q, qd)
         return (self.chain.kinetic_energy(kin, self.theta),
                 self.chain.potential_energy(kin, self.theta))
+
+
+def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_qd: np.ndarray,
+                              e: np.ndarray, qd: np.ndarray, baumgarte_time: float
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0.
+
+    lambda from the Schur complement (A M^-1 A^T) lambda = gamma - A M^-1 f; one Cholesky
+    factorization of M serves f and A^T.
+    """
+    T = baumgarte_time
+    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    cho = sla.cho_factor(M)
+    sol = sla.cho_solve(cho, np.column_stack([f, A.T]))
+    Minv_f, Minv_At = sol[:, 0], sol[:, 1:]
+    lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
+    return Minv_f + Minv_At @ lam, lam
 
 
 def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,

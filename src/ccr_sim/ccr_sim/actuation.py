@@ -6,26 +6,11 @@ No ROS here. Both modes end in the signed pair tensions u (N) that ccr_model's p
 ``tension`` mode (force-driven, the paper's simulation): u = clip(u_cmd, -bound, bound), held
 constant between commands (zero-order hold). It costs nothing per step.
 
-``displacement`` mode (position-controlled tendons, as the servos on the rig): each pair is a
-stiff, damped tendon between the commanded length pulled in, S_cmd, and the length the arm's
-shape pulls in, S(q) (ccr_model's tendon displacement, S ~ r_t int kappa dX):
-
-    u = clip(k (S_cmd - S(q)) + c (Sdot_cmd - Sdot(q, qdot)), -bound, bound),
-    Sdot = dS/dq qdot.
-
-Under the zero-order hold S_cmd is piecewise constant, so Sdot_cmd = 0 and the damping acts on
-the tendon's own rate. The signed pair is antagonistic: S_cmd > S(q) stretches the "+" tendon
-(u > 0), S_cmd < S(q) the "-" one (u < 0), which matches S being the "+" tendon's displacement
-and, for bending-only bases, the antagonist's displacement being -S.
-
-Defaults (the paper gives no tendon data): k = 3e6 N/m, about ten times the arms' own stiffness
-in tendon space in the closed chain (dS/du at the zero-tension equilibrium: 2.7e-6 m/N for u1
-and u3, 7.5e-6 m/N for u2, i.e. 1.3e5 to 3.7e5 N/m), so that a commanded displacement goes
-about 90 % into bending the arm and at most 20 N / k ~ 7 um into stretch: position control.
-c = 4000 N s/m damps the tendon modes this adds (75 and 85 Hz) to a damping ratio of ~0.35.
-With these the plant stays stable with the semi-implicit integrator up to dt = 2 ms.
-bound = 20 N (Table I). u is re-evaluated at every plant step from the current state, so the
-tendon acts as a spring in the loop, not as a sampled one.
+``displacement`` mode (position-controlled tendons, as the servos on the rig): the command is
+the length of each pair's "+" tendon pulled in from the zero-tension rest state (the servos'
+zero), and ccr_model.tendon_servo.TendonServo turns it into tensions at every plant step from
+the current state, so the tendon acts as a spring in the loop, not as a sampled one. Under the
+zero-order hold the command is piecewise constant.
 
 Commands (``parse_command``): the array the current mode reads (``tension`` or
 ``displacement``) must hold exactly one finite value per actuated tendon pair; ``names``, when
@@ -39,11 +24,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-MODES: tuple[str, ...] = ("tension", "displacement")
+from ccr_model.tendon_servo import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, TendonServo
 
-DEFAULT_STIFFNESS = 3.0e6  # N/m
-DEFAULT_DAMPING = 4000.0  # N s/m
-DEFAULT_BOUND = 20.0  # N
+MODES: tuple[str, ...] = ("tension", "displacement")
 
 
 class CommandError(ValueError):
@@ -85,19 +68,18 @@ class Actuator:
     """Holds the last valid command (zero-order hold) and turns it into pair tensions u."""
 
     def __init__(self, chain, mode: str = "tension", bound: float = DEFAULT_BOUND,
-                 stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> None:
-        if not bound > 0.0 or not np.isfinite(bound):
-            raise ValueError(f"tension_bound: expected a positive number, got {bound}")
-        if not stiffness > 0.0 or not np.isfinite(stiffness):
-            raise ValueError(f"tendon_stiffness: expected a positive number, got {stiffness}")
-        if not damping >= 0.0 or not np.isfinite(damping):
-            raise ValueError(f"tendon_damping: expected a non-negative number, got {damping}")
+                 stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                 rest_displacement: np.ndarray | None = None) -> None:
+        self.servo = TendonServo(float(stiffness), float(damping), float(bound))
         self.chain = chain
         self.names: tuple[str, ...] = tuple(chain.tendons[i].name for i in chain.actuated)
         self.m = len(self.names)
-        self.bound = float(bound)
-        self.stiffness = float(stiffness)
-        self.damping = float(damping)
+        self.bound = self.servo.bound
+        self.stiffness = self.servo.stiffness
+        self.damping = self.servo.damping
+        #: S(q) of the zero-tension rest state: displacement commands are measured from it
+        self.S_rest = (np.zeros(self.m) if rest_displacement is None
+                       else np.asarray(rest_displacement, dtype=float).copy())
         self.mode = check_mode(mode)
         self.tension_cmd = np.zeros(self.m)
         self.displacement_cmd = np.zeros(self.m)
@@ -109,9 +91,9 @@ class Actuator:
         return self.mode == "displacement"
 
     def tendon_state(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """S(q) and Sdot = dS/dq qdot of the actuated pairs."""
+        """S(q) - S_rest and Sdot = dS/dq qdot of the actuated pairs."""
         S, dS = self.chain.tendon_geometry(self.chain.kinematics(q, qd))
-        return S, dS @ qd
+        return S - self.S_rest, dS @ qd
 
     def hold(self, values: np.ndarray) -> None:
         """Apply a parsed command (values for the current mode) until the next one."""
@@ -146,8 +128,7 @@ class Actuator:
         if self.mode == "tension":
             return self._u
         S, Sdot = self.tendon_state(q, qd)
-        u = self.stiffness * (self.displacement_cmd - S) - self.damping * Sdot
-        return np.clip(u, -self.bound, self.bound)
+        return self.servo.tension(self.displacement_cmd, S, Sdot)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         return np.abs(u) >= self.bound

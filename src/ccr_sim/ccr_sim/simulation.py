@@ -396,8 +396,10 @@ class Simulation:
             raise ValueError(f"q_start must have shape ({ch.n},)")
         self.dt_ns = params.dt_ns
         self.dt = self.dt_ns * 1e-9
+        # the servos' zero is the rest state the plant starts from
         self.actuator = Actuator(ch, params.actuation_mode, params.tension_bound,
-                                 params.tendon_stiffness, params.tendon_damping)
+                                 params.tendon_stiffness, params.tendon_damping,
+                                 rest_displacement=ch.tendon_geometry(ch.kinematics(self.q_start))[0])
         index = {b.name: i for i, b in enumerate(ch.bodies)}
         wv = params.world_to_vicon
         self.markers = MarkerModel(MarkerConfig(

@@ -106,3 +106,16 @@ def test_a_stretched_tendon_pulls_the_arm_toward_the_commanded_length(chain, tru
     assert S[0] - S0[0] > 0.7 * step[0]  # the arm took up most of the commanded length
     assert 0.0 < u[0] < 0.3 * u0[0]  # so the stretch, and the tension, came down
     assert np.all(np.abs(u[1:]) < 0.3 * u0[0])
+
+
+def test_displacement_commands_are_measured_from_the_rest_state(chain, true_start) -> None:
+    """TendonCommand.displacement is zero at the zero-tension rest (the servos' zero), as the
+    driver and the controller read it: a zero command there pulls nothing."""
+    q, qd = true_start, np.zeros(chain.n)
+    S_rest = chain.tendon_geometry(chain.kinematics(q))[0]
+    assert np.max(np.abs(S_rest)) > 1e-4  # the arch bends the arms: S itself is not zero
+    act = Actuator(chain, "displacement", rest_displacement=S_rest)
+    act.hold(np.zeros(3))
+    np.testing.assert_allclose(act.tensions(q, qd), 0.0, atol=1e-9)
+    act.hold(np.array([2e-6, 0.0, 0.0]))
+    np.testing.assert_allclose(act.tensions(q, qd), [act.stiffness * 2e-6, 0.0, 0.0], atol=1e-9)
