@@ -53,70 +53,6 @@ def mv(a, x):
 
 
 @njit(cache=True)
-def exp_se3(xi):
-    w = xi[:3]
-    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    theta = np.sqrt(t2)
-    if theta < _SW:
-        a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0)))
-        b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0 * (1.0 - t2 / 90.0))))
-        c = (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0)))) / 6.0
-    else:
-        s = np.sin(theta)
-        a = s / theta
-        b = (1.0 - np.cos(theta)) / t2
-        c = (theta - s) / (t2 * theta)
-    W = np.zeros((3, 3))
-    _hat3_into(w, W, 0, 0)
-    W2 = mm(W, W)
-    g = np.eye(4)
-    v = xi[3:]
-    for i in range(3):
-        for j in range(3):
-            g[i, j] += a * W[i, j] + b * W2[i, j]
-        g[i, 3] = v[i]
-        for j in range(3):
-            g[i, 3] += (b * W[i, j] + c * W2[i, j]) * v[j]
-    return g
-
-
-@njit(cache=True)
-def tangent_coefficients(theta):
-    c = np.empty(4)
-    d = np.empty(4)
-    if theta < _SW:
-        t2 = theta * theta
-        t4 = t2 * t2
-        t6 = t4 * t2
-        t8 = t4 * t4
-        c[0] = -0.5 + t4 / 720.0 - t6 / 20160.0 + t8 / 1209600.0
-        c[1] = 1.0 / 6.0 - t4 / 5040.0 + t6 / 181440.0 - t8 / 13305600.0
-        c[2] = -1.0 / 24.0 + t2 / 360.0 - t4 / 13440.0 + t6 / 907200.0 - t8 / 95800320.0
-        c[3] = (1.0 / 120.0 - t2 / 2520.0 + t4 / 120960.0 - t6 / 9979200.0
-                + t8 / 1245404160.0)
-        d[0] = t2 / 180.0 - t4 / 3360.0 + t6 / 151200.0 - t8 / 11975040.0
-        d[1] = -t2 / 1260.0 + t4 / 30240.0 - t6 / 1663200.0 + t8 / 155675520.0
-        d[2] = 1.0 / 180.0 - t2 / 3360.0 + t4 / 151200.0 - t6 / 11975040.0 + t8 / 1452971520.0
-        d[3] = (-1.0 / 1260.0 + t2 / 30240.0 - t4 / 1663200.0 + t6 / 155675520.0
-                - t8 / 21794572800.0)
-    else:
-        t = theta
-        s = np.sin(t)
-        co = np.cos(t)
-        c[0] = (t * s + 4.0 * co - 4.0) / (2.0 * t**2)
-        c[1] = (t * (co + 4.0) - 5.0 * s) / (2.0 * t**3)
-        c[2] = (0.5 * t * s + co - 1.0) / t**4
-        c[3] = (t * (co + 2.0) - 3.0 * s) / (2.0 * t**5)
-        n1 = t * t * co - 5.0 * t * s - 8.0 * co + 8.0
-        n2 = -t * t * s - 7.0 * t * co - 8.0 * t + 15.0 * s
-        d[0] = n1 / (2.0 * t**4)
-        d[1] = n2 / (2.0 * t**5)
-        d[2] = n1 / (2.0 * t**6)
-        d[3] = n2 / (2.0 * t**7)
-    return c, d
-
-
-@njit(cache=True)
 def body_mass(J, w, ms):
     """sum_i w_i J_i^T diag(ms) J_i over quadrature nodes J (N, 6, nb)."""
     N, _, nb = J.shape
@@ -309,17 +245,49 @@ def tendon_length_change(phi_quad, w, q_s, r):
     return S, grad
 
 
-# --------------------------------------------------------------------------- structured step
-# The operators of a step (ad_xi, T(Omega), dT/dt, Ad_{E^-1}) are all applied to 6 x m blocks
-# column by column with cross products instead of being formed as 6 x 6 matrices: same
-# arithmetic as the matrix form up to rounding, several times fewer operations.
+# --------------------------------------------------------------------------- allocation-free step
+# The hot loop of everything: one Magnus step with every buffer allocated once per body call.
 
 
 @njit(cache=True)
-def ad_apply(xi, X, out):
-    """out = ad_xi X for X (6, m): [w x Xw; v x Xw + w x Xv]."""
+def _coefficients_into(theta, c, d):
+    """c_1..c_4 and d_1..d_4 of se3.tangent_coefficients, written into c and d."""
+    if theta < _SW:
+        t2 = theta * theta
+        t4 = t2 * t2
+        t6 = t4 * t2
+        t8 = t4 * t4
+        c[0] = -0.5 + t4 / 720.0 - t6 / 20160.0 + t8 / 1209600.0
+        c[1] = 1.0 / 6.0 - t4 / 5040.0 + t6 / 181440.0 - t8 / 13305600.0
+        c[2] = -1.0 / 24.0 + t2 / 360.0 - t4 / 13440.0 + t6 / 907200.0 - t8 / 95800320.0
+        c[3] = (1.0 / 120.0 - t2 / 2520.0 + t4 / 120960.0 - t6 / 9979200.0
+                + t8 / 1245404160.0)
+        d[0] = t2 / 180.0 - t4 / 3360.0 + t6 / 151200.0 - t8 / 11975040.0
+        d[1] = -t2 / 1260.0 + t4 / 30240.0 - t6 / 1663200.0 + t8 / 155675520.0
+        d[2] = 1.0 / 180.0 - t2 / 3360.0 + t4 / 151200.0 - t6 / 11975040.0 + t8 / 1452971520.0
+        d[3] = (-1.0 / 1260.0 + t2 / 30240.0 - t4 / 1663200.0 + t6 / 155675520.0
+                - t8 / 21794572800.0)
+    else:
+        t = theta
+        s = np.sin(t)
+        co = np.cos(t)
+        c[0] = (t * s + 4.0 * co - 4.0) / (2.0 * t**2)
+        c[1] = (t * (co + 4.0) - 5.0 * s) / (2.0 * t**3)
+        c[2] = (0.5 * t * s + co - 1.0) / t**4
+        c[3] = (t * (co + 2.0) - 3.0 * s) / (2.0 * t**5)
+        n1 = t * t * co - 5.0 * t * s - 8.0 * co + 8.0
+        n2 = -t * t * s - 7.0 * t * co - 8.0 * t + 15.0 * s
+        d[0] = n1 / (2.0 * t**4)
+        d[1] = n2 / (2.0 * t**5)
+        d[2] = n1 / (2.0 * t**6)
+        d[3] = n2 / (2.0 * t**7)
+
+
+@njit(cache=True)
+def _ad_cols(xi, X, out, m):
+    """out[:, :m] = ad_xi X[:, :m]."""
     w0, w1, w2, v0, v1, v2 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
-    for k in range(X.shape[1]):
+    for k in range(m):
         a0, a1, a2 = X[0, k], X[1, k], X[2, k]
         b0, b1, b2 = X[3, k], X[4, k], X[5, k]
         out[0, k] = w1 * a2 - w2 * a1
@@ -331,44 +299,75 @@ def ad_apply(xi, X, out):
 
 
 @njit(cache=True)
-def tangent_apply(Om, Omd, X, TX, TdX, want_rate):
-    """TX = T(Omega) X and TdX = dT/dt X (dOmega/dt = Omd), for X (6, m)."""
+def _tangent_cols(Om, Omd, X, m, TX, TdX, want_rate, c, d, Y, P, tmp):
+    """TX = T(Omega) X, and TdX = dT/dt X when want_rate, on the first m columns."""
     theta = np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2)
-    c, d = tangent_coefficients(theta)
-    m = X.shape[1]
-    Y = np.empty((5, 6, m))
-    Y[0] = X
-    for j in range(1, 5):
-        ad_apply(Om, Y[j - 1], Y[j])
+    _coefficients_into(theta, c, d)
     for i in range(6):
         for k in range(m):
-            TX[i, k] = X[i, k] + c[0] * Y[1, i, k] + c[1] * Y[2, i, k] + c[2] * Y[3, i, k] \
-                + c[3] * Y[4, i, k]
+            Y[0, i, k] = X[i, k]
+    for j in range(1, 5):
+        _ad_cols(Om, Y[j - 1], Y[j], m)
+    for i in range(6):
+        for k in range(m):
+            TX[i, k] = (X[i, k] + c[0] * Y[1, i, k] + c[1] * Y[2, i, k] + c[2] * Y[3, i, k]
+                        + c[3] * Y[4, i, k])
     if not want_rate:
         return
     wdw = Om[0] * Omd[0] + Om[1] * Omd[1] + Om[2] * Omd[2]
-    # P_k = D(ad^k) X = add Y_{k-1} + ad P_{k-1}, with add = ad_{Omega_dot}
-    P = np.empty((6, m))
-    tmp = np.empty((6, m))
-    ad_apply(Omd, X, P)
+    # P_k = D(ad^k) X = ad_{Omega_dot} Y_{k-1} + ad_Omega P_{k-1}
+    _ad_cols(Omd, X, P, m)
     for i in range(6):
         for k in range(m):
-            TdX[i, k] = wdw * (d[0] * Y[1, i, k] + d[1] * Y[2, i, k] + d[2] * Y[3, i, k]
-                               + d[3] * Y[4, i, k]) + c[0] * P[i, k]
+            TdX[i, k] = (wdw * (d[0] * Y[1, i, k] + d[1] * Y[2, i, k] + d[2] * Y[3, i, k]
+                                + d[3] * Y[4, i, k]) + c[0] * P[i, k])
     for j in range(2, 5):
-        ad_apply(Om, P, tmp)
-        ad_apply(Omd, Y[j - 1], P)
+        _ad_cols(Om, P, tmp, m)
+        _ad_cols(Omd, Y[j - 1], P, m)
+        cj = c[j - 1]
         for i in range(6):
             for k in range(m):
                 P[i, k] += tmp[i, k]
-                TdX[i, k] += c[j - 1] * P[i, k]
+                TdX[i, k] += cj * P[i, k]
 
 
 @njit(cache=True)
-def adinv_apply(E, X, out):
-    """out = Ad_{E^-1} X = R^T [Xw; Xv - p x Xw]."""
+def _exp_into(xi, E):
+    """E = exp(xi^) without allocation."""
+    w0, w1, w2 = xi[0], xi[1], xi[2]
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    theta = np.sqrt(t2)
+    if theta < _SW:
+        a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0)))
+        b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0 * (1.0 - t2 / 90.0))))
+        cc = (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0)))) / 6.0
+    else:
+        s = np.sin(theta)
+        a = s / theta
+        b = (1.0 - np.cos(theta)) / t2
+        cc = (theta - s) / (t2 * theta)
+    # W^2 = w w^T - |w|^2 I
+    W = ((0.0, -w2, w1), (w2, 0.0, -w0), (-w1, w0, 0.0))
+    wv = (w0, w1, w2)
+    v = (xi[3], xi[4], xi[5])
+    for i in range(3):
+        for j in range(3):
+            W2ij = wv[i] * wv[j] - (t2 if i == j else 0.0)
+            E[i, j] = (1.0 if i == j else 0.0) + a * W[i][j] + b * W2ij
+        s3 = v[i]
+        for j in range(3):
+            W2ij = wv[i] * wv[j] - (t2 if i == j else 0.0)
+            s3 += (b * W[i][j] + cc * W2ij) * v[j]
+        E[i, 3] = s3
+        E[3, i] = 0.0
+    E[3, 3] = 1.0
+
+
+@njit(cache=True)
+def _adinv_cols(E, X, out, m):
+    """out[:, :m] = Ad_{E^-1} X[:, :m] = R^T [Xw; Xv - p x Xw]."""
     p0, p1, p2 = E[0, 3], E[1, 3], E[2, 3]
-    for k in range(X.shape[1]):
+    for k in range(m):
         a0, a1, a2 = X[0, k], X[1, k], X[2, k]
         b0 = X[3, k] - (p1 * a2 - p2 * a1)
         b1 = X[4, k] - (p2 * a0 - p0 * a2)
@@ -379,80 +378,133 @@ def adinv_apply(E, X, out):
 
 
 @njit(cache=True)
-def step_structured(g, J, Jd, h, phi1, phi2, q_s, qd_s, n_base, g_out, J_out, Jd_out):
-    """kinematics._step written with structured operators; results into *_out."""
-    ns = phi1.shape[1]
-    nb = J.shape[1]
-    xi1 = mv(phi1, q_s)
-    xi2 = mv(phi2, q_s)
-    xi1[3] += 1.0
-    xi2[3] += 1.0
-    c = _MAGNUS * h * h
-    a12 = np.empty((6, 1))
-    col = np.empty((6, 1))
-    col[:, 0] = xi2
-    ad_apply(xi1, col, a12)
-    Om = 0.5 * h * (xi1 + xi2) + c * a12[:, 0]
-    t1 = np.empty((6, ns))
-    t2 = np.empty((6, ns))
-    ad_apply(xi1, phi2, t1)
-    ad_apply(xi2, phi1, t2)
-    S = 0.5 * h * (phi1 + phi2) + c * (t1 - t2)
-    ad_apply(mv(phi1, qd_s), phi2, t1)
-    ad_apply(mv(phi2, qd_s), phi1, t2)
-    Sd = c * (t1 - t2)
-    Omd = mv(S, qd_s)
-    TS = np.empty((6, ns))
-    TdS = np.empty((6, ns))
-    tangent_apply(Om, Omd, S, TS, TdS, True)
-    TSd = np.empty((6, ns))
-    dummy = np.empty((6, ns))
-    tangent_apply(Om, Omd, Sd, TSd, dummy, False)
-    col[:, 0] = Omd
-    zeta = np.empty((6, 1))
-    tangent_apply(Om, Omd, col, zeta, a12, False)
-    E = exp_se3(Om)
-    adinv_apply(E, J, J_out)
-    adinv_apply(E, Jd, Jd_out)
-    ad_z = np.empty((6, nb))
-    ad_apply(zeta[:, 0], J_out, ad_z)
-    for i in range(6):
-        for k in range(nb):
-            Jd_out[i, k] -= ad_z[i, k]
-        for k in range(ns):
-            J_out[i, n_base + k] += TS[i, k]
-            Jd_out[i, n_base + k] += TdS[i, k] + TSd[i, k]
-    for i in range(4):
-        for j in range(4):
-            s = 0.0
-            for k in range(4):
-                s += g[i, k] * E[k, j]
-            g_out[i, j] = s
-
-
-@njit(cache=True)
 def body_kinematics(free, base_pose, phi_z, steps, q, qd):
     """g, J, Jdot at the nodes [base, quadrature points, tip] (kinematics.body_kinematics)."""
     n_base = 6 if free else 0
     nb = q.shape[0]
+    ns = nb - n_base
     nn = steps.shape[0] + 1
     G = np.zeros((nn, 4, 4))
     Js = np.zeros((nn, 6, nb))
     Jds = np.zeros((nn, 6, nb))
+    width = max(ns + 1, 6)
+    c = np.empty(4)
+    d = np.empty(4)
+    Y = np.empty((5, 6, width))
+    P = np.empty((6, width))
+    tmp = np.empty((6, width))
+    E = np.empty((4, 4))
+    xi1 = np.empty(6)
+    xi2 = np.empty(6)
+    Om = np.empty(6)
+    Omd = np.empty(6)
+    S = np.empty((6, width))
+    TS = np.empty((6, width))
+    TdS = np.empty((6, width))
+    X2 = np.empty((6, width))  # [Sd | Omega_dot]
+    TX2 = np.empty((6, width))
+    adz = np.empty((6, nb))
+    q_s = q[n_base:]
+    qd_s = qd[n_base:]
     if free:
-        psi = q[:6].copy()
+        for i in range(6):
+            Om[i] = q[i]
+            Omd[i] = qd[i]
         eye = np.eye(6)
-        T = np.empty((6, 6))
-        Td = np.empty((6, 6))
-        tangent_apply(psi, qd[:6].copy(), eye, T, Td, True)
-        G[0] = mm(base_pose, exp_se3(psi))
-        Js[0, :, :6] = T
-        Jds[0, :, :6] = Td
+        T0 = np.empty((6, 6))
+        Td0 = np.empty((6, 6))
+        _tangent_cols(Om, Omd, eye, 6, T0, Td0, True, c, d, Y, P, tmp)
+        _exp_into(Om, E)
+        for i in range(4):
+            for j in range(4):
+                s = 0.0
+                for k in range(4):
+                    s += base_pose[i, k] * E[k, j]
+                G[0, i, j] = s
+        for i in range(6):
+            for j in range(6):
+                Js[0, i, j] = T0[i, j]
+                Jds[0, i, j] = Td0[i, j]
     else:
-        G[0] = base_pose
-    q_s = q[n_base:].copy()
-    qd_s = qd[n_base:].copy()
-    for k in range(steps.shape[0]):
-        step_structured(G[k], Js[k], Jds[k], steps[k], phi_z[k, 0], phi_z[k, 1], q_s, qd_s,
-                        n_base, G[k + 1], Js[k + 1], Jds[k + 1])
+        for i in range(4):
+            for j in range(4):
+                G[0, i, j] = base_pose[i, j]
+    cm = _MAGNUS
+    for kstep in range(steps.shape[0]):
+        h = steps[kstep]
+        phi1 = phi_z[kstep, 0]
+        phi2 = phi_z[kstep, 1]
+        ch2 = cm * h * h
+        # strains at the Zanna points and their rates
+        for i in range(6):
+            s1 = 0.0
+            s2 = 0.0
+            for k in range(ns):
+                s1 += phi1[i, k] * q_s[k]
+                s2 += phi2[i, k] * q_s[k]
+            xi1[i] = s1
+            xi2[i] = s2
+        xi1[3] += 1.0
+        xi2[3] += 1.0
+        # Omega = h/2 (xi1 + xi2) + c h^2 ad_xi1 xi2
+        a0 = xi1[1] * xi2[2] - xi1[2] * xi2[1]
+        a1 = xi1[2] * xi2[0] - xi1[0] * xi2[2]
+        a2 = xi1[0] * xi2[1] - xi1[1] * xi2[0]
+        b0 = xi1[4] * xi2[2] - xi1[5] * xi2[1] + xi1[1] * xi2[5] - xi1[2] * xi2[4]
+        b1 = xi1[5] * xi2[0] - xi1[3] * xi2[2] + xi1[2] * xi2[3] - xi1[0] * xi2[5]
+        b2 = xi1[3] * xi2[1] - xi1[4] * xi2[0] + xi1[0] * xi2[4] - xi1[1] * xi2[3]
+        Om[0] = 0.5 * h * (xi1[0] + xi2[0]) + ch2 * a0
+        Om[1] = 0.5 * h * (xi1[1] + xi2[1]) + ch2 * a1
+        Om[2] = 0.5 * h * (xi1[2] + xi2[2]) + ch2 * a2
+        Om[3] = 0.5 * h * (xi1[3] + xi2[3]) + ch2 * b0
+        Om[4] = 0.5 * h * (xi1[4] + xi2[4]) + ch2 * b1
+        Om[5] = 0.5 * h * (xi1[5] + xi2[5]) + ch2 * b2
+        # S = dOmega/dq and Sd = dS/dt, into S and the first ns columns of X2
+        _ad_cols(xi1, phi2, TS, ns)
+        _ad_cols(xi2, phi1, TdS, ns)
+        for i in range(6):
+            for k in range(ns):
+                S[i, k] = 0.5 * h * (phi1[i, k] + phi2[i, k]) + ch2 * (TS[i, k] - TdS[i, k])
+        for i in range(6):
+            s1 = 0.0
+            s2 = 0.0
+            for k in range(ns):
+                s1 += phi1[i, k] * qd_s[k]
+                s2 += phi2[i, k] * qd_s[k]
+            xi1[i] = s1  # reuse: strain rates at the Zanna points
+            xi2[i] = s2
+        _ad_cols(xi1, phi2, TS, ns)
+        _ad_cols(xi2, phi1, TdS, ns)
+        for i in range(6):
+            s1 = 0.0
+            for k in range(ns):
+                X2[i, k] = ch2 * (TS[i, k] - TdS[i, k])
+                s1 += S[i, k] * qd_s[k]
+            Omd[i] = s1
+            X2[i, ns] = s1
+        _tangent_cols(Om, Omd, S, ns, TS, TdS, True, c, d, Y, P, tmp)
+        _tangent_cols(Om, Omd, X2, ns + 1, TX2, P, False, c, d, Y, P, tmp)
+        _exp_into(Om, E)
+        Jk = Js[kstep]
+        Jdk = Jds[kstep]
+        Jn = Js[kstep + 1]
+        Jdn = Jds[kstep + 1]
+        _adinv_cols(E, Jk, Jn, nb)
+        _adinv_cols(E, Jdk, Jdn, nb)
+        # zeta = T Omega_dot is column ns of TX2
+        for i in range(6):
+            xi1[i] = TX2[i, ns]
+        _ad_cols(xi1, Jn, adz, nb)
+        for i in range(6):
+            for k in range(nb):
+                Jdn[i, k] -= adz[i, k]
+            for k in range(ns):
+                Jn[i, n_base + k] += TS[i, k]
+                Jdn[i, n_base + k] += TdS[i, k] + TX2[i, k]
+        for i in range(4):
+            for j in range(4):
+                s = 0.0
+                for k in range(4):
+                    s += G[kstep, i, k] * E[k, j]
+                G[kstep + 1, i, j] = s
     return G, Js, Jds
