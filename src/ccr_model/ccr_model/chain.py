@@ -387,6 +387,53 @@ class ClosedChain:
             tau += abs(ui) * self._tendon_length_change(kin, ti, side)[1]
         return tau
 
+    # ------------------------------------------------------------------ fused fast path
+    def pack(self) -> tuple:
+        """The chain's data as padded arrays for the fused kernels of ccr_model.fast.
+
+        A snapshot: build it again after changing joints, tendons or bases.
+        """
+        nb = len(self.bodies)
+        st_max = max(len(b.steps) for b in self.bodies)
+        ns_max = max(b.n_strain for b in self.bodies)
+        nq_max = max(b.quadrature_points for b in self.bodies)
+        phi_z = np.zeros((nb, st_max, 2, 6, ns_max))
+        steps = np.zeros((nb, st_max))
+        quad_w = np.zeros((nb, nq_max))
+        phi_quad = np.zeros((nb, nq_max, 6, ns_max))
+        for i, b in enumerate(self.bodies):
+            phi_z[i, :len(b.steps), :, :, :b.n_strain] = b.phi_zanna
+            steps[i, :len(b.steps)] = b.steps
+            quad_w[i, :b.quadrature_points] = b.quad_w
+            phi_quad[i, :b.quadrature_points, :, :b.n_strain] = b.phi_quad
+        nodes = [len(b.steps) for b in self.bodies]
+
+        def node(end: BodyEnd) -> int:
+            return 0 if end.end == "base" else nodes[end.body]
+
+        as_int = np.int64
+        return (
+            np.array([1 if b.free_base else 0 for b in self.bodies], dtype=as_int),
+            np.array([b.base_pose for b in self.bodies]),
+            phi_z, steps, np.array(nodes, dtype=as_int),
+            np.array([b.n_strain for b in self.bodies], dtype=as_int),
+            np.array([b.n_base for b in self.bodies], dtype=as_int),
+            np.array([s.start for s in self.slices], dtype=as_int),
+            np.array([b.ndof for b in self.bodies], dtype=as_int),
+            quad_w, np.array([b.quadrature_points for b in self.bodies], dtype=as_int), phi_quad,
+            np.array([j.a.body for j in self.joints], dtype=as_int),
+            np.array([node(j.a) for j in self.joints], dtype=as_int),
+            np.array([-1 if j.b is None else j.b.body for j in self.joints], dtype=as_int),
+            np.array([0 if j.b is None else node(j.b) for j in self.joints], dtype=as_int),
+            np.array([j.Ad_offset_inv for j in self.joints]).reshape(-1, 6, 6),
+            np.array([j.offset for j in self.joints]).reshape(-1, 4, 4),
+            np.array([j.world_pose for j in self.joints]).reshape(-1, 4, 4),
+            np.array([self.tendons[i].body for i in self.actuated], dtype=as_int),
+            np.array([self.tendons[i].r for i in self.actuated]).reshape(-1, 3),
+            np.array([1 if self.tendons[i].paired else 0 for i in self.actuated], dtype=as_int),
+            self.K.copy(), self.D.copy(), self.gravity.copy(),
+        )
+
     # ------------------------------------------------------------------ convenience
     def state_slices(self) -> dict[str, slice]:
         return {b.name: sl for b, sl in zip(self.bodies, self.slices, strict=True)}

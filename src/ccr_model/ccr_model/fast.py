@@ -508,3 +508,153 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
                     s += G[kstep, i, k] * E[k, j]
                 G[kstep + 1, i, j] = s
     return G, Js, Jds
+
+
+# --------------------------------------------------------------------------- fused plant step
+# The whole forward dynamics of the closed chain in one compiled call: the chain's data are
+# packed once into padded arrays (ClosedChain.packed), so a plant step costs one dispatch.
+
+
+@njit(cache=True)
+def _chain_kinematics(pk, q, qd):
+    (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
+     ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
+     K, D, gravity) = pk
+    nbod = free.shape[0]
+    nn_max = steps.shape[1] + 1
+    nb_max = ndof.max()
+    G = np.zeros((nbod, nn_max, 4, 4))
+    J = np.zeros((nbod, nn_max, 6, nb_max))
+    Jd = np.zeros((nbod, nn_max, 6, nb_max))
+    for b in range(nbod):
+        o, nb, st = offset[b], ndof[b], nsteps[b]
+        Gb, Jb, Jdb = body_kinematics(free[b] == 1, base_pose[b],
+                                      phi_z[b, :st, :, :, :ns[b]].copy(), steps[b, :st].copy(),
+                                      q[o:o + nb].copy(), qd[o:o + nb].copy())
+        G[b, :st + 1] = Gb
+        J[b, :st + 1, :, :nb] = Jb
+        Jd[b, :st + 1, :, :nb] = Jdb
+    return G, J, Jd
+
+
+@njit(cache=True)
+def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
+    """qdd, lambda and e of the closed chain under pair tensions u (Plant.accelerations)."""
+    (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
+     ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
+     K, D, gravity) = pk
+    n = q.shape[0]
+    nbod = free.shape[0]
+    G, J, Jd = _chain_kinematics(pk, q, qd)
+    M = np.zeros((n, n))
+    f = np.zeros(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s -= K[i, k] * q[k] + D[i, k] * qd[k]
+        f[i] = s
+    ms = np.empty(6)
+    for b in range(nbod):
+        o, nb, npt = offset[b], ndof[b], nq[b]
+        ms[0] = theta[4 * b]
+        ms[1] = theta[4 * b + 1]
+        ms[2] = theta[4 * b + 2]
+        ms[3] = theta[4 * b + 3]
+        ms[4] = theta[4 * b + 3]
+        ms[5] = theta[4 * b + 3]
+        for p in range(npt):
+            Jp = J[b, p + 1]
+            Jdp = Jd[b, p + 1]
+            w = quad_w[b, p]
+            # eta, and the wrench Ms Jdot qd + ad*_eta Ms eta - Ms [0; R^T g] the point asks for
+            eta = np.zeros(6)
+            acc = np.zeros(6)
+            for a in range(6):
+                s1 = 0.0
+                s2 = 0.0
+                for k in range(nb):
+                    s1 += Jp[a, k] * qd[o + k]
+                    s2 += Jdp[a, k] * qd[o + k]
+                eta[a] = s1
+                acc[a] = s2
+            mu = ms * eta
+            # C qd = J^T (Ms Jdot qd - Abar(Ms eta) eta)
+            ab = _abar_mul(mu, eta)
+            wrench = np.empty(6)
+            for a in range(6):
+                wrench[a] = ms[a] * acc[a] - ab[a]
+            R = G[b, p + 1]
+            for r in range(3):
+                wrench[3 + r] -= ms[3] * (R[0, r] * gravity[0] + R[1, r] * gravity[1]
+                                          + R[2, r] * gravity[2])
+            for k in range(nb):
+                s = 0.0
+                for a in range(6):
+                    s += Jp[a, k] * wrench[a]
+                f[o + k] -= w * s
+                for m2 in range(nb):
+                    s = 0.0
+                    for a in range(6):
+                        s += Jp[a, k] * ms[a] * Jp[a, m2]
+                    M[o + k, o + m2] += w * s
+    # tendons: the pulling side of each pair
+    for t in range(t_body.shape[0]):
+        if u[t] < 0.0 and t_paired[t] == 0:
+            continue
+        side = -1.0 if u[t] < 0.0 else 1.0
+        b = t_body[t]
+        o, nbs, nsb = offset[b], nbase[b], ns[b]
+        r = side * t_r[t]
+        S, grad = tendon_length_change(phi_quad[b, :nq[b], :, :nsb].copy(),
+                                       quad_w[b, :nq[b]].copy(),
+                                       q[o + nbs:o + nbs + nsb].copy(), r)
+        mag = abs(u[t])
+        for k in range(nsb):
+            f[o + nbs + k] += mag * grad[k]
+    # constraints
+    nj = ja_body.shape[0]
+    nc = 6 * nj
+    A = np.zeros((nc, n))
+    gamma = np.zeros(nc)
+    e = np.zeros(nc)
+    for j in range(nj):
+        ba, na = ja_body[j], ja_node[j]
+        oa, nba = offset[ba], ndof[ba]
+        Ad = j_adinv[j]
+        for r in range(6):
+            for k in range(nba):
+                s = 0.0
+                sd = 0.0
+                for a in range(6):
+                    s += Ad[r, a] * J[ba, na, a, k]
+                    sd += Ad[r, a] * Jd[ba, na, a, k]
+                A[6 * j + r, oa + k] = s
+                gamma[6 * j + r] -= sd * qd[oa + k]
+        if jb_body[j] < 0:
+            gb = j_world[j]
+        else:
+            bb, nbn = jb_body[j], jb_node[j]
+            ob, nbb = offset[bb], ndof[bb]
+            gb = G[bb, nbn]
+            for r in range(6):
+                for k in range(nbb):
+                    A[6 * j + r, ob + k] -= J[bb, nbn, r, k]
+                    gamma[6 * j + r] += Jd[bb, nbn, r, k] * qd[ob + k]
+        ej = log_se3(inv_mul(gb.copy(), mm(G[ba, na].copy(), j_off[j])))
+        for r in range(6):
+            e[6 * j + r] = ej[r]
+    T = baumgarte_time
+    Aqd = A @ qd
+    for r in range(nc):
+        gamma[r] -= (2.0 / T) * Aqd[r] + e[r] / (T * T)
+    # KKT by the Schur complement with one Cholesky factorization of M
+    L = np.linalg.cholesky(M)
+    rhs = np.empty((n, nc + 1))
+    rhs[:, 0] = f
+    rhs[:, 1:] = A.T
+    y = np.linalg.solve(L, rhs)
+    sol = np.linalg.solve(L.T, y)
+    Minv_f = sol[:, 0].copy()
+    Minv_At = sol[:, 1:].copy()
+    lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
+    return Minv_f + Minv_At @ lam, lam, e

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .chain import ClosedChain
+from .chain import ClosedChain, fast
 
 INTEGRATORS = ("euler", "semi_implicit", "rk4")
 
@@ -40,11 +40,19 @@ class Plant:
         self.theta = inertia_scale * base
         self.baumgarte_time = baumgarte_time
         self.integrator = integrator
+        # the fused kernel needs joints to close loops (the Schur complement); cheap to build
+        self._packed = chain.pack() if chain.backend == "fast" and chain.n_c else None
 
     def accelerations(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray,
                       external: np.ndarray | None = None) -> Accelerations:
         """qdd and the multipliers at (q, qd) under tendon tensions (signed pairs, N)."""
         ch = self.chain
+        if self._packed is not None and external is None:
+            u = np.zeros(0) if len(tensions) == 0 else np.asarray(tensions, dtype=float)
+            qdd, lam, e = fast.plant_accelerations(self._packed, np.asarray(q, dtype=float),
+                                                   np.asarray(qd, dtype=float), self.theta, u,
+                                                   self.baumgarte_time)
+            return Accelerations(qdd, lam, e)
         kin = ch.kinematics(q, qd)
         M = ch.mass_matrix(kin, self.theta)
         f = (ch.gravity_force(kin, self.theta) - ch.K @ q - ch.D @ qd

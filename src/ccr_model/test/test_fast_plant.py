@@ -1,0 +1,38 @@
+"""The fused plant kernel (ccr_model.fast.plant_accelerations) against the reference path."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from ccr_model.config import default_system_path, load_system
+from ccr_model.plant import Plant
+
+
+@pytest.fixture(scope="module")
+def chains():
+    fast = load_system(default_system_path())
+    reference = copy.copy(fast)
+    reference.backend = "reference"
+    return fast, reference
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None:
+    fast, reference = chains
+    rng = np.random.default_rng(seed)
+    q = rng.normal(0.0, 0.3, fast.n)
+    qd = rng.normal(0.0, 1.0, fast.n)
+    u = rng.uniform(-20.0, 20.0, len(fast.actuated))  # both sides of the pairs
+    pf = Plant(fast, inertia_scale=0.7)
+    pr = Plant(reference, inertia_scale=0.7)
+    assert pf._packed is not None and pr._packed is None
+    a, b = pf.accelerations(q, qd, u), pr.accelerations(q, qd, u)
+    assert np.max(np.abs(a.qdd - b.qdd)) < 1e-10 * np.max(np.abs(b.qdd))
+    assert np.max(np.abs(a.constraint_error - b.constraint_error)) < 1e-12
+    assert np.max(np.abs(a.multipliers - b.multipliers)) < 1e-8 * np.max(np.abs(b.multipliers))
+    # and so do whole steps
+    qa, va = pf.step(q, qd, u, 3.5e-4)
+    qb, vb = pr.step(q, qd, u, 3.5e-4)
+    np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(va, vb, rtol=0, atol=1e-10 * np.max(np.abs(vb)))
