@@ -7,6 +7,7 @@ import pytest
 
 from ccr_model.config import default_system_path, load_system
 from ccr_model.plant import Plant
+from ccr_model.statics import solve_equilibrium
 
 
 @pytest.fixture(scope="module")
@@ -14,14 +15,16 @@ def chains():
     fast = load_system(default_system_path())
     reference = copy.copy(fast)
     reference.backend = "reference"
-    return fast, reference
+    return fast, reference, solve_equilibrium(fast).q
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None:
-    fast, reference = chains
+    fast, reference, q_eq = chains
     rng = np.random.default_rng(seed)
-    q = rng.normal(0.0, 0.3, fast.n)
+    # states about the rig's rest shape (far off the loop-closure manifold the Baumgarte term
+    # makes qdd ~1e6 and both paths lose digits to the conditioning of A M^-1 A^T)
+    q = q_eq + rng.normal(0.0, 0.05, fast.n)
     qd = rng.normal(0.0, 1.0, fast.n)
     u = rng.uniform(-20.0, 20.0, len(fast.actuated))  # both sides of the pairs
     pf = Plant(fast, inertia_scale=0.7)
