@@ -23,6 +23,7 @@ from ccr_model.chain import ClosedChain, ConstraintRankError
 from ccr_model.plant import INTEGRATORS, integrate
 from ccr_model.tendon_servo import TendonServo
 
+from . import fused
 from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
 from .metrics import run_metrics
@@ -54,6 +55,8 @@ class SimulationConfig:
     #: fully actuated "exact model" case of the stability proof, for tests
     ideal_actuation: bool = False
     record_every: int = 1
+    #: run the compiled loop (fused.py) when the configuration allows it
+    fused: bool = True
 
 
 @dataclass
@@ -151,6 +154,8 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     terms = terms0
     k_done = 0
     r = 0
+    if _fused_eligible(chain, cfg):
+        return _simulate_fused(chain, cfg, ctrl, ref, q0, theta_p, S_ref, n_steps, rec, out, sat)
     _warm_up(chain, terms0, theta_p)
     wall0 = time.perf_counter()
     try:
@@ -202,6 +207,61 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     sat = sat[:r]
     metrics = run_metrics(data["e"], data["S"], sat)
     metrics["saturation_events"] = ctrl.saturation_events
+    return SimulationResult(config=cfg, t=data["t"], x=data["x"], x_d=data["x_d"], e=data["e"],
+                            u=data["u"], saturated=sat, S=data["S"], theta_hat=data["theta_hat"],
+                            V=data["V"][:, 0], metrics=metrics, steps=k_done, wall_s=wall,
+                            failure=failure)
+
+
+def _fused_eligible(chain: ClosedChain, cfg: SimulationConfig) -> bool:
+    """Whether the compiled loop of fused.py runs this configuration (else the reference)."""
+    return (cfg.fused and chain.backend == "fast" and chain.n_c > 0
+            and cfg.state_source == "plant" and cfg.control_period is None
+            and not cfg.ideal_actuation and cfg.integrator in fused.INTEGRATOR_CODES
+            and tendon_force_is_linear(chain) and fused.task_node(chain) is not None)
+
+
+def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedController,
+                    ref: Reference, q0: np.ndarray, theta_p: np.ndarray, S_ref: np.ndarray,
+                    n_steps: int, rec: int, out: dict[str, np.ndarray], sat: np.ndarray
+                    ) -> SimulationResult:
+    """simulate() with the compiled loop: the same recording, metrics and failure reporting."""
+    g = ctrl.gains
+    pk = chain.pack()
+    dt = float(cfg.dt)
+    tb, tn = chain.task_point.body, fused.task_node(chain)
+    mode = fused.MODE_CODES[cfg.mode]
+    integ = fused.INTEGRATOR_CODES[cfg.integrator]
+    Gamma_inv = np.linalg.inv(g.Gamma)
+    q = np.array(q0, dtype=float)
+    bound, rcond = ctrl.allocator.bound, ctrl.allocator.rcond
+    args = (pk, q, theta_p, ctrl.theta_init.copy())
+    gains = (dt, g.Lambda, g.Ks, g.Gamma, Gamma_inv, mode, bound, rcond, S_ref, ctrl.F_ext, tb,
+             tn, cfg.baumgarte_time, integ, rec)
+    outputs = (out["t"], out["x"], out["x_d"], out["e"], out["u"], sat, out["S"],
+               out["theta_hat"], out["V"][:, 0])
+    # compile (cached on disk) and warm up outside the timed region
+    fused.run_closed_loop(*args, np.zeros((2, 3)), np.zeros((2, 3)), *gains,
+                          *(np.empty_like(o) for o in outputs))
+    wall0 = time.perf_counter()
+    samples = [ref(k * dt) for k in range(n_steps + 1)]
+    x_d = np.array([smp.x for smp in samples])
+    xd_d = np.array([smp.xd for smp in samples])
+    failure: str | None = None
+    try:
+        k_done, r, events, status = fused.run_closed_loop(*args, x_d, xd_d, *gains, *outputs)
+    except np.linalg.LinAlgError as exc:
+        k_done, r, events, status = 0, 0, 0, 0
+        failure = f"{type(exc).__name__}: {exc}"
+    if status == 1:
+        failure = f"ControllerFaultError: non-finite output at t = {(k_done + 1) * dt:.6f} s"
+    elif status == 2:
+        failure = f"plant state became non-finite at t = {(k_done + 1) * dt:.6f} s"
+    wall = time.perf_counter() - wall0
+    data = {k: v[:r] for k, v in out.items()}
+    sat = sat[:r]
+    metrics = run_metrics(data["e"], data["S"], sat)
+    metrics["saturation_events"] = events
     return SimulationResult(config=cfg, t=data["t"], x=data["x"], x_d=data["x_d"], e=data["e"],
                             u=data["u"], saturated=sat, S=data["S"], theta_hat=data["theta_hat"],
                             V=data["V"][:, 0], metrics=metrics, steps=k_done, wall_s=wall,

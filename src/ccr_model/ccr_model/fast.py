@@ -119,36 +119,76 @@ def body_gravity(J, R, w, rho_A, gravity):
 
 @njit(cache=True)
 def body_regressor(J, Jd, R, w, qd, qdr, qddr, gravity):
-    """Y of one body (nb x 4): columns for rho Jx, rho Jy, rho Jz, rho A."""
-    N, _, nb = J.shape
+    """Y of one body (nb x 4): columns for rho Jx, rho Jy, rho Jz, rho A.
+
+    Per point the wrench that parameter p multiplies is E_p alpha - Abar(E_p eta) beta with
+    alpha = J qddr + Jdot qdr - [0; R^T g], beta = J qdr (chain.regressor).
+    """
+    N = J.shape[0]
+    nb = J.shape[2]
     Y = np.zeros((nb, 4))
-    Z = np.zeros((6, 4))
+    Z = np.empty((6, 4))
+    eta = np.empty(6)
+    beta = np.empty(6)
+    alpha = np.empty(6)
     for i in range(N):
-        eta = mv(J[i], qd)
-        beta = mv(J[i], qdr)
-        alpha = mv(J[i], qddr) + mv(Jd[i], qdr)
+        for a in range(6):
+            s_e = 0.0
+            s_b = 0.0
+            s_a = 0.0
+            for k in range(nb):
+                jak = J[i, a, k]
+                s_e += jak * qd[k]
+                s_b += jak * qdr[k]
+                s_a += jak * qddr[k] + Jd[i, a, k] * qdr[k]
+            eta[a] = s_e
+            beta[a] = s_b
+            alpha[a] = s_a
         for r in range(3):
             alpha[3 + r] -= (R[i, 0, r] * gravity[0] + R[i, 1, r] * gravity[1]
                              + R[i, 2, r] * gravity[2])
-        Z[:] = 0.0
-        for p in range(4):
-            mu = np.zeros(6)
-            if p < 3:
-                mu[p] = eta[p]
-                Z[p, p] = alpha[p]
-            else:
-                for r in range(3, 6):
-                    mu[r] = eta[r]
-                    Z[r, p] = alpha[r]
-            ab = _abar_mul(mu, beta)
-            for a in range(6):
-                Z[a, p] -= ab[a]
+        # p < 3: mu = eta_p e_p (angular), Abar(mu) beta = [mu_w x beta_w; 0]
+        Z[:, :] = 0.0
+        b0, b1, b2 = beta[0], beta[1], beta[2]
+        Z[0, 0] = alpha[0]
+        Z[1, 0] = eta[0] * b2
+        Z[2, 0] = -eta[0] * b1
+        Z[0, 1] = -eta[1] * b2
+        Z[1, 1] = alpha[1]
+        Z[2, 1] = eta[1] * b0
+        Z[0, 2] = eta[2] * b1
+        Z[1, 2] = -eta[2] * b0
+        Z[2, 2] = alpha[2]
+        # p = 3: mu = [0; eta_v], Abar(mu) beta = [eta_v x beta_v; eta_v x beta_w]
+        v0, v1, v2 = eta[3], eta[4], eta[5]
+        c0, c1, c2 = beta[3], beta[4], beta[5]
+        Z[0, 3] = -(v1 * c2 - v2 * c1)
+        Z[1, 3] = -(v2 * c0 - v0 * c2)
+        Z[2, 3] = -(v0 * c1 - v1 * c0)
+        Z[3, 3] = alpha[3] - (v1 * b2 - v2 * b1)
+        Z[4, 3] = alpha[4] - (v2 * b0 - v0 * b2)
+        Z[5, 3] = alpha[5] - (v0 * b1 - v1 * b0)
+        wi = w[i]
         for k in range(nb):
             for a in range(6):
-                jk = w[i] * J[i, a, k]
+                jk = wi * J[i, a, k]
                 if jk != 0.0:
                     for p in range(4):
                         Y[k, p] += jk * Z[a, p]
+    return Y
+
+
+@njit(cache=True)
+def chain_regressor(pk, G, J, Jd, qd, qdr, qddr):
+    """Y (n x 4 nbod) from padded kinematics (chain.regressor)."""
+    offset, ndof, quad_w, nq, gravity = pk[7], pk[8], pk[9], pk[10], pk[24]
+    nbod = offset.shape[0]
+    Y = np.zeros((qd.shape[0], 4 * nbod))
+    for b in range(nbod):
+        o, nb, npt = offset[b], ndof[b], nq[b]
+        Y[o:o + nb, 4 * b:4 * b + 4] = body_regressor(
+            J[b, 1:npt + 1, :, :nb], Jd[b, 1:npt + 1, :, :nb], G[b, 1:npt + 1, :3, :3],
+            quad_w[b, :npt], qd[o:o + nb], qdr[o:o + nb], qddr[o:o + nb], gravity)
     return Y
 
 
@@ -516,7 +556,8 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
 
 
 @njit(cache=True)
-def _chain_kinematics(pk, q, qd):
+def chain_kinematics(pk, q, qd):
+    """G, J, Jdot of every body at its nodes, padded to the largest body."""
     (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
      ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
      K, D, gravity) = pk
@@ -538,14 +579,13 @@ def _chain_kinematics(pk, q, qd):
 
 
 @njit(cache=True)
-def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
-    """qdd, lambda and e of the closed chain under pair tensions u (Plant.accelerations)."""
+def inertial_terms(pk, G, J, Jd, q, qd, theta):
+    """M(theta) and f = F_g - K q - D qd - C qd (all but tendons and reactions)."""
     (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
      ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
      K, D, gravity) = pk
     n = q.shape[0]
     nbod = free.shape[0]
-    G, J, Jd = _chain_kinematics(pk, q, qd)
     M = np.zeros((n, n))
     f = np.zeros(n)
     for i in range(n):
@@ -554,6 +594,9 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
             s -= K[i, k] * q[k] + D[i, k] * qd[k]
         f[i] = s
     ms = np.empty(6)
+    eta = np.empty(6)
+    acc = np.empty(6)
+    wrench = np.empty(6)
     for b in range(nbod):
         o, nb, npt = offset[b], ndof[b], nq[b]
         ms[0] = theta[4 * b]
@@ -566,9 +609,6 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
             Jp = J[b, p + 1]
             Jdp = Jd[b, p + 1]
             w = quad_w[b, p]
-            # eta, and the wrench Ms Jdot qd + ad*_eta Ms eta - Ms [0; R^T g] the point asks for
-            eta = np.zeros(6)
-            acc = np.zeros(6)
             for a in range(6):
                 s1 = 0.0
                 s2 = 0.0
@@ -577,10 +617,8 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
                     s2 += Jdp[a, k] * qd[o + k]
                 eta[a] = s1
                 acc[a] = s2
-            mu = ms * eta
-            # C qd = J^T (Ms Jdot qd - Abar(Ms eta) eta)
-            ab = _abar_mul(mu, eta)
-            wrench = np.empty(6)
+            # C qd = J^T (Ms Jdot qd - Abar(Ms eta) eta); F_g = J^T Ms [0; R^T g]
+            ab = _abar_mul(ms * eta, eta)
             for a in range(6):
                 wrench[a] = ms[a] * acc[a] - ab[a]
             R = G[b, p + 1]
@@ -597,25 +635,41 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
                     for a in range(6):
                         s += Jp[a, k] * ms[a] * Jp[a, m2]
                     M[o + k, o + m2] += w * s
-    # tendons: the pulling side of each pair
-    for t in range(t_body.shape[0]):
-        if u[t] < 0.0 and t_paired[t] == 0:
-            continue
-        side = -1.0 if u[t] < 0.0 else 1.0
+    return M, f
+
+
+@njit(cache=True)
+def tendon_terms(pk, q, side_signs):
+    """S (m,) and dS/dq (m, n) of the actuated tendons, each routed at side_signs[t] * r."""
+    (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
+     ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
+     K, D, gravity) = pk
+    m = t_body.shape[0]
+    S = np.zeros(m)
+    dS = np.zeros((m, q.shape[0]))
+    for t in range(m):
         b = t_body[t]
         o, nbs, nsb = offset[b], nbase[b], ns[b]
-        r = side * t_r[t]
-        S, grad = tendon_length_change(phi_quad[b, :nq[b], :, :nsb].copy(),
-                                       quad_w[b, :nq[b]].copy(),
-                                       q[o + nbs:o + nbs + nsb].copy(), r)
-        mag = abs(u[t])
+        St, grad = tendon_length_change(phi_quad[b, :nq[b], :, :nsb].copy(),
+                                        quad_w[b, :nq[b]].copy(),
+                                        q[o + nbs:o + nbs + nsb].copy(), side_signs[t] * t_r[t])
+        S[t] = St
         for k in range(nsb):
-            f[o + nbs + k] += mag * grad[k]
-    # constraints
+            dS[t, o + nbs + k] = grad[k]
+    return S, dS
+
+
+@njit(cache=True)
+def constraint_terms(pk, G, J, Jd, qd):
+    """A, Adot qd and e of the loop-closing joints (ClosedChain.constraints)."""
+    (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
+     ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
+     K, D, gravity) = pk
+    n = qd.shape[0]
     nj = ja_body.shape[0]
     nc = 6 * nj
     A = np.zeros((nc, n))
-    gamma = np.zeros(nc)
+    Adot_qd = np.zeros(nc)
     e = np.zeros(nc)
     for j in range(nj):
         ba, na = ja_body[j], ja_node[j]
@@ -629,32 +683,105 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
                     s += Ad[r, a] * J[ba, na, a, k]
                     sd += Ad[r, a] * Jd[ba, na, a, k]
                 A[6 * j + r, oa + k] = s
-                gamma[6 * j + r] -= sd * qd[oa + k]
+                Adot_qd[6 * j + r] += sd * qd[oa + k]
         if jb_body[j] < 0:
-            gb = j_world[j]
+            gb = j_world[j].copy()
         else:
             bb, nbn = jb_body[j], jb_node[j]
             ob, nbb = offset[bb], ndof[bb]
-            gb = G[bb, nbn]
+            gb = G[bb, nbn].copy()
             for r in range(6):
                 for k in range(nbb):
                     A[6 * j + r, ob + k] -= J[bb, nbn, r, k]
-                    gamma[6 * j + r] += Jd[bb, nbn, r, k] * qd[ob + k]
-        ej = log_se3(inv_mul(gb.copy(), mm(G[ba, na].copy(), j_off[j])))
+                    Adot_qd[6 * j + r] -= Jd[bb, nbn, r, k] * qd[ob + k]
+        ej = log_se3(inv_mul(gb, mm(G[ba, na].copy(), j_off[j])))
         for r in range(6):
             e[6 * j + r] = ej[r]
+    return A, Adot_qd, e
+
+
+@njit(cache=True)
+def cholesky_solve(M, B):
+    """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
+    n = M.shape[0]
+    m = B.shape[1]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            raise np.linalg.LinAlgError("matrix is not positive definite")
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    X = np.empty((n, m))
+    for c in range(m):
+        for i in range(n):
+            s = B[i, c]
+            for k in range(i):
+                s -= L[i, k] * X[k, c]
+            X[i, c] = s / L[i, i]
+        for i in range(n - 1, -1, -1):
+            s = X[i, c]
+            for k in range(i + 1, n):
+                s -= L[k, i] * X[k, c]
+            X[i, c] = s / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
+    """plant.constrained_accelerations: Schur complement with one Cholesky factor of M."""
     T = baumgarte_time
-    Aqd = A @ qd
-    for r in range(nc):
-        gamma[r] -= (2.0 / T) * Aqd[r] + e[r] / (T * T)
-    # KKT by the Schur complement with one Cholesky factorization of M
-    L = np.linalg.cholesky(M)
+    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    n = M.shape[0]
+    nc = A.shape[0]
     rhs = np.empty((n, nc + 1))
     rhs[:, 0] = f
-    rhs[:, 1:] = A.T
-    y = np.linalg.solve(L, rhs)
-    sol = np.linalg.solve(L.T, y)
-    Minv_f = sol[:, 0].copy()
-    Minv_At = sol[:, 1:].copy()
+    for i in range(n):
+        for r in range(nc):
+            rhs[i, r + 1] = A[r, i]
+    sol = cholesky_solve(M, rhs)
+    Minv_f = np.ascontiguousarray(sol[:, 0])
+    Minv_At = np.ascontiguousarray(sol[:, 1:])
+    # LU as in plant.constrained_accelerations: the Schur complement is poorly conditioned
     lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
-    return Minv_f + Minv_At @ lam, lam, e
+    return Minv_f + Minv_At @ lam, lam
+
+
+@njit(cache=True)
+def pulling_sides(pk, u):
+    """+1 where the "+" tendon of a pair pulls, -1 for the antagonist, 0 for a slack lone one."""
+    t_paired = pk[21]
+    sides = np.ones(u.shape[0])
+    for t in range(u.shape[0]):
+        if u[t] < 0.0:
+            sides[t] = -1.0 if t_paired[t] == 1 else 0.0
+    return sides
+
+
+@njit(cache=True)
+def tendon_generalized_force(pk, q, u):
+    """chain.tendon_force: the pulling side of each pair acts with |u|."""
+    sides = pulling_sides(pk, u)
+    _, dS = tendon_terms(pk, q, sides)
+    tau = np.zeros(q.shape[0])
+    for t in range(u.shape[0]):
+        if sides[t] != 0.0:
+            tau += abs(u[t]) * dS[t]
+    return tau
+
+
+@njit(cache=True)
+def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
+    """qdd, lambda and e of the closed chain under pair tensions u (Plant.accelerations)."""
+    G, J, Jd = chain_kinematics(pk, q, qd)
+    M, f = inertial_terms(pk, G, J, Jd, q, qd, theta)
+    f += tendon_generalized_force(pk, q, u)
+    A, Adot_qd, e = constraint_terms(pk, G, J, Jd, qd)
+    qdd, lam = kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time)
+    return qdd, lam, e

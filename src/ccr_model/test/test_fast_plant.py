@@ -22,20 +22,28 @@ def chains():
 def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None:
     fast, reference, q_eq = chains
     rng = np.random.default_rng(seed)
-    # states about the rig's rest shape (far off the loop-closure manifold the Baumgarte term
-    # makes qdd ~1e6 and both paths lose digits to the conditioning of A M^-1 A^T)
-    q = q_eq + rng.normal(0.0, 0.05, fast.n)
+    # states about the rig's rest shape, moved along the loop-closure manifold (far off it the
+    # Baumgarte term makes qdd ~1e6 and both paths lose digits to the conditioning of
+    # A M^-1 A^T)
+    A = fast.constraints(fast.kinematics(q_eq))[0]
+    q = q_eq + fast.projector(A) @ rng.normal(0.0, 0.05, fast.n)
     qd = rng.normal(0.0, 1.0, fast.n)
     u = rng.uniform(-20.0, 20.0, len(fast.actuated))  # both sides of the pairs
     pf = Plant(fast, inertia_scale=0.7)
     pr = Plant(reference, inertia_scale=0.7)
     assert pf._packed is not None and pr._packed is None
     a, b = pf.accelerations(q, qd, u), pr.accelerations(q, qd, u)
-    assert np.max(np.abs(a.qdd - b.qdd)) < 1e-10 * np.max(np.abs(b.qdd))
+    # the terms agree to round-off (test_dynamics); the KKT solve amplifies that by the
+    # conditioning of M (~1e8 on the rig) and of A M^-1 A^T (~3e8), so the two accelerations
+    # agree to ~1e-9 relative: the precision the problem itself allows
+    assert np.max(np.abs(a.qdd - b.qdd)) < 1e-8 * np.max(np.abs(b.qdd))
     assert np.max(np.abs(a.constraint_error - b.constraint_error)) < 1e-12
     assert np.max(np.abs(a.multipliers - b.multipliers)) < 1e-8 * np.max(np.abs(b.multipliers))
+    kin = fast.kinematics(q, qd)
+    M = fast.mass_matrix(kin, pf.theta)
+    assert np.linalg.cond(M) > 1e7  # why the tolerance is what it is
     # and so do whole steps
     qa, va = pf.step(q, qd, u, 3.5e-4)
     qb, vb = pr.step(q, qd, u, 3.5e-4)
     np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(va, vb, rtol=0, atol=1e-10 * np.max(np.abs(vb)))
+    np.testing.assert_allclose(va, vb, rtol=0, atol=1e-8 * np.max(np.abs(vb)))
