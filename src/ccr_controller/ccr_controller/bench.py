@@ -1,0 +1,106 @@
+"""Speed of the closed loop: per-stage medians, the whole step, and ccr-simulate's real-time factor.
+
+    python -m ccr_controller.bench [--calls N] [--duration T]
+
+Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py); the reference
+step is the plain harness path (StepTerms + ProjectedController.update + the KKT solve). Figures
+are medians over N calls after a warm-up, in microseconds; the machine's other load shows up in
+the p90.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ccr_model import fast
+from ccr_model.config import default_system_path, load_system
+from ccr_model.statics import solve_equilibrium
+
+from . import fused
+from .gains import default_gains
+from .law import ProjectedController
+from .reference import scenario_reference
+from .simulation import SimulationConfig, simulate
+from .terms import StepTerms, constrained_accelerations
+
+
+def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
+    fn()
+    samples = np.empty(calls)
+    for i in range(calls):
+        t0 = time.perf_counter()
+        fn()
+        samples[i] = time.perf_counter() - t0
+    return float(np.median(samples) * 1e6), float(np.percentile(samples, 90) * 1e6)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ccr_controller.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--calls", type=int, default=3000, help="calls per figure (default 3000)")
+    ap.add_argument("--duration", type=float, default=5.0,
+                    help="simulated seconds of each ccr-simulate run (default 5)")
+    args = ap.parse_args(argv)
+    chain = load_system(default_system_path())
+    q = solve_equilibrium(chain).q
+    rng = np.random.default_rng(0)
+    qd = 0.01 * rng.normal(size=chain.n)
+    n, m = chain.n, len(chain.actuated)
+    pk = chain.pack()
+    theta_p = 0.7 * chain.theta_nominal
+    G, J, Jd = fast.chain_kinematics(pk, q, qd)
+    A, Adot_qd, e = fast.constraint_terms(pk, G, J, Jd, qd)
+    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)
+    gains = default_gains("regulation", "plant").gains(n, chain.n_theta)
+    sample = scenario_reference("regulation", "equilibrium", chain.task(chain.kinematics(q))[0])
+    ref = sample(0.0)
+    Gamma_inv = np.linalg.inv(gains.Gamma)
+    tn = fused.task_node(chain)
+    step_args = (pk, q, qd, theta_p, chain.theta_nominal.copy(), np.zeros(chain.n_theta),
+                 np.zeros(n), np.zeros(n), True, 3.5e-4, 3.5e-4, ref.x, ref.xd, gains.Lambda,
+                 gains.Ks, gains.Gamma, Gamma_inv, 0, 20.0, 1e-10, np.zeros(m), np.zeros(n),
+                 chain.task_point.body, tn, 0.01, 0)
+    P = np.eye(n) - A.T @ np.linalg.solve(A @ A.T, A)
+    ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p)
+
+    def reference_step() -> None:
+        terms = StepTerms.at(chain, q, qd)
+        info = ctrl.update(0.0, terms, ref)
+        constrained_accelerations(terms, theta_p, terms.B @ info.u, 0.01)
+
+    stages = [
+        ("kinematics (3 bodies, 7 points each)", lambda: fast.chain_kinematics(pk, q, qd)),
+        ("M, C qd, F_g, K q, D qd", lambda: fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
+        ("A, Adot qd, e", lambda: fast.constraint_terms(pk, G, J, Jd, qd)),
+        ("regressor Y", lambda: fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
+        ("tendon map B, S", lambda: fast.tendon_terms(pk, q, np.ones(m))),
+        ("KKT solve", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
+        ("projector P (numpy)", lambda: np.eye(n) - A.T @ np.linalg.solve(A @ A.T, A)),
+        ("allocation lstsq (numpy)", lambda: np.linalg.lstsq(P @ np.ones((n, m)), f,
+                                                             rcond=1e-10)),
+        ("closed-loop step, compiled (plant + controller)",
+         lambda: fused.closed_loop_step(*step_args)),
+        ("closed-loop step, reference path", reference_step),
+    ]
+    load = os.getloadavg()[0]
+    print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
+          f"{args.calls} calls (us)")
+    for name, fn in stages:
+        med, p90 = _time(fn, args.calls)
+        print(f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}")
+    for scenario in ("regulation", "tracking"):
+        res = simulate(chain, SimulationConfig(scenario=scenario, mode="adaptive",
+                                               duration=args.duration), q)
+        print(f"  ccr-simulate {scenario:<10s} adaptive, {args.duration:g} s at dt "
+              f"{res.dt:g} s: wall {res.wall_s:.3f} s, real-time factor "
+              f"{res.real_time_factor:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
