@@ -4,7 +4,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 
 # The main job: change this one line to change what `make demo` runs.
-DEMO_CMD = $(VENV)/bin/ccr-model equilibrium src/ccr_model/config/ccr_two_arm.yaml
+# The paper's simulation study (Section V, Table III): both scenarios, all three controllers.
+DEMO_CMD = $(VENV)/bin/ccr-simulate --scenario regulation --controller all \
+	&& $(VENV)/bin/ccr-simulate --scenario tracking --controller all
 
 # A ROS-wheel guard variable inherited from another venv's Python would keep this
 # venv's interpreter from setting its own library path.
