@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ccr_model.yaml_keys import KeyReader
+
 #: Regulation target of Section V-A [m].
 REGULATION_TARGET = np.array([0.3156, 0.0182, 0.3316])
 
@@ -225,40 +227,14 @@ def scenario_reference(name: str, frame: str = "paper",
 
 
 # ---------------------------------------------------------------------------- YAML
-class _Reader:
+class _Reader(KeyReader):
     def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, key: str, expected: str, got: Any = None) -> ReferenceConfigError:
-        got_text = "" if got is None else f", got {got!r}"
-        return ReferenceConfigError(f"{self.source}: key '{key}': expected {expected}{got_text}")
-
-    def mapping(self, value: Any, key: str, allowed: set[str], required: set[str]) -> dict:
-        if not isinstance(value, dict):
-            raise self.fail(key, "a mapping", value)
-        unknown = sorted(set(value) - allowed)
-        if unknown:
-            raise self.fail(f"{key}.{unknown[0]}", f"one of {sorted(allowed)} (unknown key)")
-        missing = sorted(required - set(value))
-        if missing:
-            raise self.fail(f"{key}.{missing[0]}", "this key (missing)")
-        return value
-
-    def number(self, value: Any, key: str) -> float:
-        if isinstance(value, bool):
-            raise self.fail(key, "a number", value)
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise self.fail(key, "a number", value) from None
-        if not np.isfinite(x):
-            raise self.fail(key, "a finite number", value)
-        return x
+        super().__init__(source, ReferenceConfigError)
 
     def point(self, value: Any, key: str) -> np.ndarray:
         if not isinstance(value, list | tuple) or len(value) != 3:
             raise self.fail(key, "a list of 3 numbers [x, y, z] in m", value)
-        return np.array([self.number(v, f"{key}[{i}]") for i, v in enumerate(value)])
+        return self.vector(value, key, 3)
 
 
 def reference_from_dict(data: Any, source: str = "<trajectory>") -> Reference:

@@ -22,6 +22,7 @@ from .chain import (
     UnseatedBaseError,
     seat_free_bases,
 )
+from .yaml_keys import KeyReader
 
 
 class SystemConfigError(ValueError):
@@ -36,55 +37,9 @@ _JOINT_KEYS = {"type", "a", "b", "offset_position", "offset_rpy", "position", "r
 _TENDON_KEYS = {"name", "body", "offset", "paired", "actuated"}
 
 
-class _Reader:
+class _Reader(KeyReader):
     def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, key: str, expected: str, got: Any = None) -> SystemConfigError:
-        got_text = "" if got is None else f", got {got!r}"
-        return SystemConfigError(f"{self.source}: key '{key}': expected {expected}{got_text}")
-
-    def mapping(self, value: Any, key: str, allowed: set[str], required: set[str]) -> dict:
-        if not isinstance(value, dict):
-            raise self.fail(key, "a mapping", value)
-        unknown = sorted(set(value) - allowed)
-        if unknown:
-            raise self.fail(f"{key}.{unknown[0]}", f"one of {sorted(allowed)} (unknown key)")
-        missing = sorted(required - set(value))
-        if missing:
-            raise self.fail(f"{key}.{missing[0]}", "this key (missing)")
-        return value
-
-    def number(self, value: Any, key: str, positive: bool = False, nonneg: bool = False) -> float:
-        # PyYAML reads 120.0e9 (no exponent sign) as a string: accept numeric strings.
-        if isinstance(value, bool):
-            raise self.fail(key, "a number", value)
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise self.fail(key, "a number", value) from None
-        if not np.isfinite(x):
-            raise self.fail(key, "a finite number", value)
-        if positive and x <= 0.0:
-            raise self.fail(key, "a positive number", value)
-        if nonneg and x < 0.0:
-            raise self.fail(key, "a non-negative number", value)
-        return x
-
-    def vector(self, value: Any, key: str, size: int) -> np.ndarray:
-        if not isinstance(value, list | tuple) or len(value) != size:
-            raise self.fail(key, f"a list of {size} numbers", value)
-        return np.array([self.number(v, f"{key}[{i}]") for i, v in enumerate(value)])
-
-    def integer(self, value: Any, key: str, minimum: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.fail(key, f"an integer >= {minimum}", value)
-        return value
-
-    def boolean(self, value: Any, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, "true or false", value)
-        return value
+        super().__init__(source, SystemConfigError)
 
     def pose(self, value: Any, key: str) -> np.ndarray:
         m = self.mapping(value, key, {"position", "rotation_rpy"}, set())
