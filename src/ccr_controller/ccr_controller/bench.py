@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     step_args = (pk, q, qd, theta_p, chain.theta_nominal.copy(), np.zeros(chain.n_theta),
                  np.zeros(n), np.zeros(n), True, 3.5e-4, 3.5e-4, ref.x, ref.xd, gains.Lambda,
                  gains.Ks, gains.Gamma, Gamma_inv, 0, 20.0, 1e-10, np.zeros(m), np.zeros(n),
-                 chain.task_point.body, tn, 0.01, 0)
+                 chain.task_point.body, tn, 0.01, 0, ref.x, False)
     P = np.eye(n) - A.T @ np.linalg.solve(A @ A.T, A)
     ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p)
 

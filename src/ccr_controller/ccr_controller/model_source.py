@@ -14,6 +14,8 @@ import numpy as np
 from ccr_model.chain import ClosedChain
 from ccr_model.plant import INTEGRATORS
 
+from . import fused as compiled
+from .allocation import Allocation
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .reference import Reference
 from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
@@ -25,7 +27,8 @@ class ModelPropagator:
     def __init__(self, chain: ClosedChain, controller: ProjectedController, q0: np.ndarray,
                  qd0: np.ndarray | None = None, dt: float = 3.5e-4,
                  theta: np.ndarray | None = None, baumgarte_time: float = 0.01,
-                 integrator: str = "euler", max_substeps: int = 100000) -> None:
+                 integrator: str = "euler", max_substeps: int = 100000,
+                 fused: bool = True) -> None:
         if integrator not in ("euler", "semi_implicit"):
             raise ValueError(f"model integrator must be 'euler' or 'semi_implicit' (of "
                              f"{INTEGRATORS}), got '{integrator}'")
@@ -39,6 +42,14 @@ class ModelPropagator:
         self.integrator = integrator
         self.max_substeps = max_substeps
         self.linear_tendons = tendon_force_is_linear(chain)
+        # the compiled period of fused.py when the chain allows it (else the reference loop)
+        node = compiled.task_node(chain)
+        self._fused = (fused and chain.backend == "fast" and chain.n_c > 0
+                       and self.linear_tendons and node is not None)
+        if self._fused:
+            self._pk = chain.pack()
+            self._task = (chain.task_point.body, node)
+            self._Gamma_inv = np.linalg.inv(controller.gains.Gamma)
         self.reset(q0, qd0)
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray | None = None) -> None:
@@ -72,6 +83,8 @@ class ModelPropagator:
         if n_sub > self.max_substeps:
             raise ValueError(f"period {span} s needs {n_sub} substeps (> {self.max_substeps})")
         h = span / n_sub
+        if self._fused:
+            return self._advance_fused(float(t0), h, n_sub, x_measured, reference)
         q_start, qd_start = self.q.copy(), self.qd.copy()
         step: ControlStep | None = None
         for k in range(n_sub):
@@ -90,4 +103,53 @@ class ModelPropagator:
                 raise ControllerFaultError(f"the controller's model diverged at t = {t:.6f} s")
             self.q, self.qd, self._terms = q_new, qd_new, None
         assert step is not None
+        return step
+
+    def _advance_fused(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
+                       reference: Reference) -> ControlStep:
+        """advance() through fused.run_model_period; the controller's memory is written back."""
+        ctrl, g = self.controller, self.controller.gains
+        samples = [reference(t0 + k * h) for k in range(n_sub)]
+        x_d = np.array([smp.x for smp in samples])
+        xd_d = np.array([smp.xd for smp in samples])
+        has_prev = ctrl._t_prev is not None
+        dt_first = (t0 - ctrl._t_prev) if has_prev else 0.0
+        if dt_first < 0.0:
+            raise ValueError(f"update time went backwards ({t0} after {ctrl._t_prev})")
+        qd_r_prev = ctrl._qd_r_prev if ctrl._qd_r_prev is not None else np.zeros(self.chain.n)
+        previous = ctrl.allocator.previous.copy()
+        q, qd, q_last, qd_last, out, events, previous = compiled.run_model_period(
+            self._pk, self.q, self.qd, self.theta, ctrl.theta_hat, ctrl._theta_rate, qd_r_prev,
+            ctrl._qdd_r_prev, has_prev, dt_first, h, x_d, xd_d,
+            np.asarray(x_measured, dtype=float), g.Lambda, g.Ks, g.Gamma, self._Gamma_inv,
+            compiled.MODE_CODES[ctrl.mode], ctrl.allocator.bound, ctrl.allocator.rcond, ctrl.S_ref,
+            ctrl.F_ext, *self._task, self.baumgarte_time,
+            compiled.INTEGRATOR_CODES[self.integrator], previous)
+        (_, _, theta_hat, theta_rate, qd_r, qdd_r, x, e, u, saturated, S, _, xd_r, s, tau_p,
+         u_raw, tau) = out
+        outputs = (theta_hat, theta_rate, qd_r, qdd_r, e, u_raw, tau_p, S)
+        if not (all(np.isfinite(a).all() for a in outputs) and np.isfinite(q).all()
+                and np.isfinite(qd).all()):
+            raise ControllerFaultError(f"the controller's model diverged in the period from "
+                                       f"t = {t0:.6f} s")
+        t_last = t0 + (n_sub - 1) * h
+        V = float("nan")
+        if ctrl.theta_true is not None:
+            M = self.chain.mass_matrix(self.chain.kinematics(q_last, qd_last), ctrl.theta_true)
+            tt = theta_hat - ctrl.theta_true
+            V = float(0.5 * s @ M @ s + 0.5 * tt @ ctrl._Gamma_inv @ tt)
+        ctrl.theta_hat = theta_hat
+        ctrl._theta_rate = theta_rate
+        ctrl._t_prev = t_last
+        ctrl._qd_r_prev = qd_r
+        ctrl._qdd_r_prev = qdd_r
+        ctrl.allocator.previous = previous
+        ctrl.allocator.events_per_tendon += events
+        self.q, self.qd, self._terms = q, qd, None
+        step = ControlStep(t=t_last, x=x, x_d=samples[-1].x, e=e, xd_r=xd_r, qd_r=qd_r,
+                           qdd_r=qdd_r, s=s, tau_p=tau_p, tau=tau,
+                           allocation=Allocation(u_raw, u, saturated), theta_hat=theta_hat,
+                           theta_rate=theta_rate, S=S, V=V,
+                           saturation_events=ctrl.saturation_events)
+        ctrl.last = step
         return step
