@@ -74,6 +74,7 @@ class ControllerNode(Node):
         self.refused = 0
         self.updates = 0
         self.holding = False
+        self.last_command_t: float | None = None
         self.fault_logged = False
         self.create_timer(1.0 / p.watchdog_rate, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -138,6 +139,7 @@ class ControllerNode(Node):
             return
         self.updates += 1
         self.holding = False
+        self.last_command_t = out.t
         self.pub_cmd.publish(self._command_msg(out.t))
         s = out.step
         st = ControllerState()
@@ -164,7 +166,17 @@ class ControllerNode(Node):
             self.get_logger().error(f"controller fault, commanding zero tension and holding the "
                                     f"displacements: {self.core.fault}")
             self.fault_logged = True
-        self.pub_cmd.publish(self._command_msg(self.get_clock().now().nanoseconds * 1e-9))
+        self._republish()
+
+    def _republish(self) -> None:
+        """Send the held command again, stamped as the command it repeats.
+
+        A fresh stamp would pass for the answer to the current period of a lockstep simulator
+        (which matches commands to periods by stamp) and make runs depend on timing. Before the
+        first update there is nothing to repeat: the driver holds the servos by itself.
+        """
+        if self.last_command_t is not None:
+            self.pub_cmd.publish(self._command_msg(self.last_command_t))
 
     def _watchdog(self) -> None:
         now = time.monotonic()
@@ -182,7 +194,7 @@ class ControllerNode(Node):
                 what = "missing" if last is None else f"stale ({age:.2f} s)"
                 self.get_logger().warning(f"midpoint {what}: holding the last command")
                 self.holding = True
-            self.pub_cmd.publish(self._command_msg(self.get_clock().now().nanoseconds * 1e-9))
+            self._republish()
             status.level = DiagnosticStatus.WARN
             status.message = ("midpoint missing: holding the initial command" if last is None
                               else f"midpoint stale for {age:.2f} s: holding the last command")

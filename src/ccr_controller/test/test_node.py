@@ -148,6 +148,8 @@ def test_model_source_answers_holds_and_refuses_nan(spawn, probe, tmp_path: Path
     for m in held:
         assert list(m.tension) == list(last.tension)
         assert list(m.displacement) == list(last.displacement)
+        # stamped as the command it repeats: a fresh stamp would pass for a lockstep answer
+        assert t_of(m) == pytest.approx(t_of(last), abs=1e-9)
     warn = [d.status[0] for d in probe.diags if d.status and "stale" in d.status[0].message]
     from diagnostic_msgs.msg import DiagnosticStatus
 

@@ -345,11 +345,11 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
     if CONTROLLER_CONFIG.exists():
         from ccr_sim.simulation import load_param_file
         params = load_param_file(CONTROLLER_CONFIG, node_name="ccr_controller")
-    # one control update per plant state, i.e. per lockstep period. The watchdog re-sends held
-    # commands stamped with the current sim time, which lockstep would take for the period's
-    # answer: keep it quiet for this run (midpoint_timeout is wall time).
+    # one control update per plant state, i.e. per lockstep period (the watchdog's held
+    # commands keep the stamp of the command they repeat, so lockstep never takes them for an
+    # answer, whatever the wall-clock pace)
     params.update({"use_sim_time": True, "mode": "adaptive", "state_source": "plant",
-                   "scenario": "regulation", "midpoint_timeout": 600.0})
+                   "scenario": "regulation"})
     cfg = tmp_path / "controller.yaml"
     cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
     exe = Path(sys.executable).parent / "ccr_controller_node"
