@@ -22,6 +22,7 @@ from .chain import (
     UnseatedBaseError,
     seat_free_bases,
 )
+from .paths import package_config_file
 from .yaml_keys import KeyReader
 
 
@@ -213,10 +214,4 @@ def load_system(path: str | Path) -> ClosedChain:
 
 def default_system_path() -> Path:
     """The paper's rig as shipped with ccr_model (config/ccr_two_arm.yaml)."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "config" / "ccr_two_arm.yaml",
-                      here.parents[3] / "share" / "ccr_model" / "config" / "ccr_two_arm.yaml"):
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError("ccr_model's config/ccr_two_arm.yaml was not found next to the "
-                            f"package ({here}) nor in its install share directory")
+    return package_config_file(__file__, "ccr_model", "ccr_two_arm.yaml")

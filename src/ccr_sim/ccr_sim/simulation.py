@@ -46,6 +46,7 @@ import yaml
 from ccr_model import se3
 from ccr_model.chain import ClosedChain
 from ccr_model.config import default_system_path, load_system
+from ccr_model.paths import package_config_file
 from ccr_model.plant import INTEGRATORS, Plant
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
@@ -297,12 +298,7 @@ def load_param_file(path: str | Path, node_name: str = NODE_NAME) -> dict[str, A
 
 def default_param_file() -> Path:
     """config/sim.yaml next to the package (source tree) or in its install share directory."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "config" / "sim.yaml",
-                      here.parents[3] / "share" / "ccr_sim" / "config" / "sim.yaml"):
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError(f"ccr_sim's config/sim.yaml not found near {here}")
+    return package_config_file(__file__, "ccr_sim", "sim.yaml")
 
 
 def true_equilibrium(chain: ClosedChain, inertia_scale: float,
