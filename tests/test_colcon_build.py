@@ -136,3 +136,25 @@ def test_colcon_built_messages_import(colcon_install: Path) -> None:
     path, tension = out.stdout.split(" ", 1)
     assert Path(path).is_relative_to(site)
     assert tension.strip() == "[-3.25]"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pkg, module, function, name", [
+    ("ccr_model", "ccr_model.config", "default_system_path", "ccr_two_arm.yaml"),
+    ("ccr_sim", "ccr_sim.simulation", "default_param_file", "sim.yaml"),
+])
+def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: str, module: str,
+                                                     function: str, name: str) -> None:
+    """From a colcon install the shipped config files come from share/<pkg>/config/."""
+    sites = [colcon_install / p / "lib" / PYVER / "site-packages" for p in PY_PACKAGES]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(str(s) for s in sites)
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    code = (f"import sys; sys.path[:0] = {[str(s) for s in sites]!r}\n"
+            f"import {module} as m; print(m.__file__); print(m.{function}())\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120, check=False, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stderr
+    module_file, found = out.stdout.split()[-2:]
+    assert Path(module_file).is_relative_to(colcon_install / pkg)
+    assert Path(found) == colcon_install / pkg / "share" / pkg / "config" / name
