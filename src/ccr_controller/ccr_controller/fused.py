@@ -17,6 +17,8 @@ from numba import njit
 from ccr_model import fast
 from ccr_model.chain import ClosedChain
 
+from .terms import tendon_force_is_linear
+
 MODE_CODES = {"adaptive": 0, "nominal": 1, "baseline": 2}
 INTEGRATOR_CODES = {"euler": 0, "semi_implicit": 1}
 
@@ -27,6 +29,13 @@ def task_node(chain: ClosedChain) -> int | None:
     nodes = chain.bodies[tp.body].nodes
     k = int(np.argmin(np.abs(nodes - tp.X)))
     return k if abs(nodes[k] - tp.X) <= 1e-12 else None
+
+
+def supports(chain: ClosedChain) -> bool:
+    """Whether the compiled kernels model this chain exactly: the fast backend, closed loops,
+    tendon forces linear in u (bending-only bases) and the task point on a kinematic node."""
+    return (chain.backend == "fast" and chain.n_c > 0 and tendon_force_is_linear(chain)
+            and task_node(chain) is not None)
 
 
 @njit(cache=True)

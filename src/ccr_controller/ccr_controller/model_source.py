@@ -43,12 +43,10 @@ class ModelPropagator:
         self.max_substeps = max_substeps
         self.linear_tendons = tendon_force_is_linear(chain)
         # the compiled period of fused.py when the chain allows it (else the reference loop)
-        node = compiled.task_node(chain)
-        self._fused = (fused and chain.backend == "fast" and chain.n_c > 0
-                       and self.linear_tendons and node is not None)
+        self._fused = fused and compiled.supports(chain)
         if self._fused:
             self._pk = chain.pack()
-            self._task = (chain.task_point.body, node)
+            self._task = (chain.task_point.body, compiled.task_node(chain))
             self._Gamma_inv = np.linalg.inv(controller.gains.Gamma)
         self.reset(q0, qd0)
 

@@ -215,10 +215,9 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
 
 def _fused_eligible(chain: ClosedChain, cfg: SimulationConfig) -> bool:
     """Whether the compiled loop of fused.py runs this configuration (else the reference)."""
-    return (cfg.fused and chain.backend == "fast" and chain.n_c > 0
-            and cfg.state_source == "plant" and cfg.control_period is None
-            and not cfg.ideal_actuation and cfg.integrator in fused.INTEGRATOR_CODES
-            and tendon_force_is_linear(chain) and fused.task_node(chain) is not None)
+    return (cfg.fused and fused.supports(chain) and cfg.state_source == "plant"
+            and cfg.control_period is None and not cfg.ideal_actuation
+            and cfg.integrator in fused.INTEGRATOR_CODES)
 
 
 def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedController,
