@@ -115,8 +115,10 @@ def test_model_source_answers_holds_and_refuses_nan(spawn, probe, tmp_path: Path
     for t in stamps:
         probe.midpoint(t, REST)
         probe.spin(0.04)
-    probe.spin_until(lambda: sum(abs(t_of(m) - stamps[-1]) < 1e-6 for _, m in probe.commands),
-                     10, "the command of the last sample")
+    # command and state travel on separate topics: wait for both of the last sample
+    probe.spin_until(lambda: any(abs(t_of(m) - stamps[-1]) < 1e-6 for _, m in probe.commands)
+                     and any(abs(t_of(s) - stamps[-1]) < 1e-6 for s in probe.states),
+                     10, "the command and state of the last sample")
     answered = {round(t_of(m), 6): m for _, m in probe.commands
                 if any(abs(t_of(m) - t) < 1e-6 for t in stamps)}
     assert len(answered) >= 10, sorted(answered)  # one command per sample (best effort in)
@@ -142,9 +144,9 @@ def test_model_source_answers_holds_and_refuses_nan(spawn, probe, tmp_path: Path
     probe.spin_until(lambda: any(d.status and "stale" in d.status[0].message
                                  for d in probe.diags), 5, "stale diagnostics")
     t_stale = time.monotonic()
-    probe.spin(0.5)
+    probe.spin(1.0)
     held = [m for w, m in probe.commands[n_before:] if w > t_stale]
-    assert len(held) >= 5, len(held)  # about 20 Hz
+    assert len(held) >= 8, len(held)  # about 20 Hz; a loaded machine may lose a few
     for m in held:
         assert list(m.tension) == list(last.tension)
         assert list(m.displacement) == list(last.displacement)
@@ -186,8 +188,9 @@ def test_plant_source_answers_each_plant_state(spawn, probe, tmp_path: Path) -> 
         probe.plant_state(t, q, np.zeros(chain.n))  # arrives first: waits for its midpoint
         probe.midpoint(t, x)
         probe.spin(0.03)
-    probe.spin_until(lambda: any(abs(t_of(m) - stamps[-1]) < 1e-9 for _, m in probe.commands),
-                     10, "the command of the last plant state")
+    probe.spin_until(lambda: any(abs(t_of(m) - stamps[-1]) < 1e-9 for _, m in probe.commands)
+                     and any(abs(t_of(s) - stamps[0]) < 1e-9 for s in probe.states),
+                     10, "the command of the last plant state and the state of the first")
     got = sorted({round(t_of(m), 9) for _, m in probe.commands
                   if any(abs(t_of(m) - t) < 1e-9 for t in stamps)})
     assert len(got) == len(stamps)
