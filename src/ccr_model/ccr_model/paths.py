@@ -10,14 +10,20 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def package_config_file(module_file: str, package: str, name: str) -> Path:
-    """config/<name> of package, found from one of its modules (pass __file__)."""
+def package_share_file(module_file: str, package: str, relative: str) -> Path:
+    """<relative> (e.g. config/x.yaml, launch/y.yaml) of package, found from one of its
+    modules (pass __file__)."""
     here = Path(module_file).resolve().parent
-    candidates = (here.parent / "config" / name,
+    candidates = (here.parent / relative,
                   # <prefix>/lib/pythonX.Y/site-packages/<pkg>/ -> <prefix>/share/<pkg>/
-                  here.parents[3] / "share" / package / "config" / name)
+                  here.parents[3] / "share" / package / relative)
     for candidate in candidates:
         if candidate.exists():
             return candidate
-    raise FileNotFoundError(f"{package}'s config/{name} was not found next to the package "
+    raise FileNotFoundError(f"{package}'s {relative} was not found next to the package "
                             f"({here}) nor in its install share directory")
+
+
+def package_config_file(module_file: str, package: str, name: str) -> Path:
+    """config/<name> of package, found from one of its modules (pass __file__)."""
+    return package_share_file(module_file, package, f"config/{name}")
