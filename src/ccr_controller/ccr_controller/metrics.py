@@ -61,3 +61,29 @@ def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray) -> dict[str
         "saturation_events": saturation_events(saturated),
         "final_error_mm": float(np.linalg.norm(e_mm[-1])) if len(e_mm) else float("nan"),
     }
+
+
+def table_iii(scenario: str | None, rows: dict[str, dict[str, float]],
+              notes: dict[str, str] | None = None) -> str:
+    """Table III-style text: each row's metrics (keyed by controller mode or run label) beside
+    the paper's simulation values where the scenario and the mode are the paper's."""
+    paper = PAPER_TABLE_III.get(scenario or "", {})
+    order = [m for m in ("adaptive", "baseline", "nominal") if m in rows]
+    order += [k for k in rows if k not in order]
+    width = max([10, *(len(k) for k in order)])
+    head = (f"{'controller':<{width}} {'RMSE[mm]':>9} {'TV_e':>9} {'TV_S':>8} {'Sat.':>6} "
+            f"{'final[mm]':>9} | {'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
+    lines = [head, "-" * len(head)]
+    for name in order:
+        m = rows[name]
+        line = (f"{name:<{width}} {m['rmse_mm']:9.3f} {m['tv_e']:9.2f} {m['tv_s']:8.3f} "
+                f"{int(m['saturation_events']):6d} {m['final_error_mm']:9.3f} |")
+        pr = paper.get(name)
+        line += (f" {pr[0]:10.2f} {pr[1]:8.2f} {pr[2]:8.2f} {pr[3]:6d}" if pr
+                 else f" {'-':>10} {'-':>8} {'-':>8} {'-':>6}")
+        lines.append(line)
+        if notes and name in notes:
+            lines.append(f"{'':<{width}} {notes[name]}")
+    lines.append("units: RMSE, TV_e and final error in mm of ||e||; TV_S in mm of ||S|| "
+                 "(paper units not stated)")
+    return "\n".join(lines)

@@ -24,7 +24,7 @@ from ccr_model.plant import INTEGRATORS
 
 from .gains import GAIN_SETS
 from .law import MODES
-from .metrics import PAPER_TABLE_III
+from .metrics import table_iii
 from .reference import REFERENCE_FRAMES, ReferenceConfigError, load_reference
 from .simulation import STATE_SOURCES, SimulationConfig, SimulationResult, simulate
 
@@ -88,23 +88,9 @@ def _fmt(value: object) -> str:
 
 def comparison_table(scenario: str, results: dict[str, SimulationResult]) -> str:
     """Table III-style text: measured metrics beside the paper's simulation values."""
-    paper = PAPER_TABLE_III[scenario]
-    head = (f"{'controller':<10} {'RMSE[mm]':>9} {'TV_e':>9} {'TV_S':>8} {'Sat.':>6} "
-            f"{'final[mm]':>9} | {'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
-    lines = [head, "-" * len(head)]
-    for mode in ("adaptive", "baseline", "nominal"):
-        if mode not in results:
-            continue
-        m = results[mode].metrics
-        pr = paper[mode]
-        lines.append(f"{mode:<10} {m['rmse_mm']:9.3f} {m['tv_e']:9.2f} {m['tv_s']:8.3f} "
-                     f"{m['saturation_events']:6d} {m['final_error_mm']:9.3f} | {pr[0]:10.2f} "
-                     f"{pr[1]:8.2f} {pr[2]:8.2f} {pr[3]:6d}")
-        if results[mode].failure:
-            lines.append(f"{'':<10} stopped early: {results[mode].failure}")
-    lines.append("units: RMSE, TV_e and final error in mm of ||e||; TV_S in mm of ||S|| "
-                 "(paper units not stated)")
-    return "\n".join(lines)
+    return table_iii(scenario, {mode: r.metrics for mode, r in results.items()},
+                     {mode: f"stopped early: {r.failure}" for mode, r in results.items()
+                      if r.failure})
 
 
 def main(argv: list[str] | None = None) -> int:
