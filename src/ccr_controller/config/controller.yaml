@@ -1,8 +1,9 @@
 # ccr_controller_node parameters (ccr_controller/params.py validates them; unknown names are
 # refused). SI units. A gain not given here takes the default of the scenario and state source
 # (ccr_controller/gains.py: the same for the three modes; its docstring has the gain study).
-# The gains below are the `model` source's regulation defaults (0.03 x the paper's Lambda);
-# for state_source: plant use Lambda [9.0e+5, 4.5e+4, 2.25e+5] (or delete the gains block).
+# No gains are set here, so each scenario and state source gets its own defaults (regulation,
+# plant: Lambda diag(9e5, 4.5e4, 2.25e5) = 0.3 x Table II; model: 0.03 x Table II, sampled at
+# 25 Hz). To fix gains for every run, uncomment the block below.
 ccr_controller:
   ros__parameters:
     mode: adaptive               # adaptive | nominal | baseline (identical gains)
@@ -11,10 +12,10 @@ ccr_controller:
     trajectory_file: ""          # trajectory YAML (ccr_controller/reference.py) for scenario: trajectory
     reference_frame: equilibrium # equilibrium: the scenario's motion from this model's rest midpoint | paper: absolute
     system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
-    gains:
-      lambda: [9.0e+5, 4.5e+4, 2.25e+5]  # Lambda: 1 (x I3), 3 (diagonal) or 9 (row-major) entries, 1/s
-      ks: [1.0e-3]                     # K_s: 1 (x I_n), n or n*n entries
-      gamma: [1.0e-4]                  # Gamma: 1 (x I_p), p or p*p entries
+    # gains:
+    #   lambda: [9.0e+5, 4.5e+4, 2.25e+5]  # Lambda: 1 (x I3), 3 (diagonal) or 9 (row-major) entries, 1/s
+    #   ks: [1.0e-3]                     # K_s: 1 (x I_n), n or n*n entries
+    #   gamma: [1.0e-4]                  # Gamma: 1 (x I_p), p or p*p entries
     tension_bound: 20.0          # N, per tendon pair
     model_dt: 3.5e-4             # s, model substep (state_source: model)
     measurement_period: 0.04     # s, midpoint period the model integrates per sample (25 Hz rig)
