@@ -2,13 +2,16 @@
 
 No ROS here. Geometry (DESIGN.md section 7):
 
-- Each marked tip carries a rigid template of markers given in that body's tip frame (local x
+- The layout (tip templates, base markers, labels) is ccr_model's marker set
+  (``ccr_model.marker_set``, file ``config/ccr_two_arm_markers.yaml``), the one the bridge fits
+  to. Each marked tip carries a rigid template of markers given in that body's tip frame (local x
   along the backbone, as ccr_model's ``kin.bodies[i].tip.g``). A marker's world position is
   ``g_tip @ [template; 1]``; the bridge recovers ``g_tip`` by a rigid fit of the visible markers
   to the same template, so the template must not be symmetric under any rotation.
 - The base plate carries three markers p0, p1, p2 whose frame, built by the rule
   origin p0, x = (p1 - p0)/|.|, z = x x (p2 - p0)/|.|, y = z x x,
-  is the world frame. They are configured in world coordinates and checked against that rule.
+  is the world frame (``ccr_model.marker_set.base_frame``). They are given in world coordinates
+  and the marker set checks them against that rule.
 - Everything is published in the Vicon frame: ``p_vicon = T_vw p_world`` with ``T_vw`` the pose
   of the world frame in the Vicon frame (``world_to_vicon``).
 
@@ -26,70 +29,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Default tip template (m, in the tip frame): four markers on a small plate across the tip,
-#: deliberately irregular so that the rigid fit has one solution.
-DEFAULT_TIP_TEMPLATE: tuple[float, ...] = (
-    0.000, 0.030, 0.000,
-    0.000, -0.015, 0.022,
-    0.000, -0.012, -0.025,
-    0.015, 0.006, 0.004,
-)
-#: Arm 2's plate differs from arm 1's so that the two tips are never confused by shape alone.
-DEFAULT_TIP_TEMPLATE_2: tuple[float, ...] = (
-    0.000, 0.028, 0.004,
-    0.000, -0.020, 0.020,
-    0.000, -0.008, -0.026,
-    0.018, -0.004, 0.006,
-)
-#: Base-plate markers in world coordinates (m): p0 at the world origin (arm 1's base), p1 on
-#: the +x axis toward arm 2, p2 in the plate plane on the +y side.
-DEFAULT_BASE_MARKERS: tuple[float, ...] = (
-    0.000, 0.000, 0.000,
-    0.200, 0.000, 0.000,
-    0.050, 0.150, 0.000,
-)
-
-_FRAME_TOLERANCE = 1e-9
+from ccr_model.marker_set import MarkerSet, load_marker_set
 
 
 class MarkerConfigError(ValueError):
     """Marker geometry or noise settings are inconsistent; the message names the setting."""
 
 
-def base_frame(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """4x4 frame of three plate markers (DESIGN.md section 7): origin p0, x along p1 - p0."""
-    p0, p1, p2 = (np.asarray(p, dtype=float) for p in (p0, p1, p2))
-    x = p1 - p0
-    nx = float(np.linalg.norm(x))
-    z = np.cross(x, p2 - p0)
-    nz = float(np.linalg.norm(z))
-    if nx < 1e-9 or nz < 1e-9 * max(nx, 1.0):
-        raise MarkerConfigError("base markers are coincident or collinear: no frame")
-    x = x / nx
-    z = z / nz
-    g = np.eye(4)
-    g[:3, 0], g[:3, 1], g[:3, 2], g[:3, 3] = x, np.cross(z, x), z, p0
-    return g
-
-
-def _points(values: Sequence[float], what: str, count: int | None = None) -> np.ndarray:
-    arr = np.asarray(values, dtype=float).reshape(-1)
-    if arr.size == 0 or arr.size % 3 != 0 or (count is not None and arr.size != 3 * count):
-        want = f"{3 * count} numbers" if count is not None else "a multiple of 3 numbers"
-        raise MarkerConfigError(f"{what}: expected {want} (x, y, z per marker), got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise MarkerConfigError(f"{what}: non-finite coordinate")
-    return arr.reshape(-1, 3)
-
-
 @dataclass(frozen=True)
 class MarkerConfig:
-    """Marker set: templates per marked body tip, base markers, frame and noise settings."""
+    """Marker set (templates per marked body tip, base markers), frame and noise settings."""
 
-    #: body name -> flat template (x, y, z per marker, m, tip frame)
-    tip_templates: Mapping[str, Sequence[float]] = field(default_factory=lambda: {
-        "arm1": DEFAULT_TIP_TEMPLATE, "arm2": DEFAULT_TIP_TEMPLATE_2})
-    base_markers: Sequence[float] = DEFAULT_BASE_MARKERS  # world frame, m
+    #: tip templates and base markers (ccr_model's marker-set file; default: the shipped rig's)
+    marker_set: MarkerSet = field(default_factory=load_marker_set)
     world_to_vicon: np.ndarray = field(default_factory=lambda: np.eye(4))  # T_vw, 4x4
     noise_mm: float = 0.5
     occlusion_probability: float = 0.0
@@ -121,25 +73,16 @@ class MarkerModel:
             raise MarkerConfigError("world_to_vicon: expected a rigid transform")
         self.config = config
         self.world_to_vicon = T
-        names: list[str] = []
+        ms = config.marker_set
         self._tips: list[tuple[int, np.ndarray]] = []  # (body index, template (k, 3))
-        for body, flat in config.tip_templates.items():
-            if body not in body_index:
-                raise MarkerConfigError(f"marker template for unknown body '{body}' "
-                                        f"(bodies: {sorted(body_index)})")
-            tpl = _points(flat, f"{body} tip template")
-            if len(tpl) < 3:
-                raise MarkerConfigError(f"{body} tip template: at least 3 markers are needed")
-            self._tips.append((body_index[body], tpl))
-            names += [f"{body}_tip_{i}" for i in range(len(tpl))]
-        base_world = _points(config.base_markers, "base_markers", 3)
-        frame = base_frame(*base_world)
-        if np.abs(frame - np.eye(4)).max() > _FRAME_TOLERANCE:
-            raise MarkerConfigError(
-                "base_markers: the frame they define (origin p0, x along p1 - p0, z = x x "
-                "(p2 - p0)) must be the world frame: put p0 at the origin, p1 on +x, p2 in the "
-                "xy-plane with y > 0 (move the Vicon frame with world_to_vicon instead)")
-        names += [f"base_{i}" for i in range(3)]
+        for tip in ms.tips:
+            if tip.body not in body_index:
+                raise MarkerConfigError(f"marker template for unknown body '{tip.body}' "
+                                        f"(bodies: {sorted(body_index)}; {ms.source})")
+            self._tips.append((body_index[tip.body], np.asarray(tip.points, dtype=float)))
+        # the marker set checked that the base markers define the world frame (base_frame)
+        base_world = np.asarray(ms.base_points, dtype=float)
+        names = list(ms.names)
         self.names = tuple(names)
         self.n_tip = len(names) - 3
         # base markers never move: keep them in the Vicon frame once

@@ -119,10 +119,6 @@ class SimNode(Node):
                     or param.type_ == Parameter.Type.NOT_SET):
                 continue
             values[name] = _plain(param.value)
-        bodies = values.get("marker_bodies", DEFAULTS["marker_bodies"])
-        for key in SimParams.template_keys(bodies if isinstance(bodies, list) else []):
-            if key not in values and not self.has_parameter(key):
-                self.declare_parameter(key, None, any_type)
         self.params = SimParams.from_mapping(values)
         p = self.params
         self.get_logger().info(f"solving the zero-tension equilibrium of {p.system_path} "

@@ -46,6 +46,7 @@ import yaml
 from ccr_model import se3
 from ccr_model.chain import ClosedChain
 from ccr_model.config import default_system_path, load_system
+from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
 from ccr_model.paths import package_config_file
 from ccr_model.plant import INTEGRATORS, Plant
 from ccr_model.statics import Equilibrium, solve_equilibrium
@@ -57,14 +58,7 @@ from .actuation import (
     MODES,
     Actuator,
 )
-from .markers import (
-    DEFAULT_BASE_MARKERS,
-    DEFAULT_TIP_TEMPLATE,
-    DEFAULT_TIP_TEMPLATE_2,
-    MarkerConfig,
-    MarkerFrame,
-    MarkerModel,
-)
+from .markers import MarkerConfig, MarkerFrame, MarkerModel
 
 TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
 #: equilibrium: rest point of the true plant (inertia_scale x nominal); nominal_equilibrium:
@@ -73,7 +67,7 @@ START_STATES: tuple[str, ...] = ("equilibrium", "nominal_equilibrium")
 NODE_NAME = "ccr_sim"
 
 #: Parameters of ccr_sim_node and their defaults (config/sim.yaml holds the same values; a
-#: test keeps them equal). Per marked body B listed in marker_bodies: tip_template_B.
+#: test keeps them equal). The marker layout is ccr_model's marker-set file (marker_set_file).
 DEFAULTS: dict[str, Any] = {
     "system_file": "",
     "inertia_scale": 0.7,
@@ -97,10 +91,7 @@ DEFAULTS: dict[str, Any] = {
     "marker_occlusion_probability": 0.01,
     "seed": 0,
     "world_to_vicon": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    "marker_bodies": ["arm1", "arm2"],
-    "tip_template_arm1": list(DEFAULT_TIP_TEMPLATE),
-    "tip_template_arm2": list(DEFAULT_TIP_TEMPLATE_2),
-    "base_markers": list(DEFAULT_BASE_MARKERS),
+    "marker_set_file": "",
     "frame_number_start": 0,
     "diagnostics_period": 1.0,
     "overrun_tolerance": 0.005,
@@ -185,9 +176,8 @@ class SimParams:
     marker_occlusion_probability: float
     seed: int
     world_to_vicon: tuple[float, ...]
-    marker_bodies: tuple[str, ...]
-    tip_templates: dict[str, tuple[float, ...]]
-    base_markers: tuple[float, ...]
+    marker_set_file: str
+    marker_set: MarkerSet
     frame_number_start: int
     diagnostics_period: float
     overrun_tolerance: float
@@ -208,27 +198,18 @@ class SimParams:
     def system_path(self) -> Path:
         return Path(self.system_file) if self.system_file else default_system_path()
 
-    @staticmethod
-    def template_keys(marker_bodies: list[str] | tuple[str, ...]) -> list[str]:
-        return [f"tip_template_{b}" for b in marker_bodies]
+    @property
+    def marker_set_path(self) -> Path:
+        return Path(self.marker_set_file) if self.marker_set_file else default_marker_set_path()
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> SimParams:
         """Validate parameters given over the defaults; unknown keys are an error."""
         d = dict(DEFAULTS)
-        bodies = values.get("marker_bodies", d["marker_bodies"])
-        if not isinstance(bodies, list | tuple) or not all(
-                isinstance(b, str) and b for b in bodies) or len(set(bodies)) != len(bodies):
-            raise _fail("marker_bodies", "a list of distinct body names", bodies)
-        known = set(DEFAULTS) | set(cls.template_keys(bodies))
-        unknown = sorted(set(values) - known)
+        unknown = sorted(set(values) - set(DEFAULTS))
         if unknown:
-            raise ParameterError(f"parameter '{unknown[0]}': unknown (known: {sorted(known)})")
+            raise ParameterError(f"parameter '{unknown[0]}': unknown (known: {sorted(DEFAULTS)})")
         d.update(values)
-        for key in cls.template_keys(bodies):
-            if key not in d:
-                raise _fail(key, "a marker template (x, y, z per marker, m) for a marked body",
-                            None)
         if not isinstance(d["system_file"], str):
             raise _fail("system_file", "a path or '' (ccr_model's rig)", d["system_file"])
         if not isinstance(d["publish_midpoint"], bool):
@@ -243,12 +224,13 @@ class SimParams:
                                                or abs(ratio - round(ratio)) > 1e-6):
             raise _fail("control_period", f"an integer multiple of dt = {dt} (lockstep)",
                         control_period)
-        templates = {}
-        for b, key in zip(bodies, cls.template_keys(bodies), strict=True):
-            t = _floats(d, key)
-            if len(t) < 9 or len(t) % 3:
-                raise _fail(key, "3 numbers per marker, at least 3 markers", d[key])
-            templates[b] = tuple(t)
+        if not isinstance(d["marker_set_file"], str):
+            raise _fail("marker_set_file", "a path or '' (ccr_model's rig markers)",
+                        d["marker_set_file"])
+        try:
+            marker_set = load_marker_set(d["marker_set_file"] or None)
+        except ValueError as exc:  # the marker set's own error names its file and key
+            raise ParameterError(f"parameter 'marker_set_file': {exc}") from None
         return cls(
             system_file=d["system_file"],
             inertia_scale=_num(d, "inertia_scale", positive=True),
@@ -273,9 +255,8 @@ class SimParams:
                                               maximum=1.0),
             seed=_int(d, "seed"),
             world_to_vicon=tuple(_floats(d, "world_to_vicon", 6)),
-            marker_bodies=tuple(bodies),
-            tip_templates=templates,
-            base_markers=tuple(_floats(d, "base_markers", 9)),
+            marker_set_file=d["marker_set_file"],
+            marker_set=marker_set,
             frame_number_start=_int(d, "frame_number_start"),
             diagnostics_period=_num(d, "diagnostics_period", positive=True),
             overrun_tolerance=_num(d, "overrun_tolerance", positive=True),
@@ -399,8 +380,7 @@ class Simulation:
         index = {b.name: i for i, b in enumerate(ch.bodies)}
         wv = params.world_to_vicon
         self.markers = MarkerModel(MarkerConfig(
-            tip_templates=params.tip_templates,
-            base_markers=params.base_markers,
+            marker_set=params.marker_set,
             world_to_vicon=se3.pose(np.array(wv[:3]), se3.rpy_to_rotation(np.array(wv[3:]))),
             noise_mm=params.marker_noise_mm,
             occlusion_probability=params.marker_occlusion_probability,

@@ -36,10 +36,4 @@
     seed: 0                      # of the marker noise and occlusion generator
     frame_number_start: 0
     world_to_vicon: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)
-    marker_bodies: [arm1, arm2]  # bodies whose tips carry markers; tip_template_<body> each
-    # x, y, z per marker (m) in the body's tip frame (x along the backbone); 4 markers each
-    tip_template_arm1: [0.0, 0.030, 0.0,  0.0, -0.015, 0.022,  0.0, -0.012, -0.025,  0.015, 0.006, 0.004]
-    tip_template_arm2: [0.0, 0.028, 0.004,  0.0, -0.020, 0.020,  0.0, -0.008, -0.026,  0.018, -0.004, 0.006]
-    # base plate p0, p1, p2 in the world frame (m); their frame (origin p0, x along p1 - p0,
-    # z = x cross (p2 - p0)) must be the world frame
-    base_markers: [0.0, 0.0, 0.0,  0.2, 0.0, 0.0,  0.05, 0.15, 0.0]
+    marker_set_file: ""          # tip templates + base markers; "" = ccr_model's config/ccr_two_arm_markers.yaml

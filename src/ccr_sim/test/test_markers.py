@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 from ccr_model import se3
-from ccr_sim.markers import (
-    DEFAULT_BASE_MARKERS,
-    DEFAULT_TIP_TEMPLATE,
-    DEFAULT_TIP_TEMPLATE_2,
-    MarkerConfig,
-    MarkerConfigError,
-    MarkerModel,
+from ccr_model.marker_set import (
+    MarkerSetError,
     base_frame,
+    default_marker_set_path,
+    load_marker_set,
+    marker_set_from_dict,
 )
+from ccr_sim.markers import MarkerConfig, MarkerConfigError, MarkerModel
 
 BODIES = {"arm1": 0, "arm2": 1, "rod": 2}
+RIG = load_marker_set()
+DEFAULT_TIP_TEMPLATE = RIG.tip("arm1").points
+DEFAULT_TIP_TEMPLATE_2 = RIG.tip("arm2").points
+DEFAULT_BASE_MARKERS = RIG.base_points
 T_VW = se3.pose(np.array([1.2, -0.4, 0.9]), se3.rpy_to_rotation(np.array([0.3, -0.2, 2.1])))
 
 
@@ -127,6 +131,10 @@ def test_same_seed_same_stream_other_seed_other_stream() -> None:
     assert not np.array_equal(stream(5), stream(6))
 
 
+def rig_layout() -> dict:
+    return yaml.safe_load(default_marker_set_path().read_text())
+
+
 @pytest.mark.parametrize("base", [
     (0.01, 0.0, 0.0, 0.2, 0.0, 0.0, 0.05, 0.15, 0.0),   # p0 off the origin
     (0.0, 0.0, 0.0, 0.2, 0.01, 0.0, 0.05, 0.15, 0.0),   # p1 off the x axis
@@ -134,15 +142,21 @@ def test_same_seed_same_stream_other_seed_other_stream() -> None:
     (0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.4, 0.0, 0.0),      # collinear
 ])
 def test_base_markers_must_define_the_world_frame(base) -> None:
-    with pytest.raises(MarkerConfigError, match="base"):
-        MarkerModel(MarkerConfig(base_markers=base), BODIES)
+    data = rig_layout()
+    data["base"]["markers"] = {f"base_{i}": list(base[3 * i:3 * i + 3]) for i in range(3)}
+    with pytest.raises(MarkerSetError, match="base"):
+        marker_set_from_dict(data)
 
 
 def test_bad_marker_settings_are_refused() -> None:
+    data = rig_layout()
+    data["tips"][0]["body"] = "arm9"
     with pytest.raises(MarkerConfigError, match="unknown body"):
-        MarkerModel(MarkerConfig(tip_templates={"arm9": DEFAULT_TIP_TEMPLATE}), BODIES)
-    with pytest.raises(MarkerConfigError, match="at least 3"):
-        MarkerModel(MarkerConfig(tip_templates={"arm1": (0.0, 0.0, 0.1, 0.0, 0.1, 0.0)}), BODIES)
+        MarkerModel(MarkerConfig(marker_set=marker_set_from_dict(data)), BODIES)
+    data = rig_layout()
+    data["tips"][0]["markers"] = {"a": [0.0, 0.0, 0.1], "b": [0.0, 0.1, 0.0]}
+    with pytest.raises(MarkerSetError, match="at least 3"):
+        marker_set_from_dict(data)
     with pytest.raises(MarkerConfigError, match="occlusion"):
         MarkerModel(MarkerConfig(occlusion_probability=1.5), BODIES)
     with pytest.raises(MarkerConfigError, match="noise"):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from ccr_model.plant import Plant
 from ccr_model.statics import solve_equilibrium
@@ -42,7 +43,9 @@ def test_sim_yaml_holds_exactly_the_code_defaults() -> None:
     ("timing_mode", "fast", "'timing_mode'"),
     ("marker_occlusion_probability", 1.5, "'marker_occlusion_probability'"),
     ("world_to_vicon", [0.0, 0.0], "'world_to_vicon'"),
-    ("tip_template_arm1", [0.0] * 4, "'tip_template_arm1'"),
+    ("marker_set_file", 3, "'marker_set_file'"),
+    ("marker_set_file", "/nonexistent/markers.yaml", "'marker_set_file'"),
+    ("tip_template_arm1", [0.0] * 12, "'tip_template_arm1': unknown"),
     ("seed", -3, "'seed'"),
     ("publish_midpoint", "yes", "'publish_midpoint'"),
     ("marker_rate", float("nan"), "'marker_rate'"),
@@ -62,13 +65,30 @@ def test_lockstep_control_period_must_be_a_multiple_of_dt() -> None:
     SimParams.from_mapping({"dt": 1e-3, "control_period": 0.0035})
 
 
-def test_marker_templates_follow_marker_bodies() -> None:
-    with pytest.raises(ParameterError, match="tip_template_rod"):
-        SimParams.from_mapping({"marker_bodies": ["arm1", "rod"]})
-    p = SimParams.from_mapping({"marker_bodies": ["rod"],
-                                "tip_template_rod": [0.0, 0.01, 0.0, 0.0, 0.0, 0.01,
-                                                     0.01, 0.0, 0.0]})
-    assert set(p.tip_templates) == {"rod"}
+def test_marker_layout_comes_from_the_marker_set_file(tmp_path, chain, true_start) -> None:
+    """marker_set_file '' is ccr_model's rig layout; another file changes the marked bodies,
+    and a malformed one is refused naming the parameter, the file and the key."""
+    from ccr_model.marker_set import default_marker_set_path
+    p = SimParams.from_mapping({})
+    assert p.marker_set.bodies == ("arm1", "arm2")
+    assert p.marker_set_path == default_marker_set_path()
+    data = yaml.safe_load(default_marker_set_path().read_text())
+    data["tips"] = [{"body": "rod", "markers": {
+        "rod_0": [0.0, 0.01, 0.0], "rod_1": [0.0, 0.0, 0.01], "rod_2": [0.01, 0.0, 0.0]}}]
+    path = tmp_path / "rod_markers.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    sim = make_sim(chain, true_start, marker_set_file=str(path), marker_noise_mm=0.0,
+                   marker_occlusion_probability=0.0)
+    frame = sim.marker_frame()
+    assert frame.names == ("rod_0", "rod_1", "rod_2", "base_0", "base_1", "base_2")
+    g = sim.kinematics().bodies[chain.body_index("rod")].tip.g
+    np.testing.assert_allclose(frame.positions[2], g[:3, :3] @ [0.01, 0.0, 0.0] + g[:3, 3],
+                               atol=1e-12)
+    data["tips"][0]["markers"]["rod_2"] = [0.0, 0.02]
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(ParameterError, match=r"'marker_set_file'.*rod_markers.yaml: key "
+                                             r"'tips\[0\].markers.rod_2'"):
+        SimParams.from_mapping({"marker_set_file": str(path)})
 
 
 # ------------------------------------------------------------------ start state
