@@ -9,8 +9,8 @@ PACKAGE = "ccr_vicon_bridge"
 # Executables, "name = module:function". Add a line only once its module exists;
 # colcon installs them under lib/ccr_vicon_bridge/ (setup.cfg), pip under .venv/bin/.
 CONSOLE_SCRIPTS: list[str] = [
-    # "ccr_vicon_bridge_node = ccr_vicon_bridge.node:main",  (module not written yet)
-    # "ccr_vicon_source_node = ccr_vicon_bridge.source_node:main",  (module not written yet)
+    "ccr_vicon_bridge_node = ccr_vicon_bridge.node:main",
+    "ccr_vicon_source_node = ccr_vicon_bridge.source_node:main",
 ]
 
 setup(

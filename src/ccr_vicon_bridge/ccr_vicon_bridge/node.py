@@ -1,0 +1,238 @@
+"""``ccr_vicon_bridge_node``: marker frames -> tip poses and rod midpoint (thin shell over core.py).
+
+Subscribes ccr_model.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort, so it
+hears either kind of publisher). Publishes, for every frame it can answer, TIP_POSES
+(geometry_msgs/PoseArray, one pose per marked body in marker-set order) and MIDPOINT
+(geometry_msgs/PointStamped), both in ``frame_id`` (world) and stamped with the marker message's
+stamp; and DIAGNOSTICS once per ``diagnostics_period`` of wall time: per tip (visible markers,
+fit residual, stale flag, age), the world frame (state, moves) and the estimator (method, cost).
+A tip held stale beyond ``stale_timeout`` stops the midpoint (the controller then holds).
+Parameters: config/bridge.yaml (params.py). A bad parameter ends the node with exit status 2 and
+one line naming it.
+Run: ``ccr_vicon_bridge_node --ros-args --params-file src/ccr_vicon_bridge/config/bridge.yaml``.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Quaternion
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ccr_model import topics
+from ccr_model.config import SystemConfigError
+from ccr_model.marker_set import MarkerSetError
+from ccr_msgs.msg import MarkerArray
+
+from .core import BridgeCore, BridgeOutput
+from .midpoint import EstimatorConfigError
+from .params import DEFAULTS, NODE_NAME, BridgeParams, ParameterError
+
+#: parameters every rclpy node has; not ours to validate
+_ROS_OWN = {"use_sim_time", "start_type_description_service"}
+
+
+def quaternion_of(R: np.ndarray) -> Quaternion:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's branch choice)."""
+    t = float(np.trace(R))
+    if t > 0.0:
+        s = 2.0 * np.sqrt(t + 1.0)
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, \
+            (R[1, 0] - R[0, 1]) / s
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
+        v = np.zeros(3)
+        v[i] = 0.25 * s
+        v[j] = (R[j, i] + R[i, j]) / s
+        v[k] = (R[k, i] + R[i, k]) / s
+        w = (R[k, j] - R[j, k]) / s
+        x, y, z = v
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    return Quaternion(x=float(x / n), y=float(y / n), z=float(z / n), w=float(w / n))
+
+
+def _kv(key: str, value: object) -> KeyValue:
+    return KeyValue(key=key, value=str(value))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, list | tuple) or type(value).__name__ == "array":
+        return list(value)
+    return value
+
+
+class BridgeNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        any_type = ParameterDescriptor(dynamic_typing=True)
+        for name, default in DEFAULTS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, any_type)
+        values: dict[str, Any] = {}
+        for name, param in self.get_parameters_by_prefix("").items():
+            if (name in _ROS_OWN or name.startswith("qos_overrides.")
+                    or param.type_ == Parameter.Type.NOT_SET):
+                continue
+            values[name] = _plain(param.value)
+        self.params = BridgeParams.from_mapping(values)
+        self.core = BridgeCore(self.params)
+        p = self.params
+        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
+                                reliability=ReliabilityPolicy.BEST_EFFORT)
+        out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_mid = self.create_publisher(PointStamped, topics.MIDPOINT, out_qos)
+        self.pub_tips = self.create_publisher(PoseArray, topics.TIP_POSES, out_qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers, sensor_qos)
+        self.create_timer(p.diagnostics_period, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.refused = 0
+        self.last_reason = ""
+        self.last_stamp = None
+        self.get_logger().info(
+            f"ready: estimator={p.estimator} system={p.system_path} "
+            f"markers={p.marker_set_path} tips={list(self.core.marker_set.bodies)}")
+
+    def _on_markers(self, msg: MarkerArray) -> None:
+        n = len(msg.names)
+        if len(msg.positions) != n or len(msg.occluded) != n:
+            self.refused += 1
+            self.get_logger().error("marker frame refused: names, positions and occluded "
+                                    "differ in length", throttle_duration_sec=1.0)
+            return
+        pos = np.array([[p.x, p.y, p.z] for p in msg.positions], dtype=float).reshape(-1, 3)
+        stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+        out = self.core.process(list(msg.names), pos, np.array(msg.occluded, dtype=bool), stamp,
+                                int(msg.frame_number))
+        self._publish(msg.header.stamp, out)
+
+    def _publish(self, stamp, out: BridgeOutput) -> None:
+        fid = self.params.frame_id
+        if out.tip_poses is not None:
+            arr = PoseArray()
+            arr.header.stamp = stamp
+            arr.header.frame_id = fid
+            for g in out.tip_poses:
+                x, y, z = g[:3, 3].tolist()
+                arr.poses.append(Pose(position=Point(x=x, y=y, z=z),
+                                      orientation=quaternion_of(g[:3, :3])))
+            self.pub_tips.publish(arr)
+        if out.midpoint is not None:
+            mid = PointStamped()
+            mid.header.stamp = stamp
+            mid.header.frame_id = fid
+            x, y, z = out.midpoint.tolist()
+            mid.point = Point(x=x, y=y, z=z)
+            self.pub_mid.publish(mid)
+        elif out.reason != self.last_reason:
+            self.get_logger().warning(f"no midpoint: {out.reason}")
+        self.last_reason = out.reason
+
+    def _publish_diagnostics(self) -> None:
+        core = self.core
+        c = core.counters
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        for st in core.tips:
+            s = DiagnosticStatus(name=f"{NODE_NAME}: tip {st.body}", hardware_id="vicon")
+            fit = st.last_fit
+            if st.g_world is None:
+                s.level, s.message = DiagnosticStatus.WARN, "never fitted"
+            elif st.stale:
+                s.level = DiagnosticStatus.WARN
+                s.message = f"stale ({fit.status if fit else 'no frame'}), holding the last pose"
+            else:
+                s.level, s.message = DiagnosticStatus.OK, "tracking"
+            res = None if fit is None or fit.residual is None else 1e3 * fit.residual
+            s.values = [
+                _kv("visible_markers", 0 if fit is None else fit.visible),
+                _kv("fit_residual_mm", "none" if res is None else f"{res:.3f}"),
+                _kv("stale", st.stale),
+                _kv("age_s", f"{st.age:.4f}"),
+                _kv("fits", st.fits),
+                _kv("rejected", st.rejected),
+                _kv("too_few", st.too_few),
+            ]
+            arr.status.append(s)
+        w = core.world
+        s = DiagnosticStatus(name=f"{NODE_NAME}: base frame", hardware_id="vicon")
+        if not w.ready:
+            s.level, s.message = DiagnosticStatus.WARN, "waiting for the base markers"
+        elif w.moves:
+            s.level = DiagnosticStatus.WARN
+            s.message = f"base plate moved {w.moves} time(s): world frame re-estimated"
+        else:
+            s.level, s.message = DiagnosticStatus.OK, w.state
+        T = w.T_vw
+        s.values = [_kv("state", w.state), _kv("moves", w.moves),
+                    _kv("deviation_mm", f"{1e3 * w.last_deviation:.3f}"),
+                    _kv("world_to_vicon", "none" if T is None else
+                        np.round(T, 6).tolist())]
+        arr.status.append(s)
+        s = DiagnosticStatus(name=f"{NODE_NAME}: midpoint", hardware_id="vicon")
+        cost = np.array(c.cost, dtype=float)
+        if c.fallbacks:
+            s.level = DiagnosticStatus.WARN
+            s.message = f"model solve failed {c.fallbacks} time(s): chord used"
+        elif self.last_reason:
+            s.level, s.message = DiagnosticStatus.WARN, f"no midpoint: {self.last_reason}"
+        else:
+            s.level, s.message = DiagnosticStatus.OK, "publishing"
+        s.values = [
+            _kv("estimator", self.params.estimator),
+            _kv("last_method", "none" if core.last_estimate is None
+                else core.last_estimate.method),
+            _kv("clamp_error_mm", "none" if core.last_estimate is None
+                else f"{1e3 * core.last_estimate.clamp_error:.3f}"),
+            _kv("cost_median_ms", f"{1e3 * np.median(cost):.3f}" if cost.size else "none"),
+            _kv("cost_max_ms", f"{1e3 * cost.max():.3f}" if cost.size else "none"),
+            _kv("frames", c.frames),
+            _kv("midpoints", c.midpoints),
+            _kv("withheld", c.withheld),
+            _kv("fallbacks", c.fallbacks),
+            _kv("frame_gaps", c.frame_gaps),
+            _kv("refused", self.refused),
+        ]
+        arr.status.append(s)
+        self.pub_diag.publish(arr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = BridgeNode()
+        except (ParameterError, MarkerSetError, SystemConfigError, EstimatorConfigError,
+                ValueError, FileNotFoundError) as exc:
+            print(f"ccr_vicon_bridge_node: {exc}", file=sys.stderr)
+            return 2
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 130
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

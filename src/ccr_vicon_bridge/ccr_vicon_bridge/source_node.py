@@ -1,0 +1,134 @@
+"""``ccr_vicon_source_node``: publishes /ccr/vicon/markers from a marker source (sources.py).
+
+Backends (parameter ``backend``): ``datastream`` (a live Vicon through the optional
+``pyvicon-datastream`` wrapper; polled at ``rate`` Hz, reconnecting with backoff) and ``csv``
+(replays ``csv_file`` at ``rate`` frames per second; at the end it stops with exit status 0 unless
+``loop``). Positions go out in metres in the Vicon frame (``frame_id``), stamped with the node's
+clock at publication, frame numbers passed through. /diagnostics once a second: backend,
+connection, frames published. A bad parameter, a missing backend or an unreadable capture end
+the node with exit status 2 and one line saying why.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ccr_model import topics
+from ccr_msgs.msg import MarkerArray
+
+from .params import ParameterError
+from .source_params import DEFAULTS, NODE_NAME, validate
+from .sources import CsvSource, DataStreamSource, MarkerSource, SourceError, to_metres
+
+_ROS_OWN = {"use_sim_time", "start_type_description_service"}
+
+
+def make_source(p: dict[str, Any]) -> MarkerSource:
+    if p["backend"] == "csv":
+        return CsvSource(p["csv_file"], loop=p["loop"])
+    return DataStreamSource(p["host"], p["subjects"], backoff_initial=p["reconnect_initial"],
+                            backoff_max=p["reconnect_max"])
+
+
+class SourceNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        any_type = ParameterDescriptor(dynamic_typing=True)
+        for name, default in DEFAULTS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, any_type)
+        values = {}
+        for name, prm in self.get_parameters_by_prefix("").items():
+            if (name in _ROS_OWN or name.startswith("qos_overrides.")
+                    or prm.type_ == Parameter.Type.NOT_SET):
+                continue
+            v = prm.value
+            values[name] = list(v) if isinstance(v, list | tuple) else v
+        self.p = validate(values)
+        self.source = make_source(self.p)
+        self.source.connect()
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.create_publisher(MarkerArray, topics.MARKERS, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.published = 0
+        self.done = False
+        self.create_timer(1.0 / self.p["rate"], self._tick)
+        self.create_timer(1.0, self._diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"ready: backend={self.p['backend']} rate={self.p['rate']:g} Hz")
+
+    def _tick(self) -> None:
+        frame = self.source.next_frame()
+        if frame is None:
+            if isinstance(self.source, CsvSource) and self.source.finished and not self.done:
+                self.done = True
+                self.get_logger().info(f"replay finished after {self.published} frames")
+            return
+        names, pos, occ, number = to_metres(frame)
+        msg = MarkerArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.p["frame_id"]
+        msg.names = names
+        msg.positions = [Point(x=a, y=b, z=c) for a, b, c in pos.tolist()]
+        msg.occluded = occ.tolist()
+        msg.frame_number = number
+        self.pub.publish(msg)
+        self.published += 1
+
+    def _diagnostics(self) -> None:
+        s = DiagnosticStatus(name=f"{NODE_NAME}: {self.p['backend']}", hardware_id="vicon")
+        src = self.source
+        connected = getattr(src, "connected", True)
+        if not connected:
+            s.level = DiagnosticStatus.WARN
+            s.message = f"not connected: {getattr(src, 'last_error', '')}"
+        else:
+            s.level = DiagnosticStatus.OK
+            s.message = "replay finished" if self.done else "streaming"
+        s.values = [KeyValue(key="frames_published", value=str(self.published)),
+                    KeyValue(key="connected", value=str(connected))]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [s]
+        self.pub_diag.publish(arr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = SourceNode()
+        except (ParameterError, SourceError) as exc:
+            print(f"ccr_vicon_source_node: {exc}", file=sys.stderr)
+            return 2
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 130
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while rclpy.ok() and not node.done:
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            node.source.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,16 @@
+# ccr_vicon_bridge_node parameters (ccr_vicon_bridge_node --ros-args --params-file config/bridge.yaml).
+# SI units. The same defaults live in ccr_vicon_bridge/params.py (DEFAULTS); a test keeps them equal.
+/**:
+  ros__parameters:
+    system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
+    marker_set_file: ""          # marker layout; "" = ccr_model's config/ccr_two_arm_markers.yaml
+    estimator: model             # model (the rod's statics between the measured clamps) | chord
+    inertia_scale: 1.0           # rod weight = scale x nominal in the model estimator (no effect with the rig's rod basis)
+    rotation_weight: 0.02        # m/rad: clamp angle errors against clamp position errors in the model fit
+    fit_residual_bound: 0.003    # m, RMS residual above which a tip fit is rejected (swapped/ghost marker)
+    base_frame_frames: 10        # frames with all 3 base markers averaged to latch the world frame
+    base_frame_max_frames: 1000  # later frames (within base_move_bound) refine that average up to this many
+    base_move_bound: 0.005       # m, a base marker this far from its latched place (for base_frame_frames frames) = moved
+    stale_timeout: 0.2           # s of marker-stamp time a tip may be held before no midpoint is published
+    frame_id: world              # frame of /ccr/midpoint and /ccr/tip_poses
+    diagnostics_period: 1.0      # s of wall time between /diagnostics messages

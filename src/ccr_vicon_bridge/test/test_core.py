@@ -1,0 +1,124 @@
+"""The bridge core without ROS, and its parameters (config/bridge.yaml, errors naming the key)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccr_model import se3
+from ccr_vicon_bridge.core import BridgeCore
+from ccr_vicon_bridge.params import (
+    DEFAULTS,
+    BridgeParams,
+    ParameterError,
+    default_param_file,
+    load_param_file,
+)
+
+T_VW = se3.pose(np.array([1.1, -0.3, 0.2]), se3.rpy_to_rotation(np.array([0.1, -0.05, 1.9])))
+
+
+def feed(core, ms, pose, markers_of, stamp, occluded=None, noise=0.0, rng=None, number=None):
+    pos = markers_of(ms, pose.tips, T_VW, noise, rng)
+    occ = np.zeros(len(pos), bool) if occluded is None else occluded
+    pos = pos.copy()
+    pos[occ] = 0.0
+    return core.process(ms.names, pos, occ, stamp, number)
+
+
+def test_bridge_yaml_holds_exactly_the_code_defaults() -> None:
+    values = load_param_file(default_param_file())
+    assert values == DEFAULTS
+    BridgeParams.from_mapping(values)
+
+
+@pytest.mark.parametrize("key,value", [
+    ("estimator", "spline"),
+    ("fit_residual_bound", -1.0),
+    ("fit_residual_bound", float("nan")),
+    ("base_frame_frames", 0),
+    ("base_frame_frames", 2.5),
+    ("stale_timeout", "soon"),
+    ("inertia_scale", 0.0),
+    ("system_file", 3),
+    ("frame_id", ""),
+    ("bogus", 1),
+])
+def test_bad_parameters_name_the_key(key, value) -> None:
+    with pytest.raises(ParameterError, match=f"parameter '{key}'"):
+        BridgeParams.from_mapping({key: value})
+
+
+def test_frames_give_the_true_tip_poses_and_midpoint(marker_set, tensioned, markers_of) -> None:
+    core = BridgeCore(BridgeParams.from_mapping({"base_frame_frames": 3}), marker_set)
+    for k in range(2):
+        out = feed(core, marker_set, tensioned, markers_of, 0.01 * k)
+        assert out.midpoint is None and "world frame" in out.reason
+    out = feed(core, marker_set, tensioned, markers_of, 0.02, number=7)
+    np.testing.assert_allclose(core.world.T_vw, T_VW, atol=1e-12)
+    for g, body in zip(out.tip_poses, ("arm1", "arm2"), strict=True):
+        np.testing.assert_allclose(g, tensioned.tips[body], atol=1e-12)
+    assert np.linalg.norm(out.midpoint - tensioned.midpoint) < 1e-9
+    assert out.estimate.method == "model"
+
+
+def test_occluded_tip_is_held_then_withheld_after_the_timeout(marker_set, rest, tensioned,
+                                                            markers_of) -> None:
+    core = BridgeCore(BridgeParams.from_mapping({"base_frame_frames": 1, "stale_timeout": 0.1}),
+                      marker_set)
+    feed(core, marker_set, rest, markers_of, 0.0)
+    occ = np.zeros(len(marker_set.names), bool)
+    occ[[4, 5]] = True  # two of arm2's four markers: 2 visible, no fit
+    out = feed(core, marker_set, tensioned, markers_of, 0.05, occluded=occ)
+    st = core.tips[1]
+    assert st.stale and st.last_fit.status == "too_few" and st.last_fit.visible == 2
+    # arm2 held at its rest pose, arm1 follows: the midpoint is still published (within timeout)
+    np.testing.assert_allclose(out.tip_poses[1], rest.tips["arm2"], atol=1e-12)
+    np.testing.assert_allclose(out.tip_poses[0], tensioned.tips["arm1"], atol=1e-12)
+    assert out.midpoint is not None and np.all(np.isfinite(out.midpoint))
+    out = feed(core, marker_set, tensioned, markers_of, 0.15, occluded=occ)
+    assert out.midpoint is None and "arm2" in out.reason and out.tip_poses is not None
+    out = feed(core, marker_set, tensioned, markers_of, 0.16)
+    assert not core.tips[1].stale
+    assert np.linalg.norm(out.midpoint - tensioned.midpoint) < 1e-9
+
+
+def test_a_swapped_marker_is_rejected_and_the_pose_held(marker_set, rest, tensioned,
+                                                      markers_of) -> None:
+    core = BridgeCore(BridgeParams.from_mapping({"base_frame_frames": 1}), marker_set)
+    feed(core, marker_set, rest, markers_of, 0.0)
+    pos = markers_of(marker_set, tensioned.tips, T_VW)
+    pos[[0, 2]] = pos[[2, 0]]  # arm1's labels 0 and 2 swapped
+    out = core.process(marker_set.names, pos, np.zeros(len(pos), bool), 0.01)
+    assert core.tips[0].last_fit.status == "rejected" and core.tips[0].stale
+    assert core.tips[0].last_fit.residual > 0.003
+    np.testing.assert_allclose(out.tip_poses[0], rest.tips["arm1"], atol=1e-12)
+
+
+def test_noisy_frames_give_the_midpoint_within_a_millimetre(marker_set, tensioned,
+                                                            markers_of) -> None:
+    rng = np.random.default_rng(11)
+    core = BridgeCore(BridgeParams.from_mapping({}), marker_set)
+    errs, chord_errs = [], []
+    chord = BridgeCore(BridgeParams.from_mapping({"estimator": "chord"}), marker_set)
+    for k in range(60):
+        out = feed(core, marker_set, tensioned, markers_of, 0.01 * k, noise=0.5e-3, rng=rng)
+        out_c = chord.process(marker_set.names, markers_of(marker_set, tensioned.tips, T_VW,
+                                                           0.5e-3, rng),
+                              np.zeros(len(marker_set.names), bool), 0.01 * k)
+        if out.midpoint is not None:
+            errs.append(np.linalg.norm(out.midpoint - tensioned.midpoint))
+            chord_errs.append(np.linalg.norm(out_c.midpoint - tensioned.midpoint))
+    assert len(errs) == 60 - 9  # the world frame latches on frame 10
+    rms = float(np.sqrt(np.mean(np.square(errs))))
+    print(f"0.5 mm marker noise: model RMS {1e3 * rms:.3f} mm, chord RMS "
+          f"{1e3 * np.sqrt(np.mean(np.square(chord_errs))):.2f} mm")
+    assert rms < 1.0e-3
+    assert np.mean(chord_errs) > 0.02
+
+
+def test_a_marker_set_without_the_rods_holders_is_refused(marker_set) -> None:
+    from dataclasses import replace
+    only_arm1 = replace(marker_set, tips=marker_set.tips[:1])
+    with pytest.raises(ValueError, match="'arm2'.*carries no markers"):
+        BridgeCore(BridgeParams.from_mapping({}), only_arm1)

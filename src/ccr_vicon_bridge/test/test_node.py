@@ -1,0 +1,255 @@
+"""The bridge and source nodes in their own processes, driven over topics by a peer in the test.
+
+Every wait is bounded and waits for the topic it reads (there is no ordering across topics);
+nothing asserts on wall-clock timing.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PointStamped, PoseArray
+
+from ccr_model import se3, topics
+from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
+
+#: the first node start in a fresh environment compiles the model's numba kernels
+NODE_READY_TIMEOUT = 120.0
+T_VW = se3.pose(np.array([0.4, -0.2, 1.1]), se3.rpy_to_rotation(np.array([0.05, -0.1, 0.8])))
+
+
+def console(name: str, module: str) -> list[str]:
+    """The installed console script, else the module."""
+    exe = Path(sys.executable).parent / name
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def params_file(tmp_path, name: str, node: str, **params) -> str:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return str(path)
+
+
+def start_bridge(spawn, tmp_path, name="bridge", **params):
+    cfg = params_file(tmp_path, name, "ccr_vicon_bridge", **params)
+    proc = spawn([*console("ccr_vicon_bridge_node", "ccr_vicon_bridge.node"), "--ros-args",
+                  "--params-file", cfg], name=f"ccr_vicon_bridge_node-{name}")
+    proc.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
+    return proc
+
+
+def marker_msg(ms, positions, occluded, stamp_ns: int, number: int) -> MarkerArray:
+    msg = MarkerArray()
+    msg.header.stamp.sec = stamp_ns // 1_000_000_000
+    msg.header.stamp.nanosec = stamp_ns % 1_000_000_000
+    msg.header.frame_id = "vicon"
+    msg.names = list(ms.names)
+    pos = np.where(occluded[:, None], 0.0, positions)
+    msg.positions = [Point(x=a, y=b, z=c) for a, b, c in pos.tolist()]
+    msg.occluded = [bool(o) for o in occluded]
+    msg.frame_number = number
+    return msg
+
+
+def rotation_of(q) -> np.ndarray:
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_bad_parameter_files_are_refused_naming_the_parameter(spawn, tmp_path) -> None:
+    cases = [
+        (["ccr_vicon_bridge_node", "ccr_vicon_bridge.node"], {"estimator": "spline"},
+         "parameter 'estimator': expected one of ['model', 'chord']"),
+        (["ccr_vicon_bridge_node", "ccr_vicon_bridge.node"],
+         {"marker_set_file": str(tmp_path / "none.yaml")}, "none.yaml: cannot read"),
+        (["ccr_vicon_source_node", "ccr_vicon_bridge.source_node"], {"backend": "csv"},
+         "parameter 'csv_file': expected a capture file"),
+        (["ccr_vicon_source_node", "ccr_vicon_bridge.source_node"], {"backend": "datastream"},
+         "needs the optional Python package 'pyvicon-datastream'"),
+    ]
+    procs = []
+    for i, (exe, params, _) in enumerate(cases):
+        cfg = params_file(tmp_path, f"bad{i}", "", **params)
+        procs.append(spawn([*console(*exe), "--ros-args", "--params-file", cfg],
+                           name=f"bad-{i}"))
+    for proc, (_, _, expected) in zip(procs, cases, strict=True):
+        assert proc.wait(timeout=90) == 2, proc.output()[-2000:]
+        assert expected in proc.output()
+        assert "Traceback" not in proc.output()
+
+
+def test_bridge_publishes_true_poses_and_midpoint_then_goes_stale(
+        spawn, tmp_path, peer, marker_set, tensioned, markers_of) -> None:
+    """Scripted noise-free frames of a known configuration: the midpoint (model estimator) and
+    both tip poses come back in the world frame, stamped with the frames' stamps; with 2 of
+    arm 2's 4 markers occluded the midpoint stops after stale_timeout of stamp time while the
+    tip poses (arm 2 held) go on, and /diagnostics says arm 2 is stale."""
+    mid_key = peer.record(PointStamped, topics.MIDPOINT)
+    tip_key = peer.record(PoseArray, topics.TIP_POSES)
+    diag_key = peer.record(DiagnosticArray, topics.DIAGNOSTICS)
+    pub = peer.publisher(MarkerArray, topics.MARKERS)
+    start_bridge(spawn, tmp_path, base_frame_frames=3, stale_timeout=0.1,
+                 diagnostics_period=0.2)
+    ms = marker_set
+    pos = markers_of(ms, tensioned.tips, T_VW)
+    visible = np.zeros(len(ms.names), bool)
+    period = 20_000_000  # 20 ms of stamp time per frame
+    k = 0
+
+    def send(occluded) -> None:
+        nonlocal k
+        k += 1
+        pub.publish(marker_msg(ms, pos, occluded, k * period, k))
+        time.sleep(0.02)
+
+    deadline = time.monotonic() + 60
+    while len(peer.got(mid_key)) < 5:
+        assert time.monotonic() < deadline, "no midpoint from the bridge within 60 s"
+        send(visible)
+    mids = peer.got(mid_key)
+    for m in mids:
+        assert m.header.frame_id == "world" and ns(m) % period == 0 and ns(m) <= k * period
+        x = np.array([m.point.x, m.point.y, m.point.z])
+        assert np.linalg.norm(x - tensioned.midpoint) < 1e-6
+    peer.wait_for(lambda: len(peer.got(tip_key)) >= 3, 10, "tip poses")
+    arr = peer.got(tip_key)[-1]
+    assert arr.header.frame_id == "world" and len(arr.poses) == 2
+    for pose, body in zip(arr.poses, ("arm1", "arm2"), strict=True):
+        g = tensioned.tips[body]
+        p = pose.position
+        np.testing.assert_allclose([p.x, p.y, p.z], g[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(rotation_of(pose.orientation), g[:3, :3], atol=1e-9)
+
+    occluded = visible.copy()
+    occluded[[ms.names.index("arm2_tip_1"), ms.names.index("arm2_tip_3")]] = True
+    k_stale = k
+    for _ in range(15):  # 0.3 s of stamp time, three times stale_timeout
+        send(occluded)
+    last = k * period
+    peer.wait_for(lambda: any(ns(a) == last for a in peer.got(tip_key)), 20,
+                  "the tip poses of the last occluded frame")
+    late = [m for m in peer.got(mid_key) if ns(m) > (k_stale * period + 110_000_000)]
+    assert not late, f"midpoints after the stale timeout: {[ns(m) for m in late]}"
+    held = [a for a in peer.got(tip_key) if ns(a) == last][0].poses[1].position
+    np.testing.assert_allclose([held.x, held.y, held.z], tensioned.tips["arm2"][:3, 3],
+                               atol=1e-9)
+
+    def arm2_stale() -> bool:
+        for d in peer.got(diag_key):
+            for st in d.status:
+                if st.name.endswith("tip arm2"):
+                    kv = {v.key: v.value for v in st.values}
+                    if kv.get("stale") == "True" and kv.get("visible_markers") == "2":
+                        return True
+        return False
+
+    peer.wait_for(arm2_stale, 20, "diagnostics saying arm2 is stale with 2 markers")
+    # markers back: the midpoint comes back
+    n_before = len(peer.got(mid_key))
+    deadline = time.monotonic() + 20
+    while len(peer.got(mid_key)) <= n_before:
+        assert time.monotonic() < deadline, "midpoint did not resume"
+        send(visible)
+
+
+def test_simulated_rig_end_to_end(spawn, tmp_path, peer) -> None:
+    """ccr_sim_node (realtime, markers on, 0.5 mm noise, 1 % dropout, a rotated and shifted
+    Vicon frame, publish_midpoint false) + ccr_vicon_bridge_node: the bridge's midpoint against
+    the plant's true midpoint at the same stamps, while a constant tension makes the rig move.
+
+    dt = 1 ms so that the 25 Hz marker instants fall on the 100 Hz plant-state instants (equal
+    stamps). The true plant has 0.7 x nominal inertia; the bridge's estimate does not depend on
+    the rod's weight with the rig's basis (test_midpoint), so no inertia parameter is needed."""
+    mid_key = peer.record(PointStamped, topics.MIDPOINT)
+    state_key = peer.record(PlantState, topics.PLANT_STATE, depth=500)
+    sim_cfg = params_file(tmp_path, "sim", "ccr_sim", timing_mode="realtime", dt=1e-3,
+                          marker_rate=25.0, plant_state_rate=100.0, marker_noise_mm=0.5,
+                          publish_midpoint=False, seed=3,
+                          world_to_vicon=[0.4, -0.2, 1.1, 0.05, -0.1, 0.8])
+    sim = spawn([*console("ccr_sim_node", "ccr_sim.node"), "--ros-args", "--params-file",
+                 sim_cfg], name="ccr_sim_node-e2e")
+    start_bridge(spawn, tmp_path, name="e2e")
+    sim.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
+    cmd_pub = peer.publisher(TendonCommand, topics.TENDON_COMMAND)
+
+    def pairs() -> list[tuple[np.ndarray, np.ndarray]]:
+        truth = {ns(s): np.array([s.midpoint.x, s.midpoint.y, s.midpoint.z])
+                 for s in peer.got(state_key)}
+        out = []
+        for m in peer.got(mid_key):
+            t = truth.get(ns(m))
+            if t is not None:
+                out.append((np.array([m.point.x, m.point.y, m.point.z]), t))
+        return out
+
+    deadline = time.monotonic() + 120
+    while len(pairs()) < 50:
+        assert time.monotonic() < deadline, (f"only {len(pairs())} matched midpoints; bridge "
+                                             f"midpoints {len(peer.got(mid_key))}")
+        cmd = TendonCommand()
+        cmd.tension = [8.0, 6.0, -6.0]
+        cmd_pub.publish(cmd)
+        time.sleep(0.1)
+    est, true = map(np.array, zip(*pairs(), strict=True))
+    err = np.linalg.norm(est - true, axis=1)
+    # the offset common to all frames (the world frame's residual error, refined frame by
+    # frame) over the later half, after the bridge has averaged 35+ base-marker frames
+    bias = np.linalg.norm((est - true)[len(err) // 2:].mean(axis=0))
+    travel = np.linalg.norm(true.max(axis=0) - true.min(axis=0))
+    print(f"end to end: {len(err)} frames, error RMS {1e3 * np.sqrt(np.mean(err ** 2)):.3f} mm, "
+          f"max {1e3 * err.max():.3f} mm, bias {1e3 * bias:.3f} mm, travel {1e3 * travel:.1f} mm")
+    assert travel > 2e-3  # the rig moved under the tension
+    assert np.sqrt(np.mean(err ** 2)) < 1.2e-3
+    assert bias < 0.5e-3
+    assert np.all(np.isfinite(est))
+
+
+@pytest.mark.parametrize("loop", [False])
+def test_csv_source_replays_a_capture_into_the_bridge(spawn, tmp_path, peer, marker_set,
+                                                      rest, markers_of, loop) -> None:
+    """CSV capture (mm) -> ccr_vicon_source_node -> ccr_vicon_bridge_node -> the rest midpoint;
+    the source ends with status 0 at the end of the file."""
+    from ccr_vicon_bridge.sources import RawFrame, write_csv
+
+    ms = marker_set
+    pos_mm = 1e3 * markers_of(ms, rest.tips, T_VW)
+    occ = np.zeros(len(ms.names), bool)
+    write_csv(tmp_path / "cap.csv", [RawFrame(ms.names, pos_mm, occ, 100 + i)
+                                     for i in range(150)])
+    mid_key = peer.record(PointStamped, topics.MIDPOINT)
+    start_bridge(spawn, tmp_path, name="csv")
+    cfg = params_file(tmp_path, "src", "ccr_vicon_source", backend="csv",
+                      csv_file=str(tmp_path / "cap.csv"), rate=50.0, loop=loop)
+    src = spawn([*console("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
+                 "--ros-args", "--params-file", cfg], name="ccr_vicon_source_node-csv")
+    peer.wait_for(lambda: len(peer.got(mid_key)) >= 5, 60, "midpoints from the replay")
+    m = peer.got(mid_key)[-1]
+    assert np.linalg.norm(np.array([m.point.x, m.point.y, m.point.z]) - rest.midpoint) < 1e-6
+    assert src.wait(timeout=60) == 0
+    assert "replay finished after 150 frames" in src.output()
+
+
+def test_quaternion_of_round_trips_every_branch() -> None:
+    from ccr_vicon_bridge.node import quaternion_of
+
+    rng = np.random.default_rng(9)
+    rotations = [se3.rpy_to_rotation(rng.uniform(-3.2, 3.2, 3)) for _ in range(200)]
+    rotations += [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]),
+                  np.diag([-1.0, -1.0, 1.0]), np.eye(3)]  # half turns: trace -1
+    for R in rotations:
+        q = quaternion_of(R)
+        assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1.0) < 1e-12
+        np.testing.assert_allclose(rotation_of(q), R, atol=1e-12)
