@@ -9,11 +9,11 @@ PACKAGE = "ccr_bringup"
 # Executables, "name = module:function". Add a line only once its module exists;
 # colcon installs them under lib/ccr_bringup/ (setup.cfg), pip under .venv/bin/.
 CONSOLE_SCRIPTS: list[str] = [
-    # "ccr_recorder = ccr_bringup.recorder:main",  (module not written yet)
-    # "ccr_player = ccr_bringup.player:main",  (module not written yet)
-    # "ccr-launch = ccr_bringup.launcher:main",  (module not written yet)
-    # "ccr-analyze = ccr_bringup.analyze:main",  (module not written yet)
-    # "ccr-experiment = ccr_bringup.experiment:main",  (module not written yet)
+    "ccr_recorder = ccr_bringup.recorder_node:main",
+    "ccr_player = ccr_bringup.player_node:main",
+    # "ccr-launch = ccr_bringup.launch_cli:main",  (module not written yet)
+    # "ccr-analyze = ccr_bringup.analyze_cli:main",  (module not written yet)
+    # "ccr-experiment = ccr_bringup.experiment_cli:main",  (module not written yet)
 ]
 
 setup(

@@ -1,0 +1,183 @@
+"""``ccr_player``: replays an MCAP bag, publishing each message's recorded bytes on its topic.
+
+Every replayed topic gets a publisher of its recorded type (reliable, so both kinds of
+subscriber hear it; transient-local when all its recorded publishers were) and the raw CDR
+bytes go out unchanged (header stamps included) at the recorded timing divided by ``rate``,
+from ``start_offset`` s into the bag, for the ``topics`` globs (default all). ``loop`` starts
+over at the end; otherwise the node exits 0 after the last message. ``publish_clock``
+publishes /clock (rosgraph_msgs/Clock) from the log times, so nodes with ``use_sim_time``
+follow the replay; the recorded /clock is then not replayed. A missing or corrupt file, or a
+bad parameter: an error naming it, exit 2. Parameters: config/player.yaml (replay.py).
+Run: ``ccr_player BAG.mcap [--ros-args -p rate:=2.0]`` or
+``ccr_player --ros-args --params-file src/ccr_bringup/config/player.yaml -p input:=BAG.mcap``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import rclpy
+import yaml
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from . import bag
+from .params import ROS_BUILTIN, ParameterError
+from .replay import (
+    CLOCK_TOPIC,
+    DEFAULTS,
+    NODE_NAME,
+    PlayerParams,
+    Replayer,
+    open_bag,
+    replay_topics,
+)
+from .rosutil import import_message_type
+
+
+def _all_latched(qos_text: str) -> bool:
+    """True when every recorded publisher of a topic offered transient-local durability."""
+    try:
+        profiles = yaml.safe_load(qos_text) if qos_text else None
+    except yaml.YAMLError:
+        return False
+    return (isinstance(profiles, list) and bool(profiles)
+            and all(isinstance(p, dict) and p.get("durability") == "transient_local"
+                    for p in profiles))
+
+
+class PlayerNode(Node):
+    def __init__(self, input_arg: str | None = None) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        any_type = ParameterDescriptor(dynamic_typing=True)
+        for name, default in DEFAULTS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, any_type)
+        given: dict[str, Any] = {}
+        for name, param in self.get_parameters_by_prefix("").items():
+            if name in ROS_BUILTIN or param.type_ == Parameter.Type.NOT_SET:
+                continue
+            value = param.value
+            given[name] = list(value) if isinstance(value, list | tuple) else value
+        if input_arg:
+            given["input"] = input_arg
+        self.params = PlayerParams.from_mapping(given)
+        self.reader, self.summary = open_bag(self.params)
+        self.topics = replay_topics(self.summary, self.params)
+        self.pubs: dict[str, Any] = {}
+        for topic, type_name in sorted(self.topics.items()):
+            try:
+                msg_type = import_message_type(type_name)
+            except (ImportError, ValueError) as exc:
+                self.get_logger().warning(f"not replaying {topic}: type {type_name!r} "
+                                          f"unavailable ({exc})")
+                continue
+            latched = _all_latched(self.summary.topics[topic].qos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params.depth,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE))
+            self.pubs[topic] = self.create_publisher(msg_type, topic, qos)
+        self.topics = {t: self.topics[t] for t in self.pubs}
+        if not self.pubs:
+            raise ParameterError(f"parameter topics: nothing to replay from {self.params.input} "
+                                 f"(bag topics: {sorted(self.summary.topics)})")
+        self.clock_pub = None
+        if self.params.publish_clock:
+            self.clock_pub = self.create_publisher(
+                ClockMsg, CLOCK_TOPIC, QoSProfile(depth=10,
+                                                  reliability=ReliabilityPolicy.RELIABLE))
+        self.get_logger().info(
+            f"replaying {self.params.input}: {self.summary.message_count} messages, "
+            f"{self.summary.duration:.3f} s, topics {sorted(self.topics)} at rate "
+            f"{self.params.rate:g}" + (" with /clock" if self.clock_pub else ""))
+
+    def _send(self, topic: str, data: bytes) -> None:
+        self.pubs[topic].publish(data)
+
+    def _send_clock(self, ns: int) -> None:
+        msg = ClockMsg()
+        msg.clock = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    def run(self) -> int:
+        p = self.params
+        if p.wait_for_subscribers > 0:
+            deadline = time.monotonic() + p.wait_timeout
+            while rclpy.ok() and time.monotonic() < deadline and any(
+                    pub.get_subscription_count() < p.wait_for_subscribers
+                    for pub in self.pubs.values()):
+                time.sleep(0.02)
+            short = sorted(t for t, pub in self.pubs.items()
+                           if pub.get_subscription_count() < p.wait_for_subscribers)
+            if short:
+                self.get_logger().warning(f"fewer than {p.wait_for_subscribers} subscribers "
+                                          f"after {p.wait_timeout:g} s on {short}; playing")
+        deadline = time.monotonic() + p.start_delay
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        replayer = Replayer(self.reader, self.summary, p, self.topics, self._send,
+                            self._send_clock if self.clock_pub is not None else None,
+                            ok=rclpy.ok)
+        passes = 0
+        while rclpy.ok():
+            res = replayer.play_once()
+            passes += 1
+            if not rclpy.ok():  # stopped by a signal: the logger's context is gone too
+                break
+            self.get_logger().info(f"pass {passes}: {res.published} messages in "
+                                   f"{res.wall_s:.3f} s"
+                                   + (f", {res.clock_ticks} clock ticks" if self.clock_pub
+                                      else ""))
+            if res.interrupted or not p.loop:
+                break
+        # reliable samples still unacknowledged would die with the process
+        for pub in [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]:
+            if rclpy.ok():
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+        return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv if argv is None else ["ccr_player", *argv]
+    rclpy.init(args=args)
+    node = None
+    try:
+        rest = remove_ros_args(args)[1:]
+        if len(rest) > 1:
+            print(f"{NODE_NAME}: expected at most one bag file argument, got {rest}",
+                  file=sys.stderr)
+            return 2
+        try:
+            node = PlayerNode(rest[0] if rest else None)
+        except (ParameterError, bag.BagError) as exc:
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return 2
+        try:
+            return node.run()
+        except bag.BagError as exc:  # a bag torn or corrupt past its summary
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return 2
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+        except Exception as exc:  # noqa: BLE001 - publishing after a signal's shutdown
+            if not rclpy.ok():
+                return 0
+            raise exc
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

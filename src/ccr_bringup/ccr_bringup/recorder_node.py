@@ -1,0 +1,304 @@
+"""``ccr_recorder``: records ROS 2 topics raw (serialized CDR) into an MCAP bag.
+
+Subscribes, with ``raw=True`` (the bytes are never deserialized), every topic whose name
+matches a ``topics`` glob and no ``exclude`` glob (default: every /ccr/* topic, /clock and
+/diagnostics); it looks for new topics every ``discovery_period`` s, so nodes started later
+are recorded too. QoS per topic: reliable while all publishers are reliable, else best effort
+(recording.py says why). Each message's log time is its receive time on the node's clock
+(ROS time: sim time with ``use_sim_time``, else system time); its publish time is the DDS
+source timestamp. Parameters: config/recorder.yaml (recording.py validates them).
+
+Shutdown: SIGINT or SIGTERM stops taking new work, drains what DDS already delivered, and
+closes the file (summary and index written), exit 0. The file is flushed (chunk closed) at
+least every ``flush_period`` s or ``flush_messages`` messages, so after a crash or SIGKILL the
+prefix up to the last flush stays readable. /diagnostics every ``diagnostics_period`` s: the
+output, the topics and the message counts.
+Run: ``ccr_recorder --ros-args --params-file src/ccr_bringup/config/recorder.yaml
+[-p output:=run.mcap]``.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from ccr_model import topics as ccr_topics
+
+from . import bag, msgdefs
+from .params import ROS_BUILTIN, ParameterError
+from .recording import (
+    DEFAULTS,
+    NODE_NAME,
+    QosChoice,
+    RecorderParams,
+    TopicFilter,
+    choose_qos,
+    policy_word,
+)
+from .rosutil import import_message_type
+
+_DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
+_BATCH = 500  # messages taken per callback at most (timers must still get their turn)
+
+
+def _kv(key: str, value: object) -> KeyValue:
+    return KeyValue(key=key, value=str(value))
+
+
+class _Recorded:
+    def __init__(self, type_name: str, choice: QosChoice, sub: Any) -> None:
+        self.type_name = type_name
+        self.choice = choice
+        self.sub = sub
+
+
+class RecorderNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+        any_type = ParameterDescriptor(dynamic_typing=True)
+        for name, default in DEFAULTS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, any_type)
+        given: dict[str, Any] = {}
+        for name, param in self.get_parameters_by_prefix("").items():
+            if name in ROS_BUILTIN or param.type_ == Parameter.Type.NOT_SET:
+                continue
+            value = param.value
+            given[name] = list(value) if isinstance(value, list | tuple) else value
+        self.params = RecorderParams.from_mapping(given)
+        p = self.params
+        self.filter = TopicFilter(p.topics, p.exclude)
+        self.path = p.output_path()
+        self.writer = bag.BagWriter(self.path, compression=p.compression,
+                                    chunk_size=p.chunk_size, flush_period=p.flush_period,
+                                    flush_messages=p.flush_messages)
+        self.writer.metadata("ccr_recorder", {
+            "topics": ",".join(p.topics), "exclude": ",".join(p.exclude),
+            "log_time": "ros_time" if self._sim_time() else "system_time",
+            "started_unix_ns": time.time_ns()})
+        self.recorded: dict[str, _Recorded] = {}
+        self.skipped: dict[str, str] = {}  # topic -> why it is not recorded
+        self.errors = 0
+        self.stopping = False
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, ccr_topics.DIAGNOSTICS,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p.discovery_period, self.discover, clock=steady)
+        self.create_timer(min(p.flush_period / 2.0, 0.25), self._on_flush_timer, clock=steady)
+        self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
+        self.discover()
+        self.get_logger().info(
+            f"recording to {self.path} (compression {self.writer.compression}): "
+            f"topics {list(p.topics)} exclude {list(p.exclude)}")
+
+    def _sim_time(self) -> bool:
+        return bool(self.get_parameter("use_sim_time").value)
+
+    # ------------------------------------------------------------------ discovery
+    def discover(self) -> None:
+        if self.stopping:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if not self.filter(topic):
+                continue
+            if len(types) != 1:
+                self._skip(topic, f"{len(types)} types on the topic: {types}")
+                continue
+            type_name = types[0]
+            infos = self.get_publishers_info_by_topic(topic)
+            offered = [(policy_word(i.qos_profile.reliability),
+                        policy_word(i.qos_profile.durability)) for i in infos]
+            choice = choose_qos(offered)
+            have = self.recorded.get(topic)
+            if have is not None:
+                if have.type_name != type_name:
+                    self._skip(topic, f"type changed from {have.type_name} to {type_name}")
+                    continue
+                if have.choice == choice or not infos:
+                    continue
+                # a publisher with other QoS appeared: subscribe again in a way that hears it,
+                # after writing what the old subscription has queued already
+                try:
+                    have.sub.callback.drain(10 * self.params.depth)
+                except (bag.BagError, OSError):
+                    self.errors += 1
+                self.destroy_subscription(have.sub)
+                self.get_logger().info(f"{topic}: publishers changed QoS, re-subscribing "
+                                       f"{'reliable' if choice.reliable else 'best effort'}")
+            try:
+                msg_type = import_message_type(type_name)
+                if have is None:
+                    self.writer.add_topic(topic, type_name, [self._qos_dict(i.qos_profile)
+                                                             for i in infos])
+            except (ImportError, AttributeError, ValueError, msgdefs.DefinitionNotFoundError,
+                    bag.BagError) as exc:
+                self._skip(topic, str(exc))
+                continue
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=self.params.depth,
+                reliability=(ReliabilityPolicy.RELIABLE if choice.reliable
+                             else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
+                            else DurabilityPolicy.VOLATILE))
+            holder: list[Any] = []
+            sub = self.create_subscription(
+                msg_type, topic, self._callback(topic, type_name, msg_type, holder), qos,
+                raw=True)
+            holder.append(sub)
+            self.recorded[topic] = _Recorded(type_name, choice, sub)
+            self.skipped.pop(topic, None)
+            if have is None:
+                self.get_logger().info(
+                    f"recording {topic} ({type_name}, "
+                    f"{'reliable' if choice.reliable else 'best effort'})")
+
+    def _skip(self, topic: str, why: str) -> None:
+        if self.skipped.get(topic) != why:
+            self.skipped[topic] = why
+            self.get_logger().warning(f"not recording {topic}: {why}")
+
+    @staticmethod
+    def _qos_dict(q: Any) -> dict[str, Any]:
+        return {"history": policy_word(q.history), "depth": q.depth,
+                "reliability": policy_word(q.reliability),
+                "durability": policy_word(q.durability),
+                "deadline": q.deadline.nanoseconds, "lifespan": q.lifespan.nanoseconds,
+                "liveliness": policy_word(q.liveliness),
+                "liveliness_lease_duration": q.liveliness_lease_duration.nanoseconds,
+                "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+
+    def _callback(self, topic: str, type_name: str, msg_type: Any, holder: list[Any]):
+        writer = self.writer
+        clock = self.get_clock()
+        sim_time = self._sim_time()
+        # Receive time: the ROS clock with use_sim_time (sim time), else the system clock read
+        # directly (the same value as the ROS clock then, at a fraction of its cost).
+        now_ns = (lambda: clock.now().nanoseconds) if sim_time else time.time_ns
+
+        def write(data: bytes, info: dict[str, Any]) -> None:
+            log_time = now_ns()
+            writer.write(topic, type_name, data, log_time,
+                         int(info.get("source_timestamp", log_time)),
+                         int(info.get("publication_sequence_number", 0) or 0))
+
+        def drain(limit: int) -> None:
+            """Take (and write) up to ``limit`` messages already queued on this topic."""
+            handle = holder[0].handle if holder else None
+            for _ in range(limit if handle is not None else 0):
+                with handle:
+                    taken = handle.take_message(msg_type, True)
+                if taken is None:
+                    return
+                write(taken[0], taken[1])
+
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
+            try:
+                write(data, info)
+                # The executor takes one message per wake-up and its wake-ups cost far more
+                # than writing; under load, take what else is queued on this topic right here.
+                drain(_BATCH)
+            except bag.BagError:
+                self.errors += 1  # closed under us at shutdown
+            except OSError as exc:  # disk full, file gone: say so, keep the node alive
+                self.errors += 1
+                self.get_logger().error(f"writing {self.path} failed: {exc}",
+                                        throttle_duration_sec=5.0)
+
+        on_message.drain = drain  # type: ignore[attr-defined]
+        return on_message
+
+    # ------------------------------------------------------------------ periodic
+    def _on_flush_timer(self) -> None:
+        try:
+            self.writer.maybe_flush()
+        except OSError as exc:
+            self.errors += 1
+            self.get_logger().error(f"writing {self.path} failed: {exc}",
+                                    throttle_duration_sec=5.0)
+
+    def publish_diagnostics(self) -> None:
+        counts = self.writer.counts()
+        st = DiagnosticStatus()
+        st.name = f"{NODE_NAME}: recording"
+        st.hardware_id = str(self.path)
+        if self.errors:
+            st.level, st.message = DiagnosticStatus.ERROR, f"{self.errors} write errors"
+        elif self.skipped:
+            st.level = DiagnosticStatus.WARN
+            st.message = f"{len(self.skipped)} matching topics not recorded"
+        else:
+            st.level = DiagnosticStatus.OK
+            st.message = f"recording {len(self.recorded)} topics"
+        st.values = [
+            _kv("output", self.path),
+            _kv("messages", self.writer.message_count),
+            _kv("bytes", self.writer.bytes_in),
+            _kv("flushes", self.writer.flushes),
+            _kv("unflushed", self.writer.unflushed),
+            _kv("topics", len(self.recorded)),
+            *[_kv(f"count {t}", n) for t, n in sorted(counts.items())],
+            *[_kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
+        ]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+
+    def close(self) -> None:
+        self.stopping = True
+        self.writer.close()
+        summary = ", ".join(f"{t}: {n}" for t, n in sorted(self.writer.counts().items()))
+        self.get_logger().info(f"closed {self.path}: {self.writer.message_count} messages "
+                               f"({summary or 'none'})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    # Our own signal handlers: rclpy's would shut the context down at once, and messages DDS
+    # has already delivered but the executor has not taken yet would be lost.
+    stop = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT,
+                                                                      signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = RecorderNode()
+        except (ParameterError, bag.BagError, ValueError) as exc:
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.get_logger().info("ready")
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        node.stopping = True
+        deadline = time.monotonic() + _DRAIN_S
+        while rclpy.ok() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        node.close()
+        return 0
+    finally:
+        if node is not None:
+            node.writer.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
