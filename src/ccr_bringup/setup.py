@@ -11,7 +11,7 @@ PACKAGE = "ccr_bringup"
 CONSOLE_SCRIPTS: list[str] = [
     "ccr_recorder = ccr_bringup.recorder_node:main",
     "ccr_player = ccr_bringup.player_node:main",
-    # "ccr-launch = ccr_bringup.launch_cli:main",  (module not written yet)
+    "ccr-launch = ccr_bringup.launch_cli:main",
     # "ccr-analyze = ccr_bringup.analyze_cli:main",  (module not written yet)
     # "ccr-experiment = ccr_bringup.experiment_cli:main",  (module not written yet)
 ]
@@ -24,7 +24,8 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml"))),
-        ("share/" + PACKAGE + "/launch", sorted(glob("launch/*.launch.py"))),
+        ("share/" + PACKAGE + "/launch",
+         sorted(glob("launch/*.launch.py") + glob("launch/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

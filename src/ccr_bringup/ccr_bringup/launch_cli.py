@@ -1,0 +1,91 @@
+"""`ccr-launch`: start a CCR graph from a launch file and supervise it until it ends.
+
+    ccr-launch sim [mode:=nominal ...] [--duration 30] [--dry-run]
+    ccr-launch path/to/my_graph.yaml
+
+A bare name is one of the launch files shipped in ccr_bringup's launch/ folder
+(`ccr-launch --list` shows them). Exit code: 0 when every process ended well, 1 when one
+failed, 2 for a bad launch file or argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ccr_bringup.launch_file import LaunchFileError, load_launch, parse_assignments
+from ccr_bringup.supervisor import Supervisor, command_line
+from ccr_model.paths import package_share_file
+
+
+def shipped_launch_dir() -> Path:
+    """ccr_bringup's launch/ folder (source tree or install share)."""
+    return package_share_file(__file__, "ccr_bringup", "launch")
+
+
+def resolve_launch_file(name: str) -> Path:
+    """A path as given, or the shipped launch/<name>.yaml."""
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    shipped = shipped_launch_dir() / f"{name}.yaml"
+    if not shipped.exists():
+        known = sorted(p.stem for p in shipped_launch_dir().glob("*.yaml"))
+        raise LaunchFileError(f"launch file {name!r}: not a file and not a shipped launch file "
+                              f"(shipped: {', '.join(known)})")
+    return shipped
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ccr-launch", description=__doc__.split("\n\n")[0])
+    p.add_argument("launch_file", nargs="?", help="a shipped launch name or a YAML path")
+    p.add_argument("assignments", nargs="*", metavar="NAME:=VALUE",
+                   help="launch arguments (see the file's `arguments:`)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="stop everything after this many wall-clock seconds")
+    p.add_argument("--grace", type=float, default=5.0,
+                   help="seconds each process gets after SIGINT (then SIGTERM, then SIGKILL)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the resolved command lines and exit")
+    p.add_argument("--list", action="store_true", help="list the shipped launch files")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.list:
+        for path in sorted(shipped_launch_dir().glob("*.yaml")):
+            print(path.stem)
+        return 0
+    if args.launch_file is None:
+        build_parser().print_usage(sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print("ccr-launch: --duration: expected a positive number of seconds", file=sys.stderr)
+        return 2
+    try:
+        desc = load_launch(resolve_launch_file(args.launch_file),
+                           parse_assignments(args.assignments))
+    except LaunchFileError as exc:
+        print(f"ccr-launch: {exc}", file=sys.stderr)
+        return 2
+    if args.dry_run:
+        for node in desc.nodes:
+            print(f"{node.name}{' (required)' if node.required else ''}: "
+                  f"{command_line(node.argv)}")
+        return 0
+    sup = Supervisor(desc.nodes, grace=args.grace)
+    sup.install_signal_handlers()
+    sup.start()
+    outcome = sup.wait(duration=args.duration)
+    codes = ", ".join(f"{n}={rc}" for n, rc in outcome.returncodes.items())
+    sup.log("launch", f"ended ({outcome.reason}); exit codes: {codes}")
+    if not outcome.ok:
+        sup.log("launch", f"failed: {', '.join(outcome.failed)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

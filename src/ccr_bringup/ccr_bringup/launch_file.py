@@ -1,0 +1,259 @@
+"""Launch files of the CCR graph: which processes run, with which parameters (no ROS here).
+
+The PyPI ROS 2 wheels have no `launch`/`launch_ros` (DESIGN.md section 8), so the graph is
+described once in YAML and started by `ccr-launch` here, or by `launch/ccr.launch.py` (which
+reads the same YAML) on a full ROS 2 install. The form:
+
+    arguments:                  # defaults, overridden by NAME:=VALUE on the command line
+      mode: adaptive
+      record: "true"
+    nodes:                      # started in this order, stopped in the reverse order
+      - name: ccr_sim           # label for logs (and the ROS node name if `ros_name` is set)
+        package: ccr_sim
+        executable: ccr_sim_node
+        params_files: [package://ccr_sim/config/sim.yaml]   # or paths relative to this file
+        parameters: {timing_mode: lockstep}                 # -p overrides, nested keys flatten
+        required: true          # its exit ends the launch
+        condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
+      - name: tool
+        command: [python3, -c, "print(1)"]   # any command instead of package/executable
+
+`$(NAME)` in any string is replaced by the argument's value.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shutil
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ccr_model.paths import package_share_file
+from ccr_model.yaml_keys import KeyReader
+
+_SUBSTITUTION = re.compile(r"\$\((\w+)\)")
+_NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
+              "required", "condition", "ros_name", "env"}
+_TRUE = {"true", "1", "yes", "on"}
+_FALSE = {"false", "0", "no", "off", ""}
+
+
+class LaunchFileError(ValueError):
+    """A launch file (or an argument given for it) is malformed; the message names the key."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the launch: its command line, resolved, and how its exit counts."""
+
+    name: str
+    argv: tuple[str, ...]
+    required: bool = False
+    env: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LaunchDescription:
+    source: str
+    arguments: Mapping[str, str]
+    nodes: tuple[NodeSpec, ...]
+
+
+def parse_assignments(items: list[str], source: str = "command line") -> dict[str, str]:
+    """NAME:=VALUE pairs (as ros2 launch takes them) into a dict."""
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not re.fullmatch(r"\w+", name):
+            raise LaunchFileError(f"{source}: argument {item!r}: expected NAME:=VALUE")
+        out[name] = value
+    return out
+
+
+def _substitute(value: Any, args: Mapping[str, str], reader: KeyReader, key: str,
+                typed: bool = False) -> Any:
+    """Replace $(NAME) in strings. typed: a value that is exactly one $(NAME) takes the YAML
+    type of the argument's text (so `publish_midpoint: $(perfect)` stays a bool parameter)."""
+    if isinstance(value, str):
+        def one(m: re.Match[str]) -> str:
+            if m.group(1) not in args:
+                raise reader.fail(key, f"a declared argument in $({m.group(1)}) "
+                                       f"(declared: {sorted(args)})")
+            return args[m.group(1)]
+        whole = _SUBSTITUTION.fullmatch(value)
+        text = _SUBSTITUTION.sub(one, value)
+        if typed and whole:
+            try:
+                return yaml.safe_load(text) if text else ""
+            except yaml.YAMLError:
+                return text
+        return text
+    if isinstance(value, list):
+        return [_substitute(v, args, reader, f"{key}[{i}]", typed) for i, v in enumerate(value)]
+    if isinstance(value, dict):
+        return {k: _substitute(v, args, reader, f"{key}.{k}",
+                               typed or (k == "parameters" and key.startswith("nodes[")))
+                for k, v in value.items()}
+    return value
+
+
+def _truth(value: Any, reader: KeyReader, key: str) -> bool:
+    """true/false, 1/0, yes/no, on/off; or `A == B`, `A != B`, `not X` (after substitution)."""
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    for op, want in (("==", True), ("!=", False)):
+        left, found, right = text.partition(op)
+        if found:
+            return (left.strip() == right.strip()) == want
+    if text.startswith("not "):
+        return not _truth(text[4:], reader, key)
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    raise reader.fail(key, "true or false (or 1/0, yes/no)", value)
+
+
+def flatten_parameters(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{'gains': {'ks': [1e-3]}} -> {'gains.ks': [1e-3]}: ROS 2 names nested parameters so."""
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten_parameters(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def parameter_argument(name: str, value: Any) -> str:
+    """`name:=value` for `--ros-args -p`; rclpy reads the value as YAML, so dump it so."""
+    text = yaml.safe_dump(value, default_flow_style=True, width=10**6).strip()
+    if text.endswith("\n..."):
+        text = text[: -len("\n...")]
+    text = text.removesuffix("...").strip()
+    return f"{name}:={text}"
+
+
+def package_file(uri: str, reader: KeyReader, key: str) -> Path:
+    """package://<pkg>/<path> -> the file, in the source tree or the package's install share."""
+    pkg, _, rel = uri.removeprefix("package://").partition("/")
+    if not pkg or not rel:
+        raise reader.fail(key, "package://<package>/<path in the package>", uri)
+    spec = importlib.util.find_spec(pkg)
+    if spec is None or spec.origin is None:
+        raise reader.fail(key, f"an installed package (no Python package {pkg!r})", uri)
+    try:
+        return package_share_file(spec.origin, pkg, rel)
+    except FileNotFoundError as exc:
+        raise reader.fail(key, f"an existing file ({exc})", uri) from None
+
+
+def find_executable(package: str, executable: str) -> str | None:
+    """The venv's console script, else <prefix>/lib/<pkg>/<exe> (ros2 run's rule), else PATH."""
+    candidates = [Path(sys.executable).parent / executable]
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            candidates.append(Path(prefix) / "lib" / package / executable)
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return str(c)
+    return shutil.which(executable)
+
+
+def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
+          reader: KeyReader) -> NodeSpec | None:
+    key = f"nodes[{index}]"
+    raw = reader.mapping(raw, key, _NODE_KEYS, {"name"})
+    raw = _substitute(raw, args, reader, key)
+    name = raw["name"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_]\w*", name):
+        raise reader.fail(f"{key}.name", "an identifier", name)
+    key = f"nodes.{name}"
+    if "condition" in raw and not _truth(raw["condition"], reader, f"{key}.condition"):
+        return None
+    if ("command" in raw) == ("executable" in raw):
+        raise reader.fail(key, "either 'command' or 'package' + 'executable'")
+    if "command" in raw:
+        cmd = raw["command"]
+        if not isinstance(cmd, list) or not cmd or not all(isinstance(c, str) for c in cmd):
+            raise reader.fail(f"{key}.command", "a non-empty list of strings", cmd)
+        argv = list(cmd)
+    else:
+        pkg, exe = raw.get("package"), raw["executable"]
+        if not isinstance(pkg, str) or not isinstance(exe, str):
+            raise reader.fail(f"{key}.package", "package and executable names (strings)")
+        path = find_executable(pkg, exe)
+        if path is None:
+            raise reader.fail(f"{key}.executable", f"an installed executable: {exe!r} of {pkg!r} "
+                                                   "is not in the venv, lib/<pkg>/ or PATH "
+                                                   "(make setup, or colcon build and source)")
+        argv = [path]
+    ros: list[str] = []
+    files = raw.get("params_files", [])
+    if not isinstance(files, list):
+        raise reader.fail(f"{key}.params_files", "a list of files", files)
+    for i, f in enumerate(files):
+        fkey = f"{key}.params_files[{i}]"
+        if not isinstance(f, str):
+            raise reader.fail(fkey, "a file name", f)
+        path = package_file(f, reader, fkey) if f.startswith("package://") else base / f
+        if not path.is_file():
+            raise reader.fail(fkey, "an existing file", str(path))
+        ros += ["--params-file", str(path)]
+    params = raw.get("parameters", {})
+    if not isinstance(params, dict):
+        raise reader.fail(f"{key}.parameters", "a mapping of parameter names to values", params)
+    for pname, value in flatten_parameters(params).items():
+        ros += ["-p", parameter_argument(pname, value)]
+    if "ros_name" in raw:
+        ros += ["-r", f"__node:={raw['ros_name']}"]
+    if ros:
+        argv += ["--ros-args", *ros]
+    env = raw.get("env", {})
+    if not isinstance(env, dict):
+        raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
+    return NodeSpec(name, tuple(argv), _truth(raw.get("required", False), reader,
+                                              f"{key}.required"),
+                    {str(k): str(v) for k, v in env.items()})
+
+
+def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) -> LaunchDescription:
+    """Read a launch file; overrides (from NAME:=VALUE) must name declared arguments."""
+    path = Path(path)
+    reader = KeyReader(str(path), LaunchFileError)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise LaunchFileError(f"{path}: cannot read the launch file ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise LaunchFileError(f"{path}: not valid YAML ({exc})") from None
+    data = reader.mapping(data, "launch file", {"arguments", "nodes"}, {"nodes"})
+    declared = data.get("arguments") or {}
+    if not isinstance(declared, dict):
+        raise reader.fail("arguments", "a mapping of argument names to default values", declared)
+    args = {str(k): "" if v is None else str(v).lower() if isinstance(v, bool) else str(v)
+            for k, v in declared.items()}
+    for name, value in (overrides or {}).items():
+        if name not in args:
+            raise reader.fail(f"arguments.{name}",
+                              f"a declared argument (declared: {sorted(args)})")
+        args[name] = value
+    raw_nodes = data["nodes"]
+    if not isinstance(raw_nodes, list) or not raw_nodes:
+        raise reader.fail("nodes", "a non-empty list of nodes", raw_nodes)
+    nodes = [n for i, r in enumerate(raw_nodes)
+             if (n := _node(r, i, args, path.parent, reader)) is not None]
+    names = [n.name for n in nodes]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise reader.fail(f"nodes.{dup[0]}", "unique node names")
+    return LaunchDescription(str(path), args, tuple(nodes))

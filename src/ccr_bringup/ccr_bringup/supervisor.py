@@ -1,0 +1,140 @@
+"""Runs the processes of a launch: start in order, prefix their output, stop them all cleanly.
+
+Each process gets its own process group, so a signal to it reaches its children too and never
+the launcher's terminal. Stopping goes in the reverse start order (the recorder, started first,
+ends last and so loses nothing): SIGINT, then SIGTERM after `grace`, then SIGKILL. The launch
+ends when a required process exits, when the duration is over, or on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TextIO
+
+from ccr_bringup.launch_file import NodeSpec
+
+
+@dataclass
+class Outcome:
+    """How each process ended (return codes; negative: killed by that signal) and why."""
+
+    returncodes: dict[str, int | None]
+    reason: str
+    failed: tuple[str, ...]  # processes that exited with an error before the stop was asked
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def command_line(argv: Sequence[str]) -> str:
+    """One shell-quoted line (inline scripts keep their newlines as \\n)."""
+    return shlex.join(argv).replace("\n", "\\n")
+
+
+class Supervisor:
+    """Starts NodeSpecs as child processes and supervises them until the launch ends."""
+
+    def __init__(self, nodes: Sequence[NodeSpec], out: TextIO = sys.stdout,
+                 env: Mapping[str, str] | None = None, grace: float = 5.0) -> None:
+        self.nodes = list(nodes)
+        self.out = out
+        self.env = dict(os.environ if env is None else env)
+        self.grace = grace
+        self.procs: dict[str, subprocess.Popen[str]] = {}
+        self._threads: list[threading.Thread] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._reason = ""
+
+    def log(self, name: str, line: str) -> None:
+        with self._lock:
+            self.out.write(f"[{name}] {line.rstrip()}\n")
+            self.out.flush()
+
+    def _pump(self, name: str, stream: TextIO) -> None:
+        for line in stream:
+            self.log(name, line)
+
+    def start(self) -> None:
+        width = max(len(n.name) for n in self.nodes)
+        for spec in self.nodes:
+            env = {**self.env, "PYTHONUNBUFFERED": "1", **spec.env}
+            proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                    start_new_session=True)
+            self.procs[spec.name] = proc
+            t = threading.Thread(target=self._pump, args=(spec.name.ljust(width), proc.stdout),
+                                 daemon=True)
+            t.start()
+            self._threads.append(t)
+            self.log("launch", f"started {spec.name} (pid {proc.pid}): {command_line(spec.argv)}")
+
+    def request_stop(self, reason: str) -> None:
+        if not self._stop.is_set():
+            self._reason = reason
+            self._stop.set()
+
+    def install_signal_handlers(self) -> None:
+        def handler(signum: int, _frame: object) -> None:
+            self.request_stop(f"{signal.Signals(signum).name} received")
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+
+    def wait(self, duration: float | None = None,
+             until: Callable[[], bool] | None = None, poll: float = 0.05) -> Outcome:
+        """Supervise until a required process exits, `duration` s pass, `until()` is true or a
+        stop is requested; then stop everything and report."""
+        required = {n.name for n in self.nodes if n.required}
+        failed: list[str] = []
+        reported: set[str] = set()
+        end = None if duration is None else time.monotonic() + duration
+        while not self._stop.is_set():
+            for name, proc in self.procs.items():
+                rc = proc.poll()
+                if rc is None or name in reported:
+                    continue
+                reported.add(name)
+                self.log("launch", f"{name} exited with code {rc}")
+                if rc != 0:
+                    failed.append(name)
+                if name in required:
+                    self.request_stop(f"required process {name} exited ({rc})")
+            if len(reported) == len(self.procs):
+                self.request_stop("every process exited")
+            if end is not None and time.monotonic() >= end:
+                self.request_stop(f"duration {duration:g} s over")
+            if until is not None and until():
+                self.request_stop("done")
+            self._stop.wait(poll)
+        self.log("launch", f"stopping: {self._reason}")
+        self.stop_all()
+        return Outcome({n: p.returncode for n, p in self.procs.items()}, self._reason,
+                       tuple(failed))
+
+    def stop_all(self) -> None:
+        for spec in reversed(self.nodes):
+            proc = self.procs.get(spec.name)
+            if proc is None or proc.poll() is not None:
+                continue
+            for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, self.grace),
+                              (signal.SIGKILL, None)):
+                try:
+                    os.killpg(proc.pid, sig)
+                except ProcessLookupError:
+                    break
+                try:
+                    proc.wait(timeout=wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    self.log("launch", f"{spec.name} still running after {sig.name}")
+        for t in self._threads:
+            t.join(timeout=2.0)

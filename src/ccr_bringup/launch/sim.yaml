@@ -1,0 +1,40 @@
+# The paper's simulation study over topics (Section V): ccr_sim in lockstep with perfect
+# sensing, the controller on the sim's ground-truth state, one control update per plant step.
+#   ccr-launch sim mode:=nominal scenario:=tracking record:=true output:=bags/tracking.mcap
+arguments:
+  mode: adaptive            # adaptive | nominal | baseline
+  scenario: regulation      # regulation | tracking
+  control_period: 3.5e-4    # s, lockstep period (the paper's dt)
+  record: "false"           # true: record every /ccr/* topic, /clock and /diagnostics to MCAP
+  output: ""                # bag path ("" = the recorder's timestamped default)
+nodes:
+  # first started, last stopped: nothing published by the others is lost
+  - name: recorder
+    condition: $(record)
+    package: ccr_bringup
+    executable: ccr_recorder
+    params_files: [package://ccr_bringup/config/recorder.yaml]
+    parameters: {use_sim_time: true, output: $(output)}
+  - name: sim
+    package: ccr_sim
+    executable: ccr_sim_node
+    params_files: [package://ccr_sim/config/sim.yaml]
+    parameters:
+      timing_mode: lockstep
+      dt: 3.5e-4
+      control_period: $(control_period)
+      integrator: euler                   # the paper's integrator
+      start_state: nominal_equilibrium    # as ccr-simulate
+      publish_midpoint: true              # perfect sensing
+    required: true
+  - name: controller
+    package: ccr_controller
+    executable: ccr_controller_node
+    params_files: [package://ccr_controller/config/controller.yaml]
+    parameters:
+      use_sim_time: true
+      state_source: plant
+      mode: $(mode)
+      scenario: $(scenario)
+      true_inertia_scale: 0.7             # V with the plant's true theta
+    required: true

@@ -1,0 +1,46 @@
+# The rig's graph with the simulator standing in for the hardware: simulated Vicon markers
+# through the bridge, the controller's own model (the paper's experimental scheme) commanding
+# tendon displacements, the plant paced by the wall clock. Only the processes differ from
+# hardware.yaml; every topic and message is the same.
+#   ccr-launch sim_rig mode:=adaptive record:=true
+arguments:
+  mode: adaptive
+  scenario: regulation
+  record: "false"
+  output: ""
+nodes:
+  - name: recorder
+    condition: $(record)
+    package: ccr_bringup
+    executable: ccr_recorder
+    params_files: [package://ccr_bringup/config/recorder.yaml]
+    parameters: {use_sim_time: true, output: $(output)}
+  - name: sim
+    package: ccr_sim
+    executable: ccr_sim_node
+    params_files: [package://ccr_sim/config/sim.yaml]
+    parameters:
+      timing_mode: realtime
+      actuation_mode: displacement        # position-controlled tendons, as the servos
+      publish_midpoint: false             # the midpoint comes from the markers
+      marker_rate: 25.0                   # the rig's Vicon rate
+      # every use_sim_time node handles each /clock message in Python: 100 Hz is plenty for
+      # them (control runs on message stamps) and leaves the 2 cores to the graph
+      clock_rate: 100.0
+    required: true
+  - name: bridge
+    package: ccr_vicon_bridge
+    executable: ccr_vicon_bridge_node
+    params_files: [package://ccr_vicon_bridge/config/bridge.yaml]
+    parameters: {use_sim_time: true}
+    required: true
+  - name: controller
+    package: ccr_controller
+    executable: ccr_controller_node
+    params_files: [package://ccr_controller/config/controller.yaml]
+    parameters:
+      use_sim_time: true
+      state_source: model
+      mode: $(mode)
+      scenario: $(scenario)
+    required: true

@@ -1,0 +1,117 @@
+"""Launch files: substitution, conditions, parameter arguments, resolution and errors."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ccr_bringup.launch_cli import resolve_launch_file, shipped_launch_dir
+from ccr_bringup.launch_file import (
+    LaunchFileError,
+    flatten_parameters,
+    load_launch,
+    parameter_argument,
+    parse_assignments,
+)
+
+
+def write(tmp_path: Path, data: dict, name: str = "graph.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_arguments_substitute_and_keep_their_type_in_parameters(tmp_path: Path) -> None:
+    (tmp_path / "p.yaml").write_text("x: {ros__parameters: {a: 1}}\n")
+    path = write(tmp_path, {
+        "arguments": {"flag": True, "rate": 25.0, "who": "sim"},
+        "nodes": [{"name": "n", "package": "ccr_sim", "executable": "ccr_sim_node",
+                   "params_files": ["p.yaml"],
+                   "parameters": {"publish_midpoint": "$(flag)", "marker_rate": "$(rate)",
+                                  "label": "run_$(who)", "gains": {"ks": [1.0e-3]}},
+                   "ros_name": "$(who)"}]})
+    desc = load_launch(path, {"rate": "250"})
+    (node,) = desc.nodes
+    assert node.argv[0].endswith("ccr_sim_node")
+    i = node.argv.index("--ros-args")
+    assert node.argv[i + 1:] == (
+        "--params-file", str(tmp_path / "p.yaml"),
+        "-p", "publish_midpoint:=true", "-p", "marker_rate:=250", "-p", "label:=run_sim",
+        "-p", "gains.ks:=[0.001]", "-r", "__node:=sim")
+
+
+def test_conditions_select_nodes(tmp_path: Path) -> None:
+    nodes = [{"name": "a", "command": ["true"], "condition": "$(sensing) == vicon"},
+             {"name": "b", "command": ["true"], "condition": "$(sensing) != vicon"},
+             {"name": "c", "command": ["true"], "condition": "not $(record)"},
+             {"name": "d", "command": ["true"], "condition": "$(record)"}]
+    path = write(tmp_path, {"arguments": {"sensing": "perfect", "record": "false"},
+                            "nodes": nodes})
+    assert [n.name for n in load_launch(path).nodes] == ["b", "c"]
+    assert [n.name for n in load_launch(path, {"sensing": "vicon", "record": "1"}).nodes] == [
+        "a", "d"]
+
+
+def test_parameter_argument_is_yaml_rclpy_can_read() -> None:
+    assert parameter_argument("dt", 3.5e-4) == "dt:=0.00035"
+    assert parameter_argument("mode", "lockstep") == "mode:=lockstep"
+    assert parameter_argument("s", "true") == "s:='true'"  # a string stays a string
+    assert parameter_argument("v", [1.0, 2.5]) == "v:=[1.0, 2.5]"
+    for value in (3.5e-4, "lockstep", "true", [1.0, 2.5], True, 7, ""):
+        text = parameter_argument("k", value).partition(":=")[2]
+        assert yaml.safe_load(text) == value
+    assert flatten_parameters({"a": {"b": {"c": 1}}, "d": 2}) == {"a.b.c": 1, "d": 2}
+
+
+@pytest.mark.parametrize(("data", "overrides", "needle"), [
+    ({"nodes": []}, {}, "key 'nodes': expected a non-empty list"),
+    ({"nodes": [{"name": "n", "command": ["x"], "colour": 1}]}, {}, "nodes[0].colour"),
+    ({"nodes": [{"name": "n"}]}, {}, "key 'nodes.n': expected either 'command'"),
+    ({"nodes": [{"name": "n", "package": "ccr_sim", "executable": "no_such_exe"}]}, {},
+     "nodes.n.executable': expected an installed executable"),
+    ({"nodes": [{"name": "n", "command": ["x"], "params_files": ["missing.yaml"]}]}, {},
+     "nodes.n.params_files[0]': expected an existing file"),
+    ({"nodes": [{"name": "n", "command": ["x"],
+                 "params_files": ["package://ccr_sim/config/nope.yaml"]}]}, {},
+     "nodes.n.params_files[0]': expected an existing file"),
+    ({"nodes": [{"name": "n", "command": ["$(nope)"]}]}, {}, "a declared argument in $(nope)"),
+    ({"arguments": {"a": 1}, "nodes": [{"name": "n", "command": ["x"]}]}, {"b": "2"},
+     "arguments.b': expected a declared argument"),
+    ({"nodes": [{"name": "n", "command": ["x"]}, {"name": "n", "command": ["y"]}]}, {},
+     "unique node names"),
+    ({"nodes": [{"name": "n", "command": ["x"], "condition": "maybe"}]}, {},
+     "nodes.n.condition': expected true or false"),
+])
+def test_bad_launch_files_name_the_key(tmp_path: Path, data: dict, overrides: dict,
+                                       needle: str) -> None:
+    path = write(tmp_path, data)
+    with pytest.raises(LaunchFileError) as err:
+        load_launch(path, overrides)
+    assert str(path) in str(err.value) and needle in str(err.value), str(err.value)
+
+
+def test_assignments_and_unreadable_files(tmp_path: Path) -> None:
+    assert parse_assignments(["mode:=nominal", "output:="]) == {"mode": "nominal", "output": ""}
+    with pytest.raises(LaunchFileError, match="expected NAME:=VALUE"):
+        parse_assignments(["mode=nominal"])
+    with pytest.raises(LaunchFileError, match="cannot read the launch file"):
+        load_launch(tmp_path / "absent.yaml")
+    (tmp_path / "bad.yaml").write_text("nodes: [\n")
+    with pytest.raises(LaunchFileError, match="not valid YAML"):
+        load_launch(tmp_path / "bad.yaml")
+
+
+def test_shipped_launch_files_resolve(tmp_path: Path) -> None:
+    shipped = sorted(p.stem for p in shipped_launch_dir().glob("*.yaml"))
+    assert {"sim", "sim_rig", "hardware"} <= set(shipped)
+    assert resolve_launch_file("sim") == shipped_launch_dir() / "sim.yaml"
+    with pytest.raises(LaunchFileError, match="shipped: "):
+        resolve_launch_file("no_such_graph")
+    desc = load_launch(resolve_launch_file("sim"), {"mode": "nominal", "record": "false"})
+    assert [n.name for n in desc.nodes] == ["sim", "controller"]
+    ctrl = desc.nodes[1].argv
+    assert "mode:=nominal" in ctrl and "use_sim_time:=true" in ctrl
+    assert Path(ctrl[0]).parent == Path(sys.executable).parent  # the venv's console script

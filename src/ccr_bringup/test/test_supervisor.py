@@ -1,0 +1,100 @@
+"""The launcher's process supervision, with small Python processes standing in for nodes,
+and once with the real simulated graph."""
+
+from __future__ import annotations
+
+import io
+import signal
+import sys
+import time
+from pathlib import Path
+
+from ccr_bringup.launch_file import NodeSpec
+from ccr_bringup.supervisor import Supervisor
+
+PY = sys.executable
+
+# a stand-in node: says it is up, logs SIGINT and exits 0 on it (as the rclpy nodes do)
+POLITE = """
+import signal, sys, time
+def stop(*_):
+    print('{name} got SIGINT', flush=True); sys.exit(0)
+signal.signal(signal.SIGINT, stop)
+print('{name} up', flush=True)
+while True: time.sleep(0.01)
+"""
+STUBBORN = """
+import signal, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+print('stubborn up', flush=True)
+while True: time.sleep(0.01)
+"""
+
+
+def polite(name: str, required: bool = False) -> NodeSpec:
+    return NodeSpec(name, (PY, "-c", POLITE.format(name=name)), required)
+
+
+def wait_for(text: str, out: io.StringIO, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while text not in out.getvalue():
+        assert time.monotonic() < end, f"no {text!r} in:\n{out.getvalue()}"
+        time.sleep(0.02)
+
+
+def test_required_exit_stops_the_rest_in_reverse_order() -> None:
+    out = io.StringIO()
+    short = NodeSpec("short", (PY, "-c", "import time; time.sleep(1.0); print('bye')"), True)
+    sup = Supervisor([polite("first"), polite("second"), short], out=out, grace=5.0)
+    sup.start()
+    wait_for("first up", out)
+    wait_for("second up", out)
+    outcome = sup.wait(duration=30.0)
+    text = out.getvalue()
+    assert outcome.reason == "required process short exited (0)"
+    assert outcome.ok and outcome.returncodes == {"first": 0, "second": 0, "short": 0}
+    # reverse start order: the first started (the recorder's place) is stopped last
+    assert text.index("[second] second got SIGINT") < text.index("[first ] first got SIGINT")
+    assert "[short ] bye" in text  # output prefixed with the aligned name
+
+
+def test_a_process_ignoring_sigint_and_sigterm_is_killed_after_the_grace() -> None:
+    out = io.StringIO()
+    sup = Supervisor([NodeSpec("stubborn", (PY, "-c", STUBBORN))], out=out, grace=0.3)
+    sup.start()
+    wait_for("stubborn up", out)
+    t0 = time.monotonic()
+    outcome = sup.wait(duration=0.1)
+    assert outcome.returncodes["stubborn"] == -signal.SIGKILL
+    assert "still running after SIGINT" in out.getvalue()
+    assert "still running after SIGTERM" in out.getvalue()
+    assert time.monotonic() - t0 < 10.0
+
+
+def test_a_failing_process_is_reported() -> None:
+    out = io.StringIO()
+    bad = NodeSpec("bad", (PY, "-c", "raise SystemExit(3)"))
+    sup = Supervisor([polite("keeper"), bad], out=out, grace=5.0)
+    sup.start()
+    outcome = sup.wait(duration=3.0)
+    assert outcome.failed == ("bad",) and not outcome.ok
+    assert outcome.returncodes["bad"] == 3 and outcome.returncodes["keeper"] == 0
+    assert "bad exited with code 3" in out.getvalue()
+
+
+def test_ccr_launch_runs_the_simulated_graph_and_stops_it_cleanly(spawn) -> None:
+    """`ccr-launch sim`: the sim and the controller come up, run, and end with code 0 on
+    SIGINT (the launcher forwards it to each process group)."""
+    exe = Path(sys.executable).parent / "ccr-launch"
+    cmd = [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
+    proc = spawn([*cmd, "sim", "--grace", "10"], name="ccr-launch")
+    proc.wait_for_output(r"\[controller\] .*ccr_controller_node ready", timeout=90)
+    proc.wait_for_output(r"\[sim *\] .*ready: timing_mode=lockstep", timeout=30)
+    time.sleep(2.0)  # let a few hundred lockstep periods run
+    proc.send_signal_group(signal.SIGINT)
+    rc = proc.wait(timeout=60)
+    text = proc.output()
+    assert rc == 0, text[-3000:]
+    assert "exit codes: sim=0, controller=0" in text, text[-3000:]
+    assert "Traceback" not in text, text[-3000:]
