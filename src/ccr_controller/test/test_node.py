@@ -216,3 +216,31 @@ def test_bad_parameter_file_is_refused(spawn, tmp_path: Path, override: dict, na
     out = proc.output()
     assert rc == 2, out
     assert f"invalid parameters: parameter '{name}'" in out, out
+
+
+def test_sigint_while_updating_ends_cleanly(spawn, probe, tmp_path: Path) -> None:
+    """SIGINT in the middle of 25 Hz model-source updates (compiled model periods): exit 0,
+    no traceback. An interrupt raised inside the compiled period used to end in SystemError."""
+    import signal
+
+    proc = spawn(node_cmd(write_params(tmp_path / "ok.yaml")), name="controller")
+    proc.wait_for_output(r"ccr_controller_node ready", timeout=60)
+    probe.spin_until(lambda: probe.pub_mid.get_subscription_count() > 0, 20, "discovery")
+    t = 200.0
+    for _ in range(2):
+        n0 = len(probe.commands)
+        end = time.monotonic() + 10.0
+        while len(probe.commands) < n0 + 5:  # updates are running
+            assert time.monotonic() < end, "no updates"
+            t += 0.04
+            probe.midpoint(t, REST)
+            probe.spin(0.04)
+    proc.send_signal_group(signal.SIGINT)
+    for _ in range(5):  # keep it busy while it stops
+        t += 0.04
+        probe.midpoint(t, REST)
+        probe.spin(0.02)
+    rc = proc.wait(timeout=20)
+    out = proc.output()
+    assert rc == 0, out[-3000:]
+    assert "Traceback" not in out and "SystemError" not in out, out[-3000:]
