@@ -93,7 +93,8 @@ class SimulationResult:
 
     def save(self, path: str) -> None:
         np.savez(path, t=self.t, x=self.x, x_d=self.x_d, e=self.e, u=self.u, S=self.S,
-                 saturated=self.saturated, theta_hat=self.theta_hat, V=self.V)
+                 saturated=self.saturated, theta_hat=self.theta_hat, V=self.V,
+                 mode=np.array(self.config.mode), scenario=np.array(self.config.scenario))
 
 
 def _resolve(chain: ClosedChain, cfg: SimulationConfig) -> SimulationConfig:

@@ -1,0 +1,79 @@
+"""`ccr-analyze`: Table III metrics and figures of recorded or offline runs.
+
+    ccr-analyze bags/regulation_adaptive.mcap bags/regulation_nominal.mcap --scenario regulation
+    ccr-analyze run_adaptive.npz --skip 2 --figure run.png --json
+
+Each RUN is a bag of ccr_recorder (.mcap: /ccr/controller_state and /ccr/tendon_command) or
+a `ccr-simulate --output` file (.npz); both go through the same metrics code as ccr-simulate.
+Rows are named by the run's controller mode (or the file name when two runs share a mode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from ccr_bringup.figures import plot_runs
+from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
+from ccr_controller.metrics import PAPER_TABLE_III, table_iii
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ccr-analyze", description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN", help=".mcap or .npz runs")
+    p.add_argument("--scenario", choices=sorted(PAPER_TABLE_III),
+                   help="print the paper's Table III values of this scenario beside")
+    p.add_argument("--skip", type=float, default=0.0, metavar="T",
+                   help="leave out the first T seconds of each run (from its first sample)")
+    p.add_argument("--figure", type=Path, help="write a comparison figure (.png/.pdf/.svg)")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    return p
+
+
+def row_names(runs: list[RunRecord]) -> list[str]:
+    """The controller mode where it names one run, else the run's label."""
+    modes = [r.mode for r in runs]
+    return [r.mode if r.mode and modes.count(r.mode) == 1 else r.label for r in runs]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not (args.skip >= 0.0 and math.isfinite(args.skip)):
+        print("ccr-analyze: --skip: expected a non-negative number of seconds", file=sys.stderr)
+        return 2
+    try:
+        runs = [load_run(p) for p in args.runs]
+    except RunRecordError as exc:
+        print(f"ccr-analyze: {exc}", file=sys.stderr)
+        return 2
+    if args.skip > 0.0:
+        runs = [r.window(r.t[0] + args.skip) for r in runs]
+    empty = [r.label for r in runs if len(r.t) == 0]
+    if empty:
+        print(f"ccr-analyze: no samples left after --skip in {', '.join(empty)}", file=sys.stderr)
+        return 2
+    names = row_names(runs)
+    rows = {n: r.metrics() for n, r in zip(names, runs, strict=True)}
+    if args.json:
+        payload = {n: {"file": str(p), "samples": len(r.t), "duration_s": float(r.t[-1] - r.t[0]),
+                       **{k: (v if math.isfinite(v) else None) for k, v in rows[n].items()}}
+                   for n, r, p in zip(names, runs, args.runs, strict=True)}
+        print(json.dumps(payload, indent=2))
+    else:
+        for n, r, p in zip(names, runs, args.runs, strict=True):
+            print(f"{n}: {p} ({len(r.t)} samples over {r.t[-1] - r.t[0]:.3f} s)")
+        print()
+        print(table_iii(args.scenario, rows))
+    if args.figure is not None:
+        for run, name in zip(runs, names, strict=True):
+            run.label = name
+        written = plot_runs(runs, args.figure, title=args.scenario or "")
+        print(f"figure: {written}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

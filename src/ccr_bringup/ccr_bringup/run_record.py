@@ -1,0 +1,140 @@
+"""One controlled run as arrays, from an offline `ccr-simulate --output run.npz` or from the
+messages of a recorded graph run, so that both are analysed by the same code (no ROS here).
+
+From messages, a sample is one controller update: the ControllerState and the TendonCommand
+that carry the same stamp. Commands the controller re-sends while holding repeat the stamp of
+the command they hold (ccr_controller/node.py), so they are one sample, not many.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ccr_controller.metrics import run_metrics
+from ccr_model import topics
+
+_NPZ_KEYS = ("t", "x", "x_d", "e", "u", "S", "saturated", "theta_hat", "V")
+
+
+class RunRecordError(ValueError):
+    """A run file or message stream cannot be read as a run; the message says why."""
+
+
+@dataclass
+class RunRecord:
+    """Histories of one run, one row per controller update (SI units)."""
+
+    label: str
+    t: np.ndarray          # (N,) s
+    x: np.ndarray          # (N, 3) m, measured task point
+    x_d: np.ndarray        # (N, 3) m
+    e: np.ndarray          # (N, 3) m, x_d - x
+    u: np.ndarray          # (N, m) N, tendon tensions
+    S: np.ndarray          # (N, m) m, tendon displacements
+    saturated: np.ndarray  # (N, m) bool
+    theta_hat: np.ndarray  # (N, p)
+    V: np.ndarray          # (N,) Lyapunov function (NaN where the true theta is unknown)
+    mode: str = ""
+
+    def metrics(self) -> dict[str, float]:
+        """Table III metrics (ccr_controller.metrics: the same code as ccr-simulate's)."""
+        return run_metrics(self.e, self.S, self.saturated)
+
+    def window(self, t0: float = -np.inf, t1: float = np.inf) -> RunRecord:
+        """The samples with t0 <= t <= t1 (to skip a transient, or cut a run at its end)."""
+        keep = (self.t >= t0) & (self.t <= t1)
+        fields = {k: getattr(self, k)[keep] for k in _NPZ_KEYS}
+        return RunRecord(self.label, mode=self.mode, **fields)
+
+
+def from_npz(path: str | Path, label: str | None = None) -> RunRecord:
+    """A run saved by `ccr-simulate --output` (ccr_controller.simulation.SimulationResult)."""
+    path = Path(path)
+    try:
+        data = np.load(path)
+    except (OSError, ValueError) as exc:
+        raise RunRecordError(f"{path}: not a readable .npz run ({exc})") from None
+    missing = [k for k in _NPZ_KEYS if k not in data.files]
+    if missing:
+        raise RunRecordError(f"{path}: not a ccr-simulate run (missing arrays {missing})")
+    fields = {k: np.asarray(data[k]) for k in _NPZ_KEYS}
+    fields["saturated"] = fields["saturated"].astype(bool)
+    mode = str(data["mode"]) if "mode" in data.files else ""
+    return RunRecord(label or path.stem, mode=mode, **fields)
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _xyz(p: Any) -> list[float]:
+    return [float(p.x), float(p.y), float(p.z)]
+
+
+def from_messages(states: Iterable[Any], commands: Iterable[Any], label: str) -> RunRecord:
+    """Pair ccr_msgs/ControllerState and ccr_msgs/TendonCommand messages by stamp."""
+    by_stamp: dict[int, Any] = {}
+    for c in commands:
+        by_stamp.setdefault(_stamp_ns(c), c)  # first of a held command's repeats
+    rows: list[tuple[int, Any, Any]] = []
+    seen: set[int] = set()
+    for s in states:
+        k = _stamp_ns(s)
+        if k in by_stamp and k not in seen:
+            seen.add(k)
+            rows.append((k, s, by_stamp[k]))
+    if not rows:
+        raise RunRecordError(f"{label}: no controller update with both a ControllerState and a "
+                             "TendonCommand of the same stamp")
+    rows.sort(key=lambda r: r[0])
+    m = len(rows[0][2].tension)
+    bad = [i for i, (_, _, c) in enumerate(rows)
+           if len(c.tension) != m or len(c.displacement) != m or len(c.saturated) != m]
+    if bad:
+        raise RunRecordError(f"{label}: tendon command {bad[0]} has arrays of other lengths")
+    states_ = [s for _, s, _ in rows]
+    cmds = [c for _, _, c in rows]
+    return RunRecord(
+        label,
+        t=np.array([k for k, _, _ in rows], dtype=float) * 1e-9,
+        x=np.array([_xyz(s.x) for s in states_]),
+        x_d=np.array([_xyz(s.x_desired) for s in states_]),
+        e=np.array([_xyz(s.error) for s in states_]),
+        u=np.array([list(c.tension) for c in cmds], dtype=float),
+        S=np.array([list(c.displacement) for c in cmds], dtype=float),
+        saturated=np.array([list(c.saturated) for c in cmds], dtype=bool),
+        theta_hat=np.array([list(s.theta_hat) for s in states_], dtype=float),
+        V=np.array([float(s.lyapunov) for s in states_]),
+        mode=str(states_[0].mode),
+    )
+
+
+def from_bag(path: str | Path, label: str | None = None) -> RunRecord:
+    """A recorded graph run (MCAP from ccr_recorder): its controller states and commands."""
+    from ccr_bringup.bag import BagError, BagReader
+
+    path = Path(path)
+    states: list[Any] = []
+    commands: list[Any] = []
+    try:
+        for m in BagReader(path).messages([topics.CONTROLLER_STATE, topics.TENDON_COMMAND]):
+            (states if m.topic == topics.CONTROLLER_STATE else commands).append(m.message)
+    except BagError as exc:
+        raise RunRecordError(str(exc)) from None
+    return from_messages(states, commands, label or path.stem)
+
+
+def load_run(path: str | Path, label: str | None = None) -> RunRecord:
+    """A run from a .npz (ccr-simulate) or a .mcap (a recorded graph run)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".npz":
+        return from_npz(path, label)
+    if suffix == ".mcap":
+        return from_bag(path, label)
+    raise RunRecordError(f"{path}: expected a .npz (ccr-simulate --output) or a .mcap "
+                         "(ccr_recorder) run")
