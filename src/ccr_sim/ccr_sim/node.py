@@ -128,7 +128,7 @@ class SimNode(Node):
         self._cond = threading.Condition(self._lock)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._paused = False
+        self._paused = p.start_paused
         self._lockstep = p.timing_mode == "lockstep"
         self._gate = LockstepGate()
         self._pacer = Pacer(self.sim.dt, p.real_time_factor, p.overrun_tolerance, p.max_lag)
@@ -184,7 +184,8 @@ class SimNode(Node):
             f"ready: timing_mode={p.timing_mode} actuation_mode={self.sim.actuator.mode} "
             f"dt={self.sim.dt:g} s control_period={p.control_period:g} s "
             f"plant_state_rate={p.plant_state_rate:g} Hz marker_rate={p.marker_rate:g} Hz "
-            f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}")
+            f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}"
+            + (" (paused: call ~/pause with false to start)" if p.start_paused else ""))
 
     def stop(self) -> None:
         self._stop.set()

@@ -80,6 +80,7 @@ DEFAULTS: dict[str, Any] = {
     "tendon_stiffness": DEFAULT_STIFFNESS,
     "tendon_damping": DEFAULT_DAMPING,
     "timing_mode": "realtime",
+    "start_paused": False,
     "real_time_factor": 1.0,
     "control_period": 0.0035,
     "plant_state_rate": 100.0,
@@ -165,6 +166,7 @@ class SimParams:
     tendon_stiffness: float
     tendon_damping: float
     timing_mode: str
+    start_paused: bool
     real_time_factor: float
     control_period: float
     plant_state_rate: float
@@ -212,8 +214,9 @@ class SimParams:
         d.update(values)
         if not isinstance(d["system_file"], str):
             raise _fail("system_file", "a path or '' (ccr_model's rig)", d["system_file"])
-        if not isinstance(d["publish_midpoint"], bool):
-            raise _fail("publish_midpoint", "true or false", d["publish_midpoint"])
+        for flag in ("publish_midpoint", "start_paused"):
+            if not isinstance(d[flag], bool):
+                raise _fail(flag, "true or false", d[flag])
         dt = _num(d, "dt", positive=True)
         if dt < 1e-6 or dt > 0.05:
             raise _fail("dt", "a step in [1e-6, 0.05] s", dt)
@@ -243,6 +246,7 @@ class SimParams:
             tendon_stiffness=_num(d, "tendon_stiffness", positive=True),
             tendon_damping=_num(d, "tendon_damping", nonneg=True),
             timing_mode=_choice(d, "timing_mode", TIMING_MODES),
+            start_paused=d["start_paused"],
             real_time_factor=_num(d, "real_time_factor", positive=True),
             control_period=control_period,
             plant_state_rate=_num(d, "plant_state_rate", positive=True),

@@ -17,6 +17,7 @@
     tendon_damping: 4000.0       # N s/m
     # --- timing ------------------------------------------------------------------------
     timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
+    start_paused: false          # true: wait for ~/pause false (e.g. until every node is up)
     real_time_factor: 1.0        # realtime: sim seconds per wall second
     control_period: 0.0035       # s, lockstep period (an integer multiple of dt)
     clock_rate: 1000.0           # Hz of sim time, realtime /clock (lockstep: every output)

@@ -240,6 +240,24 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
 
 
 # ---------------------------------------------------------------------------- determinism
+def test_start_paused_waits_for_the_pause_service(start_sim, ros_peer) -> None:
+    """start_paused: nothing runs (no /clock past 0, no markers) until ~/pause false."""
+    ros_peer.record(Clock, topics.CLOCK, key="clock")
+    ros_peer.record(MarkerArray, topics.MARKERS, key="markers")
+    start_sim("paused", timing_mode="realtime", dt=2e-3, clock_rate=100.0, marker_rate=25.0,
+              plant_state_rate=20.0, start_paused=True)
+
+    def clock() -> float:
+        msgs = ros_peer.got("clock")
+        return max((m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs), default=-1.0)
+
+    time.sleep(1.5)
+    assert clock() <= 0.0 and len(ros_peer.got("markers")) <= 1
+    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
+    ros_peer.wait_for(lambda: clock() > 0.5 and len(ros_peer.got("markers")) >= 5, 20,
+                      "/clock and markers after the start")
+
+
 def test_lockstep_runs_with_the_same_seed_are_identical(start_sim, ros_peer) -> None:
     """Two runs, same seed: identical plant-state and marker streams, message for message.
 
