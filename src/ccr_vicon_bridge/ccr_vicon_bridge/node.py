@@ -14,7 +14,9 @@ Run: ``ccr_vicon_bridge_node --ros-args --params-file src/ccr_vicon_bridge/confi
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from typing import Any
 
 import numpy as np
@@ -27,6 +29,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from ccr_model import topics
 from ccr_model.config import SystemConfigError
@@ -210,7 +213,12 @@ class BridgeNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    # SIGINT/SIGTERM only set a flag, so a stop never raises inside a midpoint solve (an
+    # interrupt in the middle of scipy's least squares ended the node with exit 1)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
         try:
@@ -219,20 +227,20 @@ def main(argv: list[str] | None = None) -> int:
                 ValueError, FileNotFoundError) as exc:
             print(f"ccr_vicon_bridge_node: {exc}", file=sys.stderr)
             return 2
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return 130
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            executor.spin()
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        finally:
+            executor.shutdown()
         return 0
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-
 
 if __name__ == "__main__":
     sys.exit(main())

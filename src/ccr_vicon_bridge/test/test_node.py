@@ -196,7 +196,7 @@ def test_simulated_rig_end_to_end(spawn, tmp_path, peer) -> None:
         return out
 
     deadline = time.monotonic() + 120
-    while len(pairs()) < 50:
+    while len(pairs()) < 100:
         assert time.monotonic() < deadline, (f"only {len(pairs())} matched midpoints; bridge "
                                              f"midpoints {len(peer.got(mid_key))}")
         cmd = TendonCommand()
@@ -206,14 +206,15 @@ def test_simulated_rig_end_to_end(spawn, tmp_path, peer) -> None:
     est, true = map(np.array, zip(*pairs(), strict=True))
     err = np.linalg.norm(est - true, axis=1)
     # the offset common to all frames (the world frame's residual error, refined frame by
-    # frame) over the later half, after the bridge has averaged 35+ base-marker frames
+    # frame) over the later half, after the bridge has averaged 60+ base-marker frames; the
+    # mean of 50 frames of ~0.45 mm noise per axis still scatters by ~0.06 mm per axis
     bias = np.linalg.norm((est - true)[len(err) // 2:].mean(axis=0))
     travel = np.linalg.norm(true.max(axis=0) - true.min(axis=0))
     print(f"end to end: {len(err)} frames, error RMS {1e3 * np.sqrt(np.mean(err ** 2)):.3f} mm, "
           f"max {1e3 * err.max():.3f} mm, bias {1e3 * bias:.3f} mm, travel {1e3 * travel:.1f} mm")
     assert travel > 2e-3  # the rig moved under the tension
     assert np.sqrt(np.mean(err ** 2)) < 1.2e-3
-    assert bias < 0.5e-3
+    assert bias < 0.6e-3
     assert np.all(np.isfinite(est))
 
 
