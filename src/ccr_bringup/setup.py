@@ -13,7 +13,7 @@ CONSOLE_SCRIPTS: list[str] = [
     "ccr_player = ccr_bringup.player_node:main",
     "ccr-launch = ccr_bringup.launch_cli:main",
     "ccr-analyze = ccr_bringup.analyze_cli:main",
-    # "ccr-experiment = ccr_bringup.experiment_cli:main",  (module not written yet)
+    "ccr-experiment = ccr_bringup.experiment_cli:main",
 ]
 
 setup(

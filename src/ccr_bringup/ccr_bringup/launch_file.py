@@ -18,6 +18,9 @@ reads the same YAML) on a full ROS 2 install. The form:
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
+    ready:                      # optional: subscriptions that mean "the graph is wired";
+      - {topic: /ccr/midpoint, node: ccr_controller}   # ccr-experiment waits for them
+
 `$(NAME)` in any string is replaced by the argument's value.
 """
 
@@ -64,6 +67,8 @@ class LaunchDescription:
     source: str
     arguments: Mapping[str, str]
     nodes: tuple[NodeSpec, ...]
+    #: (topic, ROS node name) subscriptions that must exist before a run counts as started
+    ready: tuple[tuple[str, str], ...] = ()
 
 
 def parse_assignments(items: list[str], source: str = "command line") -> dict[str, str]:
@@ -236,7 +241,7 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         raise LaunchFileError(f"{path}: cannot read the launch file ({exc.strerror})") from None
     except yaml.YAMLError as exc:
         raise LaunchFileError(f"{path}: not valid YAML ({exc})") from None
-    data = reader.mapping(data, "launch file", {"arguments", "nodes"}, {"nodes"})
+    data = reader.mapping(data, "launch file", {"arguments", "nodes", "ready"}, {"nodes"})
     declared = data.get("arguments") or {}
     if not isinstance(declared, dict):
         raise reader.fail("arguments", "a mapping of argument names to default values", declared)
@@ -256,4 +261,13 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise reader.fail(f"nodes.{dup[0]}", "unique node names")
-    return LaunchDescription(str(path), args, tuple(nodes))
+    ready: list[tuple[str, str]] = []
+    raw_ready = data.get("ready") or []
+    if not isinstance(raw_ready, list):
+        raise reader.fail("ready", "a list of {topic, node} entries", raw_ready)
+    for i, item in enumerate(raw_ready):
+        item = reader.mapping(item, f"ready[{i}]", {"topic", "node"}, {"topic", "node"})
+        if not all(isinstance(item[k], str) and item[k] for k in ("topic", "node")):
+            raise reader.fail(f"ready[{i}]", "topic and node names (strings)", item)
+        ready.append((item["topic"], item["node"]))
+    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready))

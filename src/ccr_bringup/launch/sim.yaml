@@ -7,6 +7,11 @@ arguments:
   control_period: 3.5e-4    # s, lockstep period (the paper's dt)
   record: "false"           # true: record every /ccr/* topic, /clock and /diagnostics to MCAP
   output: ""                # bag path ("" = the recorder's timestamped default)
+  start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
+ready:                      # ccr-experiment starts the run once these exist
+  - {topic: /ccr/plant_state, node: ccr_controller}
+  - {topic: /ccr/midpoint, node: ccr_controller}
+  - {topic: /ccr/tendon_command, node: ccr_sim}
 nodes:
   # first started, last stopped: nothing published by the others is lost
   - name: recorder
@@ -26,6 +31,7 @@ nodes:
       integrator: euler                   # the paper's integrator
       start_state: nominal_equilibrium    # as ccr-simulate
       publish_midpoint: true              # perfect sensing
+      start_paused: $(start_paused)
     required: true
   - name: controller
     package: ccr_controller

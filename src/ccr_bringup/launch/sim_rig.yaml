@@ -8,6 +8,11 @@ arguments:
   scenario: regulation
   record: "false"
   output: ""
+  start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
+ready:                      # ccr-experiment starts the run once these exist
+  - {topic: /ccr/vicon/markers, node: ccr_vicon_bridge}
+  - {topic: /ccr/midpoint, node: ccr_controller}
+  - {topic: /ccr/tendon_command, node: ccr_sim}
 nodes:
   - name: recorder
     condition: $(record)
@@ -23,6 +28,7 @@ nodes:
       timing_mode: realtime
       actuation_mode: displacement        # position-controlled tendons, as the servos
       publish_midpoint: false             # the midpoint comes from the markers
+      start_paused: $(start_paused)
       marker_rate: 25.0                   # the rig's Vicon rate
       # every use_sim_time node handles each /clock message in Python: 100 Hz is plenty for
       # them (control runs on message stamps) and leaves the 2 cores to the graph

@@ -84,6 +84,8 @@ def test_parameter_argument_is_yaml_rclpy_can_read() -> None:
      "unique node names"),
     ({"nodes": [{"name": "n", "command": ["x"], "condition": "maybe"}]}, {},
      "nodes.n.condition': expected true or false"),
+    ({"nodes": [{"name": "n", "command": ["x"]}], "ready": [{"topic": "/a"}]}, {},
+     "ready[0].node': expected this key (missing)"),
 ])
 def test_bad_launch_files_name_the_key(tmp_path: Path, data: dict, overrides: dict,
                                        needle: str) -> None:
@@ -112,6 +114,8 @@ def test_shipped_launch_files_resolve(tmp_path: Path) -> None:
         resolve_launch_file("no_such_graph")
     desc = load_launch(resolve_launch_file("sim"), {"mode": "nominal", "record": "false"})
     assert [n.name for n in desc.nodes] == ["sim", "controller"]
+    assert ("/ccr/tendon_command", "ccr_sim") in desc.ready
+    assert "start_paused:=false" in desc.nodes[0].argv
     ctrl = desc.nodes[1].argv
     assert "mode:=nominal" in ctrl and "use_sim_time:=true" in ctrl
     assert Path(ctrl[0]).parent == Path(sys.executable).parent  # the venv's console script
