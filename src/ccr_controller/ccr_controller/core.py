@@ -106,6 +106,15 @@ class ControllerCore:
         self.last_command = self.safe
         self.last_t: float | None = None
 
+    def warm_up(self) -> None:
+        """One update on the rest state, then reset(): the compiled kernels load from their
+        cache (or compile, on a fresh install: about a minute) at start-up, not on the first
+        live sample, which would otherwise wait for them while the plant moves on."""
+        self.on_midpoint(0.0, self.rest_midpoint)
+        if self.model is None:
+            self.on_plant_state(0.0, self.q_rest, np.zeros(self.chain.n))
+        self.reset()
+
     def reference_time(self, t: float) -> float:
         if self.t0 is None:
             self.t0 = t

@@ -58,6 +58,7 @@ class ControllerNode(Node):
         self.params: ControllerParameters = validate(given)
         p = self.params
         self.core = ControllerCore(p)
+        self.core.warm_up()
         self.frame_id = p.frame_id
         sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
                                 reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -14,6 +14,8 @@ import yaml
 from ros_helpers import venv_bin, wait_until
 
 NODE_ARGS = ["--ros-args", "--params-file"]
+#: start-up includes the warm-up of the compiled model: about a minute on a fresh install
+READY_TIMEOUT = 180.0
 REST = np.array([0.3145, 0.0, 0.350932])  # the shipped rig's zero-tension midpoint (approx.)
 
 
@@ -107,7 +109,7 @@ def probe():
 
 def test_model_source_answers_holds_and_refuses_nan(spawn, probe, tmp_path: Path) -> None:
     proc = spawn(node_cmd(write_params(tmp_path / "ok.yaml")), name="controller")
-    proc.wait_for_output(r"ccr_controller_node ready", timeout=60)
+    proc.wait_for_output(r"ccr_controller_node ready", timeout=READY_TIMEOUT)
     probe.spin_until(lambda: probe.pub_mid.get_subscription_count() > 0, 20, "discovery")
     probe.spin_until(lambda: any(d.status and "missing" in d.status[0].message
                                  for d in probe.diags), 10, "missing-midpoint diagnostics")
@@ -170,7 +172,7 @@ def test_plant_source_answers_each_plant_state(spawn, probe, tmp_path: Path) -> 
                           gains={"lambda": [9e5, 4.5e4, 2.25e5], "ks": [1e-3], "gamma": [1e-4]},
                           true_inertia_scale=0.7)
     proc = spawn(node_cmd(params), name="controller")
-    proc.wait_for_output(r"ccr_controller_node ready", timeout=60)
+    proc.wait_for_output(r"ccr_controller_node ready", timeout=READY_TIMEOUT)
     probe.spin_until(lambda: probe.pub_plant.get_subscription_count() > 0
                      and probe.pub_mid.get_subscription_count() > 0, 20, "discovery")
     x = chain.task(chain.kinematics(q))[0]
@@ -224,7 +226,7 @@ def test_sigint_while_updating_ends_cleanly(spawn, probe, tmp_path: Path) -> Non
     import signal
 
     proc = spawn(node_cmd(write_params(tmp_path / "ok.yaml")), name="controller")
-    proc.wait_for_output(r"ccr_controller_node ready", timeout=60)
+    proc.wait_for_output(r"ccr_controller_node ready", timeout=READY_TIMEOUT)
     probe.spin_until(lambda: probe.pub_mid.get_subscription_count() > 0, 20, "discovery")
     t = 200.0
     for _ in range(2):
