@@ -4,13 +4,12 @@
     ccr-experiment --graph sim --scenario tracking --controller adaptive --duration 2
 
 For each controller: start the graph (a launch file of ccr_bringup, with the recorder),
-let it run for `duration` seconds of simulated time from the controller's first update
-(watched on /clock), stop it (recorder last), then read the bags and print the Table III
-comparison beside the paper's values, with a figure and a JSON summary in the output
-folder. The default graph `sim_rig` is the rig's (simulated markers through the bridge, the
-controller's own model, displacement commands, real time); `sim` is the paper's simulation
-over topics (lockstep, one control update per 0.35 ms plant step: exact but about 15 x
-slower than real time here).
+let it run until the controller's updates span `duration` seconds of simulated time, stop
+it (recorder last), then read the bags and print the Table III comparison beside the
+paper's values, with a figure and a JSON summary in the output folder. The default graph
+`sim_rig` is the rig's (simulated markers through the bridge, the controller's own model,
+displacement commands, real time); `sim` is the paper's simulation over topics (lockstep,
+one control update per 0.35 ms plant step: exact but about 15 x slower than real time here).
 """
 
 from __future__ import annotations
@@ -56,13 +55,12 @@ SIM_PAUSE_SERVICE = "/ccr_sim/pause"
 
 
 class GraphWatch:
-    """A background rclpy node that sees the graph: the latest /clock time, the stamp of the
-    controller's first update, whether the graph is wired, and the sim's pause service."""
+    """A background rclpy node that sees the graph: the stamps of the controller's first and
+    latest updates, whether the graph is wired, and the sim's pause service."""
 
     def __init__(self) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rosgraph_msgs.msg import Clock
         from std_srvs.srv import SetBool
 
         from ccr_msgs.msg import ControllerState
@@ -72,9 +70,8 @@ class GraphWatch:
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
         self._node = rclpy.create_node("ccr_experiment", context=self._context)
-        self.latest = -1.0
         self.first_update: float | None = None
-        self._node.create_subscription(Clock, topics.CLOCK, self._on_clock, 10)
+        self.last_update = -1.0
         self._node.create_subscription(ControllerState, topics.CONTROLLER_STATE, self._on_state,
                                        topics.COMMAND_DEPTH)
         self._pause = self._node.create_client(SetBool, SIM_PAUSE_SERVICE)
@@ -83,16 +80,17 @@ class GraphWatch:
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on_clock(self, msg) -> None:
-        self.latest = max(self.latest, msg.clock.sec + 1e-9 * msg.clock.nanosec)
-
     def _on_state(self, msg) -> None:
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         if self.first_update is None:
-            self.first_update = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            self.first_update = t
+        self.last_update = max(self.last_update, t)
 
     def elapsed(self) -> float:
-        """Sim time since the controller's first update (its reference starts there)."""
-        return -1.0 if self.first_update is None else self.latest - self.first_update
+        """Sim time the controller has run: the stamps of its first and latest updates (its
+        reference starts at the first; counted by updates, so a stalled controller or a
+        sim that ran ahead does not count)."""
+        return -1.0 if self.first_update is None else self.last_update - self.first_update
 
     def missing(self, ready: tuple[tuple[str, str], ...]) -> list[str]:
         """What is not wired yet: the launch file's (topic, node) subscriptions, the recorder
@@ -120,8 +118,8 @@ class GraphWatch:
                 return
 
     def reset(self) -> None:
-        self.latest = -1.0
         self.first_update = None
+        self.last_update = -1.0
 
     def close(self) -> None:
         self._rclpy.shutdown(context=self._context)

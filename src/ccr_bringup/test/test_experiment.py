@@ -15,8 +15,8 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "adaptive", "--duration", "4", "--out", str(out),
-                  "--quiet", "--timeout", "150"], name="ccr-experiment")
-    rc = proc.wait(timeout=240)
+                  "--quiet", "--timeout", "300"], name="ccr-experiment")
+    rc = proc.wait(timeout=420)  # a fresh install compiles the controller's kernels first
     text = proc.output()
     assert rc == 0, text[-3000:]
     assert "exit codes {'recorder': 0, 'sim': 0, 'bridge': 0, 'controller': 0}" in text, text

@@ -89,7 +89,7 @@ def test_ccr_launch_runs_the_simulated_graph_and_stops_it_cleanly(spawn) -> None
     exe = Path(sys.executable).parent / "ccr-launch"
     cmd = [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
     proc = spawn([*cmd, "sim", "--grace", "10"], name="ccr-launch")
-    proc.wait_for_output(r"\[controller\] .*ccr_controller_node ready", timeout=90)
+    proc.wait_for_output(r"\[controller\] .*ccr_controller_node ready", timeout=180)
     proc.wait_for_output(r"\[sim *\] .*ready: timing_mode=lockstep", timeout=30)
     time.sleep(2.0)  # let a few hundred lockstep periods run
     proc.send_signal_group(signal.SIGINT)
