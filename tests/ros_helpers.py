@@ -7,9 +7,10 @@ wait is bounded; teardown kills the whole group.
 
 Use from any test folder (tests/ is on pytest's path):
 
-    from ros_helpers import NodeProcess, console_script, start_process, wait_until
+    from ros_helpers import NodeProcess, RosPeer, console_script, start_process, wait_until
 
-or through the ``spawn`` fixture of the root conftest.py, which also cleans up.
+or through the ``spawn`` fixture of the root conftest.py, which also cleans up. ``RosPeer``
+is the in-process side of a node test (recording subscriptions, publishers, service calls).
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -219,3 +222,132 @@ def start_process(
 def python_script(path: str | os.PathLike[str], *args: str) -> list[str]:
     """Command line that runs a Python file with the test interpreter (the venv's)."""
     return [sys.executable, os.fspath(path), *args]
+
+
+class RosPeer:
+    """An rclpy participant in the test process, talking to nodes that run as subprocesses.
+
+    It has its own context, spun by a background thread, so the test body stays free to
+    wait; it records subscriptions under a lock (by key), makes publishers and calls
+    services. Every wait is bounded. rclpy is imported lazily so that importing this
+    module costs nothing for tests that never touch ROS.
+
+    ``record_depth`` / ``publisher_depth`` are the default history depths, ``spin_period``
+    the executor's wait per turn. With ``receive_times`` each recorded entry is a
+    ``(time.monotonic(), msg)`` tuple instead of the bare message.
+    """
+
+    def __init__(self, name: str = "ccr_test_peer", *, record_depth: int = 100,
+                 publisher_depth: int = 10, spin_period: float = 0.05,
+                 receive_times: bool = False) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        self._rclpy = rclpy
+        self.record_depth = record_depth
+        self.publisher_depth = publisher_depth
+        self.spin_period = spin_period
+        self.receive_times = receive_times
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.messages: dict[str, list[Any]] = {}
+        self._subs: dict[str, list[Any]] = {}
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=self.spin_period)
+            except Exception:  # noqa: BLE001 - context shut down under us at teardown
+                if self._stop:
+                    return
+                raise
+
+    @staticmethod
+    def qos(reliable: bool = True, depth: int = 10) -> Any:
+        """A keep-last profile, reliable or best effort."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        return QoSProfile(depth=depth, reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                                    else ReliabilityPolicy.BEST_EFFORT))
+
+    def record(self, msg_type: Any, topic: str, key: str | None = None,
+               callback: Callable[[Any], None] | None = None, depth: int | None = None,
+               reliable: bool = True) -> str:
+        """Subscribe to ``topic`` and keep what arrives under ``key`` (default: the topic).
+
+        ``callback`` (if any) also gets each message, outside the lock. Returns the key.
+        """
+        key = key or topic
+        self.messages.setdefault(key, [])
+
+        def on_msg(msg: Any) -> None:
+            with self.lock:
+                self.messages[key].append((time.monotonic(), msg) if self.receive_times
+                                          else msg)
+            if callback is not None:
+                callback(msg)
+
+        sub = self.node.create_subscription(
+            msg_type, topic, on_msg,
+            self.qos(reliable, self.record_depth if depth is None else depth))
+        self._subs.setdefault(key, []).append(sub)
+        return key
+
+    def forget(self, key: str) -> None:
+        """Stop recording ``key`` (its subscriptions go away, its messages stay)."""
+        for sub in self._subs.pop(key, []):
+            self.node.destroy_subscription(sub)
+
+    def got(self, key: str) -> list[Any]:
+        """A copy of what ``key`` recorded so far."""
+        with self.lock:
+            return list(self.messages.get(key, []))
+
+    def clear(self, key: str) -> None:
+        with self.lock:
+            self.messages[key] = []
+
+    def publisher(self, msg_type: Any, topic: str, depth: int | None = None,
+                  reliable: bool = True) -> Any:
+        return self.node.create_publisher(
+            msg_type, topic,
+            self.qos(reliable, self.publisher_depth if depth is None else depth))
+
+    @staticmethod
+    def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        """Poll ``predicate`` until true; TimeoutError after ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+            time.sleep(0.02)
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 20.0) -> Any:
+        """Call service ``name`` and return its response (each step bounded by ``timeout``)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"service {name} not available within {timeout} s")
+            future = client.call_async(request)
+            deadline = time.monotonic() + timeout
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service {name} did not answer within {timeout} s")
+                time.sleep(0.01)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)

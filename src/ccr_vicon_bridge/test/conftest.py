@@ -2,16 +2,14 @@
 
 Node tests start nodes as subprocesses in their own process group (the root conftest's
 ``spawn``, on this run's random ROS domain with localhost discovery) and talk to them through
-``Peer``: an rclpy node in its own context, spun by a background thread. Every wait is bounded.
+``ros_helpers.RosPeer``: an rclpy node in its own context, spun by a background thread.
+Every wait is bounded.
 """
 
 from __future__ import annotations
 
-import threading
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pytest
@@ -19,6 +17,7 @@ import pytest
 from ccr_model.config import default_system_path, load_system
 from ccr_model.marker_set import MarkerSet, load_marker_set
 from ccr_model.statics import solve_equilibrium
+from ros_helpers import RosPeer
 
 TENSIONS = np.array([10.0, 10.0, 10.0])
 
@@ -85,79 +84,8 @@ def marker_positions(ms: MarkerSet, tips: dict[str, np.ndarray], T_vw: np.ndarra
 
 
 # ---------------------------------------------------------------------------------- ROS side
-class Peer:
-    """An rclpy participant in the test process: recording subscriptions and publishers."""
-
-    def __init__(self, name: str = "ccr_vicon_bridge_test_peer") -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-
-        self._rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
-        self.messages: dict[str, list[Any]] = {}
-        self._stop = False
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - context shut down under us at teardown
-                if self._stop:
-                    return
-                raise
-
-    def record(self, msg_type: Any, topic: str, key: str | None = None,
-               depth: int = 200) -> str:
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        key = key or topic
-        self.messages.setdefault(key, [])
-
-        def on_msg(msg: Any) -> None:
-            with self.lock:
-                self.messages[key].append(msg)
-
-        self.node.create_subscription(msg_type, topic, on_msg, QoSProfile(
-            depth=depth, reliability=ReliabilityPolicy.RELIABLE))
-        return key
-
-    def got(self, key: str) -> list[Any]:
-        with self.lock:
-            return list(self.messages.get(key, []))
-
-    def clear(self, key: str) -> None:
-        with self.lock:
-            self.messages[key] = []
-
-    def publisher(self, msg_type: Any, topic: str, depth: int = 10):
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        return self.node.create_publisher(
-            msg_type, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
-
-    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
-            time.sleep(0.02)
-
-    def close(self) -> None:
-        self._stop = True
-        self._thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-
-
 @pytest.fixture
-def peer(ros_domain_id) -> Iterator[Peer]:
-    p = Peer()
+def peer(ros_domain_id) -> Iterator[RosPeer]:
+    p = RosPeer("ccr_vicon_bridge_test_peer", record_depth=200)
     yield p
     p.close()
