@@ -41,4 +41,6 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
             if run.t[0] <= m.message.header.stamp.sec + 1e-9 * m.message.header.stamp.nanosec
             <= run.t[-1]]
     assert run.t[-1] - run.t[0] >= 4.0 and len(mids) >= 95, (len(mids), run.t[[0, -1]])
-    assert len(run.t) >= 0.9 * len(mids), (len(run.t), len(mids))
+    # (on a quiet machine all but a few; with /clock at 1 kHz it was half; two test suites at
+    # once on the 2 cores left 77-86 %)
+    assert len(run.t) >= 0.75 * len(mids), (len(run.t), len(mids))
