@@ -119,3 +119,18 @@ def test_shipped_launch_files_resolve(tmp_path: Path) -> None:
     ctrl = desc.nodes[1].argv
     assert "mode:=nominal" in ctrl and "use_sim_time:=true" in ctrl
     assert Path(ctrl[0]).parent == Path(sys.executable).parent  # the venv's console script
+
+
+@pytest.mark.parametrize("graph", ["sim", "sim_rig", "hardware"])
+def test_every_shipped_graph_resolves_with_the_recorder(graph: str) -> None:
+    """Every executable and parameter file of each shipped graph exists (record on)."""
+    desc = load_launch(resolve_launch_file(graph), {"record": "true", "output": "x.mcap"})
+    names = [n.name for n in desc.nodes]
+    assert names[0] == "recorder"  # started first, stopped last
+    for node in desc.nodes:
+        assert Path(node.argv[0]).is_file(), (graph, node.name, node.argv[0])
+        argv = list(node.argv)
+        files = [argv[i + 1] for i, a in enumerate(argv) if a == "--params-file"]
+        assert files and all(Path(f).is_file() for f in files), (graph, node.name, files)
+    if graph != "hardware":
+        assert desc.ready, graph  # ccr-experiment can start it paused and wait for the wiring
