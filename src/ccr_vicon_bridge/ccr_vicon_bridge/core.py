@@ -154,6 +154,10 @@ class BridgeCore:
         self.last_estimate = est
         if not est.converged:
             c.fallbacks += 1
+            if self.params.model_fallback == "withhold":
+                c.withheld += 1
+                return BridgeOutput(stamp, poses, None, est,
+                                    "model solve failed: midpoint withheld")
         if not np.all(np.isfinite(est.point)):
             c.withheld += 1
             return BridgeOutput(stamp, poses, None, est, "estimate not finite")

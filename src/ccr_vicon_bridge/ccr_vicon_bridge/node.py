@@ -188,7 +188,9 @@ class BridgeNode(Node):
         cost = np.array(c.cost, dtype=float)
         if c.fallbacks:
             s.level = DiagnosticStatus.WARN
-            s.message = f"model solve failed {c.fallbacks} time(s): chord used"
+            used = ("midpoint withheld" if self.params.model_fallback == "withhold"
+                    else "chord used")
+            s.message = f"model solve failed {c.fallbacks} time(s): {used}"
         elif self.last_reason:
             s.level, s.message = DiagnosticStatus.WARN, f"no midpoint: {self.last_reason}"
         else:

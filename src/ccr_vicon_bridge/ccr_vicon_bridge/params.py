@@ -18,11 +18,16 @@ from .midpoint import ESTIMATORS
 
 NODE_NAME = "ccr_vicon_bridge"
 
+#: what a frame gets when the model solve fails: no midpoint (the controller holds on a stale
+#: stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
+MODEL_FALLBACKS: tuple[str, ...] = ("withhold", "chord")
+
 #: Parameters and defaults (config/bridge.yaml holds the same values; a test keeps them equal).
 DEFAULTS: dict[str, Any] = {
     "system_file": "",
     "marker_set_file": "",
     "estimator": "model",
+    "model_fallback": "withhold",
     "inertia_scale": 1.0,
     "rotation_weight": 0.02,
     "fit_residual_bound": 0.003,
@@ -64,6 +69,7 @@ class BridgeParams:
     system_file: str
     marker_set_file: str
     estimator: str
+    model_fallback: str
     inertia_scale: float
     rotation_weight: float
     fit_residual_bound: float
@@ -92,6 +98,9 @@ class BridgeParams:
         estimator = d["estimator"]
         if estimator not in ESTIMATORS:
             raise _fail("estimator", f"one of {list(ESTIMATORS)}", estimator)
+        fallback = d["model_fallback"]
+        if fallback not in MODEL_FALLBACKS:
+            raise _fail("model_fallback", f"one of {list(MODEL_FALLBACKS)}", fallback)
         frames = d["base_frame_frames"]
         if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
             raise _fail("base_frame_frames", "an integer >= 1", frames)
@@ -106,6 +115,7 @@ class BridgeParams:
             system_file=_str(d, "system_file", "a path or '' (ccr_model's rig)"),
             marker_set_file=_str(d, "marker_set_file", "a path or '' (ccr_model's rig markers)"),
             estimator=estimator,
+            model_fallback=fallback,
             inertia_scale=_num(d, "inertia_scale", positive=True),
             rotation_weight=_num(d, "rotation_weight", positive=True),
             fit_residual_bound=_num(d, "fit_residual_bound", positive=True),

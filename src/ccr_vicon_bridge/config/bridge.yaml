@@ -5,6 +5,7 @@
     system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
     marker_set_file: ""          # marker layout; "" = ccr_model's config/ccr_two_arm_markers.yaml
     estimator: model             # model (the rod's statics between the measured clamps) | chord
+    model_fallback: withhold     # model solve failed: withhold (no midpoint, the controller holds) | chord (~30 mm off)
     inertia_scale: 1.0           # rod weight = scale x nominal in the model estimator (no effect with the rig's rod basis)
     rotation_weight: 0.02        # m/rad: clamp angle errors against clamp position errors in the model fit
     fit_residual_bound: 0.003    # m, RMS residual above which a tip fit is rejected (swapped/ghost marker)

@@ -122,3 +122,30 @@ def test_a_marker_set_without_the_rods_holders_is_refused(marker_set) -> None:
     only_arm1 = replace(marker_set, tips=marker_set.tips[:1])
     with pytest.raises(ValueError, match="'arm2'.*carries no markers"):
         BridgeCore(BridgeParams.from_mapping({}), only_arm1)
+
+
+@pytest.mark.parametrize("fallback", ["withhold", "chord"])
+def test_clamps_no_rod_can_join_withhold_the_midpoint_by_default(marker_set, tensioned,
+                                                                 markers_of, fallback) -> None:
+    """Arm 2's tip 5 cm off its true place: no rod shape meets both clamps, the model solve is
+    refused. By default the frame gets no midpoint (the controller holds); 'chord' gives the
+    chord point, which is tens of mm off and only for ablation."""
+    import dataclasses
+
+    tips = dict(tensioned.tips)
+    tips["arm2"] = tips["arm2"].copy()
+    tips["arm2"][:3, 3] += np.array([0.05, 0.0, 0.0])
+    moved = dataclasses.replace(tensioned, tips=tips)
+    core = BridgeCore(BridgeParams.from_mapping({"base_frame_frames": 1,
+                                                 "model_fallback": fallback}), marker_set)
+    good = feed(core, marker_set, tensioned, markers_of, 0.0)
+    assert good.midpoint is not None and core.counters.fallbacks == 0
+    out = feed(core, marker_set, moved, markers_of, 0.04)
+    assert core.counters.fallbacks == 1 and not out.estimate.converged
+    if fallback == "withhold":
+        assert out.midpoint is None and "model solve failed" in out.reason
+        assert out.tip_poses is not None  # the poses still go out
+    else:
+        assert out.midpoint is not None
+        assert np.linalg.norm(out.midpoint - tensioned.midpoint) > 0.01
+    assert feed(core, marker_set, tensioned, markers_of, 0.08).midpoint is not None  # recovers
