@@ -4,14 +4,16 @@ Backends (parameter ``backend``): ``datastream`` (a live Vicon through the optio
 ``pyvicon-datastream`` wrapper; polled at ``rate`` Hz, reconnecting with backoff) and ``csv``
 (replays ``csv_file`` at ``rate`` frames per second; at the end it stops with exit status 0 unless
 ``loop``). Positions go out in metres in the Vicon frame (``frame_id``), stamped with the node's
-clock at publication, frame numbers passed through. /diagnostics once a second: backend,
-connection, frames published. A bad parameter, a missing backend or an unreadable capture end
-the node with exit status 2 and one line saying why.
+clock at publication, frame numbers passed through; with ``wait_for_subscribers`` it starts
+only once that many subscribers are on the topic (or after ``wait_timeout``). /diagnostics
+once a second: backend, connection, frames published. A bad parameter, a missing backend or
+an unreadable capture end the node with exit status 2 and one line saying why.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 import rclpy
@@ -64,11 +66,22 @@ class SourceNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.published = 0
         self.done = False
+        # a replay started with its consumers would otherwise play its first frames (or all
+        # of a short capture) before discovery has matched them
+        self.waiting = self.p["wait_for_subscribers"] > 0
+        self.wait_until = time.monotonic() + self.p["wait_timeout"]
         self.create_timer(1.0 / self.p["rate"], self._tick)
         self.create_timer(1.0, self._diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"ready: backend={self.p['backend']} rate={self.p['rate']:g} Hz")
 
     def _tick(self) -> None:
+        if self.waiting:
+            if (self.count_subscribers(topics.MARKERS) < self.p["wait_for_subscribers"]
+                    and time.monotonic() < self.wait_until):
+                return
+            self.waiting = False
+            self.get_logger().info(f"{self.count_subscribers(topics.MARKERS)} subscriber(s) on "
+                                   f"{topics.MARKERS}: publishing")
         frame = self.source.next_frame()
         if frame is None:
             if isinstance(self.source, CsvSource) and self.source.finished and not self.done:

@@ -22,6 +22,8 @@ DEFAULTS: dict[str, Any] = {
     "frame_id": "vicon",
     "reconnect_initial": 0.5,
     "reconnect_max": 5.0,
+    "wait_for_subscribers": 0,  # > 0: publish only once /ccr/vicon/markers has this many
+    "wait_timeout": 10.0,       # s (wall clock) of such waiting, then it publishes anyway
 }
 
 
@@ -47,7 +49,10 @@ def validate(values: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(subjects, list) or not all(isinstance(s, str) for s in subjects):
         raise _fail("subjects", "a list of subject names ([''] = all)", subjects)
     d["subjects"] = [s for s in subjects if s]
-    for key in ("rate", "reconnect_initial", "reconnect_max"):
+    w = d["wait_for_subscribers"]
+    if isinstance(w, bool) or not isinstance(w, int) or w < 0:
+        raise _fail("wait_for_subscribers", "an integer >= 0", w)
+    for key in ("rate", "reconnect_initial", "reconnect_max", "wait_timeout"):
         v = d[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
                 or v <= 0:

@@ -233,7 +233,8 @@ def test_csv_source_replays_a_capture_into_the_bridge(spawn, tmp_path, peer, mar
     mid_key = peer.record(PointStamped, topics.MIDPOINT)
     start_bridge(spawn, tmp_path, name="csv")
     cfg = params_file(tmp_path, "src", "ccr_vicon_source", backend="csv",
-                      csv_file=str(tmp_path / "cap.csv"), rate=50.0, loop=loop)
+                      csv_file=str(tmp_path / "cap.csv"), rate=50.0, loop=loop,
+                      wait_for_subscribers=1)
     src = spawn([*console("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
                  "--ros-args", "--params-file", cfg], name="ccr_vicon_source_node-csv")
     peer.wait_for(lambda: len(peer.got(mid_key)) >= 5, 60, "midpoints from the replay")

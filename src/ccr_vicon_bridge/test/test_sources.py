@@ -235,6 +235,7 @@ def test_source_yaml_holds_exactly_the_code_defaults_and_bad_values_are_named() 
     assert values == DEFAULTS
     assert validate(values)["subjects"] == []  # [""] means every subject
     for key, value in (("backend", "optitrack"), ("rate", 0.0), ("loop", "yes"),
-                       ("subjects", "arm1"), ("reconnect_max", float("inf")), ("port", 1)):
+                       ("subjects", "arm1"), ("reconnect_max", float("inf")), ("port", 1),
+                       ("wait_for_subscribers", -1), ("wait_timeout", 0.0)):
         with pytest.raises(ParameterError, match=f"parameter '{key}'"):
             validate({key: value})
