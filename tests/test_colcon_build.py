@@ -140,12 +140,13 @@ def test_colcon_built_messages_import(colcon_install: Path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("pkg, module, function, name", [
-    ("ccr_model", "ccr_model.config", "default_system_path", "ccr_two_arm.yaml"),
-    ("ccr_sim", "ccr_sim.simulation", "default_param_file", "sim.yaml"),
+    ("ccr_model", "ccr_model.config", "default_system_path", "config/ccr_two_arm.yaml"),
+    ("ccr_sim", "ccr_sim.simulation", "default_param_file", "config/sim.yaml"),
+    ("ccr_bringup", "ccr_bringup.launch_cli", "shipped_launch_dir", "launch"),
 ])
 def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: str, module: str,
                                                      function: str, name: str) -> None:
-    """From a colcon install the shipped config files come from share/<pkg>/config/."""
+    """From a colcon install the shipped config and launch files come from share/<pkg>/."""
     sites = [colcon_install / p / "lib" / PYVER / "site-packages" for p in PY_PACKAGES]
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(str(s) for s in sites)
@@ -157,4 +158,8 @@ def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: 
     assert out.returncode == 0, out.stderr
     module_file, found = out.stdout.split()[-2:]
     assert Path(module_file).is_relative_to(colcon_install / pkg)
-    assert Path(found) == colcon_install / pkg / "share" / pkg / "config" / name
+    assert Path(found) == colcon_install / pkg / "share" / pkg / name
+    assert Path(found).exists()
+    if name == "launch":  # the YAML graphs ccr-launch and ccr.launch.py read
+        assert {"sim.yaml", "sim_rig.yaml", "hardware.yaml", "ccr.launch.py"} <= {
+            f.name for f in Path(found).iterdir()}
