@@ -21,17 +21,15 @@ from typing import Any
 import rclpy
 import yaml
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from . import bag
-from .params import ROS_BUILTIN, ParameterError
+from .params import ParameterError
 from .replay import (
     CLOCK_TOPIC,
     DEFAULTS,
@@ -41,7 +39,7 @@ from .replay import (
     open_bag,
     replay_topics,
 )
-from .rosutil import import_message_type
+from .rosutil import given_parameters, import_message_type
 
 
 def _all_latched(qos_text: str) -> bool:
@@ -58,16 +56,7 @@ def _all_latched(qos_text: str) -> bool:
 class PlayerNode(Node):
     def __init__(self, input_arg: str | None = None) -> None:
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        any_type = ParameterDescriptor(dynamic_typing=True)
-        for name, default in DEFAULTS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, any_type)
-        given: dict[str, Any] = {}
-        for name, param in self.get_parameters_by_prefix("").items():
-            if name in ROS_BUILTIN or param.type_ == Parameter.Type.NOT_SET:
-                continue
-            value = param.value
-            given[name] = list(value) if isinstance(value, list | tuple) else value
+        given = given_parameters(self, DEFAULTS)
         if input_arg:
             given["input"] = input_arg
         self.params = PlayerParams.from_mapping(given)

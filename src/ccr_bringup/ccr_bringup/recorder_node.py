@@ -27,18 +27,16 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from ccr_model import topics as ccr_topics
 
 from . import bag, msgdefs
-from .params import ROS_BUILTIN, ParameterError
+from .params import ParameterError
 from .recording import (
     DEFAULTS,
     NODE_NAME,
@@ -48,7 +46,7 @@ from .recording import (
     choose_qos,
     policy_word,
 )
-from .rosutil import import_message_type
+from .rosutil import given_parameters, import_message_type
 
 _DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
 _BATCH = 500  # messages taken per callback at most (timers must still get their turn)
@@ -68,16 +66,7 @@ class _Recorded:
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        any_type = ParameterDescriptor(dynamic_typing=True)
-        for name, default in DEFAULTS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, any_type)
-        given: dict[str, Any] = {}
-        for name, param in self.get_parameters_by_prefix("").items():
-            if name in ROS_BUILTIN or param.type_ == Parameter.Type.NOT_SET:
-                continue
-            value = param.value
-            given[name] = list(value) if isinstance(value, list | tuple) else value
+        given = given_parameters(self, DEFAULTS)
         self.params = RecorderParams.from_mapping(given)
         p = self.params
         self.filter = TopicFilter(p.topics, p.exclude)
