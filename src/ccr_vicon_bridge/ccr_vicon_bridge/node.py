@@ -17,17 +17,14 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-from typing import Any
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Quaternion
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -39,9 +36,7 @@ from ccr_msgs.msg import MarkerArray
 from .core import BridgeCore, BridgeOutput
 from .midpoint import EstimatorConfigError
 from .params import DEFAULTS, NODE_NAME, BridgeParams, ParameterError
-
-#: parameters every rclpy node has; not ours to validate
-_ROS_OWN = {"use_sim_time", "start_type_description_service"}
+from .ros_params import given_parameters
 
 
 def quaternion_of(R: np.ndarray) -> Quaternion:
@@ -69,26 +64,10 @@ def _kv(key: str, value: object) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
 
-def _plain(value: Any) -> Any:
-    if isinstance(value, list | tuple) or type(value).__name__ == "array":
-        return list(value)
-    return value
-
-
 class BridgeNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        any_type = ParameterDescriptor(dynamic_typing=True)
-        for name, default in DEFAULTS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, any_type)
-        values: dict[str, Any] = {}
-        for name, param in self.get_parameters_by_prefix("").items():
-            if (name in _ROS_OWN or name.startswith("qos_overrides.")
-                    or param.type_ == Parameter.Type.NOT_SET):
-                continue
-            values[name] = _plain(param.value)
-        self.params = BridgeParams.from_mapping(values)
+        self.params = BridgeParams.from_mapping(given_parameters(self, DEFAULTS))
         self.core = BridgeCore(self.params)
         p = self.params
         sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,

@@ -19,21 +19,18 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ccr_model import topics
 from ccr_msgs.msg import MarkerArray
 
 from .params import ParameterError
+from .ros_params import given_parameters
 from .source_params import DEFAULTS, NODE_NAME, validate
 from .sources import CsvSource, DataStreamSource, MarkerSource, SourceError, to_metres
-
-_ROS_OWN = {"use_sim_time", "start_type_description_service"}
 
 
 def make_source(p: dict[str, Any]) -> MarkerSource:
@@ -46,18 +43,7 @@ def make_source(p: dict[str, Any]) -> MarkerSource:
 class SourceNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        any_type = ParameterDescriptor(dynamic_typing=True)
-        for name, default in DEFAULTS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, any_type)
-        values = {}
-        for name, prm in self.get_parameters_by_prefix("").items():
-            if (name in _ROS_OWN or name.startswith("qos_overrides.")
-                    or prm.type_ == Parameter.Type.NOT_SET):
-                continue
-            v = prm.value
-            values[name] = list(v) if isinstance(v, list | tuple) else v
-        self.p = validate(values)
+        self.p = validate(given_parameters(self, DEFAULTS))
         self.source = make_source(self.p)
         self.source.connect()
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
