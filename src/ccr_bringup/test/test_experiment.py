@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from ccr_bringup.bag import BagReader
 
@@ -44,3 +47,28 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     # (on a quiet machine all but a few; with /clock at 1 kHz it was half; two test suites at
     # once on the 2 cores left 77-86 %)
     assert len(run.t) >= 0.75 * len(mids), (len(run.t), len(mids))
+
+
+def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) -> None:
+    """`--graph sim` (lockstep, control every plant step, perfect sensing) is the paper's loop
+    over topics: recorded and analysed, its metrics equal ccr-simulate's for the same run."""
+    bindir = Path(sys.executable).parent
+    offline = subprocess.run([str(bindir / "ccr-simulate"), "--scenario", "regulation",
+                              "--controller", "adaptive", "--duration", "0.3", "--json"],
+                             capture_output=True, text=True, timeout=300, check=False)
+    assert offline.returncode == 0, offline.stderr[-2000:]
+    want = json.loads(offline.stdout)
+    exe = bindir / "ccr-experiment"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    out = tmp_path / "runs"
+    proc = spawn([*cmd, "--graph", "sim", "--controller", "adaptive", "--duration", "0.3",
+                  "--out", str(out), "--quiet", "--timeout", "300"], name="ccr-experiment")
+    rc = proc.wait(timeout=420)
+    assert rc == 0, proc.output()[-3000:]
+    got = json.loads((out / "regulation.json").read_text())["adaptive"]
+    # the same arithmetic on both sides up to the last digits; the graph's window may hold
+    # one sample more or less at its end
+    for key in ("rmse_mm", "tv_e", "tv_s"):
+        assert got[key] == pytest.approx(want[key], rel=0.02), (key, got[key], want[key])
+    assert got["saturation_events"] == want["saturation_events"]
+    assert got["final_error_mm"] == pytest.approx(want["final_error_mm"], abs=0.02)
