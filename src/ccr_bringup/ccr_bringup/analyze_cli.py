@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ccr_bringup.figures import plot_runs
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
-from ccr_controller.metrics import PAPER_TABLE_III, table_iii
+from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = {n: r.metrics() for n, r in zip(names, runs, strict=True)}
     if args.json:
         payload = {n: {"file": str(p), "samples": len(r.t), "duration_s": float(r.t[-1] - r.t[0]),
-                       **{k: (v if math.isfinite(v) else None) for k, v in rows[n].items()}}
+                       **finite_or_none(rows[n])}
                    for n, r, p in zip(names, runs, args.runs, strict=True)}
         print(json.dumps(payload, indent=2))
     else:

@@ -28,7 +28,7 @@ from ccr_bringup.launch_cli import resolve_launch_file
 from ccr_bringup.launch_file import LaunchFileError, load_launch
 from ccr_bringup.run_record import RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
-from ccr_controller.metrics import PAPER_TABLE_III, table_iii
+from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 from ccr_model import topics
 
 MODES = ("adaptive", "baseline", "nominal")
@@ -241,8 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     if rows:
         print()
         print(table_iii(args.scenario, rows, notes))
-        summary = {m: {"bag": str(bags[m]), **{k: (v if math.isfinite(v) else None)
-                                               for k, v in rows[m].items()}} for m in rows}
+        summary = {m: {"bag": str(bags[m]), **finite_or_none(rows[m])} for m in rows}
         (args.out / f"{args.scenario}.json").write_text(json.dumps(summary, indent=2))
         figure = plot_runs(runs, args.out / f"{args.scenario}.png",
                            title=f"{args.scenario} ({graph.stem} graph)")

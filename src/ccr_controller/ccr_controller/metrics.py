@@ -63,6 +63,15 @@ def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray) -> dict[str
     }
 
 
+def finite_or_none(obj: object) -> object:
+    """The same metrics with NaN and inf as None (JSON has no such numbers; dicts recursed)."""
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, float | np.floating) and not np.isfinite(obj):
+        return None
+    return obj
+
+
 def table_iii(scenario: str | None, rows: dict[str, dict[str, float]],
               notes: dict[str, str] | None = None) -> str:
     """Table III-style text: each row's metrics (keyed by controller mode or run label) beside

@@ -24,7 +24,7 @@ from ccr_model.plant import INTEGRATORS
 
 from .gains import GAIN_SETS
 from .law import MODES
-from .metrics import table_iii
+from .metrics import finite_or_none, table_iii
 from .reference import REFERENCE_FRAMES, ReferenceConfigError, load_reference
 from .simulation import STATE_SOURCES, SimulationConfig, SimulationResult, simulate
 
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                  for mode, r in results.items()}
     if args.json:
         payload = summaries if len(modes) > 1 else summaries[modes[0]]
-        print(json.dumps(_finite_or_none(payload), indent=2, default=_json_default))
+        print(json.dumps(finite_or_none(payload), indent=2, default=_json_default))
     else:
         res0 = results[modes[0]]
         print(f"scenario {args.scenario} ({args.reference_frame} frame), {args.duration:g} s, "
@@ -147,15 +147,6 @@ def main(argv: list[str] | None = None) -> int:
             print()
             print(comparison_table(args.scenario, results))
     return 1 if any(r.failure for r in results.values()) else 0
-
-
-def _finite_or_none(obj: object) -> object:
-    """NaN and inf are not JSON: write null instead."""
-    if isinstance(obj, dict):
-        return {k: _finite_or_none(v) for k, v in obj.items()}
-    if isinstance(obj, float | np.floating) and not math.isfinite(float(obj)):
-        return None
-    return obj
 
 
 def _json_default(obj: object) -> object:
