@@ -358,7 +358,7 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
     # the offline run's plant: euler, true inertia 0.7, from ccr_model's zero-tension equilibrium
     start_sim("loop", timing_mode="lockstep", dt=dt, control_period=period,
               integrator="euler", start_state="nominal_equilibrium", publish_midpoint=True,
-              marker_rate=25.0)
+              marker_rate=25.0, start_paused=True)
     params: dict[str, Any] = {}
     if CONTROLLER_CONFIG.exists():
         from ccr_sim.simulation import load_param_file
@@ -373,6 +373,16 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
     exe = Path(sys.executable).parent / "ccr_controller_node"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_controller.node"]
     ctrl = spawn([*cmd, "--ros-args", "--params-file", str(cfg)], name="ccr_controller_node")
+    # the run starts only once this test hears the controller and the controller hears the
+    # sim: a lockstep run needs no more than that to go, and its first states would be lost
+    node = ros_peer.node
+    ros_peer.wait_for(lambda: node.count_publishers(topics.CONTROLLER_STATE) > 0
+                      and node.count_subscribers(topics.PLANT_STATE) > 0
+                      and node.count_subscribers(topics.MIDPOINT) > 0
+                      or ctrl.returncode is not None, 300, "the controller's topics")
+    assert ctrl.returncode is None, ctrl.output()[-3000:]
+    time.sleep(0.5)  # the last matches (discovery is per pair)
+    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
 
     def last_stamp() -> float:
         msgs = ros_peer.got("ctrl")
