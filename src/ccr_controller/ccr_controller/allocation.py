@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernel import least_squares
+
 
 @dataclass(frozen=True)
 class Allocation:
@@ -41,8 +43,9 @@ class TensionAllocator:
         return int(self.events_per_tendon.sum())
 
     def solve(self, PB: np.ndarray, tau_p: np.ndarray) -> np.ndarray:
-        """Least-squares tensions (minimum norm if P B loses rank)."""
-        return np.linalg.lstsq(PB, tau_p, rcond=self.rcond)[0]
+        """Least-squares tensions (minimum norm if P B loses rank), kernel.least_squares."""
+        return least_squares(np.ascontiguousarray(PB, dtype=float),
+                             np.asarray(tau_p, dtype=float), self.rcond)
 
     def clip(self, u_raw: np.ndarray, count: bool = True) -> Allocation:
         u_raw = np.asarray(u_raw, dtype=float)

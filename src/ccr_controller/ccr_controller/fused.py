@@ -1,12 +1,14 @@
-"""The offline closed loop compiled: one numba call per step for plant and controller.
+"""The offline closed loop compiled: one numba call per run (or per measurement period).
 
-The paper's single loop (Section V), exactly as simulation.py runs it with the control law of
-law.py and the plant of ccr_model (that path is the reference this one is tested against):
-the chain's kinematics are evaluated once per step and serve the controller (theta_hat) and the
-plant (true theta); then the law (eqs. xr_def, u_adapt, theta_dot), the least-squares
-allocation with clipping, the Baumgarte KKT solve and one explicit or semi-implicit Euler step.
-Used when the run fits it: plant state source, control at every step, a single-stage
-integrator, and a task point on a kinematic node (the rig's midpoint is a Gauss point).
+The paper's single loop (Section V) as simulation.py runs it with ProjectedController and the
+plant of ccr_model (that path is the reference this one is tested against), with the same law:
+both run kernel.py's law_begin / law_end. Per step the chain's kinematics are evaluated once and
+serve the controller (theta_hat) and the plant (true theta); the previous step's kinematics give
+the composite law its prediction regressor. Then the plant's Baumgarte KKT solve
+(fast.kkt_accelerations) and one step of the integrator (fast.step_state, or classical RK4 with
+the tensions held). Used when the run fits it: plant state source, control at every step,
+tendon forces linear in u, and a task point on a kinematic node (the rig's midpoint is a Gauss
+point).
 """
 
 from __future__ import annotations
@@ -17,10 +19,13 @@ from numba import njit
 from ccr_model import fast
 from ccr_model.chain import ClosedChain
 
+from . import kernel
 from .terms import tendon_force_is_linear
 
-MODE_CODES = {"adaptive": 0, "nominal": 1, "baseline": 2}
-INTEGRATOR_CODES = {"euler": 0, "semi_implicit": 1}
+INTEGRATOR_CODES = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT, "rk4": 2}
+
+#: status codes of a run: 0 ok, then kernel.RANK_LOST, kernel.NON_FINITE (controller), and
+PLANT_NON_FINITE = 3
 
 
 def task_node(chain: ClosedChain) -> int | None:
@@ -32,132 +37,131 @@ def task_node(chain: ClosedChain) -> int | None:
 
 
 def supports(chain: ClosedChain) -> bool:
-    """Whether the compiled kernels model this chain exactly: the fast backend, closed loops,
-    tendon forces linear in u (bending-only bases) and the task point on a kinematic node."""
-    return (chain.backend == "fast" and chain.n_c > 0 and tendon_force_is_linear(chain)
+    """Whether the compiled kernels model this chain exactly: the fast backend, tendon forces
+    linear in u (bending-only bases) and the task point on a kinematic node."""
+    return (chain.backend == "fast" and tendon_force_is_linear(chain)
             and task_node(chain) is not None)
 
 
 @njit(cache=True)
-def _least_squares(PB, tau_p, rcond):
-    """argmin |PB u - tau_p| (allocation.TensionAllocator.solve).
-
-    By the normal equations when PB has full column rank with margin (cond^2 well inside
-    double precision), else by lstsq's minimum-norm solution as the reference does.
-    """
-    N = PB.T @ PB
-    try:
-        rhs = np.empty((N.shape[0], 1))
-        rhs[:, 0] = PB.T @ tau_p
-        u = fast.cholesky_solve(N, rhs)[:, 0]
-        if np.linalg.cond(N) < 1e8:
-            return u
-    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a non-SPD N
-        pass
-    return np.linalg.lstsq(PB, tau_p, rcond)[0]
-
-
-@njit(cache=True)
-def closed_loop_step(pk, q, qd, theta_true, theta_hat_prev, theta_rate_prev, qd_r_prev,
-                     qdd_r_prev, has_prev, dt_ctrl, h, x_d, xd_d, Lambda, Ks, Gamma, Gamma_inv,
-                     mode, bound, rcond, S_ref, F_ext, task_body, task_node, baumgarte_time,
-                     integrator, x_meas, use_meas):
-    """One step of the loop; returns the new state, the controller's memory and the outputs.
-
-    dt_ctrl is the time since the previous control update (0 at the first), h the plant step;
-    with use_meas the error uses the measured midpoint x_meas instead of the model's (the `model`
-    state source). Returns (q, qd, theta_hat, theta_rate, qd_r, qdd_r, x, e, u, saturated,
-    S - S_ref, V, xd_r, s, tau_p, u_raw, tau).
-    """
-    K, D = pk[22], pk[23]
-    offset, ndof = pk[7], pk[8]
-    n = q.shape[0]
-    G, J, Jd = fast.chain_kinematics(pk, q, qd)
-    # task point x and its Jacobian R J_v (eq. e_def)
-    o, nb = offset[task_body], ndof[task_body]
+def _task(pk, G, J, task_body, task_node, n):
+    """Task point x and its Jacobian R J_v (3 x n)."""
+    o, nb = pk.offset[task_body], pk.ndof[task_body]
     Rt = np.ascontiguousarray(G[task_body, task_node, :3, :3])
-    x = x_meas.copy() if use_meas else G[task_body, task_node, :3, 3].copy()
     Jt = np.zeros((3, n))
     Jt[:, o:o + nb] = Rt @ np.ascontiguousarray(J[task_body, task_node, 3:, :nb])
-    theta_hat = theta_hat_prev + dt_ctrl * theta_rate_prev
-    e = x_d - x
-    xd_r = xd_d + Lambda @ e
-    A, Adot_qd, e_c = fast.constraint_terms(pk, G, J, Jd, qd)
-    # P = I - A^+ A with A^+ = A^T (A A^T)^-1 (Lemma 1; A has full row rank)
-    P = np.eye(n) - A.T @ fast.cholesky_solve(A @ A.T, A)
-    qd_r = P @ (Jt.T @ np.linalg.solve(Jt @ Jt.T, xd_r))
-    if not has_prev:
-        qdd_r = np.zeros(n)
-    elif dt_ctrl > 0.0:
-        qdd_r = (qd_r - qd_r_prev) / dt_ctrl
-    else:
-        qdd_r = qdd_r_prev.copy()
-    s = qd - qd_r
-    tau_p = P @ (K @ q + D @ qd - F_ext) - Ks @ s
-    theta_rate = np.zeros(theta_hat.shape[0])
-    if mode != 2:
-        Y = fast.chain_regressor(pk, G, J, Jd, qd, qd_r, qdd_r)
-        tau_p = tau_p + P @ (Y @ theta_hat)
-        if mode == 0:
-            theta_rate = -Gamma @ (Y.T @ (P @ s))
-    S_abs, dS = fast.tendon_terms(pk, q, np.ones(S_ref.shape[0]))
-    PB = P @ dS.T
-    u_raw = _least_squares(PB, tau_p, rcond)
-    u = np.minimum(np.maximum(u_raw, -bound), bound)
-    saturated = np.abs(u_raw) >= bound
-    # the plant, with the true inertia and the clipped tensions
-    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta_true)
-    tau = dS.T @ u  # tendons linear in u for this loop (simulation._fused_eligible)
-    f += tau
-    qdd, _ = fast.kkt_accelerations(M, f, A, Adot_qd, e_c, qd, baumgarte_time)
-    tt = theta_hat - theta_true
-    V = 0.5 * (s @ (M @ s)) + 0.5 * (tt @ (Gamma_inv @ tt))
-    if integrator == 0:
-        q_new = q + h * qd
-        qd_new = qd + h * qdd
-    else:
-        qd_new = qd + h * qdd
-        q_new = q + h * qd_new
-    return (q_new, qd_new, theta_hat, theta_rate, qd_r, qdd_r, x, e, u, saturated,
-            S_abs - S_ref, V, xd_r, s, tau_p, u_raw, tau)
-
+    return G[task_body, task_node, :3, 3].copy(), Jt
 
 
 @njit(cache=True)
-def run_closed_loop(pk, q0, theta_true, theta_init, x_d, xd_d, h, Lambda, Ks, Gamma, Gamma_inv,
-                    mode, bound, rcond, S_ref, F_ext, task_body, task_node, baumgarte_time,
-                    integrator, rec, out_t, out_x, out_xd, out_e, out_u, out_sat, out_S,
-                    out_theta, out_V):
+def _plant_qdd(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time):
+    """The plant's qddot at the state whose kinematics are (G, J, Jd), tau held."""
+    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)
+    A, Adot_qd, e_c = fast.constraint_terms(pk, G, J, Jd, qd)
+    qdd, _ = fast.kkt_accelerations(M, f + tau, A, Adot_qd, e_c, qd, baumgarte_time)
+    return qdd, M
+
+
+@njit(cache=True)
+def _plant_step(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time, integrator, h):
+    """One plant step from (q, qd), whose kinematics are given; returns (q, qd, M(q))."""
+    qdd, M = _plant_qdd(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time)
+    if integrator != 2:
+        q_new, qd_new = fast.step_state(integrator, q, qd, qdd, h)
+        return q_new, qd_new, M
+    # classical RK4 (plant.integrate's), the tensions held over the step
+    q2, v2 = q + 0.5 * h * qd, qd + 0.5 * h * qdd
+    G2, J2, Jd2 = fast.chain_kinematics(pk, q2, v2)
+    a2, _ = _plant_qdd(pk, G2, J2, Jd2, q2, v2, theta, tau, baumgarte_time)
+    q3, v3 = q + 0.5 * h * v2, qd + 0.5 * h * a2
+    G3, J3, Jd3 = fast.chain_kinematics(pk, q3, v3)
+    a3, _ = _plant_qdd(pk, G3, J3, Jd3, q3, v3, theta, tau, baumgarte_time)
+    q4, v4 = q + h * v3, qd + h * a3
+    G4, J4, Jd4 = fast.chain_kinematics(pk, q4, v4)
+    a4, _ = _plant_qdd(pk, G4, J4, Jd4, q4, v4, theta, tau, baumgarte_time)
+    q_new = q + h / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
+    qd_new = qd + h / 6.0 * (qdd + 2.0 * a2 + 2.0 * a3 + a4)
+    return q_new, qd_new, M
+
+
+@njit(cache=True)
+def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d, xd_d,
+                     x_meas, use_meas, task_body, task_node, baumgarte_time, integrator):
+    """One step of the loop: the law (kernel.py) at (q, qd), then the plant over h.
+
+    kin_prev = (G, J, Jd) of the previous update (for the prediction regressor). dt_ctrl is the
+    time since the previous update (0 at the first). With use_meas the error uses x_meas instead
+    of the model's midpoint (the `model` state source). Returns (q, qd, memory, kinematics,
+    status, M at (q, theta_plant), x, e, xd_r, s, tau_p, u_raw, u, saturated, tau, S).
+    """
+    n = q.shape[0]
+    p = mem.theta_hat.shape[0]
+    G, J, Jd = fast.chain_kinematics(pk, q, qd)
+    x_model, Jt = _task(pk, G, J, task_body, task_node, n)
+    x = x_meas.copy() if use_meas else x_model
+    A, _, _ = fast.constraint_terms(pk, G, J, Jd, qd)
+    P, ok = kernel.projector(A, cfg.projector_rcond)
+    S_abs, dS = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
+    M0 = np.zeros((n, n))
+    if not ok:
+        return (q, qd, mem, (G, J, Jd), kernel.RANK_LOST, M0, x, np.zeros(3), np.zeros(3),
+                np.zeros(n), np.zeros(n), np.zeros(dS.shape[0]), np.zeros(dS.shape[0]),
+                np.zeros(dS.shape[0], dtype=np.bool_), np.zeros(n), S_abs)
+    theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
+        cfg, mem, dt_ctrl, q, qd, x, x_d, xd_d, Jt, P)
+    if cfg.use_model:
+        Y = fast.chain_regressor(pk, G, J, Jd, qd, qd_r, qdd_r)
+    else:
+        Y = np.zeros((n, p))
+    if has_pred:
+        Gp, Jp, Jdp = kin_prev
+        Y_pred = fast.chain_regressor(pk, Gp, Jp, Jdp, mem.qd_prev, mem.qd_prev, qdd_meas)
+    else:
+        Y_pred = np.zeros((n, p))
+    memory, tau_p, u_raw, u, saturated, tau, status = kernel.law_end(
+        cfg, mem, dt_ctrl, theta_hat, q, qd, s, qd_r, qdd_r, P, Y, Y_pred, has_pred, dS)
+    q_new, qd_new, M = _plant_step(pk, G, J, Jd, q, qd, theta_plant, tau, baumgarte_time,
+                                   integrator, h)
+    return (q_new, qd_new, memory, (G, J, Jd), status, M, x, e, xd_r, s, tau_p, u_raw, u,
+            saturated, tau, S_abs)
+
+
+@njit(cache=True)
+def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref, task_body,
+                    task_node, baumgarte_time, integrator, rec, out_t, out_x, out_xd, out_e,
+                    out_u, out_sat, out_S, out_theta, out_V):
     """The whole run: x_d[k], xd_d[k] sampled at t = k h; every rec-th step recorded.
 
     Returns (steps done, records written, saturation events, status): status 0 ok,
-    1 non-finite controller output, 2 non-finite plant state.
+    kernel.RANK_LOST, kernel.NON_FINITE (controller output) or PLANT_NON_FINITE.
     """
     n = q0.shape[0]
     q = q0.copy()
     qd = np.zeros(n)
-    theta_hat = theta_init.copy()
-    theta_rate = np.zeros(theta_init.shape[0])
-    qd_r = np.zeros(n)
-    qdd_r = np.zeros(n)
     m = S_ref.shape[0]
     previous = np.zeros(m, dtype=np.bool_)
     events = 0
     r = 0
     n_steps = x_d.shape[0] - 1
     k_done = 0
+    kin = fast.chain_kinematics(pk, q, qd)
     for k in range(n_steps + 1):
-        out = closed_loop_step(pk, q, qd, theta_true, theta_hat, theta_rate, qd_r, qdd_r, k > 0,
-                               h if k > 0 else 0.0, h, x_d[k], xd_d[k], Lambda, Ks, Gamma,
-                               Gamma_inv, mode, bound, rcond, S_ref, F_ext, task_body,
-                               task_node, baumgarte_time, integrator, x_d[k], False)
-        q_new, qd_new, theta_hat, theta_rate, qd_r, qdd_r, x, e, u, saturated, S_now, V = out[:12]
+        out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_true, h if k > 0 else 0.0, h,
+                               x_d[k], xd_d[k], x_d[k], False, task_body, task_node,
+                               baumgarte_time, integrator)
+        q_new, qd_new, mem_new, kin, status, M, x, e = out[:8]
+        s, u, saturated, S_abs = out[9], out[12], out[13], out[15]
+        if status != 0:
+            return k_done, r, events, status
         for t in range(m):
             if saturated[t] and not previous[t]:
                 events += 1
             previous[t] = saturated[t]
-        if not (np.isfinite(V) and np.all(np.isfinite(u)) and np.all(np.isfinite(theta_hat))):
-            return k_done, r, events, 1
+        tt = mem_new.theta_hat - theta_true
+        V = 0.5 * (s @ (M @ s)) + 0.5 * (tt @ (Gamma_inv @ tt))
+        if not np.isfinite(V):
+            return k_done, r, events, kernel.NON_FINITE
+        mem = mem_new
         if k % rec == 0 and r < out_t.shape[0]:
             out_t[r] = k * h
             out_x[r] = x
@@ -165,8 +169,8 @@ def run_closed_loop(pk, q0, theta_true, theta_init, x_d, xd_d, h, Lambda, Ks, Ga
             out_e[r] = e
             out_u[r] = u
             out_sat[r] = saturated
-            out_S[r] = S_now
-            out_theta[r] = theta_hat
+            out_S[r] = S_abs - S_ref
+            out_theta[r] = mem.theta_hat
             out_V[r] = V
             r += 1
         k_done = k
@@ -174,36 +178,38 @@ def run_closed_loop(pk, q0, theta_true, theta_init, x_d, xd_d, h, Lambda, Ks, Ga
             break
         q, qd = q_new, qd_new
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return k_done, r, events, 2
+            return k_done, r, events, PLANT_NON_FINITE
     return k_done, r, events, 0
 
 
 @njit(cache=True)
-def run_model_period(pk, q, qd, theta_model, theta_hat, theta_rate, qd_r, qdd_r, has_prev,
-                     dt_first, h, x_d, xd_d, x_meas, Lambda, Ks, Gamma, Gamma_inv, mode, bound,
-                     rcond, S_ref, F_ext, task_body, task_node, baumgarte_time, integrator,
-                     previous):
+def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x_meas,
+                     task_body, task_node, baumgarte_time, integrator, previous):
     """The `model` state source over one measurement period (ModelPropagator.advance).
 
     Substep k updates the law at x_d[k] with the measured midpoint held in e and integrates the
-    controller's model (theta_model). Returns the state at the end, the state of the last
-    update, that update's outputs and the saturation transitions per tendon.
+    controller's model (theta_model). Returns the state at the end, the state of
+    the last update, that update's outputs, the memory, the status and the saturation
+    transitions per tendon.
     """
-    m = S_ref.shape[0]
+    m = previous.shape[0]
     events = np.zeros(m, dtype=np.int64)
     q_last = q.copy()
     qd_last = qd.copy()
-    out = closed_loop_step(pk, q, qd, theta_model, theta_hat, theta_rate, qd_r, qdd_r,
-                           has_prev, dt_first, h, x_d[0], xd_d[0], Lambda, Ks, Gamma, Gamma_inv,
-                           mode, bound, rcond, S_ref, F_ext, task_body, task_node,
-                           baumgarte_time, integrator, x_meas, True)
+    kin = fast.chain_kinematics(pk, mem.q_prev, mem.qd_prev)
+    out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, dt_first, h, x_d[0], xd_d[0],
+                           x_meas, True, task_body, task_node, baumgarte_time, integrator)
     for k in range(x_d.shape[0]):
         if k > 0:
-            out = closed_loop_step(pk, q, qd, theta_model, out[2], out[3], out[4], out[5], True,
-                                   h, h, x_d[k], xd_d[k], Lambda, Ks, Gamma, Gamma_inv, mode,
-                                   bound, rcond, S_ref, F_ext, task_body, task_node,
-                                   baumgarte_time, integrator, x_meas, True)
-        saturated = out[9]
+            out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, h, h, x_d[k],
+                                   xd_d[k], x_meas, True, task_body, task_node, baumgarte_time,
+                                   integrator)
+        status = out[4]
+        if status != 0:
+            return q, qd, q_last, qd_last, out, mem, status, events, previous
+        mem = out[2]
+        kin = out[3]
+        saturated = out[13]
         for t in range(m):
             if saturated[t] and not previous[t]:
                 events[t] += 1
@@ -212,4 +218,4 @@ def run_model_period(pk, q, qd, theta_model, theta_hat, theta_rate, qd_r, qdd_r,
         qd_last = qd
         q = out[0]
         qd = out[1]
-    return q, qd, q_last, qd_last, out, events, previous
+    return q, qd, q_last, qd_last, out, mem, 0, events, previous

@@ -1,22 +1,25 @@
-"""The projected adaptive controller of Section IV and its two comparison variants.
+"""The projected adaptive controller of Section IV, its comparison variants and the oracle.
 
-Per update at time t, from the model terms at (q, qdot) and a midpoint x:
+Per update at time t, from the model terms at (q, qdot) and a midpoint x (the formulas are
+kernel.py's, shared with the compiled loops of fused.py):
 
-- e = x_d - x (eq. e_def), xdot_r = xdot_d + Lambda e (eq. xr_def),
-- qdot_r = P J^+ xdot_r (the paper's projected differential inverse kinematics),
+- e = x_d - x (eq. 35), xdot_r = xdot_d + Lambda e (eq. 36),
+- qdot_r = P J^+ xdot_r (eq. 37, the projected differential inverse kinematics),
 - qddot_r: backward difference of qdot_r between consecutive updates, (qdot_r,k - qdot_r,k-1)/dt
   (zero at the first update). It is the derivative of the qdot_r sequence the controller
   actually produces, so s_k - s_k-1 = (qdot_k - qdot_k-1) - dt qddot_r,k exactly,
-- s = qdot - qdot_r (eq. s_def),
+- s = qdot - qdot_r,
 - tau_p = P K q + P D qdot - P F_ext + P Y(q, qdot, qdot_r, qddot_r) theta_hat - K_s s
-  (eq. u_adapt),
+  (eq. 43),
 - tensions: least squares of P B u = tau_p, clipped (allocation.py),
-- theta_hat: explicit Euler of theta_hat_dot = -Gamma Y^T P s (eq. theta_dot) between updates.
+- theta_hat: explicit Euler of theta_hat_dot between updates: eq. 46 (-Gamma Y^T P s, the
+  ``paper`` law) or the scaled, projected composite law (adaptation.py).
 
 Modes, with identical gains: ``adaptive`` (as above), ``nominal`` (theta_hat frozen at its initial,
-nominal value: no adaptation), ``baseline`` (no P Y theta_hat term and no adaptation).
-V = 1/2 s^T M s + 1/2 theta_tilde^T Gamma^-1 theta_tilde (eq. Lyapunov function) is evaluated
-when the true theta is known (simulation), with M at the true theta.
+nominal value: no adaptation), ``baseline`` (no P Y theta_hat term and no adaptation), ``oracle``
+(the nominal law with the true parameters: the bound of what adaptation can reach; needs
+theta_true). V = 1/2 s^T M s + 1/2 theta_tilde^T Gamma^-1 theta_tilde (eq. 47, Gamma in theta
+units) is evaluated when the true theta is known (simulation), with M at the true theta.
 """
 
 from __future__ import annotations
@@ -25,14 +28,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model.chain import ClosedChain
+from ccr_model.chain import ChainKinematics, ClosedChain
 
+from . import kernel
+from .adaptation import PAPER, Adaptation
 from .allocation import Allocation, TensionAllocator
 from .gains import Gains
 from .reference import ReferenceSample
 from .terms import StepTerms
 
-MODES = ("adaptive", "nominal", "baseline")
+MODES = ("adaptive", "nominal", "baseline", "oracle")
 
 
 class ControllerFaultError(RuntimeError):
@@ -73,23 +78,45 @@ class ControlStep:
         return float(np.linalg.norm(self.e))
 
 
+def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptation,
+               bound: float, rcond: float, F_ext: np.ndarray,
+               projector_rcond: float = 1e-9) -> kernel.LawConfig:
+    """The kernel's constants of one controller."""
+    adaptation.check()
+    lo, hi = adaptation.bounds(chain.theta_nominal)
+    return kernel.LawConfig(
+        Lambda=gains.Lambda, Ks=gains.Ks,
+        Gamma=adaptation.gamma_matrix(gains.Gamma, chain.theta_nominal),
+        K=np.ascontiguousarray(chain.K, dtype=float), D=np.ascontiguousarray(chain.D, dtype=float),
+        F_ext=np.asarray(F_ext, dtype=float), use_model=mode != "baseline",
+        adapt=mode == "adaptive", theta_lo=lo, theta_hi=hi, kappa=adaptation.kappa_used,
+        filter_time=adaptation.filter_used, bound=float(bound), rcond=float(rcond),
+        projector_rcond=float(projector_rcond))
+
+
 class ProjectedController:
-    """Projected adaptive / nominal / baseline midpoint controller (eqs. u_adapt, theta_dot)."""
+    """Projected adaptive / nominal / baseline / oracle midpoint controller (eqs. 43, 46)."""
 
     def __init__(self, chain: ClosedChain, gains: Gains, mode: str = "adaptive",
                  tension_bound: float = 20.0, theta_init: np.ndarray | None = None,
                  theta_true: np.ndarray | None = None, external_force: np.ndarray | None = None,
-                 displacement_reference: np.ndarray | None = None) -> None:
+                 displacement_reference: np.ndarray | None = None,
+                 adaptation: Adaptation = PAPER) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown controller mode '{mode}', expected one of {MODES}")
         gains.check(chain.n, chain.n_theta)
         self.chain = chain
         self.gains = gains
         self.mode = mode
+        self.adaptation = adaptation
         self.allocator = TensionAllocator(len(chain.actuated), tension_bound)
+        self.theta_true = None if theta_true is None else np.array(theta_true, dtype=float)
+        if mode == "oracle":
+            if self.theta_true is None:
+                raise ValueError("the oracle controller needs the true parameters (theta_true)")
+            theta_init = self.theta_true
         self.theta_init = (chain.theta_nominal.copy() if theta_init is None
                            else np.array(theta_init, dtype=float))
-        self.theta_true = None if theta_true is None else np.array(theta_true, dtype=float)
         for name, th in (("theta_init", self.theta_init), ("theta_true", self.theta_true)):
             if th is not None and th.shape != (chain.n_theta,):
                 raise ValueError(f"{name} must have shape ({chain.n_theta},), got {th.shape}")
@@ -97,24 +124,35 @@ class ProjectedController:
             external_force, dtype=float)
         self.S_ref = (np.zeros(len(chain.actuated)) if displacement_reference is None
                       else np.asarray(displacement_reference, dtype=float))
-        self._Gamma_inv = np.linalg.inv(gains.Gamma)
+        self.config = law_config(chain, gains, mode, adaptation, tension_bound,
+                                 self.allocator.rcond, self.F_ext)
+        self._Gamma_inv = np.linalg.inv(self.config.Gamma)
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self, theta_hat: np.ndarray | None = None) -> None:
         """Forget the update history; theta_hat back to theta_init (or the given value)."""
-        self.theta_hat = self.theta_init.copy() if theta_hat is None else np.array(theta_hat, float)
-        self._t_prev: float | None = None
-        self._qd_r_prev: np.ndarray | None = None
-        self._qdd_r_prev = np.zeros(self.chain.n)
-        self._theta_rate = np.zeros(self.chain.n_theta)
+        th = self.theta_init if theta_hat is None else np.asarray(theta_hat, dtype=float)
+        self.memory = kernel.initial_memory(th, self.chain.n)
+        self.t_prev: float | None = None
+        self._kin_prev: ChainKinematics | None = None
         self.allocator.reset()
         self.last: ControlStep | None = None
 
     def set_history(self, t_prev: float, qd_r_prev: np.ndarray) -> None:
         """Pretend an update at t_prev produced qd_r_prev (the next qddot_r differences it)."""
-        self._t_prev = float(t_prev)
-        self._qd_r_prev = np.array(qd_r_prev, dtype=float)
+        self.t_prev = float(t_prev)
+        self.memory = self.memory._replace(qd_r=np.array(qd_r_prev, dtype=float), has_prev=True,
+                                           qd_prev=np.zeros(self.chain.n))
+
+    def record_applied(self, force: np.ndarray) -> None:
+        """The generalized force actually applied after the last update, when it is not B u
+        (a tendon model that is not linear in u, or tau_p applied directly)."""
+        self.memory = self.memory._replace(tau_prev=np.asarray(force, dtype=float).copy())
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        return self.memory.theta_hat
 
     @property
     def adapts(self) -> bool:
@@ -128,17 +166,13 @@ class ProjectedController:
     def saturation_events(self) -> int:
         return self.allocator.events
 
-    # ------------------------------------------------------------------ the law
-    def reference_velocity(self, terms: StepTerms, xd_r: np.ndarray) -> np.ndarray:
-        """qdot_r = P J^+ xdot_r, J^+ = J^T (J J^T)^-1 for the 3 x n task Jacobian."""
-        J = terms.task[1]
-        try:
-            w = np.linalg.solve(J @ J.T, xd_r)
-            Jp_x = J.T @ w
-        except np.linalg.LinAlgError:
-            Jp_x = np.linalg.lstsq(J, xd_r, rcond=None)[0]
-        return terms.P @ Jp_x
+    def lyapunov(self, M_true: np.ndarray, s: np.ndarray, theta_hat: np.ndarray) -> float:
+        """V = 1/2 s^T M s + 1/2 theta_tilde^T Gamma^-1 theta_tilde (eq. 47)."""
+        assert self.theta_true is not None
+        tt = theta_hat - self.theta_true
+        return float(0.5 * s @ M_true @ s + 0.5 * tt @ self._Gamma_inv @ tt)
 
+    # ------------------------------------------------------------------ the law
     def update(self, t: float, terms: StepTerms, ref: ReferenceSample,
                x: np.ndarray | None = None) -> ControlStep:
         """One control update at time t; x defaults to the model's midpoint at terms.q.
@@ -147,57 +181,49 @@ class ProjectedController:
         if every output is finite; otherwise ControllerFaultError is raised.
         """
         t = float(t)
-        chain, g = self.chain, self.gains
+        chain, cfg, mem = self.chain, self.config, self.memory
         q, qd = terms.q, terms.qd
-        if self._t_prev is None:
+        if self.t_prev is None:
             dt = 0.0
         else:
-            dt = t - self._t_prev
+            dt = t - self.t_prev
             if dt < 0.0:
-                raise ValueError(f"update time went backwards ({t} after {self._t_prev})")
-        theta_hat = self.theta_hat + dt * self._theta_rate
+                raise ValueError(f"update time went backwards ({t} after {self.t_prev})")
         x_meas = terms.task[0] if x is None else np.asarray(x, dtype=float)
-        e = ref.x - x_meas
-        xd_r = ref.xd + g.Lambda @ e
-        qd_r = self.reference_velocity(terms, xd_r)
-        if self._qd_r_prev is None:
-            qdd_r = np.zeros(chain.n)
-        elif dt > 0.0:
-            qdd_r = (qd_r - self._qd_r_prev) / dt
-        else:
-            qdd_r = self._qdd_r_prev
-        s = qd - qd_r
         P = terms.P
-        tau_p = P @ (chain.K @ q + chain.D @ qd - self.F_ext) - g.Ks @ s
-        theta_rate = np.zeros(chain.n_theta)
-        if self.uses_model:
-            Y = chain.regressor(terms.kin, qd_r, qdd_r)
-            tau_p = tau_p + P @ (Y @ theta_hat)
-            if self.adapts:
-                theta_rate = -g.Gamma @ (Y.T @ (P @ s))
-        B = terms.B
-        u_raw = self.allocator.solve(P @ B, tau_p)
+        Jt = np.ascontiguousarray(terms.task[1])
+        theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
+            cfg, mem, dt, q, qd, x_meas, np.asarray(ref.x, dtype=float),
+            np.asarray(ref.xd, dtype=float), Jt, P)
+        p = chain.n_theta
+        Y = (chain.regressor(terms.kin, qd_r, qdd_r) if cfg.use_model
+             else np.zeros((chain.n, p)))
+        Y_pred = np.zeros((chain.n, p))
+        if has_pred and self._kin_prev is not None:
+            # the previous state's kinematics carry qdot_prev, so this is Y(., qdot, qddot)
+            Y_pred = chain.regressor(self._kin_prev, mem.qd_prev, qdd_meas)
+        else:
+            has_pred = False
+        S = terms.tendons[0] - self.S_ref
+        memory, tau_p, u_raw, _, _, tau, status = kernel.law_end(
+            cfg, mem, dt, theta_hat, q, qd, s, qd_r, qdd_r, P, np.ascontiguousarray(Y),
+            np.ascontiguousarray(Y_pred), has_pred, np.ascontiguousarray(terms.tendons[1]))
         V = float("nan")
         if self.theta_true is not None:
-            M = terms.mass_matrix(self.theta_true)
-            tt = theta_hat - self.theta_true
-            V = float(0.5 * s @ M @ s + 0.5 * tt @ self._Gamma_inv @ tt)
-        S = terms.tendons[0] - self.S_ref
-        checks = (x_meas, e, qd_r, qdd_r, s, tau_p, u_raw, theta_hat, theta_rate, S)
-        if not np.isfinite(np.concatenate(checks)).all():
+            V = self.lyapunov(terms.mass_matrix(self.theta_true), s, theta_hat)
+        checks = (x_meas, e, qd_r, qdd_r, s, tau_p, u_raw, theta_hat, memory.theta_rate, S)
+        if status != kernel.OK or not np.isfinite(np.concatenate(checks)).all():
             bad = [n for n, a in zip(("x", "e", "qdot_r", "qddot_r", "s", "tau_p", "u",
                                       "theta_hat", "theta_hat_dot", "S"), checks, strict=True)
                    if not np.all(np.isfinite(a))]
             raise ControllerFaultError(f"non-finite {', '.join(bad)} at t = {t:.6f} s")
         alloc = self.allocator.clip(u_raw)
-        self.theta_hat = theta_hat
-        self._theta_rate = theta_rate
-        self._t_prev = t
-        self._qd_r_prev = qd_r
-        self._qdd_r_prev = qdd_r
+        self.memory = memory
+        self.t_prev = t
+        self._kin_prev = terms.kin
         step = ControlStep(t=t, x=x_meas, x_d=ref.x, e=e, xd_r=xd_r, qd_r=qd_r, qdd_r=qdd_r, s=s,
-                           tau_p=tau_p, tau=B @ alloc.u, allocation=alloc,
-                           theta_hat=theta_hat.copy(), theta_rate=theta_rate, S=S, V=V,
+                           tau_p=tau_p, tau=tau, allocation=alloc,
+                           theta_hat=theta_hat.copy(), theta_rate=memory.theta_rate, S=S, V=V,
                            saturation_events=self.allocator.events)
         self.last = step
         return step

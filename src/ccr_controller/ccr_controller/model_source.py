@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccr_model.chain import ClosedChain
-from ccr_model.plant import INTEGRATORS
+from ccr_model import fast
+from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.plant import INTEGRATORS, SINGLE_STAGE
 
 from . import fused as compiled
+from . import kernel
 from .allocation import Allocation
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .reference import Reference
@@ -29,7 +31,7 @@ class ModelPropagator:
                  theta: np.ndarray | None = None, baumgarte_time: float = 0.01,
                  integrator: str = "euler", max_substeps: int = 100000,
                  fused: bool = True) -> None:
-        if integrator not in ("euler", "semi_implicit"):
+        if integrator not in SINGLE_STAGE:
             raise ValueError(f"model integrator must be 'euler' or 'semi_implicit' (of "
                              f"{INTEGRATORS}), got '{integrator}'")
         if not dt > 0.0:
@@ -47,7 +49,6 @@ class ModelPropagator:
         if self._fused:
             self._pk = chain.pack()
             self._task = (chain.task_point.body, compiled.task_node(chain))
-            self._Gamma_inv = np.linalg.inv(controller.gains.Gamma)
         self.reset(q0, qd0)
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray | None = None) -> None:
@@ -90,12 +91,11 @@ class ModelPropagator:
             terms = self.terms
             step = self.controller.update(t, terms, reference(t), x=x_measured)
             force = terms.tendon_force(step.u, self.linear_tendons)
+            if not self.linear_tendons:
+                self.controller.record_applied(force)
             qdd = constrained_accelerations(terms, self.theta, force, self.baumgarte_time)
-            if self.integrator == "euler":
-                q_new, qd_new = self.q + h * self.qd, self.qd + h * qdd
-            else:
-                qd_new = self.qd + h * qdd
-                q_new = self.q + h * qd_new
+            q_new, qd_new = fast.step_state(SINGLE_STAGE[self.integrator], self.q, self.qd, qdd,
+                                            h)
             if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(qd_new))):
                 self.reset(q_start, qd_start)
                 raise ControllerFaultError(f"the controller's model diverged at t = {t:.6f} s")
@@ -106,48 +106,43 @@ class ModelPropagator:
     def _advance_fused(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
                        reference: Reference) -> ControlStep:
         """advance() through fused.run_model_period; the controller's memory is written back."""
-        ctrl, g = self.controller, self.controller.gains
+        ctrl = self.controller
         samples = [reference(t0 + k * h) for k in range(n_sub)]
         x_d = np.array([smp.x for smp in samples])
         xd_d = np.array([smp.xd for smp in samples])
-        has_prev = ctrl._t_prev is not None
-        dt_first = (t0 - ctrl._t_prev) if has_prev else 0.0
+        dt_first = (t0 - ctrl.t_prev) if ctrl.t_prev is not None else 0.0
         if dt_first < 0.0:
-            raise ValueError(f"update time went backwards ({t0} after {ctrl._t_prev})")
-        qd_r_prev = ctrl._qd_r_prev if ctrl._qd_r_prev is not None else np.zeros(self.chain.n)
+            raise ValueError(f"update time went backwards ({t0} after {ctrl.t_prev})")
         previous = ctrl.allocator.previous.copy()
-        q, qd, q_last, qd_last, out, events, previous = compiled.run_model_period(
-            self._pk, self.q, self.qd, self.theta, ctrl.theta_hat, ctrl._theta_rate, qd_r_prev,
-            ctrl._qdd_r_prev, has_prev, dt_first, h, x_d, xd_d,
-            np.asarray(x_measured, dtype=float), g.Lambda, g.Ks, g.Gamma, self._Gamma_inv,
-            compiled.MODE_CODES[ctrl.mode], ctrl.allocator.bound, ctrl.allocator.rcond, ctrl.S_ref,
-            ctrl.F_ext, *self._task, self.baumgarte_time,
+        q, qd, q_last, qd_last, out, memory, status, events, previous = compiled.run_model_period(
+            self._pk, ctrl.config, ctrl.memory, self.q, self.qd, self.theta, dt_first, h, x_d,
+            xd_d, np.asarray(x_measured, dtype=float), *self._task, self.baumgarte_time,
             compiled.INTEGRATOR_CODES[self.integrator], previous)
-        (_, _, theta_hat, theta_rate, qd_r, qdd_r, x, e, u, saturated, S, _, xd_r, s, tau_p,
-         u_raw, tau) = out
-        outputs = (theta_hat, theta_rate, qd_r, qdd_r, e, u_raw, tau_p, S)
-        if not (all(np.isfinite(a).all() for a in outputs) and np.isfinite(q).all()
-                and np.isfinite(qd).all()):
+        if status == kernel.RANK_LOST:
+            raise ConstraintRankError(f"constraint Jacobian A of the controller's model lost row "
+                                      f"rank in the period from t = {t0:.6f} s")
+        x, e, xd_r, s, tau_p, u_raw, u, saturated, tau, S_abs = out[6:]
+        S = S_abs - ctrl.S_ref
+        outputs = (memory.theta_hat, memory.theta_rate, memory.qd_r, memory.qdd_r, e, u_raw,
+                   tau_p, S)
+        if status != kernel.OK or not (all(np.isfinite(a).all() for a in outputs)
+                                       and np.isfinite(q).all() and np.isfinite(qd).all()):
             raise ControllerFaultError(f"the controller's model diverged in the period from "
                                        f"t = {t0:.6f} s")
         t_last = t0 + (n_sub - 1) * h
         V = float("nan")
         if ctrl.theta_true is not None:
             M = self.chain.mass_matrix(self.chain.kinematics(q_last, qd_last), ctrl.theta_true)
-            tt = theta_hat - ctrl.theta_true
-            V = float(0.5 * s @ M @ s + 0.5 * tt @ ctrl._Gamma_inv @ tt)
-        ctrl.theta_hat = theta_hat
-        ctrl._theta_rate = theta_rate
-        ctrl._t_prev = t_last
-        ctrl._qd_r_prev = qd_r
-        ctrl._qdd_r_prev = qdd_r
+            V = ctrl.lyapunov(M, s, memory.theta_hat)
+        ctrl.memory = memory
+        ctrl.t_prev = t_last
         ctrl.allocator.previous = previous
         ctrl.allocator.events_per_tendon += events
         self.q, self.qd, self._terms = q, qd, None
-        step = ControlStep(t=t_last, x=x, x_d=samples[-1].x, e=e, xd_r=xd_r, qd_r=qd_r,
-                           qdd_r=qdd_r, s=s, tau_p=tau_p, tau=tau,
-                           allocation=Allocation(u_raw, u, saturated), theta_hat=theta_hat,
-                           theta_rate=theta_rate, S=S, V=V,
-                           saturation_events=ctrl.saturation_events)
+        step = ControlStep(t=t_last, x=x, x_d=samples[-1].x, e=e, xd_r=xd_r, qd_r=memory.qd_r,
+                           qdd_r=memory.qdd_r, s=s, tau_p=tau_p, tau=tau,
+                           allocation=Allocation(u_raw, u, saturated),
+                           theta_hat=memory.theta_hat.copy(), theta_rate=memory.theta_rate,
+                           S=S, V=V, saturation_events=ctrl.saturation_events)
         ctrl.last = step
         return step

@@ -23,7 +23,8 @@ from ccr_model.chain import ClosedChain, ConstraintRankError
 from ccr_model.plant import INTEGRATORS, integrate
 from ccr_model.tendon_servo import TendonServo
 
-from . import fused
+from . import fused, kernel
+from .adaptation import PAPER, Adaptation
 from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
 from .metrics import run_metrics
@@ -43,6 +44,7 @@ class SimulationConfig:
     dt: float | None = None  # plant step; None: the scenario's
     control_period: float | None = None  # None: every plant step
     gains: Gains | None = None  # None: the scenario's defaults
+    adaptation: Adaptation = PAPER  # theta_hat_dot of the adaptive mode (adaptation.py)
     inertia_scale: float = 0.7
     integrator: str = "euler"
     tension_bound: float = 20.0
@@ -130,7 +132,7 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     S_ref = terms0.tendons[0].copy()
     assert cfg.gains is not None
     ctrl = ProjectedController(chain, cfg.gains, cfg.mode, cfg.tension_bound, theta_true=theta_p,
-                               displacement_reference=S_ref)
+                               displacement_reference=S_ref, adaptation=cfg.adaptation)
     linear = tendon_force_is_linear(chain)
     n_steps = int(round(cfg.duration / dt))
     every = 1 if cfg.control_period is None else max(1, int(round(cfg.control_period / dt)))
@@ -171,6 +173,8 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                     u = step_info.u
                     force = (step_info.tau_p if cfg.ideal_actuation
                              else terms.tendon_force(u, linear))
+                    if cfg.ideal_actuation or not linear:
+                        ctrl.record_applied(force)
                 S_now = terms.tendons[0] - S_ref
             else:
                 if k % m_every == 0:
@@ -226,22 +230,17 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
                     n_steps: int, rec: int, out: dict[str, np.ndarray], sat: np.ndarray
                     ) -> SimulationResult:
     """simulate() with the compiled loop: the same recording, metrics and failure reporting."""
-    g = ctrl.gains
     pk = chain.pack()
     dt = float(cfg.dt)
     tb, tn = chain.task_point.body, fused.task_node(chain)
-    mode = fused.MODE_CODES[cfg.mode]
     integ = fused.INTEGRATOR_CODES[cfg.integrator]
-    Gamma_inv = np.linalg.inv(g.Gamma)
     q = np.array(q0, dtype=float)
-    bound, rcond = ctrl.allocator.bound, ctrl.allocator.rcond
-    args = (pk, q, theta_p, ctrl.theta_init.copy())
-    gains = (dt, g.Lambda, g.Ks, g.Gamma, Gamma_inv, mode, bound, rcond, S_ref, ctrl.F_ext, tb,
-             tn, cfg.baumgarte_time, integ, rec)
+    args = (pk, ctrl.config, ctrl.memory, q, theta_p, ctrl._Gamma_inv)
+    fixed = (dt, S_ref, tb, tn, cfg.baumgarte_time, integ, rec)
     outputs = (out["t"], out["x"], out["x_d"], out["e"], out["u"], sat, out["S"],
                out["theta_hat"], out["V"][:, 0])
     # compile (cached on disk) and warm up outside the timed region
-    fused.run_closed_loop(*args, np.zeros((2, 3)), np.zeros((2, 3)), *gains,
+    fused.run_closed_loop(*args, np.zeros((2, 3)), np.zeros((2, 3)), *fixed,
                           *(np.empty_like(o) for o in outputs))
     wall0 = time.perf_counter()
     samples = [ref(k * dt) for k in range(n_steps + 1)]
@@ -249,13 +248,16 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
     xd_d = np.array([smp.xd for smp in samples])
     failure: str | None = None
     try:
-        k_done, r, events, status = fused.run_closed_loop(*args, x_d, xd_d, *gains, *outputs)
+        k_done, r, events, status = fused.run_closed_loop(*args, x_d, xd_d, *fixed, *outputs)
     except np.linalg.LinAlgError as exc:
         k_done, r, events, status = 0, 0, 0, 0
         failure = f"{type(exc).__name__}: {exc}"
-    if status == 1:
+    if status == kernel.RANK_LOST:
+        failure = (f"ConstraintRankError: constraint Jacobian A lost row rank at "
+                   f"t = {(k_done + 1) * dt:.6f} s")
+    elif status == kernel.NON_FINITE:
         failure = f"ControllerFaultError: non-finite output at t = {(k_done + 1) * dt:.6f} s"
-    elif status == 2:
+    elif status == fused.PLANT_NON_FINITE:
         failure = f"plant state became non-finite at t = {(k_done + 1) * dt:.6f} s"
     wall = time.perf_counter() - wall0
     data = {k: v[:r] for k, v in out.items()}

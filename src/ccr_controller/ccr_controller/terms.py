@@ -11,12 +11,28 @@ from functools import cached_property
 
 import numpy as np
 
-from ccr_model.chain import ChainKinematics, ClosedChain
+from ccr_model.chain import ChainKinematics, ClosedChain, ConstraintRankError
 from ccr_model.plant import constrained_accelerations as plant_accelerations
+
+from . import kernel
 
 #: Strain modes under which a tendon's generalized force is exactly B u for either sign of u
 #: (the tendon stays parallel to the backbone; see ClosedChain.tendon_force).
 _BENDING_MODES = frozenset({"ky", "kz"})
+
+#: rank test of the constraint Jacobian (kernel.projector)
+PROJECTOR_RCOND = 1e-9
+
+
+def projector(A: np.ndarray, rcond: float) -> np.ndarray:
+    """kernel.projector, raising ConstraintRankError when A lost row rank."""
+    P, ok = kernel.projector(np.ascontiguousarray(A, dtype=float), rcond)
+    if not ok:
+        sv = np.linalg.svd(A, compute_uv=False)
+        raise ConstraintRankError(
+            f"constraint Jacobian A ({A.shape[0]}x{A.shape[1]}) lost row rank: singular values "
+            f"{sv[0]:.3e} .. {sv[-1]:.3e}; the projector P = I - A^+ A is undefined")
+    return P
 
 
 def tendon_force_is_linear(chain: ClosedChain) -> bool:
@@ -60,8 +76,8 @@ class StepTerms:
 
     @cached_property
     def P(self) -> np.ndarray:
-        """Orthogonal projector onto the null space of A (Lemma 1)."""
-        return self.chain.projector(self.constraints[0])
+        """Orthogonal projector onto the null space of A (Lemma 1), the law's (kernel.py)."""
+        return projector(self.constraints[0], PROJECTOR_RCOND)
 
     @cached_property
     def task(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

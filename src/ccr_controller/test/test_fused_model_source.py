@@ -46,4 +46,4 @@ def test_compiled_model_periods_equal_the_reference(rig, mode) -> None:
         np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-15)
         np.testing.assert_allclose(a.V, b.V, rtol=1e-7)
     assert ca.saturation_events == cb.saturation_events
-    np.testing.assert_allclose(ca._qd_r_prev, cb._qd_r_prev, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(ca.memory.qd_r, cb.memory.qd_r, rtol=1e-7, atol=1e-12)

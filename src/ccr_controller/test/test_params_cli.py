@@ -74,7 +74,7 @@ def test_simulate_json_single_and_all(capsys, tmp_path: Path) -> None:
     assert simulate_cli.main(["--scenario", "tracking", "--controller", "all", "--duration",
                               "0.008", "--json", "--output", str(out)]) == 0
     many = json.loads(capsys.readouterr().out)
-    assert sorted(many) == ["adaptive", "baseline", "nominal"]
+    assert sorted(many) == ["adaptive", "baseline", "nominal", "oracle"]
     assert many["adaptive"]["steps"] == 20  # dt 4e-4 for tracking
     for mode in many:
         data = np.load(tmp_path / f"run_{mode}.npz")

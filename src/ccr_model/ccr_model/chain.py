@@ -388,7 +388,7 @@ class ClosedChain:
         return tau
 
     # ------------------------------------------------------------------ fused fast path
-    def pack(self) -> tuple:
+    def pack(self) -> fast.PackedChain:
         """The chain's data as padded arrays for the fused kernels of ccr_model.fast.
 
         A snapshot: build it again after changing joints, tendons or bases.
@@ -412,7 +412,7 @@ class ClosedChain:
             return 0 if end.end == "base" else nodes[end.body]
 
         as_int = np.int64
-        return (
+        return fast.PackedChain(
             np.array([1 if b.free_base else 0 for b in self.bodies], dtype=as_int),
             np.array([b.base_pose for b in self.bodies]),
             phi_z, steps, np.array(nodes, dtype=as_int),

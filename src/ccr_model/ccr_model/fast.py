@@ -7,6 +7,8 @@ disk, so the first import in a fresh environment pays it once.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -14,6 +16,36 @@ from .se3 import NEAR_PI, SERIES_SWITCH
 
 _MAGNUS = np.sqrt(3.0) / 12.0
 _SW = SERIES_SWITCH
+
+
+class PackedChain(NamedTuple):
+    """A chain's data as padded arrays for the compiled kernels (ClosedChain.pack)."""
+
+    free: np.ndarray  # 1 where a body has a free 6-DOF base
+    base_pose: np.ndarray  # (nb, 4, 4) fixed base poses
+    phi_z: np.ndarray  # (nb, steps, 2, 6, ns) strain basis at the Zanna points
+    steps: np.ndarray  # (nb, steps) Magnus step lengths
+    nsteps: np.ndarray  # steps per body
+    ns: np.ndarray  # strain coordinates per body
+    nbase: np.ndarray  # base coordinates per body (0 or 6)
+    offset: np.ndarray  # first coordinate of each body in q
+    ndof: np.ndarray  # coordinates per body
+    quad_w: np.ndarray  # (nb, nq) quadrature weights
+    nq: np.ndarray  # quadrature points per body
+    phi_quad: np.ndarray  # (nb, nq, 6, ns) strain basis at the quadrature points
+    ja_body: np.ndarray  # joint side a: body
+    ja_node: np.ndarray  # joint side a: node
+    jb_body: np.ndarray  # joint side b: body (-1: the world)
+    jb_node: np.ndarray  # joint side b: node
+    j_adinv: np.ndarray  # (nj, 6, 6) Ad of the inverse joint offset
+    j_off: np.ndarray  # (nj, 4, 4) joint offsets
+    j_world: np.ndarray  # (nj, 4, 4) world poses of world joints
+    t_body: np.ndarray  # actuated tendons: body
+    t_r: np.ndarray  # actuated tendons: (y, z) offset as a 3-vector
+    t_paired: np.ndarray  # 1 for a tendon pair
+    K: np.ndarray  # (n, n) stiffness
+    D: np.ndarray  # (n, n) damping
+    gravity: np.ndarray  # (3,) gravity, world axes
 
 
 @njit(cache=True)
@@ -181,7 +213,7 @@ def body_regressor(J, Jd, R, w, qd, qdr, qddr, gravity):
 @njit(cache=True)
 def chain_regressor(pk, G, J, Jd, qd, qdr, qddr):
     """Y (n x 4 nbod) from padded kinematics (chain.regressor)."""
-    offset, ndof, quad_w, nq, gravity = pk[7], pk[8], pk[9], pk[10], pk[24]
+    offset, ndof, quad_w, nq, gravity = pk.offset, pk.ndof, pk.quad_w, pk.nq, pk.gravity
     nbod = offset.shape[0]
     Y = np.zeros((qd.shape[0], 4 * nbod))
     for b in range(nbod):
@@ -735,11 +767,20 @@ def cholesky_solve(M, B):
 
 @njit(cache=True)
 def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
-    """plant.constrained_accelerations: Schur complement with one Cholesky factor of M."""
+    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0.
+
+    The one KKT solve of the package (plant.constrained_accelerations calls it): lambda from the
+    Schur complement (A M^-1 A^T) lambda = gamma - A M^-1 f, one Cholesky factor of M serving f
+    and A^T. Without constraints (nc = 0) it is M^-1 f.
+    """
     T = baumgarte_time
-    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
     n = M.shape[0]
     nc = A.shape[0]
+    if nc == 0:
+        rhs0 = np.empty((n, 1))
+        rhs0[:, 0] = f
+        return np.ascontiguousarray(cholesky_solve(M, rhs0)[:, 0]), np.zeros(0)
+    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
     rhs = np.empty((n, nc + 1))
     rhs[:, 0] = f
     for i in range(n):
@@ -756,7 +797,7 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
 @njit(cache=True)
 def pulling_sides(pk, u):
     """+1 where the "+" tendon of a pair pulls, -1 for the antagonist, 0 for a slack lone one."""
-    t_paired = pk[21]
+    t_paired = pk.t_paired
     sides = np.ones(u.shape[0])
     for t in range(u.shape[0]):
         if u[t] < 0.0:
@@ -785,3 +826,17 @@ def plant_accelerations(pk, q, qd, theta, u, baumgarte_time):
     A, Adot_qd, e = constraint_terms(pk, G, J, Jd, qd)
     qdd, lam = kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time)
     return qdd, lam, e
+
+
+#: single-stage integrators of step_state (plant.INTEGRATORS' first two)
+EULER, SEMI_IMPLICIT = 0, 1
+
+
+@njit(cache=True)
+def step_state(integrator, q, qd, qdd, h):
+    """One single-stage step: explicit Euler y_{k+1} = y_k + h f(y_k) (the paper's), or
+    semi-implicit (velocity first, then the position with the new velocity)."""
+    qd_new = qd + h * qdd
+    if integrator == EULER:
+        return q + h * qd, qd_new
+    return q + h * qd_new, qd_new

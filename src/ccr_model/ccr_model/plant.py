@@ -11,11 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from .chain import ClosedChain, fast
 
 INTEGRATORS = ("euler", "semi_implicit", "rk4")
+#: the integrators that take one acceleration per step, with their codes in fast.step_state
+SINGLE_STAGE = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT}
 
 
 @dataclass
@@ -84,18 +85,12 @@ class Plant:
 def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_qd: np.ndarray,
                               e: np.ndarray, qd: np.ndarray, baumgarte_time: float
                               ) -> tuple[np.ndarray, np.ndarray]:
-    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0.
-
-    lambda from the Schur complement (A M^-1 A^T) lambda = gamma - A M^-1 f; one Cholesky
-    factorization of M serves f and A^T.
-    """
-    T = baumgarte_time
-    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
-    cho = sla.cho_factor(M)
-    sol = sla.cho_solve(cho, np.column_stack([f, A.T]))
-    Minv_f, Minv_At = sol[:, 0], sol[:, 1:]
-    lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
-    return Minv_f + Minv_At @ lam, lam
+    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0
+    (fast.kkt_accelerations, the one KKT solve)."""
+    c = np.ascontiguousarray
+    return fast.kkt_accelerations(c(M, dtype=float), c(f, dtype=float), c(A, dtype=float),
+                                  c(Adot_qd, dtype=float), c(e, dtype=float), c(qd, dtype=float),
+                                  float(baumgarte_time))
 
 
 def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,
@@ -105,12 +100,8 @@ def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q:
     euler: y_{k+1} = y_k + dt f(y_k) (the paper's); semi_implicit: velocity first, then the
     position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta.
     """
-    if method == "euler":
-        a = f(q, qd)
-        return q + dt * qd, qd + dt * a
-    if method == "semi_implicit":
-        qd_new = qd + dt * f(q, qd)
-        return q + dt * qd_new, qd_new
+    if method in SINGLE_STAGE:
+        return fast.step_state(SINGLE_STAGE[method], q, qd, f(q, qd), dt)
     if method == "rk4":
         a1 = f(q, qd)
         q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1

@@ -1,0 +1,249 @@
+"""The control law's step, written once: arrays in, arrays out, compiled with numba.
+
+ProjectedController.update (law.py, any chain, model terms from ClosedChain) and the compiled
+loops of fused.py (the whole step in one numba call) both run the law through these functions,
+so the two paths share every formula, rank check and fallback. One update is
+
+1. ``law_begin``: theta_hat advanced by the previous rate and kept in its bounds, the task error
+   e = x_d - x (eq. 35), xdot_r = xdot_d + Lambda e (eq. 36), qdot_r = P J^+ xdot_r (eq. 37),
+   qddot_r as the backward difference of qdot_r, s = qdot - qdot_r, and the measured
+   acceleration (qdot - qdot_prev) / dt that the prediction-error term needs;
+2. the caller evaluates the regressors with its model: Y(q, qdot, qdot_r, qddot_r) (eqs. 33, 41) at
+   this state and, for the composite law, Y(q_prev, qdot_prev, qdot_prev, qddot_meas) at the
+   previous one (kinematics kept from the previous update, so no extra kinematics pass);
+3. ``law_end``: tau_p (eq. 43), the adaptation rate (eq. 46 for the ``paper`` law, the scaled,
+   projected composite law otherwise; see adaptation_rate), the least-squares tension allocation
+   with clipping, and the new memory.
+
+Faults (a rank-deficient A, non-finite outputs) come back as status codes; the Python wrapper
+raises them (ConstraintRankError, ControllerFaultError).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ccr_model import fast
+
+#: adaptation laws (theta_hat_dot); the paper's eq. 46 and the composite law of adaptation.py
+ADAPTATION_LAWS = ("paper", "composite")
+
+#: status codes of law_begin / law_end
+OK, RANK_LOST, NON_FINITE = 0, 1, 2
+
+
+class LawConfig(NamedTuple):
+    """Gains, model constants and switches of one controller (constant over a run)."""
+
+    Lambda: np.ndarray  # 3 x 3, eq. 36
+    Ks: np.ndarray  # n x n, eq. 43
+    Gamma: np.ndarray  # p x p, in theta units (theta_scale already applied)
+    K: np.ndarray  # n x n stiffness
+    D: np.ndarray  # n x n damping
+    F_ext: np.ndarray  # n, known external generalized force
+    use_model: bool  # the P Y theta_hat term (False: baseline)
+    adapt: bool  # theta_hat moves (False: nominal, oracle, baseline)
+    theta_lo: np.ndarray  # p, lower bounds of theta_hat (-inf: none)
+    theta_hi: np.ndarray  # p, upper bounds (+inf: none)
+    kappa: float  # weight of the prediction-error term (0: tracking term only)
+    filter_time: float  # s, first-order filter of the prediction-error regression
+    bound: float  # N, tension bound
+    rcond: float  # allocation: relative singular-value cutoff of lstsq
+    projector_rcond: float  # rank test of A (see projector)
+
+
+class LawMemory(NamedTuple):
+    """What one update leaves for the next."""
+
+    theta_hat: np.ndarray  # p
+    theta_rate: np.ndarray  # p, theta_hat_dot of the last update
+    qd_r: np.ndarray  # n
+    qdd_r: np.ndarray  # n
+    has_prev: bool
+    Phi_f: np.ndarray  # n x p, filtered P Y of the prediction error
+    b_f: np.ndarray  # n, filtered P (tau - K q - D qdot + F_ext)
+    has_filter: bool
+    P_prev: np.ndarray  # n x n, P of the last update
+    f_prev: np.ndarray  # n, F_ext - K q - D qdot of the last update
+    tau_prev: np.ndarray  # n, generalized force applied after the last update
+    q_prev: np.ndarray  # n, q of the last update
+    qd_prev: np.ndarray  # n, qdot of the last update
+
+
+def initial_memory(theta_hat: np.ndarray, n: int) -> LawMemory:
+    """The memory before the first update."""
+    p = theta_hat.shape[0]
+    return LawMemory(np.array(theta_hat, dtype=float), np.zeros(p), np.zeros(n), np.zeros(n),
+                     False, np.zeros((n, p)), np.zeros(n), False, np.zeros((n, n)), np.zeros(n),
+                     np.zeros(n), np.zeros(n), np.zeros(n))
+
+
+@njit(cache=True)
+def projector(A, rcond):
+    """P = I - A^+ A with A^+ = A^T (A A^T)^-1 (eq. 20), and whether A has full row rank.
+
+    The rank test is on the Cholesky factor L of A A^T: a failed factorization, or a pivot
+    L_ii below rcond times the largest, means A lost row rank and P is undefined.
+    """
+    n = A.shape[1]
+    nc = A.shape[0]
+    P = np.eye(n)
+    if nc == 0:
+        return P, True
+    AAt = A @ A.T
+    L = np.zeros((nc, nc))
+    for j in range(nc):
+        d = AAt[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return P, False
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, nc):
+            v = AAt[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    piv = np.diag(L)
+    if piv.min() <= rcond * piv.max():
+        return P, False
+    P -= A.T @ fast.cholesky_solve(AAt, A)
+    return P, True
+
+
+@njit(cache=True)
+def reference_velocity(P, Jt, xd_r):
+    """qdot_r = P J^+ xdot_r, J^+ = J^T (J J^T)^-1 (eq. 37); lstsq when J J^T is singular."""
+    n = Jt.shape[1]
+    if not (np.all(np.isfinite(xd_r)) and np.all(np.isfinite(Jt))):
+        return np.full(n, np.nan)  # LAPACK refuses non-finite input; the caller faults
+    solved = True
+    try:
+        w = np.linalg.solve(Jt @ Jt.T, xd_r)
+    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a singular J J^T
+        solved = False
+    if solved:
+        return P @ (Jt.T @ w)
+    return P @ np.linalg.lstsq(Jt, xd_r)[0]
+
+
+@njit(cache=True)
+def least_squares(PB, tau_p, rcond):
+    """argmin |PB u - tau_p|: normal equations when PB has full column rank with margin
+    (cond^2 well inside double precision), else lstsq's minimum-norm solution."""
+    m = PB.shape[1]
+    if not (np.all(np.isfinite(PB)) and np.all(np.isfinite(tau_p))):
+        return np.full(m, np.nan)  # LAPACK refuses non-finite input; the caller faults
+    N = PB.T @ PB
+    rhs = np.empty((m, 1))
+    rhs[:, 0] = PB.T @ tau_p
+    solved = True
+    try:
+        u = fast.cholesky_solve(N, rhs)[:, 0]
+    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a non-SPD N
+        solved = False
+    if solved and np.linalg.cond(N) < 1e8:
+        return u
+    return np.linalg.lstsq(PB, tau_p, rcond)[0]
+
+
+@njit(cache=True)
+def allocate(PB, tau_p, bound, rcond):
+    """Tensions for the underactuated chain: least squares of P B u = tau_p, clipped.
+
+    Returns (u_raw, u, saturated), saturated meaning |u_raw| >= bound.
+    """
+    u_raw = least_squares(PB, tau_p, rcond)
+    u = np.minimum(np.maximum(u_raw, -bound), bound)
+    return u_raw, u, np.abs(u_raw) >= bound
+
+
+@njit(cache=True)
+def _clip(theta, lo, hi):
+    return np.minimum(np.maximum(theta, lo), hi)
+
+
+@njit(cache=True)
+def adaptation_rate(cfg, theta_hat, Y, P, s, Phi_f, b_f, has_filter):
+    """theta_hat_dot.
+
+    With kappa = 0 and no bounds this is eq. 46, -Gamma Y^T P s. Otherwise the composite law
+    -Gamma (Y^T P s + kappa Phi_f^T (Phi_f theta_hat - b_f)) with the prediction-error
+    regression Phi theta = b of the projected dynamics (adaptation.py), followed by the
+    projection onto the box [theta_lo, theta_hi]: a component at a bound whose rate points
+    outward is stopped (the projection operator for a diagonal Gamma).
+    """
+    g = Y.T @ (P @ s)
+    if has_filter and cfg.kappa > 0.0:
+        g += cfg.kappa * (Phi_f.T @ (Phi_f @ theta_hat - b_f))
+    rate = -(cfg.Gamma @ g)
+    for i in range(rate.shape[0]):
+        if ((theta_hat[i] <= cfg.theta_lo[i] and rate[i] < 0.0)
+                or (theta_hat[i] >= cfg.theta_hi[i] and rate[i] > 0.0)):
+            rate[i] = 0.0
+    return rate
+
+
+@njit(cache=True)
+def law_begin(cfg, mem, dt, q, qd, x, x_d, xd_d, Jt, P):
+    """Step 1 of an update. Returns (theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred).
+
+    has_pred says whether the caller must evaluate the prediction regressor
+    Y(q_prev, qdot_prev, qdot_prev, qdd_meas) at the previous update's kinematics.
+    """
+    n = q.shape[0]
+    theta_hat = _clip(mem.theta_hat + dt * mem.theta_rate, cfg.theta_lo, cfg.theta_hi)
+    e = x_d - x
+    xd_r = xd_d + cfg.Lambda @ e
+    qd_r = reference_velocity(P, Jt, xd_r)
+    if not mem.has_prev:
+        qdd_r = np.zeros(n)
+    elif dt > 0.0:
+        qdd_r = (qd_r - mem.qd_r) / dt
+    else:
+        qdd_r = mem.qdd_r.copy()
+    s = qd - qd_r
+    has_pred = cfg.adapt and cfg.kappa > 0.0 and mem.has_prev and dt > 0.0
+    qdd_meas = (qd - mem.qd_prev) / dt if has_pred else np.zeros(n)
+    return theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred
+
+
+@njit(cache=True)
+def law_end(cfg, mem, dt, theta_hat, q, qd, s, qd_r, qdd_r, P, Y, Y_pred, has_pred, dS):
+    """Step 3 of an update: tau_p (eq. 43), theta_hat_dot, the tensions and the new memory.
+
+    Y is the regressor at (q, qdot, qdot_r, qddot_r), Y_pred the prediction regressor of the
+    previous update's state (used when has_pred), dS the tendon map (m x n, B = dS^T).
+    Returns (memory, tau_p, u_raw, u, saturated, tau = B u, status).
+    """
+    f_now = cfg.F_ext - cfg.K @ q - cfg.D @ qd
+    tau_p = -(P @ f_now) - cfg.Ks @ s
+    if cfg.use_model:
+        tau_p += P @ (Y @ theta_hat)
+    Phi_f, b_f, has_filter = mem.Phi_f, mem.b_f, mem.has_filter
+    if has_pred:
+        Phi = mem.P_prev @ Y_pred
+        b = mem.P_prev @ (mem.tau_prev + mem.f_prev)
+        if has_filter and cfg.filter_time > 0.0:
+            a = dt / (cfg.filter_time + dt)
+            Phi_f = Phi_f + a * (Phi - Phi_f)
+            b_f = b_f + a * (b - b_f)
+        else:
+            Phi_f, b_f, has_filter = Phi, b, True
+    if cfg.adapt:
+        theta_rate = adaptation_rate(cfg, theta_hat, Y, P, s, Phi_f, b_f, has_filter)
+    else:
+        theta_rate = np.zeros(theta_hat.shape[0])
+    B = np.ascontiguousarray(dS.T)
+    u_raw, u, saturated = allocate(P @ B, tau_p, cfg.bound, cfg.rcond)
+    tau = B @ u
+    status = OK
+    if not (np.all(np.isfinite(tau_p)) and np.all(np.isfinite(u_raw))
+            and np.all(np.isfinite(theta_rate)) and np.all(np.isfinite(theta_hat))):
+        status = NON_FINITE
+    memory = LawMemory(theta_hat, theta_rate, qd_r, qdd_r, True, Phi_f, b_f, has_filter,
+                       P, f_now, tau, q.copy(), qd.copy())
+    return memory, tau_p, u_raw, u, saturated, tau, status
