@@ -28,7 +28,7 @@ test: setup
 	  exit $$rc
 
 lint:
-	$(VENV)/bin/ruff check src tests scripts conftest.py
+	$(VENV)/bin/ruff check src tests scripts studies conftest.py
 
 # pytest exits 5 when it collects no test; that must fail too (and it does: any
 # non-zero status fails the recipe), with a message saying why.
@@ -37,14 +37,21 @@ pytest:
 	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; \
 	  exit $$rc
 
-# Side-by-side with PyElastica (issue 7): its extras go into the same venv, then the run
-# (a few minutes: PyElastica steps below 1 us).
+# The studies (studies/, not installed with the packages), run from the repository root:
+# the speed of each part, the gain study, then the side-by-side with PyElastica (issue 7),
+# whose extras go into the same venv (a few minutes: PyElastica steps below 1 us).
+# `make bench STUDIES=gain_stability` runs a subset.
+STUDIES ?= bench_controller bench_sim bench_driver bench_recorder gain_stability bench_elastica
+
 .PHONY: bench
 bench: setup
 	@# under set-up's lock: a concurrent `make setup` must not pip-install into .venv meanwhile
 	lock=$$(command -v flock >/dev/null && echo "flock .setup.lock"); \
 	  $$lock $(PY) -m pip install -q -r requirements-bench.txt
-	$(PY) -m ccr_model.bench_elastica
+	@rc=0; for study in $(STUDIES); do \
+	  echo "== python -m studies.$$study"; \
+	  $(PY) -m studies.$$study || rc=1; \
+	done; exit $$rc
 
 clean:
 	rm -rf $(VENV) build install log

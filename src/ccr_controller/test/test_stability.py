@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, PAPER_GAINS, SCENARIO_DEFAULTS, Gains
-from ccr_controller.stability import spectral_radius
 from ccr_model import config, statics
+from studies.gain_stability import spectral_radius
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from ccr_dynamixel_driver import bench
+from studies import bench_driver as bench
 
 
 def test_wire_time_of_one_cycle() -> None:

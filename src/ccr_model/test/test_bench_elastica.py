@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ccr_model import bench_elastica as bench
 from ccr_model.config import system_from_dict
 from ccr_model.statics import solve_equilibrium
+from studies import bench_elastica as bench
 
 L = bench.ARM["length"]
 AREA = math.pi * bench.ARM["radius"] ** 2

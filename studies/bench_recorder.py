@@ -1,4 +1,4 @@
-"""``python -m ccr_bringup.bench_recorder``: how many messages/s the recording path sustains.
+"""``python -m studies.bench_recorder``: how many messages/s the recording path sustains.
 
 Two measurements, printed as a table:
 
@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .bag import BagReader, BagWriter
+from ccr_bringup.bag import BagReader, BagWriter
 
 
 def bench_writer(count: int, tmp: Path) -> dict[str, float]:

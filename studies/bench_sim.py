@@ -1,4 +1,6 @@
-"""Speed of the simulator: ``python -m ccr_sim.bench [--duration S] [--dt DT] [--marker-rate F]``.
+"""Speed of the simulator.
+
+    python -m studies.bench_sim [--duration S] [--dt DT] [--marker-rate F]
 
 Two measurements, one command:
 
@@ -32,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .simulation import SimParams, Simulation
+from ccr_sim.simulation import SimParams, Simulation
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
 _DOMAIN_IDS = [*range(1, 102), *range(215, 233)]
@@ -176,7 +178,7 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ccr_sim.bench", description=__doc__.split(
+    ap = argparse.ArgumentParser(prog="python -m studies.bench_sim", description=__doc__.split(
         "\n\n")[0])
     ap.add_argument("--dt", type=float, default=3.5e-4)
     ap.add_argument("--marker-rate", type=float, default=250.0)

@@ -6,18 +6,22 @@ law's output balances the plant (the zero-tension equilibrium with x_d at its mi
 model, nominal mode, no tension bound) its Jacobian, by central differences, has a spectral
 radius below 1 exactly when small errors die out. Adaptation is left out (theta_hat frozen): it
 adds neutral directions, not the sampled-data instability this measures.
+
+    python -m studies.gain_stability
+
+prints that radius for Table II read in SI and for the shipped defaults of both scenarios.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, PAPER_GAINS, SCENARIO_DEFAULTS, Gains
+from ccr_controller.law import ProjectedController
+from ccr_controller.reference import ConstantReference
+from ccr_controller.terms import StepTerms, constrained_accelerations
+from ccr_model import config, statics
 from ccr_model.chain import ClosedChain
-
-from .gains import Gains
-from .law import ProjectedController
-from .reference import ConstantReference
-from .terms import StepTerms, constrained_accelerations
 
 
 def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
@@ -57,3 +61,21 @@ def spectral_radius(chain: ClosedChain, q_rest: np.ndarray, gains: Gains, dt: fl
         Jm[:, i] = (F(z0 + dz) - F(z0 - dz)) / (2 * h)
     ev = np.linalg.eigvals(Jm)
     return float(np.abs(ev).max()), ev
+
+
+def main() -> int:
+    chain = config.load_system(config.default_system_path())
+    q_rest = statics.solve_equilibrium(chain).q
+    print("spectral radius of the sampled loop about the rest state (stable below 1)")
+    tables = (("Table II in SI", PAPER_GAINS), ("defaults, plant source", SCENARIO_DEFAULTS),
+              ("defaults, model source", MODEL_SOURCE_DEFAULTS))
+    for label, table in tables:
+        for scenario in ("regulation", "tracking"):
+            d = table[scenario]
+            rho, _ = spectral_radius(chain, q_rest, d.gains(chain.n, chain.n_theta), d.dt)
+            print(f"  {label:<24s} {scenario:<10s} dt {d.dt:.2e} s   rho {rho:.6f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

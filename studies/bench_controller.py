@@ -1,6 +1,6 @@
 """Speed of the closed loop: per-stage medians, the whole step, and ccr-simulate's real-time factor.
 
-    python -m ccr_controller.bench [--calls N] [--duration T]
+    python -m studies.bench_controller [--calls N] [--duration T]
 
 Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py); the reference
 step is the plain harness path (StepTerms + ProjectedController.update + the KKT solve). Figures
@@ -17,16 +17,15 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ccr_controller import fused
+from ccr_controller.gains import default_gains
+from ccr_controller.law import ProjectedController
+from ccr_controller.reference import scenario_reference
+from ccr_controller.simulation import SimulationConfig, simulate
+from ccr_controller.terms import StepTerms, constrained_accelerations
 from ccr_model import fast
 from ccr_model.config import default_system_path, load_system
 from ccr_model.statics import solve_equilibrium
-
-from . import fused
-from .gains import default_gains
-from .law import ProjectedController
-from .reference import scenario_reference
-from .simulation import SimulationConfig, simulate
-from .terms import StepTerms, constrained_accelerations
 
 
 def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
@@ -40,7 +39,7 @@ def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ccr_controller.bench", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m studies.bench_controller", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--calls", type=int, default=3000, help="calls per figure (default 3000)")
     ap.add_argument("--duration", type=float, default=5.0,

@@ -1,6 +1,6 @@
 """Cycle-time benchmark of the driver on the bus emulator.
 
-``python -m ccr_dynamixel_driver.bench`` runs the real cycle (one SYNC_WRITE, one READ per
+``python -m studies.bench_driver`` runs the real cycle (one SYNC_WRITE, one READ per
 servo, through dynamixel-sdk) against the emulator at the control rate with 3 and 4 servos
 and prints the median, 90th percentile and maximum cycle time. The issue's bar is a median
 of at most 5 ms at 1 Mbps.
@@ -104,7 +104,7 @@ def percentile(values: Sequence[float], q: float) -> float:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ccr_dynamixel_driver.bench",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench_driver",
                                  description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--servos", type=int, nargs="+", default=[3, 4])

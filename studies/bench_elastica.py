@@ -33,7 +33,7 @@ rotation mode of single elements, omega ~ sqrt(G A / (rho I)) = 2 sqrt(G / rho) 
 whatever N, so its step cannot exceed about 2 / omega = 0.84 us (here 0.833 us is stable for 1 s,
 0.851 us diverges within 10 ms); our reduced model has no such mode and steps at milliseconds.
 
-Run: ``python -m ccr_model.bench_elastica`` (needs ``pyelastica``: ``make bench`` installs
+Run: ``python -m studies.bench_elastica`` (needs ``pyelastica``: ``make bench`` installs
 requirements-bench.txt); a few minutes. ``--no-elastica`` runs only our side,
 ``--neighbours`` adds PyElastica's next-cheaper settings and the clamp at the wall (misses).
 """
@@ -51,8 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import system_from_dict
-from .plant import Plant
+from ccr_model.config import system_from_dict
+from ccr_model.plant import Plant
 
 #: the arm of Table I (effective density of backbone + tendons + disks)
 ARM = {"length": 0.4, "radius": 0.0009, "density": 39317.0, "youngs_modulus": 120e9,
@@ -327,7 +327,7 @@ def _elastica_row(n: int, substeps: int, reference: np.ndarray, **kwargs: object
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ccr_model.bench_elastica",
+    parser = argparse.ArgumentParser(prog="python -m studies.bench_elastica",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-elastica", action="store_true",
                         help="only our model (no PyElastica needed)")
