@@ -38,8 +38,8 @@ pytest:
 	  exit $$rc
 
 # The studies (studies/, not installed with the packages), run from the repository root:
-# the speed of each part, the gain study, then the side-by-side with PyElastica (issue 7),
-# whose extras go into the same venv (a few minutes: PyElastica steps below 1 us).
+# the speed of each part, the gain study, then the side-by-side with PyElastica, whose
+# extras go into the same venv (a few minutes: PyElastica steps below 1 us).
 # `make bench STUDIES=gain_stability` runs a subset.
 STUDIES ?= bench_controller bench_sim bench_driver bench_recorder gain_stability bench_elastica
 

@@ -2,7 +2,7 @@
 
 ``python -m studies.bench_driver`` runs the real cycle (one SYNC_WRITE, one READ per
 servo, through dynamixel-sdk) against the emulator at the control rate with 3 and 4 servos
-and prints the median, 90th percentile and maximum cycle time. The issue's bar is a median
+and prints the median, 90th percentile and maximum cycle time. The bar is a median
 of at most 5 ms at 1 Mbps.
 
 A pseudo-terminal has no baud rate: bytes arrive as fast as the kernel moves them, so these

@@ -1,6 +1,6 @@
 """Side-by-side benchmark against PyElastica: one arm as a horizontal cantilever under gravity.
 
-The case (issue 7): an arm of the rig (Table I: L = 0.4 m, r = 0.9 mm, rho_eff = 39317 kg/m^3,
+The case: an arm of the rig (Table I: L = 0.4 m, r = 0.9 mm, rho_eff = 39317 kg/m^3,
 E = 120 GPa, nu = 0.3) clamped at the origin with its backbone along +x, gravity -z, no damping,
 released from straight at rest and followed for 1 s. Both codes produce the tip trajectory sampled
 every 1 ms; a run counts when its tip stays within 1 % of the converged reference's largest tip
@@ -87,7 +87,7 @@ ELASTICA_NEIGHBOURS = ((16, 1200), (17, 1150))
 #: the high-resolution cross-check of the reference (elements, substeps per sample); finer
 #: elements need a shorter step (68 elements diverge at 0.833 us)
 ELASTICA_FINE = ((34, 1250), (68, 1250))
-#: issue 7's goal for PyElastica's wall time over ours
+#: the ratio of PyElastica's wall time over ours this benchmark expects at least
 RATIO_GOAL = 100.0
 
 

@@ -11,8 +11,8 @@ Two measurements, one command:
 2. node: ``ccr_sim_node`` in realtime mode as its own process (a private ROS domain, localhost
    discovery) for ``--duration`` wall seconds, observed over topics: the real-time factor from
    /clock against the wall clock, marker frames per sim second, and the node's own figures from
-   /diagnostics (RTF, overruns, slips, max lag). Passes when RTF >= 0.99 (the issue's RTF >= 1,
-   with the measurement's resolution) and no slips.
+   /diagnostics (RTF, overruns, slips, max lag). Passes when RTF >= 0.99 (real time,
+   within the measurement's resolution) and no slips.
 
 ``--core-only`` skips the node; ``--json`` prints one JSON object instead of text.
 Exit code: 0 when the node kept real time (or with --core-only), 1 otherwise.

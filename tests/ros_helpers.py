@@ -1,6 +1,6 @@
 """Helpers for tests that run ROS 2 nodes as separate processes.
 
-Rules they implement (DESIGN.md §8): every test run gets its own ROS_DOMAIN_ID and
+Rules they implement (docs/development.md): every test run gets its own ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so parallel runs and leftovers never
 cross-talk; every node runs in its own process group (start_new_session=True); every
 wait is bounded; teardown kills the whole group.

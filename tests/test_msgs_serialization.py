@@ -1,4 +1,4 @@
-"""ccr_msgs: field layout fixed by the issue, and a CDR round trip through rclpy."""
+"""ccr_msgs: the field layout other tools rely on, and a CDR round trip through rclpy."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import ccr_msgs.msg
 
 EXPECTED_TYPES = ("MarkerArray", "TendonCommand", "ControllerState", "PlantState")
 
-# Field names and types other tools rely on (issue 2); later issues may add fields.
+# Field names and types other tools rely on; more fields may be added, none removed.
 REQUIRED_FIELDS = {
     "MarkerArray": {
         "header": "std_msgs/Header",

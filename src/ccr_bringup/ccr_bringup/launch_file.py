@@ -1,6 +1,6 @@
 """Launch files of the CCR graph: which processes run, with which parameters (no ROS here).
 
-The PyPI ROS 2 wheels have no `launch`/`launch_ros` (DESIGN.md section 8), so the graph is
+The PyPI ROS 2 wheels have no `launch`/`launch_ros` (docs/development.md), so the graph is
 described once in YAML and started by `ccr-launch` here, or by `launch/ccr.launch.py` (which
 reads the same YAML) on a full ROS 2 install. The form:
 

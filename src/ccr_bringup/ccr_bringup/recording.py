@@ -1,9 +1,10 @@
 """The ROS-free part of ccr_recorder: parameters, topic selection, subscription QoS.
 
-QoS (DESIGN §2): a best-effort subscriber hears both kinds of publisher, a reliable one only
-reliable publishers, but reliable delivery is what makes a recording lossless under load.
-So a topic is subscribed reliable while every publisher of it offers reliable, and best
-effort as soon as one offers best effort (the recorder re-subscribes when that changes);
+QoS (docs/architecture.md): a best-effort subscriber hears both kinds of publisher, a
+reliable one only reliable publishers, but reliable delivery is what makes a recording
+lossless under load. So a topic is subscribed reliable while every publisher of it offers
+reliable, and best effort as soon as one offers best effort (the recorder re-subscribes when
+that changes);
 durability is transient-local only when every publisher offers it (a late-joining recorder
 then gets the latched samples), else volatile.
 """

@@ -1,4 +1,4 @@
-"""The control law (eq. u_adapt, eq. theta_dot) in its three modes against hand-checked values."""
+"""The control law (Eqs. (43) and (46)) in its three modes against hand-checked values."""
 
 from __future__ import annotations
 

@@ -222,7 +222,7 @@ def test_bad_parameter_file_is_refused(spawn, tmp_path: Path, override: dict, na
 
 def test_sigint_while_updating_ends_cleanly(spawn, probe, tmp_path: Path) -> None:
     """SIGINT in the middle of 25 Hz model-source updates (compiled model periods): exit 0,
-    no traceback. An interrupt raised inside the compiled period used to end in SystemError."""
+    no traceback: an interrupt raised inside the compiled period must not end in SystemError."""
     import signal
 
     proc = spawn(node_cmd(write_params(tmp_path / "ok.yaml")), name="controller")

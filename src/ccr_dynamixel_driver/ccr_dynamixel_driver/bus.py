@@ -1,6 +1,6 @@
 """The SDK side: one Protocol 1.0 bus through dynamixel-sdk's PortHandler/PacketHandler.
 
-Known behaviour of dynamixel-sdk 4.1.0 that shapes this module (DESIGN.md section 7):
+Known behaviour of dynamixel-sdk 4.1.0 that shapes this module (docs/hardware.md):
 
 - When the serial device raises (pyserial's SerialException, an OSError, or termios.error)
   inside a transaction, the PortHandler's ``is_using`` flag is never cleared, so every later

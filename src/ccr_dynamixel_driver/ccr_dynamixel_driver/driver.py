@@ -1,7 +1,7 @@
 """ROS-free core of the AX-12A tendon driver.
 
 Tendon displacement S (m, positive = tendon shortened/pulled by this servo's pair) becomes a
-motor angle theta = S / (shaft_diameter / 2) (DESIGN.md section 4: motor angle = S / shaft
+motor angle theta = S / (shaft_diameter / 2) (docs/hardware.md: motor angle = S / shaft
 radius), then goal ticks = zero_ticks + direction * theta / RAD_PER_TICK (0..1023 over 300
 degrees), rounded and clamped to [min_ticks, max_ticks] (a clamp is flagged).
 

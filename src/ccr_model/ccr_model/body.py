@@ -1,7 +1,7 @@
 """One Cosserat rod (soft link) of the chain: section, material, strain basis and quadrature.
 
 Generalized coordinates of a body are [base twist coordinates (6, free base only); strain
-coordinates], the strain field being xi(X) = Phi(X) q_strain + xi* (eq. strain_basis) with a
+coordinates], the strain field being xi(X) = Phi(X) q_strain + xi* (the paper's Eq. (6)) with a
 Legendre basis in X/L per active mode.
 """
 
@@ -111,7 +111,7 @@ class Body:
         return np.array([s.polar, s.inertia, s.inertia, s.area])
 
     def theta(self) -> np.ndarray:
-        """theta_k = rho [Jx, Jy, Jz, A] (eq. theta_i_def)."""
+        """theta_k = rho [Jx, Jy, Jz, A] (Eq. (25))."""
         return self.density * self.section_moments()
 
     def stiffness_density(self) -> np.ndarray:
@@ -121,7 +121,7 @@ class Body:
         return np.diag([G * Jx, E * Jy, E * Jz, E * A, G * A, G * A])
 
     def damping_density(self) -> np.ndarray:
-        """Kelvin-Voigt section damping eta diag(Jx, Jy, Jz, A, A, A) (eq. internal_wrench_kv)."""
+        """Kelvin-Voigt section damping eta diag(Jx, Jy, Jz, A, A, A) (Eq. (10))."""
         Jx, Jy, Jz, A = self.section_moments()
         return self.damping * np.diag([Jx, Jy, Jz, A, A, A])
 

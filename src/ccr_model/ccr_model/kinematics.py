@@ -2,7 +2,7 @@
 
 Between nodes the strain is integrated with the fourth-order Zanna/Magnus step
   Omega = h/2 (xi1 + xi2) + sqrt(3) h^2 / 12 ad_xi1 xi2,   g(X + h) = g(X) exp(Omega^),
-and the Jacobian of eq. (geometric_jacobian) follows the recursion
+and the Jacobian of the paper's Eq. (7) follows the recursion
   J(X + h) = Ad_{exp(Omega)}^-1 J(X) + T(Omega) dOmega/dq,
 with T the right-trivialised tangent operator (se3.tangent).
 Jdot is the time derivative of the same recursion along qdot.

@@ -4,7 +4,7 @@ Shared by the simulated Vicon (ccr_sim) and the bridge (ccr_vicon_bridge), which
 ccr_msgs and ccr_model; the layout itself is written once, in config/ccr_two_arm_markers.yaml.
 No ROS here.
 
-Geometry (DESIGN.md section 7):
+Geometry (docs/hardware.md):
 
 - A marked tip carries a rigid template of markers given in that body's tip frame; a marker's
   world position is ``g_tip @ [p; 1]``.
@@ -34,7 +34,7 @@ class MarkerSetError(ValueError):
 
 
 def base_frame(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """4x4 frame of three plate markers (DESIGN.md section 7): origin p0, x along p1 - p0,
+    """4x4 frame of three plate markers (docs/hardware.md): origin p0, x along p1 - p0,
     z = x cross (p2 - p0), y = z cross x. Raises MarkerSetError for coincident/collinear points."""
     p0, p1, p2 = (np.asarray(p, dtype=float) for p in (p0, p1, p2))
     x = p1 - p0

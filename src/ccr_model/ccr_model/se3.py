@@ -25,7 +25,7 @@ def vee3(W: np.ndarray) -> np.ndarray:
 
 
 def hat6(xi: np.ndarray) -> np.ndarray:
-    """4x4 matrix of the twist xi = [w; v] (eq. g' = g xi^)."""
+    """4x4 matrix of the twist xi = [w; v] (the hat of Eq. (2): g' = g xi^)."""
     out = np.zeros((4, 4))
     out[:3, :3] = hat3(xi[:3])
     out[:3, 3] = xi[3:]

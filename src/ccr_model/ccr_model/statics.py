@@ -1,7 +1,7 @@
 """Static equilibrium of the closed chain under gravity and tendon tensions.
 
-Solves F_g(q) + B(q) u - K q + A(q)^T lambda = 0 and e(q) = 0 (eq. compact_dynamics_constrain at
-rest) for q and the multipliers lambda (the loops' internal reaction wrenches) with Newton's
+Solves F_g(q) + B(q) u - K q + A(q)^T lambda = 0 and e(q) = 0 (the paper's Eq. (19)
+at rest) for q and the multipliers lambda (the loops' internal reaction wrenches) with Newton's
 method (Jacobian by central differences in q, exact in lambda) and a backtracking line search.
 A chain whose loops are not closed in the reference configuration is assembled by continuation:
 each joint's target pose moves from where the joint is at q = 0 to its real offset while gravity

@@ -1,4 +1,4 @@
-# The paper's co-manipulative rig (Table I; DESIGN.md section 5): two tendon-driven continuum arms
+# The paper's co-manipulative rig (Table I; docs/rig_geometry.md): two tendon-driven continuum arms
 # on base plates 0.629 m apart, both pointing up, holding a Nitinol rod clamped to both tips.
 # 16 generalized coordinates (4 + 4 + 6 free base + 2), 12 constraints, 3 actuated tendon pairs.
 gravity: [0.0, 0.0, -9.81]

@@ -7,7 +7,7 @@
 #   ccr_model's kinematics). At least 3 markers, not collinear; irregular, so the rigid fit has one
 #   answer and arm 1's plate is never taken for arm 2's.
 # base: the three base-plate markers p0, p1, p2 in world coordinates (m). Their frame (origin p0,
-#   x along p1 - p0, z = x cross (p2 - p0), y = z cross x; DESIGN.md section 7) must be the world
+#   x along p1 - p0, z = x cross (p2 - p0), y = z cross x; docs/hardware.md) must be the world
 #   frame: p0 at the origin, p1 on +x, p2 in the xy-plane with y > 0.
 # Marker names are the labels of the capture system (MarkerArray.names); they must be unique.
 tips:

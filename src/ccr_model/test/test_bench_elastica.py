@@ -46,7 +46,7 @@ def test_cantilever_matches_small_deflection_statics() -> None:
 
 
 def test_cantilever_matches_the_elastica_at_the_benchmark_load() -> None:
-    # DESIGN.md section 9: beta = 1 gives a tip 0.12347 L down and 0.00875 L back
+    # the planar elastica (docs/speed.md): beta = 1 gives a tip 0.12347 L down and 0.00875 L back
     tip = _static_tip(3, _gravity_for(1.0))
     assert -tip[2] / L == pytest.approx(0.12347, rel=2e-4)
     assert (L - tip[0]) / L == pytest.approx(0.00875, rel=2e-3)

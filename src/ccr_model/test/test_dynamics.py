@@ -168,7 +168,7 @@ def test_energy_is_conserved_without_damping(rig_dict, chain_from, rng) -> None:
             travel = max(travel, float(np.linalg.norm(chain.task(chain.kinematics(q))[0] - x0)))
     assert travel > 1e-3  # it did move (a few mm)
     assert drift < 1e-3 * abs(E0)
-    assert drift < 1e-3 * moving  # much stricter than the bar, and met
+    assert drift < 1e-3 * moving  # 0.1 % of the sloshing energy, not only of the total
     assert gap_p < 1e-6 and gap_r < 1e-6
 
 

@@ -1,10 +1,10 @@
 """The paper's rig (config/ccr_two_arm.yaml): its zero-tension equilibrium against an independent
 planar elastica shooting solution, the internal forces, and the tendon directions.
 
-DESIGN.md section 5 expected the midpoint near (0.3146, 0, 0.332) m and quoted an elastica with the
-midpoint at 0.3344 m. Solving that same reading as an exact elastica (below) gives 0.3509 m, and so
-does the model: the section-5 elastica figures are wrong, the geometry reading (bases 0.629 m
-apart, vertical clamps, rod collinear with both tips) is what the model implements.
+The geometry (bases 0.629 m apart, vertical clamps, rod collinear with both tips) is what the
+model implements. Its exact elastica (below) puts the midpoint at 0.3509 m, and so does the model:
+19 mm above the paper's reference centre c_z = 0.3323 m, and not the flatter arch with a midpoint
+at 0.3344 m that a rough estimate gives (docs/rig_geometry.md).
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def elastica(rig: ClosedChain) -> Elastica:
 
 
 def test_rig_parameters_are_the_papers(rig: ClosedChain) -> None:
-    """Table I as read in DESIGN section 5, and the shape the controller relies on."""
+    """Table I as read in docs/rig_geometry.md, and the shape the controller relies on."""
     EI_a, w_a, L_a = _props(rig, "arm1")
     EI_r, w_r, L_r = _props(rig, "rod")
     assert (EI_a, w_a, L_a) == pytest.approx((0.0618, 0.9815, 0.4), rel=1e-3)
@@ -101,13 +101,13 @@ def test_rig_parameters_are_the_papers(rig: ClosedChain) -> None:
 
 
 def test_shooting_solution_is_the_symmetric_arch(elastica: Elastica) -> None:
-    """The reference itself: the figures quoted in the closing note of issue 3's rig finding."""
+    """The reference itself: the elastica column of docs/rig_geometry.md."""
     assert elastica.midpoint == pytest.approx([0.3145, 0.35086], abs=2e-5)
     assert elastica.tip == pytest.approx([0.2102, 0.3209], abs=1e-4)
     assert np.degrees(elastica.tip_angle) == pytest.approx(57.24, abs=0.02)
     assert elastica.H == pytest.approx(0.3311, abs=2e-4)
     assert elastica.base_moment / 0.0618359682 == pytest.approx(3.725, abs=2e-3)  # 1/m
-    # not DESIGN section 5's figures (midpoint 0.3344 m, tip tangent 69 deg, H 0.21 N)
+    # not the flatter arch of a rough estimate (midpoint 0.3344 m, tip tangent 69 deg, H 0.21 N)
     assert elastica.midpoint[1] - 0.3344 > 0.015
 
 
@@ -117,7 +117,7 @@ def test_rig_equilibrium_matches_the_elastica(rig: ClosedChain, rig_eq: Equilibr
     kin = rig.kinematics(rig_eq.q)
     mid = rig.task(kin)[0]
     np.testing.assert_allclose(mid[[0, 2]], elastica.midpoint, rtol=0, atol=1e-3)
-    # x and y of DESIGN section 5's expected midpoint hold; its z (0.332 m) does not (see above)
+    # x and y of the paper's reference centre hold; its z (0.3323 m) does not (see above)
     np.testing.assert_allclose(mid[:2], [0.3146, 0.0], rtol=0, atol=5e-3)
     tip1 = kin.bodies[0].tip.g[:3, 3]
     tip2 = kin.bodies[1].tip.g[:3, 3]

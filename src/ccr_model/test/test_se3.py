@@ -36,7 +36,7 @@ def test_conventions_ad_Ad_coadjoint(rng: np.random.Generator) -> None:
     mu = rng.standard_normal(6)
     np.testing.assert_allclose(se3.abar(mu) @ eta, -se3.coad(eta) @ mu, atol=1e-14)
     np.testing.assert_allclose(se3.abar(mu), -se3.abar(mu).T, atol=0)
-    # rotation_rpy [0, -pi/2, 0] points local x along world +z (DESIGN 4, the rig's bases)
+    # rotation_rpy [0, -pi/2, 0] points local x along world +z (docs/model.md, the rig's bases)
     R = se3.rpy_to_rotation([0.0, -np.pi / 2, 0.0])
     np.testing.assert_allclose(R[:, 0], [0.0, 0.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(R[:, 2], [-1.0, 0.0, 0.0], atol=1e-15)

@@ -1,7 +1,7 @@
 """Tendon actuation of the simulated plant: tension or displacement commands, zero-order hold.
 
 No ROS here. Both modes end in the signed pair tensions u (N) that ccr_model's plant takes
-(tau = B(q) u, eq. compact_dynamics; a negative u pulls the antagonist of the pair).
+(tau = B(q) u, the input tau of the paper's Eq. (14); a negative u pulls the pair's antagonist).
 
 ``tension`` mode (force-driven, the paper's simulation): u = clip(u_cmd, -bound, bound), held
 constant between commands (zero-order hold). It costs nothing per step.

@@ -1,6 +1,6 @@
 """Simulated Vicon markers: rigid templates on the arm tips, three base-plate markers, noise.
 
-No ROS here. Geometry (DESIGN.md section 7):
+No ROS here. Geometry (docs/hardware.md):
 
 - The layout (tip templates, base markers, labels) is ccr_model's marker set
   (``ccr_model.marker_set``, file ``config/ccr_two_arm_markers.yaml``), the one the bridge fits

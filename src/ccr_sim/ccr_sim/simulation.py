@@ -4,7 +4,7 @@ The node (node.py) is a shell around the classes here:
 
 - ``SimParams``: every parameter of ``config/sim.yaml``, validated, errors naming the key.
 - ``Simulation``: the closed chain integrated with its true parameters (inertia scaled by
-  ``inertia_scale``, DESIGN.md section 5) from the zero-tension equilibrium of that true plant
+  ``inertia_scale``, docs/rig_geometry.md) from the zero-tension equilibrium of that true plant
   (``start_state: nominal_equilibrium`` starts from ccr_model's nominal one instead, as
   ccr-simulate does; 0.1 mm apart on the rig), with the tendon command held between commands
   (actuation.py). Time is an integer step count

@@ -195,7 +195,7 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
     ros_peer.record(PlantState, topics.PLANT_STATE, key="state")
     ros_peer.record(DiagnosticArray, topics.DIAGNOSTICS, key="diag")
     pub = ros_peer.publisher(TendonCommand, topics.TENDON_COMMAND)
-    # dt = 2 ms keeps this test's CPU use low; the rate figures of the issue are for bench.py
+    # dt = 2 ms keeps this test's CPU use low; the real-time figures come from studies/bench_sim.py
     start_sim("realtime", timing_mode="realtime", dt=2e-3, clock_rate=200.0,
               plant_state_rate=20.0, marker_rate=25.0)
 

@@ -1,6 +1,6 @@
 """Rigid fit of a tip's visible markers to its template (weighted Kabsch/Umeyama, no scaling).
 
-No ROS here. DESIGN.md section 7: the tip pose g is the rigid motion that maps the template
+No ROS here. The tip pose g (docs/hardware.md) is the rigid motion that maps the template
 (tip frame) onto the observed markers, ``observed_i ~ R template_i + p``, found in closed form
 from the SVD of the weighted cross-covariance; the reflection case is corrected so that
 det(R) = +1. The fit is refused with fewer than 3 visible markers (the caller holds the last pose

@@ -1,8 +1,8 @@
 """Marker sources without ROS: the Vicon DataStream SDK (optional) and CSV replay.
 
-A source hands out raw capture frames: labels, positions in millimetres (the Vicon unit, DESIGN.md
-section 7), occlusion flags and the capture's frame number. ``to_metres`` is the one place the
-unit changes; occluded markers leave it as (0, 0, 0) with the flag set (the MarkerArray
+A source hands out raw capture frames: labels, positions in millimetres (the Vicon unit,
+docs/hardware.md), occlusion flags and the capture's frame number. ``to_metres`` is the one
+place the unit changes; occluded markers leave it as (0, 0, 0) with the flag set (the MarkerArray
 convention).
 
 Backends:

@@ -1,7 +1,7 @@
 """The world frame in the Vicon frame, measured from the three base-plate markers.
 
 No ROS here. The base plate's frame (ccr_model.marker_set.base_frame: origin p0, x along
-p1 - p0, z = x cross (p2 - p0)) is the world frame (DESIGN.md section 7). The plate does not move,
+p1 - p0, z = x cross (p2 - p0)) is the world frame (docs/hardware.md). The plate does not move,
 so its markers are averaged over the first ``latch_frames`` frames in which all three are
 visible, and the frame of the averaged positions is latched (averaging the points, then building
 the frame, keeps the result a proper rigid transform). Every later complete frame within
