@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ccr_model import bench_elastica as bench
 from ccr_model.config import system_from_dict
 from ccr_model.statics import solve_equilibrium
+from studies import bench_elastica as bench
 
 L = bench.ARM["length"]
 AREA = math.pi * bench.ARM["radius"] ** 2
@@ -46,7 +46,7 @@ def test_cantilever_matches_small_deflection_statics() -> None:
 
 
 def test_cantilever_matches_the_elastica_at_the_benchmark_load() -> None:
-    # DESIGN.md section 9: beta = 1 gives a tip 0.12347 L down and 0.00875 L back
+    # the planar elastica (docs/speed.md): beta = 1 gives a tip 0.12347 L down and 0.00875 L back
     tip = _static_tip(3, _gravity_for(1.0))
     assert -tip[2] / L == pytest.approx(0.12347, rel=2e-4)
     assert (L - tip[0]) / L == pytest.approx(0.00875, rel=2e-3)

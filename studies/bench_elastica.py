@@ -1,6 +1,6 @@
 """Side-by-side benchmark against PyElastica: one arm as a horizontal cantilever under gravity.
 
-The case (issue 7): an arm of the rig (Table I: L = 0.4 m, r = 0.9 mm, rho_eff = 39317 kg/m^3,
+The case: an arm of the rig (Table I: L = 0.4 m, r = 0.9 mm, rho_eff = 39317 kg/m^3,
 E = 120 GPa, nu = 0.3) clamped at the origin with its backbone along +x, gravity -z, no damping,
 released from straight at rest and followed for 1 s. Both codes produce the tip trajectory sampled
 every 1 ms; a run counts when its tip stays within 1 % of the converged reference's largest tip
@@ -33,7 +33,7 @@ rotation mode of single elements, omega ~ sqrt(G A / (rho I)) = 2 sqrt(G / rho) 
 whatever N, so its step cannot exceed about 2 / omega = 0.84 us (here 0.833 us is stable for 1 s,
 0.851 us diverges within 10 ms); our reduced model has no such mode and steps at milliseconds.
 
-Run: ``python -m ccr_model.bench_elastica`` (needs ``pyelastica``: ``make bench`` installs
+Run: ``python -m studies.bench_elastica`` (needs ``pyelastica``: ``make bench`` installs
 requirements-bench.txt); a few minutes. ``--no-elastica`` runs only our side,
 ``--neighbours`` adds PyElastica's next-cheaper settings and the clamp at the wall (misses).
 """
@@ -51,8 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import system_from_dict
-from .plant import Plant
+from ccr_model.config import system_from_dict
+from ccr_model.plant import Plant
 
 #: the arm of Table I (effective density of backbone + tendons + disks)
 ARM = {"length": 0.4, "radius": 0.0009, "density": 39317.0, "youngs_modulus": 120e9,
@@ -87,7 +87,7 @@ ELASTICA_NEIGHBOURS = ((16, 1200), (17, 1150))
 #: the high-resolution cross-check of the reference (elements, substeps per sample); finer
 #: elements need a shorter step (68 elements diverge at 0.833 us)
 ELASTICA_FINE = ((34, 1250), (68, 1250))
-#: issue 7's goal for PyElastica's wall time over ours
+#: the ratio of PyElastica's wall time over ours this benchmark expects at least
 RATIO_GOAL = 100.0
 
 
@@ -327,7 +327,7 @@ def _elastica_row(n: int, substeps: int, reference: np.ndarray, **kwargs: object
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ccr_model.bench_elastica",
+    parser = argparse.ArgumentParser(prog="python -m studies.bench_elastica",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-elastica", action="store_true",
                         help="only our model (no PyElastica needed)")
