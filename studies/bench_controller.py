@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ccr_controller import fused
+from ccr_controller import fused, kernel
 from ccr_controller.gains import default_gains
 from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
@@ -58,14 +58,14 @@ def main(argv: list[str] | None = None) -> int:
     gains = default_gains("regulation", "plant").gains(n, chain.n_theta)
     sample = scenario_reference("regulation", "equilibrium", chain.task(chain.kinematics(q))[0])
     ref = sample(0.0)
-    Gamma_inv = np.linalg.inv(gains.Gamma)
     tn = fused.task_node(chain)
-    step_args = (pk, q, qd, theta_p, chain.theta_nominal.copy(), np.zeros(chain.n_theta),
-                 np.zeros(n), np.zeros(n), True, 3.5e-4, 3.5e-4, ref.x, ref.xd, gains.Lambda,
-                 gains.Ks, gains.Gamma, Gamma_inv, 0, 20.0, 1e-10, np.zeros(m), np.zeros(n),
-                 chain.task_point.body, tn, 0.01, 0, ref.x, False)
-    P = np.eye(n) - A.T @ np.linalg.solve(A @ A.T, A)
     ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p)
+    mem = ctrl.memory._replace(has_prev=True)
+    step_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, 3.5e-4, 3.5e-4, ref.x, ref.xd,
+                 ref.x, False, chain.task_point.body, tn, 0.01, 0)
+    P, _ = kernel.projector(A, 1e-9)
+    _, dS = fast.tendon_terms(pk, q, np.ones(m))
+    PB = P @ np.ascontiguousarray(dS.T)
 
     def reference_step() -> None:
         terms = StepTerms.at(chain, q, qd)
@@ -79,9 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         ("regressor Y", lambda: fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
         ("tendon map B, S", lambda: fast.tendon_terms(pk, q, np.ones(m))),
         ("KKT solve", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
-        ("projector P (numpy)", lambda: np.eye(n) - A.T @ np.linalg.solve(A @ A.T, A)),
-        ("allocation lstsq (numpy)", lambda: np.linalg.lstsq(P @ np.ones((n, m)), f,
-                                                             rcond=1e-10)),
+        ("projector P", lambda: kernel.projector(A, 1e-9)),
+        ("allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
         ("closed-loop step, compiled (plant + controller)",
          lambda: fused.closed_loop_step(*step_args)),
         ("closed-loop step, reference path", reference_step),
