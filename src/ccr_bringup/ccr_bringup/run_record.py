@@ -41,9 +41,11 @@ class RunRecord:
     V: np.ndarray          # (N,) Lyapunov function (NaN where the true theta is unknown)
     mode: str = ""
 
-    def metrics(self) -> dict[str, float]:
-        """Table III metrics (ccr_controller.metrics: the same code as ccr-simulate's)."""
-        return run_metrics(self.e, self.S, self.saturated)
+    def metrics(self, theta_true: np.ndarray | None = None) -> dict[str, float]:
+        """Table III metrics and the fair report's (ccr_controller.metrics: the same code as
+        ccr-simulate's); the estimates are judged where the true parameters are given."""
+        return run_metrics(self.e, self.S, self.saturated, t=self.t, theta_hat=self.theta_hat,
+                           theta_true=theta_true)
 
     def window(self, t0: float = -np.inf, t1: float = np.inf) -> RunRecord:
         """The samples with t0 <= t <= t1 (to skip a transient, or cut a run at its end)."""

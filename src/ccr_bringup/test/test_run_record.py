@@ -69,7 +69,7 @@ def test_messages_pair_by_stamp_and_held_repeats_count_once() -> None:
     sat = np.array([t[2] for t in truth])
     np.testing.assert_array_equal(run.e, e)
     np.testing.assert_array_equal(run.S, S)
-    assert run.metrics() == run_metrics(e, S, sat)
+    assert run.metrics() == run_metrics(e, S, sat, t=run.t, theta_hat=run.theta_hat)
     assert run.metrics()["saturation_events"] == 4  # k = 0, 3, 6, 9 on u2
     np.testing.assert_allclose(run.x + run.e, run.x_d, atol=1e-15)
     late = run.window(5.2)

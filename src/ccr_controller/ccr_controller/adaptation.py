@@ -49,7 +49,7 @@ class Adaptation:
 
     law: str = "composite"
     band: tuple[float, float] = (0.2, 5.0)
-    kappa: float = 0.0
+    kappa: float = 30.0
     filter_time: float = 0.0
 
     def check(self) -> None:
@@ -72,8 +72,14 @@ class Adaptation:
             return G
         if not np.allclose(G, np.diag(np.diag(G)), rtol=0.0, atol=0.0):
             raise GainError("gamma", "the composite law's projection needs a diagonal Gamma")
-        d = np.abs(theta_nominal)
+        d = self.scale(theta_nominal)
         return d[:, None] * G * d[None, :]
+
+    def scale(self, theta_nominal: np.ndarray) -> np.ndarray:
+        """The parameter scale of the composite law (|theta_nom|; ones for the paper's)."""
+        if self.law == "paper":
+            return np.ones(theta_nominal.shape[0])
+        return np.abs(np.asarray(theta_nominal, dtype=float))
 
     def bounds(self, theta_nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """theta_lo, theta_hi (no bounds for the paper's law)."""
@@ -92,5 +98,9 @@ class Adaptation:
         return 0.0 if self.law == "paper" else float(self.filter_time)
 
 
-#: the paper's law with Table II's Gamma
+#: the paper's law (eq. 46)
 PAPER = Adaptation(law="paper")
+#: the composite law with its defaults: Gamma_rel = gains.COMPOSITE_GAMMA, prediction-error
+#: weight 30 (rate kappa Gamma_rel = 30 1/s), no filter (the plant state source differences
+#: exact velocities), estimates kept within 0.2 ... 5 x nominal
+COMPOSITE = Adaptation(law="composite", band=(0.2, 5.0), kappa=30.0, filter_time=0.0)

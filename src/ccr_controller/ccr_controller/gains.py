@@ -87,17 +87,26 @@ class Gains:
                 raise GainError(name, f"expected {size}x{size}, got {mat.shape}")
 
 
+#: Gamma_rel of the composite adaptation law (adaptation.py), on the relative parameters
+#: theta / theta_nom; with kappa = 30 the prediction-error term converges at up to 30 1/s.
+COMPOSITE_GAMMA = 1.0
+
+
 @dataclass(frozen=True)
 class ScenarioDefaults:
-    """Gains (scalar or diagonal, SI) and step of one scenario."""
+    """Gains (scalar or diagonal, SI) and step of one scenario. Gamma is the paper law's; the
+    composite law takes COMPOSITE_GAMMA (its Gamma acts on the relative parameters)."""
 
     Lambda: tuple[float, ...]
     Ks: float
     Gamma: float
     dt: float
 
-    def gains(self, n: int, n_theta: int) -> Gains:
-        return Gains.make(self.Lambda, self.Ks, self.Gamma, n, n_theta)
+    def gamma(self, law: str) -> float:
+        return self.Gamma if law == "paper" else COMPOSITE_GAMMA
+
+    def gains(self, n: int, n_theta: int, law: str = "composite") -> Gains:
+        return Gains.make(self.Lambda, self.Ks, self.gamma(law), n, n_theta)
 
 
 #: Table II of the paper, read in SI units.

@@ -46,9 +46,10 @@ class LawConfig(NamedTuple):
     F_ext: np.ndarray  # n, known external generalized force
     use_model: bool  # the P Y theta_hat term (False: baseline)
     adapt: bool  # theta_hat moves (False: nominal, oracle, baseline)
+    theta_scale: np.ndarray  # p, theta_nom for the composite law (ones for the paper's)
     theta_lo: np.ndarray  # p, lower bounds of theta_hat (-inf: none)
     theta_hi: np.ndarray  # p, upper bounds (+inf: none)
-    kappa: float  # weight of the prediction-error term (0: tracking term only)
+    kappa: float  # weight of the normalized prediction-error term (0: tracking term only)
     filter_time: float  # s, first-order filter of the prediction-error regression
     bound: float  # N, tension bound
     rcond: float  # allocation: relative singular-value cutoff of lstsq
@@ -171,14 +172,19 @@ def adaptation_rate(cfg, theta_hat, Y, P, s, Phi_f, b_f, has_filter):
     """theta_hat_dot.
 
     With kappa = 0 and no bounds this is eq. 46, -Gamma Y^T P s. Otherwise the composite law
-    -Gamma (Y^T P s + kappa Phi_f^T (Phi_f theta_hat - b_f)) with the prediction-error
-    regression Phi theta = b of the projected dynamics (adaptation.py), followed by the
-    projection onto the box [theta_lo, theta_hi]: a component at a bound whose rate points
-    outward is stopped (the projection operator for a diagonal Gamma).
+    -Gamma (Y^T P s + kappa Phi_f^T (Phi_f theta_hat - b_f) / m^2) with the prediction-error
+    regression Phi theta = b of the projected dynamics (adaptation.py), normalized by
+    m^2 = |Phi_f diag(theta_scale)|_F^2, followed by the projection onto the box
+    [theta_lo, theta_hi]: a component at a bound whose rate points outward is stopped (the
+    projection operator for a diagonal Gamma).
     """
     g = Y.T @ (P @ s)
     if has_filter and cfg.kappa > 0.0:
-        g += cfg.kappa * (Phi_f.T @ (Phi_f @ theta_hat - b_f))
+        m2 = 1e-300
+        for i in range(Phi_f.shape[0]):
+            for j in range(Phi_f.shape[1]):
+                m2 += (Phi_f[i, j] * cfg.theta_scale[j]) ** 2
+        g += (cfg.kappa / m2) * (Phi_f.T @ (Phi_f @ theta_hat - b_f))
     rate = -(cfg.Gamma @ g)
     for i in range(rate.shape[0]):
         if ((theta_hat[i] <= cfg.theta_lo[i] and rate[i] < 0.0)

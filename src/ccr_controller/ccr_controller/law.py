@@ -31,7 +31,7 @@ import numpy as np
 from ccr_model.chain import ChainKinematics, ClosedChain
 
 from . import kernel
-from .adaptation import PAPER, Adaptation
+from .adaptation import COMPOSITE, Adaptation
 from .allocation import Allocation, TensionAllocator
 from .gains import Gains
 from .reference import ReferenceSample
@@ -89,7 +89,8 @@ def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptati
         Gamma=adaptation.gamma_matrix(gains.Gamma, chain.theta_nominal),
         K=np.ascontiguousarray(chain.K, dtype=float), D=np.ascontiguousarray(chain.D, dtype=float),
         F_ext=np.asarray(F_ext, dtype=float), use_model=mode != "baseline",
-        adapt=mode == "adaptive", theta_lo=lo, theta_hi=hi, kappa=adaptation.kappa_used,
+        adapt=mode == "adaptive", theta_scale=adaptation.scale(chain.theta_nominal),
+        theta_lo=lo, theta_hi=hi, kappa=adaptation.kappa_used,
         filter_time=adaptation.filter_used, bound=float(bound), rcond=float(rcond),
         projector_rcond=float(projector_rcond))
 
@@ -101,7 +102,7 @@ class ProjectedController:
                  tension_bound: float = 20.0, theta_init: np.ndarray | None = None,
                  theta_true: np.ndarray | None = None, external_force: np.ndarray | None = None,
                  displacement_reference: np.ndarray | None = None,
-                 adaptation: Adaptation = PAPER) -> None:
+                 adaptation: Adaptation = COMPOSITE) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown controller mode '{mode}', expected one of {MODES}")
         gains.check(chain.n, chain.n_theta)

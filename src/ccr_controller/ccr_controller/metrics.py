@@ -10,7 +10,13 @@ from __future__ import annotations
 import numpy as np
 
 #: Metric keys in the order they are printed.
-METRIC_KEYS = ("rmse_mm", "tv_e", "tv_s", "saturation_events", "final_error_mm")
+METRIC_KEYS = ("rmse_mm", "tail_rmse_mm", "final_error_mm", "tv_e", "tv_s", "saturation_events",
+               "sat_events_first_s", "sat_events_after", "samples_at_bound", "rhoA_error_pct")
+
+#: the tail starts here (s): what the controller can change after the start transient
+TAIL_START = 2.0
+#: saturation events are split at this time (s): the start transient and the rest
+SATURATION_SPLIT = 1.0
 
 #: Table III, simulation rows: (RMSE mm, TV_e, TV_S, Sat).
 PAPER_TABLE_III: dict[str, dict[str, tuple[float, float, float, int]]] = {
@@ -51,16 +57,49 @@ def saturation_events(saturated: np.ndarray) -> int:
     return int(np.sum(flags & ~prev))
 
 
-def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray) -> dict[str, float]:
-    """The metrics of one run from (N, 3) errors [m], (N, m) displacements [m], (N, m) flags."""
+def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray,
+                t: np.ndarray | None = None, theta_hat: np.ndarray | None = None,
+                theta_true: np.ndarray | None = None) -> dict[str, float]:
+    """The metrics of one run from (N, 3) errors [m], (N, m) displacements [m], (N, m) flags.
+
+    With the sample times t [s]: the tail RMSE (t >= TAIL_START) and the saturation events
+    before and after SATURATION_SPLIT. With the (N, p) estimates and the true parameters
+    (4 per body: rho Jx, rho Jy, rho Jz, rho A): the final estimates over the truth
+    (``rhoA_ratio``, ``rhoJx_ratio``, one per body), the range of theta_hat / theta_true over
+    the run, and the largest final rho A error in percent. What a run cannot tell is None.
+    """
     e_mm = 1e3 * np.asarray(e, dtype=float)
-    return {
+    flags = np.asarray(saturated, dtype=bool)
+    out: dict[str, object] = {
         "rmse_mm": rmse(e_mm),
+        "tail_rmse_mm": None,
+        "final_error_mm": float(np.linalg.norm(e_mm[-1])) if len(e_mm) else float("nan"),
         "tv_e": total_variation(e_mm),
         "tv_s": total_variation(1e3 * np.asarray(S, dtype=float)),
-        "saturation_events": saturation_events(saturated),
-        "final_error_mm": float(np.linalg.norm(e_mm[-1])) if len(e_mm) else float("nan"),
+        "saturation_events": saturation_events(flags),
+        "sat_events_first_s": None,
+        "sat_events_after": None,
+        "samples_at_bound": int(flags.any(axis=1).sum()) if flags.size else 0,
+        "rhoA_error_pct": None,
     }
+    if t is not None and len(e_mm):
+        t = np.asarray(t, dtype=float)
+        tail = t >= TAIL_START
+        if tail.any():
+            out["tail_rmse_mm"] = rmse(e_mm[tail])
+        if flags.size:
+            prev = np.vstack([np.zeros((1, flags.shape[1]), dtype=bool), flags[:-1]])
+            entered = (flags & ~prev).sum(axis=1)
+            out["sat_events_first_s"] = int(entered[t < SATURATION_SPLIT].sum())
+            out["sat_events_after"] = int(entered[t >= SATURATION_SPLIT].sum())
+    if theta_hat is not None and theta_true is not None and len(theta_hat):
+        ratio = np.asarray(theta_hat, dtype=float) / np.asarray(theta_true, dtype=float)
+        out["rhoA_ratio"] = ratio[-1, 3::4].tolist()
+        out["rhoJx_ratio"] = ratio[-1, 0::4].tolist()
+        out["theta_ratio_min"] = float(ratio.min())
+        out["theta_ratio_max"] = float(ratio.max())
+        out["rhoA_error_pct"] = float(100.0 * np.max(np.abs(ratio[-1, 3::4] - 1.0)))
+    return out  # type: ignore[return-value]
 
 
 def finite_or_none(obj: object) -> object:
@@ -75,24 +114,45 @@ def finite_or_none(obj: object) -> object:
 def table_iii(scenario: str | None, rows: dict[str, dict[str, float]],
               notes: dict[str, str] | None = None) -> str:
     """Table III-style text: each row's metrics (keyed by controller mode or run label) beside
-    the paper's simulation values where the scenario and the mode are the paper's."""
+    the paper's simulation values where the scenario and the mode are the paper's.
+
+    Besides the paper's four metrics: the tail RMSE (t >= TAIL_START), the final error, the
+    saturation events before/after SATURATION_SPLIT, the samples with a tension at the bound
+    and the largest final rho A error against the truth (where known).
+    """
     paper = PAPER_TABLE_III.get(scenario or "", {})
-    order = [m for m in ("adaptive", "baseline", "nominal") if m in rows]
+    order = [m for m in ("adaptive", "baseline", "nominal", "oracle") if m in rows]
     order += [k for k in rows if k not in order]
     width = max([10, *(len(k) for k in order)])
-    head = (f"{'controller':<{width}} {'RMSE[mm]':>9} {'TV_e':>9} {'TV_S':>8} {'Sat.':>6} "
-            f"{'final[mm]':>9} | {'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
+    head = (f"{'controller':<{width}} {'RMSE':>7} {'tail':>7} {'final':>7} {'TV_e':>8} "
+            f"{'TV_S':>8} {'Sat.':>5} {'<1s/>1s':>9} {'@bound':>7} {'rhoA%':>6} | "
+            f"{'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
     lines = [head, "-" * len(head)]
+
+    def num(v: object, fmt: str, w: int) -> str:
+        if v is None or (isinstance(v, float) and not np.isfinite(v)):
+            return f"{'-':>{w}}"
+        return f"{v:{w}{fmt}}"
+
     for name in order:
         m = rows[name]
-        line = (f"{name:<{width}} {m['rmse_mm']:9.3f} {m['tv_e']:9.2f} {m['tv_s']:8.3f} "
-                f"{int(m['saturation_events']):6d} {m['final_error_mm']:9.3f} |")
+        split = (f"{int(m['sat_events_first_s'])}/{int(m['sat_events_after'])}"
+                 if m.get("sat_events_first_s") is not None else "-")
+        line = (f"{name:<{width}} {num(m['rmse_mm'], '.3f', 7)} "
+                f"{num(m.get('tail_rmse_mm'), '.3f', 7)} {num(m['final_error_mm'], '.3f', 7)} "
+                f"{num(m['tv_e'], '.2f', 8)} {num(m['tv_s'], '.3f', 8)} "
+                f"{int(m['saturation_events']):5d} {split:>9} "
+                f"{int(m.get('samples_at_bound', 0)):7d} "
+                f"{num(m.get('rhoA_error_pct'), '.1f', 6)} |")
         pr = paper.get(name)
         line += (f" {pr[0]:10.2f} {pr[1]:8.2f} {pr[2]:8.2f} {pr[3]:6d}" if pr
                  else f" {'-':>10} {'-':>8} {'-':>8} {'-':>6}")
         lines.append(line)
         if notes and name in notes:
             lines.append(f"{'':<{width}} {notes[name]}")
-    lines.append("units: RMSE, TV_e and final error in mm of ||e||; TV_S in mm of ||S|| "
-                 "(paper units not stated)")
+    lines.append(f"units: RMSE (full run), tail (t >= {TAIL_START:g} s) and final error in mm of "
+                 "||e||; TV_e in mm of ||e||, TV_S in mm of ||S|| (paper units not stated); "
+                 f"Sat. = transitions into the tension bound, split at {SATURATION_SPLIT:g} s; "
+                 "@bound = samples with a tension at the bound; rhoA% = largest final rho A "
+                 "error against the true parameters")
     return "\n".join(lines)

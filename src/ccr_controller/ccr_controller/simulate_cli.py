@@ -2,10 +2,14 @@
 
     ccr-simulate --scenario regulation --controller all --duration 20
 
-Prints rmse_mm, tv_e, tv_s, saturation_events, final_error_mm, steps, wall_s and
-real_time_factor per run; ``--controller all`` runs the three controllers with identical gains
-and prints a Table III-style comparison beside the paper's values. Units: RMSE, TV_e and the
-final error in mm of ||e||, TV_S in mm of ||S||.
+Prints per run the full-run and tail (t >= 2 s) RMSE, the final error, TV_e, TV_S, the
+saturation events (all, before and after 1 s), the samples at the tension bound, the final
+estimates against the truth, steps, wall_s and real_time_factor; ``--controller all`` runs the
+adaptive, nominal and baseline controllers and the oracle (the nominal law with the plant's
+true parameters) with identical Lambda, K_s and dt, and prints a Table III-style comparison
+beside the paper's values. Units: RMSE, TV_e and the final error in mm of ||e||, TV_S in mm of
+||S||. ``--adaptation`` picks the adaptive mode's law: ``composite`` (default) or ``paper``
+(eq. 46, the default with ``--gains paper`` for the reproduction of Table III).
 """
 
 from __future__ import annotations
@@ -22,14 +26,16 @@ from ccr_model import config as model_config
 from ccr_model import statics
 from ccr_model.plant import INTEGRATORS
 
+from .adaptation import COMPOSITE, PAPER
 from .gains import GAIN_SETS
+from .kernel import ADAPTATION_LAWS
 from .law import MODES
-from .metrics import finite_or_none, table_iii
+from .metrics import METRIC_KEYS, finite_or_none, table_iii
 from .reference import REFERENCE_FRAMES, ReferenceConfigError, load_reference
 from .simulation import STATE_SOURCES, SimulationConfig, SimulationResult, simulate
 
-PRINTED = ("rmse_mm", "tv_e", "tv_s", "saturation_events", "final_error_mm", "steps", "wall_s",
-           "real_time_factor")
+PRINTED = (*METRIC_KEYS, "rhoA_ratio", "rhoJx_ratio", "theta_ratio_min", "theta_ratio_max",
+           "steps", "wall_s", "real_time_factor")
 
 
 def _positive(text: str) -> float:
@@ -62,6 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--state-source", choices=STATE_SOURCES, default="plant")
     p.add_argument("--measurement-period", type=_positive, default=0.04,
                    help="model state source: midpoint sampling period, s (25 Hz rig)")
+    p.add_argument("--adaptation", choices=ADAPTATION_LAWS, default=None,
+                   help="the adaptive mode's law: 'composite' (scaled, projected, with the "
+                        "prediction-error term; default) or 'paper' (eq. 46; default with "
+                        "--gains paper)")
     p.add_argument("--integrator", choices=INTEGRATORS, default="euler")
     p.add_argument("--inertia-scale", type=_positive, default=0.7,
                    help="true screw inertia / nominal (0.7 in the paper)")
@@ -81,6 +91,8 @@ def _output_path(base: Path, mode: str, several: bool) -> Path:
 
 
 def _fmt(value: object) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
     if isinstance(value, float):
         return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.1f}"
     return str(value)
@@ -109,8 +121,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if args.gains is None:
         args.gains = "model" if args.state_source == "model" else "tuned"
+    if args.adaptation is None:
+        args.adaptation = "paper" if args.gains == "paper" else "composite"
+    adaptation = PAPER if args.adaptation == "paper" else COMPOSITE
     defaults = GAIN_SETS[args.gains][args.scenario]
-    gains = defaults.gains(chain.n, chain.n_theta)
+    gains = defaults.gains(chain.n, chain.n_theta, adaptation.law)
     modes = list(MODES) if args.controller == "all" else [args.controller]
     results: dict[str, SimulationResult] = {}
     for mode in modes:
@@ -120,12 +135,12 @@ def main(argv: list[str] | None = None) -> int:
             control_period=args.control_period, gains=gains, inertia_scale=args.inertia_scale,
             integrator=args.integrator, tension_bound=args.tension_bound,
             state_source=args.state_source, measurement_period=args.measurement_period,
-            reference_frame=args.reference_frame)
+            reference_frame=args.reference_frame, adaptation=adaptation)
         res = simulate(chain, cfg, q0, reference=reference)
         results[mode] = res
         if args.output is not None:
             res.save(str(_output_path(args.output, mode, len(modes) > 1)))
-    summaries = {mode: {k: r.summary()[k] for k in (*PRINTED, "failure")}
+    summaries = {mode: {k: r.summary().get(k) for k in (*PRINTED, "failure")}
                  for mode, r in results.items()}
     if args.json:
         payload = summaries if len(modes) > 1 else summaries[modes[0]]
@@ -135,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"scenario {args.scenario} ({args.reference_frame} frame), {args.duration:g} s, "
               f"dt {res0.dt:g} s, gains '{args.gains}': Lambda diag "
               f"{np.diag(gains.Lambda).tolist()}, K_s {gains.Ks[0, 0]:g} I, Gamma "
-              f"{gains.Gamma[0, 0]:g} I; state source {args.state_source}; true inertia "
+              f"{gains.Gamma[0, 0]:g} I ({args.adaptation} law); state source "
+              f"{args.state_source}; true inertia "
               f"{args.inertia_scale:g} x nominal")
         for mode, summ in summaries.items():
             print(f"[{mode}]")

@@ -24,7 +24,7 @@ from ccr_model.plant import INTEGRATORS, integrate
 from ccr_model.tendon_servo import TendonServo
 
 from . import fused, kernel
-from .adaptation import PAPER, Adaptation
+from .adaptation import COMPOSITE, Adaptation
 from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
 from .metrics import run_metrics
@@ -44,7 +44,7 @@ class SimulationConfig:
     dt: float | None = None  # plant step; None: the scenario's
     control_period: float | None = None  # None: every plant step
     gains: Gains | None = None  # None: the scenario's defaults
-    adaptation: Adaptation = PAPER  # theta_hat_dot of the adaptive mode (adaptation.py)
+    adaptation: Adaptation = COMPOSITE  # theta_hat_dot of the adaptive mode (adaptation.py)
     inertia_scale: float = 0.7
     integrator: str = "euler"
     tension_bound: float = 20.0
@@ -110,7 +110,8 @@ def _resolve(chain: ClosedChain, cfg: SimulationConfig) -> SimulationConfig:
     dt = defaults.dt if cfg.dt is None else float(cfg.dt)
     if not dt > 0.0:
         raise ValueError(f"dt must be positive, got {dt}")
-    gains = cfg.gains if cfg.gains is not None else defaults.gains(chain.n, chain.n_theta)
+    gains = (cfg.gains if cfg.gains is not None
+             else defaults.gains(chain.n, chain.n_theta, cfg.adaptation.law))
     return SimulationConfig(**{**cfg.__dict__, "dt": dt, "gains": gains})
 
 
@@ -208,13 +209,22 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     except (ControllerFaultError, ConstraintRankError, np.linalg.LinAlgError) as exc:
         failure = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - wall0
+    return _result(cfg, out, sat, r, ctrl.saturation_events, theta_p, k_done, wall, failure)
+
+
+def _result(cfg: SimulationConfig, out: dict[str, np.ndarray], sat: np.ndarray, r: int,
+            events: int, theta_true: np.ndarray, steps: int, wall: float,
+            failure: str | None) -> SimulationResult:
+    """The first r recorded samples as a result, with their metrics (events: the controller's
+    saturation count over every update, recorded or not)."""
     data = {k: v[:r] for k, v in out.items()}
     sat = sat[:r]
-    metrics = run_metrics(data["e"], data["S"], sat)
-    metrics["saturation_events"] = ctrl.saturation_events
+    metrics = run_metrics(data["e"], data["S"], sat, t=data["t"], theta_hat=data["theta_hat"],
+                          theta_true=theta_true)
+    metrics["saturation_events"] = events
     return SimulationResult(config=cfg, t=data["t"], x=data["x"], x_d=data["x_d"], e=data["e"],
                             u=data["u"], saturated=sat, S=data["S"], theta_hat=data["theta_hat"],
-                            V=data["V"][:, 0], metrics=metrics, steps=k_done, wall_s=wall,
+                            V=data["V"][:, 0], metrics=metrics, steps=steps, wall_s=wall,
                             failure=failure)
 
 
@@ -260,14 +270,7 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
     elif status == fused.PLANT_NON_FINITE:
         failure = f"plant state became non-finite at t = {(k_done + 1) * dt:.6f} s"
     wall = time.perf_counter() - wall0
-    data = {k: v[:r] for k, v in out.items()}
-    sat = sat[:r]
-    metrics = run_metrics(data["e"], data["S"], sat)
-    metrics["saturation_events"] = events
-    return SimulationResult(config=cfg, t=data["t"], x=data["x"], x_d=data["x_d"], e=data["e"],
-                            u=data["u"], saturated=sat, S=data["S"], theta_hat=data["theta_hat"],
-                            V=data["V"][:, 0], metrics=metrics, steps=k_done, wall_s=wall,
-                            failure=failure)
+    return _result(cfg, out, sat, r, events, theta_p, k_done, wall, failure)
 
 
 def _warm_up(chain: ClosedChain, terms: StepTerms, theta: np.ndarray) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ccr_controller.adaptation import PAPER
 from ccr_controller.gains import Gains
 from ccr_controller.law import ControllerFaultError, ProjectedController
 from ccr_controller.reference import ReferenceSample
@@ -37,8 +38,9 @@ def _sample(x: list[float]) -> ReferenceSample:
 
 
 def _controller(chain, mode: str, ks: float = 1e-4, gamma: float = 1.0, bound: float = 20.0):
+    """The paper's law (eq. 46): the hand-checked values below are its."""
     gains = Gains.make([1.0, 1.0, 50.0], ks, gamma, chain.n, chain.n_theta)
-    return ProjectedController(chain, gains, mode, tension_bound=bound)
+    return ProjectedController(chain, gains, mode, tension_bound=bound, adaptation=PAPER)
 
 
 def test_cantilever_by_hand(cantilever) -> None:
