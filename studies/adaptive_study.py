@@ -1,0 +1,141 @@
+"""The adaptive law against nominal and the oracle, offline: every figure of the acceptance table.
+
+    python -m studies.adaptive_study [--duration 20] [--long 60] [--random 4] [--seed 1]
+
+For both scenarios and true inertia 0.5 / 0.7 / 1.0 / 1.5 x nominal, the adaptive (composite law),
+nominal and oracle controllers with identical Lambda, K_s and dt: full-run and tail (t >= 2 s)
+RMSE, final error, the arms' final rho A estimates over the truth and the range of
+theta_hat / theta_true. Then random smooth references (sums of sines about the rest midpoint) at
+0.5 and 1.5 x, and one long run per scenario whose tail is compared between its two halves (an
+error that creeps up shows as a growing second half). Each criterion prints PASS or FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+
+import numpy as np
+
+from ccr_controller.reference import ShiftedReference, SineTerm, SumOfSinesReference
+from ccr_controller.simulation import SimulationConfig, SimulationResult, simulate
+from ccr_controller.terms import StepTerms
+from ccr_model.config import default_system_path, load_system
+from ccr_model.statics import solve_equilibrium
+
+CONTROLLERS = ("adaptive", "nominal", "oracle")
+
+
+def _tail(res: SimulationResult, t0: float = 2.0, t1: float = np.inf) -> float:
+    keep = (res.t >= t0) & (res.t <= t1)
+    return float(1e3 * np.sqrt(np.mean(np.sum(res.e[keep] ** 2, axis=1))))
+
+
+def random_reference(rng: np.random.Generator, rest: np.ndarray) -> SumOfSinesReference:
+    """A smooth reference about the rest midpoint: two sines per axis, 0.3-2 rad/s, within
+    +-15 mm in y and +-4 mm in x and z, plus an offset of a few mm."""
+    spans = np.array([0.002, 0.0075, 0.002])
+    terms = [[SineTerm(float(rng.uniform(-1, 1) * spans[i]), float(rng.uniform(0.3, 2.0)),
+                       float(rng.uniform(0, 2 * np.pi))) for _ in range(2)] for i in range(3)]
+    offset = rest + rng.uniform(-1, 1, 3) * np.array([0.001, 0.005, 0.003])
+    return SumOfSinesReference(offset, terms)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m studies.adaptive_study",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--duration", type=float, default=20.0)
+    p.add_argument("--long", type=float, default=60.0)
+    p.add_argument("--random", type=int, default=4)
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args(argv)
+    chain = load_system(default_system_path())
+    q0 = solve_equilibrium(chain).q
+    rest = StepTerms.at(chain, q0, np.zeros(chain.n)).task[0]
+    nom = chain.theta_nominal
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"load {os.getloadavg()[0]:.2f}")
+    ok = True
+
+    def check(name: str, cond: bool) -> None:
+        nonlocal ok
+        ok &= bool(cond)
+        print(f"  {'PASS' if cond else 'FAIL'}  {name}")
+
+    def run(scenario: str, mode: str, scale: float, duration: float, reference=None):
+        cfg = SimulationConfig(scenario=scenario, mode=mode, duration=duration,
+                               inertia_scale=scale, record_every=10)
+        return simulate(chain, cfg, q0, reference=reference)
+
+    head = (f"{'scenario':<10} {'scale':>5} {'controller':<9} {'RMSE':>7} {'tail':>7} "
+            f"{'final':>7} {'arms rhoA/true':>16} {'rod rhoA/true':>13} {'theta/true range':>17}")
+    print(head)
+    print("-" * len(head))
+    table: dict[tuple[str, float, str], SimulationResult] = {}
+    for scenario in ("regulation", "tracking"):
+        for scale in (0.5, 0.7, 1.0, 1.5):
+            for mode in CONTROLLERS:
+                r = run(scenario, mode, scale, args.duration)
+                table[scenario, scale, mode] = r
+                ratio = r.theta_hat / (scale * nom)
+                print(f"{scenario:<10} {scale:5.1f} {mode:<9} {r.metrics['rmse_mm']:7.3f} "
+                      f"{_tail(r):7.4f} {r.metrics['final_error_mm']:7.4f} "
+                      f"{ratio[-1, 3]:8.4f}{ratio[-1, 7]:8.4f} {ratio[-1, 11]:13.4f} "
+                      f"{ratio.min():8.3f}..{ratio.max():<7.3f}"
+                      + (f"  FAILED: {r.failure}" if r.failure else ""))
+    print("criteria (offline, identical gains):")
+    for scenario in ("regulation", "tracking"):
+        for scale in (0.5, 0.7, 1.0, 1.5):
+            a, n = table[scenario, scale, "adaptive"], table[scenario, scale, "nominal"]
+            ratio = a.theta_hat / (scale * nom)
+            if scale == 1.0:
+                check(f"{scenario} 1.0x: adaptive tail {_tail(a):.4f} within 5 % + 1 um of "
+                      f"nominal's {_tail(n):.4f}", _tail(a) <= 1.05 * _tail(n) + 1e-3)
+                continue
+            check(f"{scenario} {scale}x: tail {_tail(a):.4f} <= 0.5 x nominal {_tail(n):.4f}",
+                  _tail(a) <= 0.5 * _tail(n))
+            ra, rn = a.metrics["rmse_mm"], n.metrics["rmse_mm"]
+            check(f"{scenario} {scale}x: RMSE {ra:.4f} <= 1.02 x nominal {rn:.4f}",
+                  ra <= 1.02 * rn)
+            check(f"{scenario} {scale}x: arms' rho A within 5 % ({ratio[-1, 3]:.4f}, "
+                  f"{ratio[-1, 7]:.4f})", bool(np.all(np.abs(ratio[-1, [3, 7]] - 1) <= 0.05)))
+            check(f"{scenario} {scale}x: every estimate positive and bounded "
+                  f"({(a.theta_hat / nom).min():.3f}..{(a.theta_hat / nom).max():.3f} x nominal)",
+                  bool(np.all(a.theta_hat > 0) and np.all(a.theta_hat <= 5.0 * nom + 1e-300)))
+    rng = np.random.default_rng(args.seed)
+    print(f"random smooth references (seed {args.seed}), {args.duration:g} s:")
+    for i in range(args.random):
+        ref = ShiftedReference(random_reference(rng, rest), np.zeros(3))
+        for scale in (0.5, 1.5):
+            a = run("tracking", "adaptive", scale, args.duration, ref)
+            n = run("tracking", "nominal", scale, args.duration, ref)
+            o = run("tracking", "oracle", scale, args.duration, ref)
+            ratio = a.theta_hat / (scale * nom)
+            print(f"  reference {i} at {scale}x: tail adaptive {_tail(a):.4f} / nominal "
+                  f"{_tail(n):.4f} / oracle {_tail(o):.4f} mm, RMSE {a.metrics['rmse_mm']:.3f} / "
+                  f"{n.metrics['rmse_mm']:.3f} / {o.metrics['rmse_mm']:.3f}, arms rho A "
+                  f"{ratio[-1, 3]:.4f} {ratio[-1, 7]:.4f}")
+            check(f"reference {i} {scale}x: tail <= 0.5 x nominal, RMSE <= 1.02 x nominal, "
+                  "arms' rho A within 5 %",
+                  _tail(a) <= 0.5 * _tail(n)
+                  and a.metrics["rmse_mm"] <= 1.02 * n.metrics["rmse_mm"]
+                  and bool(np.all(np.abs(ratio[-1, [3, 7]] - 1) <= 0.05)))
+    print(f"long runs, {args.long:g} s at 0.7x (adaptive):")
+    for scenario in ("regulation", "tracking"):
+        a = run(scenario, "adaptive", 0.7, args.long)
+        half = 0.5 * args.long
+        first, second = _tail(a, 2.0, half), _tail(a, half)
+        ratio = a.theta_hat / nom
+        print(f"  {scenario}: tail 2 s..{half:g} s {first:.4f} mm, {half:g} s..end "
+              f"{second:.4f} mm; theta_hat {ratio.min():.3f}..{ratio.max():.3f} x nominal")
+        check(f"{scenario} {args.long:g} s: no creep (second half <= first half + 1 um), "
+              "estimates positive and bounded",
+              second <= first + 1e-3 and bool(np.all(a.theta_hat > 0))
+              and bool(np.all(a.theta_hat <= 5.0 * nom)) and a.failure is None)
+    print("all criteria PASS" if ok else "some criteria FAIL")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
