@@ -12,8 +12,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 STAMPS="$VENV/.ccr-stamps"
-# ccr_model first: the others import it.
-PY_PACKAGES=(ccr_model ccr_controller ccr_sim ccr_vicon_bridge ccr_dynamixel_driver ccr_bringup)
+# ccr_model and ccr_common first: the others import them.
+PY_PACKAGES=(ccr_model ccr_common ccr_controller ccr_sim ccr_vicon_bridge ccr_dynamixel_driver ccr_bringup)
 
 # A guard variable of the ROS wheels' start-up hook, inherited from some other venv's
 # Python, would stop this venv's interpreter from setting its own library path.

@@ -68,7 +68,7 @@ def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_workspace_has_all_packages() -> None:
     assert "ccr_msgs" in PACKAGES and _build_type(SRC / "ccr_msgs") == "ament_cmake"
     assert set(PY_PACKAGES) >= {
-        "ccr_model", "ccr_controller", "ccr_sim", "ccr_vicon_bridge",
+        "ccr_model", "ccr_common", "ccr_controller", "ccr_sim", "ccr_vicon_bridge",
         "ccr_dynamixel_driver", "ccr_bringup",
     }
 

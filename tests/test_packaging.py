@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import configparser
 import importlib.metadata as md
+import re
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -15,9 +16,11 @@ from ros_helpers import REPO_ROOT
 
 SRC = REPO_ROOT / "src"
 PY_PACKAGES = [
-    "ccr_model", "ccr_controller", "ccr_sim", "ccr_vicon_bridge",
+    "ccr_model", "ccr_common", "ccr_controller", "ccr_sim", "ccr_vicon_bridge",
     "ccr_dynamixel_driver", "ccr_bringup",
 ]
+#: packages without shipped configuration
+NO_CONFIG = {"ccr_common"}
 
 
 def _package_xml(pkg: str) -> ET.Element:
@@ -42,7 +45,7 @@ def test_ament_python_layout(pkg: str) -> None:
     assert root.findtext("export/build_type") == "ament_python"
     assert (d / "resource" / pkg).is_file()  # ament index marker
     assert (d / pkg / "__init__.py").is_file()
-    assert (d / "config").is_dir()
+    assert (d / "config").is_dir() or pkg in NO_CONFIG
     cfg = configparser.ConfigParser()
     cfg.read(d / "setup.cfg")
     assert cfg.get("develop", "script_dir") == f"$base/lib/{pkg}"
@@ -77,6 +80,18 @@ def test_ccr_model_does_not_use_ros() -> None:
             offenders += [f"{path}:{node.lineno}" for n in names
                           if n.split(".")[0] in ("rclpy", "ccr_msgs")]
     assert not offenders, offenders
+
+
+def test_ccr_model_holds_no_topic_names() -> None:
+    """Topic names live in ccr_common.topics; the model knows nothing of the ROS graph."""
+    topic = re.compile(r"^/(ccr/|clock$|diagnostics$)")
+    found = [f"{path}:{node.lineno}: {node.value!r}"
+             for path in (SRC / "ccr_model").rglob("*.py")
+             for node in ast.walk(ast.parse(path.read_text(), filename=str(path)))
+             if isinstance(node, ast.Constant) and isinstance(node.value, str)
+             and topic.match(node.value)]
+    assert not found, found
+    assert not (SRC / "ccr_model" / "ccr_model" / "topics.py").exists()
 
 
 @pytest.mark.parametrize("pkg", PY_PACKAGES)

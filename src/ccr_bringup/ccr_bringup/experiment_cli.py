@@ -28,8 +28,8 @@ from ccr_bringup.launch_cli import resolve_launch_file
 from ccr_bringup.launch_file import LaunchFileError, load_launch
 from ccr_bringup.run_record import RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
+from ccr_common import topics
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
-from ccr_model import topics
 
 MODES = ("adaptive", "baseline", "nominal")
 

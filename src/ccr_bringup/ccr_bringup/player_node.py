@@ -16,30 +16,32 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
-import rclpy
 import yaml
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from ccr_common import node as ccr_node
+from ccr_common.params import ParameterError
+from ccr_common.runner import EXIT_CONFIG, run_node
+
 from . import bag
-from .params import ParameterError
 from .replay import (
     CLOCK_TOPIC,
-    DEFAULTS,
     NODE_NAME,
+    SCHEMA,
     PlayerParams,
     Replayer,
     open_bag,
     replay_topics,
 )
-from .rosutil import given_parameters, import_message_type
+from .rosutil import import_message_type
 
 
 def _all_latched(qos_text: str) -> bool:
@@ -55,11 +57,10 @@ def _all_latched(qos_text: str) -> bool:
 
 class PlayerNode(Node):
     def __init__(self, input_arg: str | None = None) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        given = given_parameters(self, DEFAULTS)
-        if input_arg:
-            given["input"] = input_arg
-        self.params = PlayerParams.from_mapping(given)
+        super().__init__(NODE_NAME)
+        self.params: PlayerParams = ccr_node.declare(
+            self, SCHEMA, PlayerParams.from_mapping,
+            extra={"input": input_arg} if input_arg else None)
         self.reader, self.summary = open_bag(self.params)
         self.topics = replay_topics(self.summary, self.params)
         self.pubs: dict[str, Any] = {}
@@ -78,7 +79,7 @@ class PlayerNode(Node):
             self.pubs[topic] = self.create_publisher(msg_type, topic, qos)
         self.topics = {t: self.topics[t] for t in self.pubs}
         if not self.pubs:
-            raise ParameterError(f"parameter topics: nothing to replay from {self.params.input} "
+            raise ParameterError("topics", f"nothing to replay from {self.params.input} "
                                  f"(bag topics: {sorted(self.summary.topics)})")
         self.clock_pub = None
         if self.params.publish_clock:
@@ -98,11 +99,19 @@ class PlayerNode(Node):
         msg.clock = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         self.clock_pub.publish(msg)
 
-    def run(self) -> int:
+    def run(self, ok: Callable[[], bool]) -> int:
+        """Play (run_node's blocking body); a bag torn past its summary: exit 2."""
+        try:
+            return self._play(ok)
+        except bag.BagError as exc:
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return EXIT_CONFIG
+
+    def _play(self, ok: Callable[[], bool]) -> int:
         p = self.params
         if p.wait_for_subscribers > 0:
             deadline = time.monotonic() + p.wait_timeout
-            while rclpy.ok() and time.monotonic() < deadline and any(
+            while ok() and time.monotonic() < deadline and any(
                     pub.get_subscription_count() < p.wait_for_subscribers
                     for pub in self.pubs.values()):
                 time.sleep(0.02)
@@ -112,16 +121,16 @@ class PlayerNode(Node):
                 self.get_logger().warning(f"fewer than {p.wait_for_subscribers} subscribers "
                                           f"after {p.wait_timeout:g} s on {short}; playing")
         deadline = time.monotonic() + p.start_delay
-        while rclpy.ok() and time.monotonic() < deadline:
+        while ok() and time.monotonic() < deadline:
             time.sleep(0.02)
         replayer = Replayer(self.reader, self.summary, p, self.topics, self._send,
                             self._send_clock if self.clock_pub is not None else None,
-                            ok=rclpy.ok)
+                            ok=ok)
         passes = 0
-        while rclpy.ok():
+        while ok():
             res = replayer.play_once()
             passes += 1
-            if not rclpy.ok():  # stopped by a signal: the logger's context is gone too
+            if not ok():  # stopped by a signal
                 break
             self.get_logger().info(f"pass {passes}: {res.published} messages in "
                                    f"{res.wall_s:.3f} s"
@@ -131,41 +140,20 @@ class PlayerNode(Node):
                 break
         # reliable samples still unacknowledged would die with the process
         for pub in [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]:
-            if rclpy.ok():
+            if ok():
                 pub.wait_for_all_acked(Duration(seconds=1.0))
         return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv if argv is None else ["ccr_player", *argv]
-    rclpy.init(args=args)
-    node = None
-    try:
-        rest = remove_ros_args(args)[1:]
-        if len(rest) > 1:
-            print(f"{NODE_NAME}: expected at most one bag file argument, got {rest}",
-                  file=sys.stderr)
-            return 2
-        try:
-            node = PlayerNode(rest[0] if rest else None)
-        except (ParameterError, bag.BagError) as exc:
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-            return 2
-        try:
-            return node.run()
-        except bag.BagError as exc:  # a bag torn or corrupt past its summary
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-            return 2
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return 0
-        except Exception as exc:  # noqa: BLE001 - publishing after a signal's shutdown
-            if not rclpy.ok():
-                return 0
-            raise exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    args = sys.argv[1:] if argv is None else list(argv)
+    rest = remove_ros_args(["ccr_player", *args])[1:]
+    if len(rest) > 1:
+        print(f"{NODE_NAME}: expected at most one bag file argument, got {rest}",
+              file=sys.stderr)
+        return EXIT_CONFIG
+    return run_node(NODE_NAME, lambda: PlayerNode(rest[0] if rest else None), args,
+                    config_errors=(bag.BagError,))
 
 
 if __name__ == "__main__":

@@ -19,34 +19,31 @@ Run: ``ccr_recorder --ros-args --params-file src/ccr_bringup/config/recorder.yam
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
-from ccr_model import topics as ccr_topics
+from ccr_common import node as ccr_node
+from ccr_common import topics as ccr_topics
+from ccr_common.runner import run_node
 
 from . import bag, msgdefs
-from .params import ParameterError
 from .recording import (
-    DEFAULTS,
     NODE_NAME,
+    SCHEMA,
     QosChoice,
     RecorderParams,
     TopicFilter,
     choose_qos,
     policy_word,
 )
-from .rosutil import given_parameters, import_message_type
+from .rosutil import import_message_type
 
 _DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
 _BATCH = 500  # messages taken per callback at most (timers must still get their turn)
@@ -65,9 +62,8 @@ class _Recorded:
 
 class RecorderNode(Node):
     def __init__(self) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        given = given_parameters(self, DEFAULTS)
-        self.params = RecorderParams.from_mapping(given)
+        super().__init__(NODE_NAME)
+        self.params: RecorderParams = ccr_node.declare(self, SCHEMA, RecorderParams.from_mapping)
         p = self.params
         self.filter = TopicFilter(p.topics, p.exclude)
         self.path = p.output_path()
@@ -247,6 +243,21 @@ class RecorderNode(Node):
         arr.status = [st]
         self._diag_pub.publish(arr)
 
+    # ------------------------------------------------------------------ run_node hooks
+    def on_start(self) -> None:
+        self.get_logger().info("ready")
+
+    def on_stop(self, executor: Executor) -> None:
+        """Take what DDS already delivered, then close the file."""
+        self.stopping = True
+        deadline = time.monotonic() + _DRAIN_S
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        self.close()
+
+    def on_close(self, _signum: int | None) -> None:
+        self.writer.close()
+
     def close(self) -> None:
         self.stopping = True
         self.writer.close()
@@ -256,37 +267,7 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    # Our own signal handlers: rclpy's would shut the context down at once, and messages DDS
-    # has already delivered but the executor has not taken yet would be lost.
-    stop = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT,
-                                                                      signal.SIGTERM)}
-    node = None
-    try:
-        try:
-            node = RecorderNode()
-        except (ParameterError, bag.BagError, ValueError) as exc:
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.get_logger().info("ready")
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        node.stopping = True
-        deadline = time.monotonic() + _DRAIN_S
-        while rclpy.ok() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-        node.close()
-        return 0
-    finally:
-        if node is not None:
-            node.writer.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for s, h in previous.items():
-            signal.signal(s, h)
+    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(bag.BagError, ValueError))
 
 
 if __name__ == "__main__":

@@ -17,32 +17,31 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
+from ccr_common.params import Param, ParameterError, Schema
+
 from . import bag
-from .params import (
-    ParameterError,
-    as_float,
-    as_int,
-    as_patterns,
-    as_str,
-    check_known,
-)
 
 NODE_NAME = "ccr_recorder"
 
-DEFAULTS: dict[str, Any] = {
-    "output": "",                 # "" = <bags_dir>/ccr_<UTC date>_<time>.mcap
-    "bags_dir": "bags",
-    "topics": ["/ccr/*", "/clock", "/diagnostics"],
-    "exclude": "",
-    "discovery_period": 0.5,      # s (wall) between looks for new topics
-    "flush_period": 1.0,          # s (wall): a crash loses at most this much
-    "flush_messages": 2000,       # ... or this many messages
-    "compression": "zstd",
-    "chunk_size": 4 * 1024 * 1024,
-    "depth": 10000,               # subscription history depth per topic (a starved recorder
-                                  # catches up from it; ~5 s at 2 kHz)
-    "diagnostics_period": 1.0,    # s (wall)
-}
+SCHEMA = Schema(NODE_NAME, [
+    Param("output", "string", "",
+          "bag file; '' = <bags_dir>/ccr_<UTC yyyymmdd_hhmmss>.mcap"),
+    Param("bags_dir", "string", "bags", "folder of the automatic bag names"),
+    Param("topics", "patterns", ("/ccr/*", "/clock", "/diagnostics"),
+          "topics to record: globs over the whole name, a list or comma-separated"),
+    Param("exclude", "patterns", (), "topics not to record (globs, as topics)"),
+    Param("discovery_period", "double", 0.5, "s (wall) between looks for new topics",
+          positive=True),
+    Param("flush_period", "double", 1.0, "s (wall): a crash loses at most this much",
+          positive=True),
+    Param("flush_messages", "integer", 2000, "... or this many messages", minimum=1),
+    Param("compression", "string", "zstd", "chunk compression", choices=bag.COMPRESSIONS),
+    Param("chunk_size", "integer", 4 * 1024 * 1024, "bytes per chunk", minimum=1024),
+    # a starved recorder catches up from this history (about 5 s at 2 kHz)
+    Param("depth", "integer", 10000, "subscription history depth per topic", minimum=1),
+    Param("diagnostics_period", "double", 1.0, "s (wall) between /diagnostics",
+          positive=True),
+])
 
 
 @dataclass(frozen=True)
@@ -61,31 +60,11 @@ class RecorderParams:
 
     @classmethod
     def from_mapping(cls, given: Mapping[str, Any]) -> RecorderParams:
-        check_known(NODE_NAME, given, DEFAULTS)
-        v = {**DEFAULTS, **{k: given[k] for k in given if k in DEFAULTS}}
-        compression = as_str("compression", v["compression"])
-        if compression not in bag.COMPRESSIONS:
-            raise ParameterError(f"parameter compression: {compression!r} is not one of "
-                                 f"{list(bag.COMPRESSIONS)}")
-        topics = as_patterns("topics", v["topics"])
-        if not topics:
-            raise ParameterError("parameter topics: at least one topic pattern is needed")
-        return cls(
-            output=as_str("output", v["output"]),
-            bags_dir=as_str("bags_dir", v["bags_dir"]) or ".",
-            topics=topics,
-            exclude=as_patterns("exclude", v["exclude"]),
-            discovery_period=as_float("discovery_period", v["discovery_period"], minimum=0.0,
-                                      exclusive=True),
-            flush_period=as_float("flush_period", v["flush_period"], minimum=0.0,
-                                  exclusive=True),
-            flush_messages=as_int("flush_messages", v["flush_messages"], minimum=1),
-            compression=compression,
-            chunk_size=as_int("chunk_size", v["chunk_size"], minimum=1024),
-            depth=as_int("depth", v["depth"], minimum=1),
-            diagnostics_period=as_float("diagnostics_period", v["diagnostics_period"],
-                                        minimum=0.0, exclusive=True),
-        )
+        v = SCHEMA.validate(given)
+        if not v["topics"]:
+            raise ParameterError("topics", "at least one topic pattern is needed")
+        v["bags_dir"] = v["bags_dir"] or "."
+        return cls(**v)
 
     def output_path(self, now: _dt.datetime | None = None) -> Path:
         if self.output:

@@ -15,33 +15,33 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ccr_common.params import Param, ParameterError, Schema
+
 from . import bag
-from .params import (
-    ParameterError,
-    as_bool,
-    as_float,
-    as_int,
-    as_patterns,
-    as_str,
-    check_known,
-)
 
 NODE_NAME = "ccr_player"
 CLOCK_TOPIC = "/clock"
 
-DEFAULTS: dict[str, Any] = {
-    "input": "",
-    "rate": 1.0,
-    "start_offset": 0.0,   # s of bag time skipped at the start
-    "topics": "",          # "" = every topic of the bag
-    "loop": False,
-    "publish_clock": False,
-    "clock_period": 0.01,  # s (wall) between /clock ticks with publish_clock
-    "wait_for_subscribers": 0,  # > 0: first wait until every topic has this many subscribers
-    "wait_timeout": 10.0,  # s (wall) that wait may take at most (then play anyway, warn)
-    "start_delay": 1.0,    # s (wall) after creating the publishers (discovery) before playing
-    "depth": 100,          # publisher history depth
-}
+SCHEMA = Schema(NODE_NAME, [
+    Param("input", "string", "", "the bag (.mcap); or give it as the first argument"),
+    Param("rate", "double", 1.0, "playback speed factor: 2.0 plays twice as fast",
+          positive=True),
+    Param("start_offset", "double", 0.0, "s of bag time skipped from the first message",
+          minimum=0.0),
+    Param("topics", "patterns", (), "globs, a list or comma-separated; '' = every topic"),
+    Param("loop", "bool", False, "start over at the end (else exit 0 after the last message)"),
+    Param("publish_clock", "bool", False,
+          "publish /clock from the log times (the recorded /clock is skipped)"),
+    Param("clock_period", "double", 0.01, "s (wall) between /clock ticks between messages",
+          positive=True),
+    Param("wait_for_subscribers", "integer", 0,
+          "> 0: first wait for this many subscribers on every topic", minimum=0),
+    Param("wait_timeout", "double", 10.0, "s (wall) that wait takes at most (then it plays)",
+          minimum=0.0),
+    Param("start_delay", "double", 1.0,
+          "s (wall) after creating the publishers (discovery), before playing", minimum=0.0),
+    Param("depth", "integer", 100, "publisher history depth", minimum=1),
+])
 
 
 @dataclass(frozen=True)
@@ -60,27 +60,11 @@ class PlayerParams:
 
     @classmethod
     def from_mapping(cls, given: Mapping[str, Any]) -> PlayerParams:
-        check_known(NODE_NAME, given, DEFAULTS)
-        v = {**DEFAULTS, **{k: given[k] for k in given if k in DEFAULTS}}
-        path = as_str("input", v["input"])
-        if not path:
-            raise ParameterError("parameter input: no bag file given "
+        v = SCHEMA.validate(given)
+        if not v["input"]:
+            raise ParameterError("input", "no bag file given "
                                  "(-p input:=FILE.mcap or the file as argument)")
-        return cls(
-            input=path,
-            rate=as_float("rate", v["rate"], minimum=0.0, exclusive=True),
-            start_offset=as_float("start_offset", v["start_offset"], minimum=0.0),
-            topics=as_patterns("topics", v["topics"]),
-            loop=as_bool("loop", v["loop"]),
-            publish_clock=as_bool("publish_clock", v["publish_clock"]),
-            clock_period=as_float("clock_period", v["clock_period"], minimum=0.0,
-                                  exclusive=True),
-            wait_for_subscribers=as_int("wait_for_subscribers", v["wait_for_subscribers"],
-                                        minimum=0),
-            wait_timeout=as_float("wait_timeout", v["wait_timeout"], minimum=0.0),
-            start_delay=as_float("start_delay", v["start_delay"], minimum=0.0),
-            depth=as_int("depth", v["depth"], minimum=1),
-        )
+        return cls(**v)
 
 
 def open_bag(params: PlayerParams) -> tuple[bag.BagReader, bag.BagSummary]:

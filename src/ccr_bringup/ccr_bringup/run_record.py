@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ccr_common import topics
 from ccr_controller.metrics import run_metrics
-from ccr_model import topics
 
 _NPZ_KEYS = ("t", "x", "x_d", "e", "u", "S", "saturated", "theta_hat", "V")
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from ccr_bringup.bag import BagReader, BagWriter
-from ccr_bringup.params import ParameterError
 from ccr_bringup.recording import QosChoice, RecorderParams, TopicFilter, choose_qos
 from ccr_bringup.replay import PlayerParams, Replayer, open_bag, replay_topics
+from ccr_common.params import ParameterError
 
 T0 = 5_000_000_000
 

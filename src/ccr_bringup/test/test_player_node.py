@@ -99,4 +99,4 @@ def test_missing_or_corrupt_bag_exits_2_naming_it(launch, tmp_path) -> None:
 def test_bad_parameter_exits_2_naming_it(launch, bag) -> None:
     proc = launch("ccr_player", {"input": str(bag), "rate": -2.0}, ready=False)
     assert proc.wait(timeout=TIMEOUT) == 2
-    assert "parameter rate" in proc.output()
+    assert "parameter 'rate'" in proc.output()

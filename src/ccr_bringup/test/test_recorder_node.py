@@ -214,9 +214,9 @@ def test_use_sim_time_logs_the_clock_time(launch, peer, tmp_path) -> None:
 
 
 @pytest.mark.parametrize(("params", "needle"), [
-    ({"compression": "gzip"}, "parameter compression"),
-    ({"flush_perod": 1.0}, "unknown parameter 'flush_perod'"),
-    ({"topics": "ccr/*"}, "parameter topics"),
+    ({"compression": "gzip"}, "parameter 'compression'"),
+    ({"flush_perod": 1.0}, "parameter 'flush_perod': unknown parameter"),
+    ({"topics": "ccr/*"}, "parameter 'topics'"),
 ])
 def test_bad_parameters_are_refused_naming_them(launch, params, needle) -> None:
     proc = launch("ccr_recorder", params, ready=False)

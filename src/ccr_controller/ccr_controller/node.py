@@ -1,6 +1,6 @@
 """ccr_controller_node: the midpoint controller as a ROS 2 node (a thin shell over ControllerCore).
 
-Subscribes ccr_model.topics.MIDPOINT (geometry_msgs/PointStamped, best effort: it hears either
+Subscribes ccr_common.topics.MIDPOINT (geometry_msgs/PointStamped, best effort: it hears either
 kind of publisher) and, with state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable).
 Publishes TENDON_COMMAND (ccr_msgs/TendonCommand), CONTROLLER_STATE (ccr_msgs/ControllerState),
 REFERENCE (geometry_msgs/PointStamped) for every control update, stamped with the input's stamp,
@@ -16,29 +16,23 @@ the true inertia is unknown (true_inertia_scale: 0), as the message definition s
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Vector3
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
-from ccr_model import topics
+from ccr_common import node as ccr_node
+from ccr_common import qos, topics
+from ccr_common.runner import run_node
 from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
 
 from .core import ControllerCore, InputError, Output
-from .params import ControllerParameters, ParameterError, validate
-
-NODE_NAME = "ccr_controller"
+from .params import NODE_NAME, SCHEMA, ControllerParameters, validate
 
 
 def _stamp_seconds(stamp) -> float:
@@ -53,25 +47,23 @@ def _to_stamp(msg_stamp, t: float) -> None:
 
 class ControllerNode(Node):
     def __init__(self) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
-        self.params: ControllerParameters = validate(given)
+        super().__init__(NODE_NAME)
+        self.params: ControllerParameters = ccr_node.declare(self, SCHEMA, validate)
         p = self.params
         self.core = ControllerCore(p)
         self.core.warm_up()
         self.frame_id = p.frame_id
-        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
-                                reliability=ReliabilityPolicy.BEST_EFFORT)
-        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.COMMAND_DEPTH,
-                              reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_cmd = self.create_publisher(TendonCommand, topics.TENDON_COMMAND, reliable)
-        self.pub_state = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, reliable)
-        self.pub_ref = self.create_publisher(PointStamped, topics.REFERENCE, reliable)
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, reliable)
-        self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint, sensor_qos)
+        self.pub_cmd = self.create_publisher(TendonCommand, topics.TENDON_COMMAND,
+                                             qos.reliable())
+        self.pub_state = self.create_publisher(ControllerState, topics.CONTROLLER_STATE,
+                                               qos.reliable())
+        self.pub_ref = self.create_publisher(PointStamped, topics.REFERENCE, qos.reliable())
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
+        self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint,
+                                 qos.sensor_subscriber())
         if p.state_source == "plant":
             self.create_subscription(PlantState, topics.PLANT_STATE, self._on_plant_state,
-                                     reliable)
+                                     qos.reliable())
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.started_wall = time.monotonic()
         self.last_midpoint_wall: float | None = None
@@ -220,36 +212,11 @@ class ControllerNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    # SIGINT/SIGTERM only set a flag: a KeyboardInterrupt raised inside a compiled model
-    # period (numba calls back into Python there) surfaces as a SystemError, not a clean stop.
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node: ControllerNode | None = None
-    try:
-        node = ControllerNode()
-    except ParameterError as exc:
-        print(f"ccr_controller_node: invalid parameters: {exc}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    except (OSError, ValueError) as exc:
-        print(f"ccr_controller_node: cannot start: {exc}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # the model warms up (compiles) inside the constructor, before 'ready'; the stop flag
+    # keeps a signal from raising inside a compiled model period (numba calls back into
+    # Python there, and the interrupt surfaced as a SystemError)
+    return run_node("ccr_controller_node", ControllerNode, argv,
+                    config_errors=(OSError, ValueError))
 
 
 if __name__ == "__main__":

@@ -10,49 +10,62 @@ each error names the parameter. Gains given as ROS parameters are flat double ar
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ccr_common.params import Param, ParameterError, Schema
+
 from .gains import SCENARIO_DEFAULTS, GainError, Gains, default_gains, gain_matrix
 from .law import MODES
 from .reference import REFERENCE_FRAMES
 
+NODE_NAME = "ccr_controller"
 STATE_SOURCES = ("plant", "model")
 SCENARIOS = ("regulation", "tracking", "trajectory")
 
-#: name -> default; None means "not set" (gains: the scenario's default).
-DEFAULTS: dict[str, Any] = {
-    "mode": "adaptive",
-    "state_source": "model",
-    "scenario": "regulation",
-    "trajectory_file": "",
-    "reference_frame": "equilibrium",
-    "system_file": "",
-    "gains.lambda": None,
-    "gains.ks": None,
-    "gains.gamma": None,
-    "tension_bound": 20.0,
-    "model_dt": None,  # None: the scenario's dt
-    "measurement_period": 0.04,
-    "max_period": 0.2,
-    "midpoint_timeout": 0.25,
-    "watchdog_rate": 10.0,
-    "sync_midpoint": True,
-    "sync_timeout": 0.05,
-    "true_inertia_scale": 0.0,
-    "frame_id": "world",
-}
-
-#: parameters every ROS node has; accepted and left to rclpy
-ROS_BUILTIN = frozenset({"use_sim_time", "start_type_description_service"})
-
-
-class ParameterError(ValueError):
-    """A node parameter is invalid; the message names it."""
+#: The node's parameters. A default of None means "not set": a gain then takes the default of
+#: the scenario and state source, model_dt the scenario's dt.
+SCHEMA = Schema(NODE_NAME, [
+    Param("mode", "string", "adaptive", "control law (identical gains)", choices=MODES),
+    Param("state_source", "string", "model",
+          "model: the rig's scheme (own model, displacements) | plant: sim ground truth",
+          choices=STATE_SOURCES),
+    Param("scenario", "string", "regulation",
+          "regulation | tracking (Section V) | trajectory (trajectory_file)", choices=SCENARIOS),
+    Param("trajectory_file", "string", "", "trajectory YAML for scenario trajectory"),
+    Param("reference_frame", "string", "equilibrium",
+          "equilibrium: the scenario's motion from this model's rest midpoint | paper: absolute",
+          choices=REFERENCE_FRAMES),
+    Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
+    Param("gains.lambda", "double_array", None,
+          "Lambda, 1/s: 1 (x I3), 3 (diagonal) or 9 (row-major) entries; unset: scenario's"),
+    Param("gains.ks", "double_array", None, "K_s: 1 (x I_n), n or n*n entries; unset: scenario's"),
+    Param("gains.gamma", "double_array", None,
+          "Gamma: 1 (x I_p), p or p*p entries; unset: scenario's"),
+    Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
+    Param("model_dt", "double", None,
+          "s, model substep (state_source model); unset: the scenario's dt", positive=True),
+    Param("measurement_period", "double", 0.04,
+          "s, midpoint period the model integrates per sample", positive=True),
+    Param("max_period", "double", 0.2,
+          "s, a longer gap restarts the model clock instead of integrating it", positive=True),
+    Param("midpoint_timeout", "double", 0.25,
+          "s (wall clock) without a midpoint: hold the last command, WARN", positive=True),
+    Param("watchdog_rate", "double", 10.0, "Hz: diagnostics, held commands while stale",
+          positive=True),
+    Param("sync_midpoint", "bool", True,
+          "plant source: pair each plant state with the midpoint of its stamp"),
+    Param("sync_timeout", "double", 0.05, "s (wall clock) to wait for that midpoint",
+          minimum=0.0),
+    Param("true_inertia_scale", "double", 0.0,
+          "> 0 (simulation): V computed with theta = scale x nominal", minimum=0.0),
+    Param("frame_id", "string", "world", "frame of the published messages"),
+])
+DEFAULTS = SCHEMA.defaults()
 
 
 @dataclass(frozen=True)
@@ -88,103 +101,32 @@ class ControllerParameters:
                          gain_matrix(values["ks"], n, "ks"),
                          gain_matrix(values["gamma"], n_theta, "gamma"))
         except GainError as exc:
-            raise ParameterError(f"parameter 'gains.{exc.gain}': {exc.detail}") from None
+            raise ParameterError(f"gains.{exc.gain}", exc.detail) from None
 
 
-def _choice(values: dict[str, Any], name: str, options: tuple[str, ...]) -> str:
-    v = values[name]
-    if not isinstance(v, str) or v not in options:
-        raise ParameterError(f"parameter '{name}': expected one of {list(options)}, got {v!r}")
-    return v
-
-
-def _number(values: dict[str, Any], name: str, positive: bool = True,
-            allow_zero: bool = False) -> float:
-    v = values[name]
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ParameterError(f"parameter '{name}': expected a number, got {v!r}")
-    x = float(v)
-    if not math.isfinite(x):
-        raise ParameterError(f"parameter '{name}': expected a finite number, got {v!r}")
-    if positive and not (x > 0.0 or (allow_zero and x == 0.0)):
-        what = "a non-negative" if allow_zero else "a positive"
-        raise ParameterError(f"parameter '{name}': expected {what} number, got {v!r}")
-    return x
-
-
-def _string(values: dict[str, Any], name: str) -> str:
-    v = values[name]
-    if not isinstance(v, str):
-        raise ParameterError(f"parameter '{name}': expected a string, got {v!r}")
-    return v
-
-
-def _gain_value(values: dict[str, Any], name: str) -> Any:
-    v = values[name]
-    if isinstance(v, bool) or isinstance(v, str):
-        raise ParameterError(f"parameter '{name}': expected a number or a list of numbers, "
-                             f"got {v!r}")
-    if isinstance(v, int | float):
-        return float(v)
-    try:
-        arr = np.array(list(v), dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"parameter '{name}': expected a number or a list of numbers, "
-                             f"got {v!r}") from None
-    if arr.size == 0:
-        raise ParameterError(f"parameter '{name}': expected at least one number")
-    return arr
-
-
-def validate(given: dict[str, Any]) -> ControllerParameters:
+def validate(given: Mapping[str, Any]) -> ControllerParameters:
     """Check the parameters given (name -> value) and fill in the defaults."""
-    unknown = sorted(set(given) - set(DEFAULTS) - ROS_BUILTIN)
-    if unknown:
-        raise ParameterError(f"parameter '{unknown[0]}': unknown parameter (known: "
-                             f"{sorted(DEFAULTS)})")
-    values = {**DEFAULTS, **{k: v for k, v in given.items() if k in DEFAULTS}}
-    mode = _choice(values, "mode", MODES)
-    source = _choice(values, "state_source", STATE_SOURCES)
-    scenario = _choice(values, "scenario", SCENARIOS)
-    frame = _choice(values, "reference_frame", REFERENCE_FRAMES)
-    trajectory = _string(values, "trajectory_file")
-    if scenario == "trajectory":
-        if not trajectory:
-            raise ParameterError("parameter 'trajectory_file': required with scenario "
-                                 "'trajectory'")
-        if not Path(trajectory).is_file():
-            raise ParameterError(f"parameter 'trajectory_file': no such file {trajectory!r}")
-    system = _string(values, "system_file")
-    if system and not Path(system).is_file():
-        raise ParameterError(f"parameter 'system_file': no such file {system!r}")
+    v = SCHEMA.validate(given)
+    if v["scenario"] == "trajectory":
+        if not v["trajectory_file"]:
+            raise ParameterError("trajectory_file", "required with scenario 'trajectory'")
+        if not Path(v["trajectory_file"]).is_file():
+            raise ParameterError("trajectory_file", f"no such file {v['trajectory_file']!r}")
+    if v["system_file"] and not Path(v["system_file"]).is_file():
+        raise ParameterError("system_file", f"no such file {v['system_file']!r}")
     gain_values = {}
     for key in ("lambda", "ks", "gamma"):
-        if values[f"gains.{key}"] is not None:
-            gain_values[key] = _gain_value(values, f"gains.{key}")
-    scen = "tracking" if scenario == "tracking" else "regulation"
-    if values["model_dt"] is None:
-        values["model_dt"] = SCENARIO_DEFAULTS[scen].dt
-    sync = values["sync_midpoint"]
-    if not isinstance(sync, bool):
-        raise ParameterError(f"parameter 'sync_midpoint': expected true or false, got {sync!r}")
-    params = ControllerParameters(
-        mode=mode, state_source=source, scenario=scenario, trajectory_file=trajectory,
-        reference_frame=frame, system_file=system, gain_values=gain_values,
-        tension_bound=_number(values, "tension_bound"),
-        model_dt=_number(values, "model_dt"),
-        measurement_period=_number(values, "measurement_period"),
-        max_period=_number(values, "max_period"),
-        midpoint_timeout=_number(values, "midpoint_timeout"),
-        watchdog_rate=_number(values, "watchdog_rate"),
-        sync_midpoint=sync,
-        sync_timeout=_number(values, "sync_timeout", allow_zero=True),
-        true_inertia_scale=_number(values, "true_inertia_scale", allow_zero=True),
-        frame_id=_string(values, "frame_id"),
-    )
+        given_gain = v.pop(f"gains.{key}")
+        if given_gain is not None:
+            gain_values[key] = np.array(given_gain)
+    if v["model_dt"] is None:
+        scen = "tracking" if v["scenario"] == "tracking" else "regulation"
+        v["model_dt"] = SCENARIO_DEFAULTS[scen].dt
+    params = ControllerParameters(gain_values=gain_values, **v)
     if params.max_period < params.measurement_period:
-        raise ParameterError(f"parameter 'max_period': must be at least measurement_period "
+        raise ParameterError("max_period", f"must be at least measurement_period "
                              f"({params.measurement_period}), got {params.max_period}")
     if params.model_dt > params.measurement_period:
-        raise ParameterError(f"parameter 'model_dt': must not exceed measurement_period "
+        raise ParameterError("model_dt", f"must not exceed measurement_period "
                              f"({params.measurement_period}), got {params.model_dt}")
     return params

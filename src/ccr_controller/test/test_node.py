@@ -43,7 +43,7 @@ class Probe:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
 
-        from ccr_model import topics
+        from ccr_common import topics
         from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
 
         self.rclpy = rclpy

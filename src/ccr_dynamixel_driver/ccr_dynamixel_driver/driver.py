@@ -25,10 +25,11 @@ import enum
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import MISSING, dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from ccr_common.params import Param, ParameterError, Schema, load_param_file
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import (
     COMM_RX_CORRUPT,
@@ -50,31 +51,47 @@ SILENT_CYCLES_BEFORE_LOST = 5
 HANDSHAKE_ATTEMPTS = 3
 
 
-#: Used when a parameter is absent; the same values as config/driver.yaml.
-DEFAULT_PARAMETERS: dict[str, Any] = {
-    "port": "/dev/ttyUSB0",
-    "baud_rate": 1000000,
-    "ids": [1, 2, 3],
-    "tendons": ["u1", "u2", "u3"],
-    "directions": [1, 1, 1],
-    "zero_ticks": [512, 512, 512],
-    "min_ticks": [212, 212, 212],
-    "max_ticks": [812, 812, 812],
-    "shaft_diameter": 0.01,
-    "rate": 25.0,
-    "command_timeout": 0.25,
-    "moving_speed": 300,
-    "torque_limit": 512,
-    "return_delay": 0,
-}
+NODE_NAME = "ccr_dynamixel_driver"
 
+#: The driver's parameters (config/driver.yaml lists the same values; a test keeps them
+#: equal). Every list is parallel to ``ids``; the rig-specific ones are required in a mapping
+#: given to DriverConfig.from_mapping (the node always has the defaults).
+SCHEMA = Schema(NODE_NAME, [
+    Param("port", "string", "/dev/ttyUSB0", "serial adapter (or the emulator's printed path)",
+          required=True),
+    Param("baud_rate", "integer", 1000000,
+          f"bit/s, one of {list(SUPPORTED_BAUD_RATES)} (AX-12A factory default 1000000)"),
+    Param("ids", "integer_array", [1, 2, 3], "servo ids, one per actuated tendon pair",
+          minimum=0, maximum=p.MAX_SERVO_ID, required=True),
+    Param("tendons", "string_array", ["u1", "u2", "u3"],
+          "TendonCommand names, same order as ids", required=True),
+    Param("directions", "integer_array", [1, 1, 1],
+          "+1: pulling the '+' tendon in raises the ticks; -1: lowers them",
+          minimum=-1, maximum=1, required=True),
+    Param("zero_ticks", "integer_array", [512, 512, 512],
+          "servo position at zero tendon displacement", minimum=0, maximum=p.TICKS_MAX,
+          required=True),
+    Param("min_ticks", "integer_array", [212, 212, 212], "also written as CW Angle Limit",
+          minimum=0, maximum=p.TICKS_MAX, required=True),
+    Param("max_ticks", "integer_array", [812, 812, 812], "also written as CCW Angle Limit",
+          minimum=0, maximum=p.TICKS_MAX, required=True),
+    Param("shaft_diameter", "double", 0.01, "m, of the tendon shaft (placeholder until "
+          "measured on the rig)", required=True),
+    Param("rate", "double", 25.0, "Hz, command/feedback cycles", positive=True,
+          maximum=1000.0),
+    Param("command_timeout", "double", 0.25, "s; an older command holds position",
+          positive=True),
+    Param("moving_speed", "integer", 300,
+          "0.111 rpm units (300: about 3.5 rad/s); 0 = no speed limit", minimum=0,
+          maximum=1023),
+    Param("torque_limit", "integer", 512, "0.1 % units of max torque", minimum=1,
+          maximum=1023),
+    Param("return_delay", "integer", 0, "2 us units", minimum=0, maximum=254),
+])
+DEFAULT_PARAMETERS: dict[str, Any] = SCHEMA.defaults()
 
-class ConfigError(ValueError):
-    """A driver parameter is missing or invalid; ``key`` names it."""
-
-    def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"parameter '{key}': {message}")
-        self.key = key
+#: a driver parameter is missing or invalid; ``key`` names it
+ConfigError = ParameterError
 
 
 class StartupError(RuntimeError):
@@ -97,12 +114,12 @@ class DriverConfig:
     min_ticks: tuple[int, ...]
     max_ticks: tuple[int, ...]
     shaft_diameter: float
-    baud_rate: int = 1_000_000
-    rate: float = 25.0
-    command_timeout: float = 0.5
-    moving_speed: int = 0
-    torque_limit: int = 1023
-    return_delay: int = 0
+    baud_rate: int
+    rate: float
+    command_timeout: float
+    moving_speed: int
+    torque_limit: int
+    return_delay: int
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -111,53 +128,31 @@ class DriverConfig:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> DriverConfig:
         """Validate raw parameter values; ConfigError names the first bad key."""
-        known = set(cls.names())
-        for key in values:
-            if key not in known:
-                raise ConfigError(str(key), f"unknown parameter (known: {sorted(known)})")
-        defaults = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
-
-        def get(key: str) -> Any:
-            if key in values and values[key] is not None:
-                return values[key]
-            if key not in defaults:
-                raise ConfigError(key, "is required")
-            return defaults[key]
-
-        port = get("port")
-        if not isinstance(port, str) or not port:
-            raise ConfigError("port", f"must be a non-empty string, got {port!r}")
-        baud = _int("baud_rate", get("baud_rate"))
-        if baud not in SUPPORTED_BAUD_RATES:
-            raise ConfigError("baud_rate", f"{baud} not one of {SUPPORTED_BAUD_RATES}")
-        ids = _int_list("ids", get("ids"))
+        v = SCHEMA.validate(values)
+        if not v["port"]:
+            raise ConfigError("port", f"must be a non-empty string, got {v['port']!r}")
+        if v["baud_rate"] not in SUPPORTED_BAUD_RATES:
+            raise ConfigError("baud_rate", f"{v['baud_rate']} not one of {SUPPORTED_BAUD_RATES}")
+        ids = tuple(v["ids"])
         if not ids:
             raise ConfigError("ids", "needs at least one servo id")
-        for i in ids:
-            if not 0 <= i <= p.MAX_SERVO_ID:
-                raise ConfigError("ids", f"id {i} outside 0..{p.MAX_SERVO_ID}")
         if len(set(ids)) != len(ids):
             raise ConfigError("ids", f"duplicate ids in {list(ids)}")
         n = len(ids)
-        tendons_raw = get("tendons")
-        if not isinstance(tendons_raw, (list, tuple)) or not all(
-                isinstance(t, str) and t for t in tendons_raw):
-            raise ConfigError("tendons", f"must be a list of non-empty names, got {tendons_raw!r}")
-        tendons = tuple(tendons_raw)
+        tendons = tuple(v["tendons"])
+        if not all(tendons):
+            raise ConfigError("tendons", f"must be a list of non-empty names, got {v['tendons']!r}")
         _same_length("tendons", tendons, n)
         if len(set(tendons)) != n:
             raise ConfigError("tendons", f"duplicate names in {list(tendons)}")
-        directions = _int_list("directions", get("directions"))
+        directions = tuple(v["directions"])
         _same_length("directions", directions, n)
         if any(d not in (-1, 1) for d in directions):
             raise ConfigError("directions", f"each must be +1 or -1, got {list(directions)}")
         lists = {}
         for key in ("zero_ticks", "min_ticks", "max_ticks"):
-            lists[key] = _int_list(key, get(key))
+            lists[key] = tuple(v[key])
             _same_length(key, lists[key], n)
-            for v in lists[key]:
-                if not 0 <= v <= p.TICKS_MAX:
-                    raise ConfigError(key, f"{v} outside 0..{p.TICKS_MAX}")
         for k in range(n):
             lo, zero, hi = (lists[key][k] for key in ("min_ticks", "zero_ticks", "max_ticks"))
             if not lo < hi:
@@ -166,31 +161,10 @@ class DriverConfig:
             if not lo <= zero <= hi:
                 raise ConfigError("zero_ticks", f"servo {ids[k]}: zero_ticks {zero} outside "
                                   f"[{lo}, {hi}]")
-        diameter = _float("shaft_diameter", get("shaft_diameter"))
-        if not 0.0 < diameter < 1.0:
-            raise ConfigError("shaft_diameter", f"{diameter} m is not a plausible diameter")
-        rate = _float("rate", get("rate"))
-        if not 0.0 < rate <= 1000.0:
-            raise ConfigError("rate", f"{rate} Hz outside (0, 1000]")
-        timeout = _float("command_timeout", get("command_timeout"))
-        if not timeout > 0.0:
-            raise ConfigError("command_timeout", f"must be positive, got {timeout}")
-        moving_speed = _int("moving_speed", get("moving_speed"))
-        if not 0 <= moving_speed <= 1023:
-            raise ConfigError("moving_speed", f"{moving_speed} outside 0..1023 (0 = no limit)")
-        torque_limit = _int("torque_limit", get("torque_limit"))
-        if not 1 <= torque_limit <= 1023:
-            raise ConfigError("torque_limit", f"{torque_limit} outside 1..1023")
-        return_delay = _int("return_delay", get("return_delay"))
-        if not 0 <= return_delay <= 254:
-            raise ConfigError("return_delay", f"{return_delay} outside 0..254 (2 us units)")
-        return cls(
-            port=port, ids=ids, tendons=tendons, directions=directions,
-            zero_ticks=lists["zero_ticks"], min_ticks=lists["min_ticks"],
-            max_ticks=lists["max_ticks"], shaft_diameter=diameter, baud_rate=baud,
-            rate=rate, command_timeout=timeout, moving_speed=moving_speed,
-            torque_limit=torque_limit, return_delay=return_delay,
-        )
+        if not 0.0 < v["shaft_diameter"] < 1.0:
+            raise ConfigError("shaft_diameter",
+                              f"{v['shaft_diameter']} m is not a plausible diameter")
+        return cls(**{**v, "ids": ids, "tendons": tendons, "directions": directions, **lists})
 
     @property
     def shaft_radius(self) -> float:
@@ -213,45 +187,14 @@ class DriverConfig:
         return self.directions[index] * p.ticks_to_rad(ticks - self.zero_ticks[index])
 
 
-def _int(key: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        raise ConfigError(key, f"must be an integer, got {value!r}")
-    return value
-
-
-def _float(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(key, f"must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(key, f"must be finite, got {value!r}")
-    return float(value)
-
-
-def _int_list(key: str, value: Any) -> tuple[int, ...]:
-    if not isinstance(value, (list, tuple)):
-        raise ConfigError(key, f"must be a list of integers, got {value!r}")
-    return tuple(_int(key, v) for v in value)
-
-
 def _same_length(key: str, value: Sequence[Any], n: int) -> None:
     if len(value) != n:
         raise ConfigError(key, f"has {len(value)} entries, expected {n} (one per id)")
 
 
 def load_parameters(path: str | Path) -> dict[str, Any]:
-    """The ros__parameters mapping of a ROS parameter file (first node entry)."""
-    import yaml
-
-    with open(path, encoding="utf-8") as fh:
-        doc = yaml.safe_load(fh)
-    if not isinstance(doc, dict):
-        raise ConfigError("<file>", f"{path} is not a ROS parameter file")
-    for entry in doc.values():
-        if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
-            return dict(entry["ros__parameters"])
-    raise ConfigError("<file>", f"{path} has no ros__parameters section")
+    """What a ROS parameter file gives the driver node."""
+    return load_param_file(path, NODE_NAME)
 
 
 def load_config(path: str | Path, **overrides: Any) -> DriverConfig:

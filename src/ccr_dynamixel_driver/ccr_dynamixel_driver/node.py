@@ -12,28 +12,23 @@ clock, never on /clock.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import sys
-import traceback
 from collections.abc import Sequence
-from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
+from ccr_common import node as ccr_node
+from ccr_common import qos, topics
+from ccr_common.runner import StartError, run_node
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import BusLostError
 from ccr_dynamixel_driver.driver import (
-    DEFAULT_PARAMETERS,
+    NODE_NAME,
+    SCHEMA,
     CommandError,
-    ConfigError,
     CycleReport,
     DriverConfig,
     DriverState,
@@ -43,10 +38,6 @@ from ccr_dynamixel_driver.driver import (
 )
 from ccr_msgs.msg import TendonCommand
 
-NODE_NAME = "ccr_dynamixel_driver"
-COMMAND_TOPIC = "/ccr/tendon_command"
-MOTOR_STATES_TOPIC = "/ccr/motor_states"
-DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_MAX_RATE = 5.0  # Hz, plus an immediate message whenever a level changes
 SPIN_TIMEOUT = 0.05  # s: bounds how long a signal waits for the loop to notice it
 
@@ -144,18 +135,14 @@ def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
 class DriverNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        values = {}
-        for name in DriverConfig.names():
-            self.declare_parameter(name, DEFAULT_PARAMETERS[name],
-                                   ParameterDescriptor(dynamic_typing=True))
-            values[name] = _plain(self.get_parameter(name).value)
-        self.config = DriverConfig.from_mapping(values)
-        # started by main() once this object exists, so a failing start still shuts down
+        self.config: DriverConfig = ccr_node.declare(self, SCHEMA, DriverConfig.from_mapping)
+        # started by on_start() once this object exists, so a failing start still shuts down
         self.driver = TendonDriver(self.config, log=self.get_logger().info)
-        self._motor_pub = self.create_publisher(JointState, MOTOR_STATES_TOPIC, 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(TendonCommand, COMMAND_TOPIC, self._on_command, qos)
+        self._motor_pub = self.create_publisher(JointState, topics.MOTOR_STATES, qos.reliable())
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                               qos.reliable())
+        self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
+                                 qos.reliable())
         self._diag_every = max(1, round(self.config.rate / DIAGNOSTICS_MAX_RATE))
         self._last_levels: tuple[bytes, ...] = ()
         self.create_timer(1.0 / self.config.rate, self._on_timer)
@@ -185,80 +172,29 @@ class DriverNode(Node):
             self._diag_pub.publish(arr)
 
 
-def _plain(value: Any) -> Any:
-    """rclpy hands arrays back as array.array or lists; the validator wants lists."""
-    if isinstance(value, (str, bytes)) or value is None:
-        return value
-    try:
-        return list(value)
-    except TypeError:
-        return value
+    # ------------------------------------------------------------------ run_node hooks
+    def on_start(self) -> None:
+        try:
+            self.driver.start()
+        except (StartupError, BusLostError) as exc:  # still idle: nothing was commanded
+            raise StartError(str(exc)) from None
+
+    def on_close(self, signum: int | None) -> None:
+        """Torque off on every servo and close the port, whatever ended the node."""
+        if signum is not None:
+            _stderr_log(f"{signal.Signals(signum).name} received")
+        self.driver.log = _stderr_log
+        self.driver.shutdown()
 
 
 def _stderr_log(message: str) -> None:
     print(f"{NODE_NAME}: {message}", file=sys.stderr, flush=True)
 
 
-class _StopFlag:
-    """SIGINT/SIGTERM only set this; the loop ends after the callback in progress.
-
-    rclpy's own handlers would invalidate the context under a running callback (a publish
-    or the executor's wait set then raises), so the node installs these instead.
-    """
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def __call__(self, signum: int, _frame: object) -> None:
-        self.signum = signum
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    stop = _StopFlag()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
-    rclpy.init(args=list(argv) if argv is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node: DriverNode | None = None
-    driver: TendonDriver | None = None
-    code = 0
-    try:
-        node = DriverNode()
-        driver = node.driver
-        if stop.signum is None:
-            driver.start()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while stop.signum is None and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, StartupError) as exc:
-        print(f"{NODE_NAME}: refusing to start: {exc}", file=sys.stderr, flush=True)
-        code = 1
-    except BusLostError as exc:
-        code = 1
-        if driver is not None and driver.state is DriverState.IDLE:
-            print(f"{NODE_NAME}: refusing to start: {exc}", file=sys.stderr, flush=True)
-        else:
-            traceback.print_exc()
-    except BaseException:  # noqa: BLE001 - any failure must still turn torque off
-        traceback.print_exc()
-        code = 1
-    finally:
-        # a second signal must not interrupt the torque-off
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if stop.signum is not None:
-            _stderr_log(f"{signal.Signals(stop.signum).name} received")
-        if driver is not None:
-            driver.log = _stderr_log
-            driver.shutdown()
-        if node is not None:
-            with contextlib.suppress(Exception):
-                node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    # SIGINT/SIGTERM end the spin after the callback in progress (run_node's stop flag);
+    # any failure still turns torque off (on_close)
+    return run_node("ccr_dynamixel_driver_node", DriverNode, argv, spin_period=SPIN_TIMEOUT)
 
 
 if __name__ == "__main__":

@@ -169,7 +169,7 @@ def test_node_refuses_wrong_model(start_node: Callable[..., Any]) -> None:
 
 def test_node_bad_parameter_named(start_node: Callable[..., Any]) -> None:
     node = start_node("/nonexistent/tty", directions=[1, 2, 1])
-    assert node.wait(timeout=START_TIMEOUT) == 1
+    assert node.wait(timeout=START_TIMEOUT) == 2  # a bad configuration, as every node
     assert "parameter 'directions'" in node.output()
 
 

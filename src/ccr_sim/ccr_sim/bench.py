@@ -104,7 +104,7 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from ccr_model import topics
+    from ccr_common import topics
     from ccr_msgs.msg import MarkerArray
 
     with tempfile.TemporaryDirectory(prefix="ccr-sim-bench-") as tmp:

@@ -31,27 +31,27 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool, Trigger
 
-from ccr_model import topics
+from ccr_common import node as ccr_node
+from ccr_common import qos, topics
+from ccr_common.params import is_ros_own
+from ccr_common.runner import run_node
 from ccr_model.config import SystemConfigError
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
 
 from .actuation import MODES, CommandError, parse_command
 from .markers import MarkerConfigError
 from .simulation import (
-    DEFAULTS,
     NODE_NAME,
+    SCHEMA,
     LockstepGate,
     Pacer,
-    ParameterError,
     PlantSnapshot,
     RtfMeter,
     SimParams,
@@ -63,10 +63,6 @@ VICON_FRAME = "vicon"
 RESET_SERVICE = "~/reset"
 PAUSE_SERVICE = "~/pause"
 _DIAG_MIN_INTERVAL = 0.1  # s between rejection-triggered diagnostics
-#: parameters that may change while running (the rest need a restart)
-_DYNAMIC = {"actuation_mode"}
-#: parameters every rclpy node has; not ours to validate
-_ROS_OWN = {"use_sim_time", "start_type_description_service"}
 
 
 def stamp_of(ns: int) -> Time:
@@ -75,12 +71,6 @@ def stamp_of(ns: int) -> Time:
 
 def ns_of(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, list | tuple) or type(value).__name__ == "array":
-        return list(value)
-    return value
 
 
 def _kv(key: str, value: object) -> KeyValue:
@@ -108,18 +98,11 @@ def plant_state_msg(snap: PlantSnapshot) -> PlantState:
 
 class SimNode(Node):
     def __init__(self) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        any_type = ParameterDescriptor(dynamic_typing=True)
-        for name, default in DEFAULTS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, any_type)
-        values: dict[str, Any] = {}
-        for name, param in self.get_parameters_by_prefix("").items():
-            if (name in _ROS_OWN or name.startswith("qos_overrides.")
-                    or param.type_ == Parameter.Type.NOT_SET):
-                continue
-            values[name] = _plain(param.value)
-        self.params = SimParams.from_mapping(values)
+        super().__init__(NODE_NAME)
+        self.param_rejections = 0
+        self.last_rejection = ""
+        self.params: SimParams = ccr_node.declare(self, SCHEMA, SimParams.from_mapping,
+                                                  on_refused=self._refuse_parameter)
         p = self.params
         self.get_logger().info(f"solving the zero-tension equilibrium of {p.system_path} "
                                f"(inertia scale {p.inertia_scale})")
@@ -138,10 +121,8 @@ class SimNode(Node):
         self.accepted = 0
         self.rejected = 0
         self.ignored = 0
-        self.param_rejections = 0
         self.resends = 0
         self.periods = 0
-        self.last_rejection = ""
         self._logged_reason = ""
         self._logged_at = 0.0
         self._mailbox: deque[tuple[str, Any]] = deque()
@@ -149,31 +130,26 @@ class SimNode(Node):
         self._diverged_logged = False
         self._last_diag = 0.0
 
-        reliable = ReliabilityPolicy.RELIABLE
-        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK,
-                                                QoSProfile(depth=10, reliability=reliable))
-        self._state_pub = self.create_publisher(
-            PlantState, topics.PLANT_STATE, QoSProfile(depth=topics.COMMAND_DEPTH,
-                                                       reliability=reliable))
-        self._marker_pub = self.create_publisher(
-            MarkerArray, topics.MARKERS, QoSProfile(depth=topics.SENSOR_DEPTH,
-                                                    reliability=reliable))
+        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, qos.reliable())
+        self._state_pub = self.create_publisher(PlantState, topics.PLANT_STATE, qos.reliable())
+        self._marker_pub = self.create_publisher(MarkerArray, topics.MARKERS,
+                                                 qos.sensor_publisher())
         self._mid_pub = None
         if p.publish_midpoint:
-            self._mid_pub = self.create_publisher(
-                PointStamped, topics.MIDPOINT, QoSProfile(depth=topics.SENSOR_DEPTH,
-                                                          reliability=reliable))
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+            self._mid_pub = self.create_publisher(PointStamped, topics.MIDPOINT,
+                                                  qos.sensor_publisher())
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                               qos.reliable())
         self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
-                                 QoSProfile(depth=topics.COMMAND_DEPTH, reliability=reliable))
+                                 qos.reliable())
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, PAUSE_SERVICE, self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(p.diagnostics_period, self._on_diag_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    # ------------------------------------------------------------------ lifecycle
-    def start(self) -> None:
+    # ------------------------------------------------------------------ lifecycle (run_node)
+    def on_start(self) -> None:
         mid0 = self.sim.midpoint().round(5)  # before the simulation thread owns the state
         loop = self._lockstep_loop if self._lockstep else self._realtime_loop
         self._thread = threading.Thread(target=self._run_guarded, args=(loop,),
@@ -187,7 +163,7 @@ class SimNode(Node):
             f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}"
             + (" (paused: call ~/pause with false to start)" if p.start_paused else ""))
 
-    def stop(self) -> None:
+    def on_close(self, _signum: int | None = None) -> None:
         self._stop.set()
         with self._cond:
             self._cond.notify_all()
@@ -426,11 +402,8 @@ class SimNode(Node):
                 if prm.value:
                     return self._refuse_parameter("use_sim_time: the simulator is the clock")
                 continue
-            if prm.name in _ROS_OWN or prm.name.startswith("qos_overrides."):
-                continue
-            if prm.name not in _DYNAMIC:
-                return self._refuse_parameter(f"{prm.name}: read-only while running "
-                                              "(restart the node to change it)")
+            if is_ros_own(prm.name) or not SCHEMA[prm.name].dynamic:
+                continue  # rclpy refuses read-only ones (their refusal is counted already)
             if prm.value not in MODES:
                 return self._refuse_parameter(f"actuation_mode: unknown mode {prm.value!r}, "
                                               f"expected one of {list(MODES)}")
@@ -506,30 +479,9 @@ class SimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     sys.setswitchinterval(0.001)
-    rclpy.init(args=argv)
-    node = None
-    try:
-        try:
-            node = SimNode()
-        except (ParameterError, MarkerConfigError, SystemConfigError, ValueError,
-                FileNotFoundError) as exc:
-            print(f"ccr_sim_node: {exc}", file=sys.stderr)
-            return 2
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return 130
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.start()
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node("ccr_sim_node", SimNode, argv,
+                    config_errors=(MarkerConfigError, SystemConfigError, ValueError,
+                                   FileNotFoundError))
 
 
 if __name__ == "__main__":

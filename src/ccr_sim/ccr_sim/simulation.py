@@ -41,8 +41,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from ccr_common.params import Param, ParameterError, Schema
 from ccr_model import se3
 from ccr_model.chain import ClosedChain
 from ccr_model.config import default_system_path, load_system
@@ -66,91 +66,68 @@ TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
 START_STATES: tuple[str, ...] = ("equilibrium", "nominal_equilibrium")
 NODE_NAME = "ccr_sim"
 
-#: Parameters of ccr_sim_node and their defaults (config/sim.yaml holds the same values; a
-#: test keeps them equal). The marker layout is ccr_model's marker-set file (marker_set_file).
-DEFAULTS: dict[str, Any] = {
-    "system_file": "",
-    "inertia_scale": 0.7,
-    "start_state": "equilibrium",
-    "dt": 3.5e-4,
-    "integrator": "semi_implicit",
-    "baumgarte_time": 0.01,
-    "actuation_mode": "tension",
-    "tension_bound": DEFAULT_BOUND,
-    "tendon_stiffness": DEFAULT_STIFFNESS,
-    "tendon_damping": DEFAULT_DAMPING,
-    "timing_mode": "realtime",
-    "start_paused": False,
-    "real_time_factor": 1.0,
-    "control_period": 0.0035,
-    "plant_state_rate": 100.0,
-    "marker_rate": 25.0,
-    "publish_midpoint": False,
-    "midpoint_rate": 100.0,
-    "clock_rate": 1000.0,
-    "marker_noise_mm": 0.5,
-    "marker_occlusion_probability": 0.01,
-    "seed": 0,
-    "world_to_vicon": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    "marker_set_file": "",
-    "frame_number_start": 0,
-    "diagnostics_period": 1.0,
-    "overrun_tolerance": 0.005,
-    "max_lag": 0.25,
-    "max_chunk": 0.02,
-    "lockstep_resend_period": 0.5,
-}
-
-
-class ParameterError(ValueError):
-    """A simulator parameter is malformed; the message names it and the expected form."""
-
-
-def _fail(key: str, expected: str, got: Any) -> ParameterError:
-    return ParameterError(f"parameter '{key}': expected {expected}, got {got!r}")
-
-
-def _num(d: Mapping[str, Any], key: str, *, positive: bool = False, nonneg: bool = False,
-         minimum: float | None = None, maximum: float | None = None) -> float:
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise _fail(key, "a number", v)
-    x = float(v)
-    if not math.isfinite(x):
-        raise _fail(key, "a finite number", v)
-    if positive and x <= 0.0:
-        raise _fail(key, "a positive number", v)
-    if nonneg and x < 0.0:
-        raise _fail(key, "a non-negative number", v)
-    if minimum is not None and x < minimum or maximum is not None and x > maximum:
-        raise _fail(key, f"a number in [{minimum}, {maximum}]", v)
-    return x
-
-
-def _int(d: Mapping[str, Any], key: str, minimum: int = 0) -> int:
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
-        raise _fail(key, f"an integer >= {minimum}", v)
-    return int(v)
-
-
-def _choice(d: Mapping[str, Any], key: str, choices: tuple[str, ...]) -> str:
-    v = d[key]
-    if v not in choices:
-        raise _fail(key, f"one of {list(choices)}", v)
-    return str(v)
-
-
-def _floats(d: Mapping[str, Any], key: str, size: int | None = None) -> list[float]:
-    v = d[key]
-    if not isinstance(v, list | tuple) or (size is not None and len(v) != size):
-        raise _fail(key, f"a list of {size} numbers" if size else "a list of numbers", v)
-    out = []
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-            raise _fail(key, "finite numbers", v)
-        out.append(float(x))
-    return out
+#: Parameters of ccr_sim_node (config/sim.yaml lists the same values; a test keeps them equal).
+#: The marker layout is ccr_model's marker-set file (marker_set_file).
+SCHEMA = Schema(NODE_NAME, [
+    # --- plant
+    Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
+    Param("inertia_scale", "double", 0.7, "true screw inertia = scale x nominal",
+          positive=True),
+    Param("start_state", "string", "equilibrium",
+          "equilibrium: the true plant's rest point | nominal_equilibrium: ccr_model's",
+          choices=START_STATES),
+    Param("dt", "double", 3.5e-4, "s, integration step", minimum=1e-6, maximum=0.05),
+    Param("integrator", "string", "semi_implicit", "plant integrator", choices=INTEGRATORS),
+    Param("baumgarte_time", "double", 0.01, "s, loop-closure stabilisation time constant",
+          positive=True),
+    # --- actuation
+    Param("actuation_mode", "string", "tension",
+          "tension (force-driven) | displacement (position-controlled)", choices=MODES,
+          dynamic=True),
+    Param("tension_bound", "double", DEFAULT_BOUND, "N, |u| is clipped to this",
+          positive=True),
+    Param("tendon_stiffness", "double", DEFAULT_STIFFNESS, "N/m, displacement mode",
+          positive=True),
+    Param("tendon_damping", "double", DEFAULT_DAMPING, "N s/m, displacement mode",
+          minimum=0.0),
+    # --- timing
+    Param("timing_mode", "string", "realtime",
+          "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
+    Param("start_paused", "bool", False, "true: wait for ~/pause false"),
+    Param("real_time_factor", "double", 1.0, "realtime: sim seconds per wall second",
+          positive=True),
+    Param("control_period", "double", 0.0035, "s, lockstep period (a multiple of dt)",
+          positive=True),
+    Param("plant_state_rate", "double", 100.0, "Hz (lockstep: once per control period)",
+          positive=True),
+    Param("marker_rate", "double", 25.0, "Hz, as the rig's Vicon", positive=True),
+    Param("publish_midpoint", "bool", False, "perfect sensing: true midpoint on /ccr/midpoint"),
+    Param("midpoint_rate", "double", 100.0, "Hz (lockstep: once per control period)",
+          positive=True),
+    Param("clock_rate", "double", 1000.0, "Hz of sim time, realtime /clock", positive=True),
+    # --- simulated Vicon
+    Param("marker_noise_mm", "double", 0.5, "mm, standard deviation per axis", minimum=0.0),
+    Param("marker_occlusion_probability", "double", 0.01, "per marker and frame",
+          minimum=0.0, maximum=1.0),
+    Param("seed", "integer", 0, "of the marker noise and occlusion generator", minimum=0),
+    Param("world_to_vicon", "double_array", [0.0] * 6,
+          "pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)", size=6),
+    Param("marker_set_file", "string", "",
+          "tip templates + base markers; '' = ccr_model's config/ccr_two_arm_markers.yaml"),
+    Param("frame_number_start", "integer", 0, "first Vicon frame number", minimum=0),
+    # --- wall-clock pacing and diagnostics
+    Param("diagnostics_period", "double", 1.0, "s of wall time between /diagnostics",
+          positive=True),
+    Param("overrun_tolerance", "double", 0.005, "s behind schedule that counts as an overrun",
+          positive=True),
+    Param("max_lag", "double", 0.25, "s behind schedule before the schedule slips",
+          positive=True),
+    Param("max_chunk", "double", 0.02, "s of sim time stepped per lock hold, at most",
+          positive=True),
+    Param("lockstep_resend_period", "double", 0.5,
+          "s of wall time waiting before the boundary is re-sent", positive=True),
+])
+DEFAULTS = SCHEMA.defaults()
 
 
 @dataclass(frozen=True)
@@ -207,78 +184,19 @@ class SimParams:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> SimParams:
         """Validate parameters given over the defaults; unknown keys are an error."""
-        d = dict(DEFAULTS)
-        unknown = sorted(set(values) - set(DEFAULTS))
-        if unknown:
-            raise ParameterError(f"parameter '{unknown[0]}': unknown (known: {sorted(DEFAULTS)})")
-        d.update(values)
-        if not isinstance(d["system_file"], str):
-            raise _fail("system_file", "a path or '' (ccr_model's rig)", d["system_file"])
-        for flag in ("publish_midpoint", "start_paused"):
-            if not isinstance(d[flag], bool):
-                raise _fail(flag, "true or false", d[flag])
-        dt = _num(d, "dt", positive=True)
-        if dt < 1e-6 or dt > 0.05:
-            raise _fail("dt", "a step in [1e-6, 0.05] s", dt)
-        control_period = _num(d, "control_period", positive=True)
-        dt_ns = round(dt * 1e9)
-        ratio = control_period * 1e9 / dt_ns
+        d = SCHEMA.validate(values)
+        dt_ns = round(d["dt"] * 1e9)
+        ratio = d["control_period"] * 1e9 / dt_ns
         if d["timing_mode"] == "lockstep" and (round(ratio) < 1
                                                or abs(ratio - round(ratio)) > 1e-6):
-            raise _fail("control_period", f"an integer multiple of dt = {dt} (lockstep)",
-                        control_period)
-        if not isinstance(d["marker_set_file"], str):
-            raise _fail("marker_set_file", "a path or '' (ccr_model's rig markers)",
-                        d["marker_set_file"])
+            raise ParameterError("control_period", f"expected an integer multiple of dt = "
+                                 f"{d['dt']} (lockstep), got {d['control_period']!r}")
         try:
             marker_set = load_marker_set(d["marker_set_file"] or None)
         except ValueError as exc:  # the marker set's own error names its file and key
-            raise ParameterError(f"parameter 'marker_set_file': {exc}") from None
-        return cls(
-            system_file=d["system_file"],
-            inertia_scale=_num(d, "inertia_scale", positive=True),
-            start_state=_choice(d, "start_state", START_STATES),
-            dt=dt,
-            integrator=_choice(d, "integrator", INTEGRATORS),
-            baumgarte_time=_num(d, "baumgarte_time", positive=True),
-            actuation_mode=_choice(d, "actuation_mode", MODES),
-            tension_bound=_num(d, "tension_bound", positive=True),
-            tendon_stiffness=_num(d, "tendon_stiffness", positive=True),
-            tendon_damping=_num(d, "tendon_damping", nonneg=True),
-            timing_mode=_choice(d, "timing_mode", TIMING_MODES),
-            start_paused=d["start_paused"],
-            real_time_factor=_num(d, "real_time_factor", positive=True),
-            control_period=control_period,
-            plant_state_rate=_num(d, "plant_state_rate", positive=True),
-            marker_rate=_num(d, "marker_rate", positive=True),
-            publish_midpoint=d["publish_midpoint"],
-            midpoint_rate=_num(d, "midpoint_rate", positive=True),
-            clock_rate=_num(d, "clock_rate", positive=True),
-            marker_noise_mm=_num(d, "marker_noise_mm", nonneg=True),
-            marker_occlusion_probability=_num(d, "marker_occlusion_probability", minimum=0.0,
-                                              maximum=1.0),
-            seed=_int(d, "seed"),
-            world_to_vicon=tuple(_floats(d, "world_to_vicon", 6)),
-            marker_set_file=d["marker_set_file"],
-            marker_set=marker_set,
-            frame_number_start=_int(d, "frame_number_start"),
-            diagnostics_period=_num(d, "diagnostics_period", positive=True),
-            overrun_tolerance=_num(d, "overrun_tolerance", positive=True),
-            max_lag=_num(d, "max_lag", positive=True),
-            max_chunk=_num(d, "max_chunk", positive=True),
-            lockstep_resend_period=_num(d, "lockstep_resend_period", positive=True),
-        )
-
-
-def load_param_file(path: str | Path, node_name: str = NODE_NAME) -> dict[str, Any]:
-    """The ros__parameters of a ROS 2 params file for this node ('/**' and its own name)."""
-    data = yaml.safe_load(Path(path).read_text()) or {}
-    out: dict[str, Any] = {}
-    for key in ("/**", node_name, "/" + node_name):
-        section = data.get(key)
-        if isinstance(section, dict):
-            out.update(section.get("ros__parameters", {}) or {})
-    return out
+            raise ParameterError("marker_set_file", str(exc)) from None
+        d["world_to_vicon"] = tuple(d["world_to_vicon"])
+        return cls(marker_set=marker_set, **d)
 
 
 def default_param_file() -> Path:

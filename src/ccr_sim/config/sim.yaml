@@ -1,6 +1,6 @@
 # ccr_sim_node parameters (ccr_sim_node --ros-args --params-file config/sim.yaml).
-# SI units unless a name says otherwise. The same defaults live in ccr_sim/simulation.py
-# (DEFAULTS); a test keeps the two equal.
+# SI units unless a name says otherwise. The defaults are those of ccr_sim/simulation.py
+# (SCHEMA); tests/test_node_parameters.py keeps the two equal.
 /**:
   ros__parameters:
     # --- plant -------------------------------------------------------------------------

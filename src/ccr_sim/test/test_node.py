@@ -28,7 +28,7 @@ from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from ccr_model import topics
+from ccr_common import topics
 from ccr_model.statics import solve_equilibrium
 from ccr_msgs.msg import ControllerState, MarkerArray, PlantState, TendonCommand
 
@@ -361,7 +361,7 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
               marker_rate=25.0, start_paused=True)
     params: dict[str, Any] = {}
     if CONTROLLER_CONFIG.exists():
-        from ccr_sim.simulation import load_param_file
+        from ccr_common.params import load_param_file
         params = load_param_file(CONTROLLER_CONFIG, node_name="ccr_controller")
     # one control update per plant state, i.e. per lockstep period (the watchdog's held
     # commands keep the stamp of the command they repeat, so lockstep never takes them for an

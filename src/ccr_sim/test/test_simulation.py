@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 import yaml
 
+from ccr_common.params import load_param_file
 from ccr_model.plant import Plant
 from ccr_model.statics import solve_equilibrium
 from ccr_sim.simulation import (
     DEFAULTS,
+    NODE_NAME,
     LockstepGate,
     Pacer,
     ParameterError,
@@ -20,7 +22,6 @@ from ccr_sim.simulation import (
     SimParams,
     Simulation,
     default_param_file,
-    load_param_file,
 )
 
 
@@ -30,7 +31,7 @@ def make_sim(chain, true_start, **params) -> Simulation:
 
 # ------------------------------------------------------------------ parameters
 def test_sim_yaml_holds_exactly_the_code_defaults() -> None:
-    values = load_param_file(default_param_file())
+    values = load_param_file(default_param_file(), NODE_NAME)
     assert values == DEFAULTS
     SimParams.from_mapping(values)
 

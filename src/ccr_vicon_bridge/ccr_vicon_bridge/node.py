@@ -1,6 +1,6 @@
 """``ccr_vicon_bridge_node``: marker frames -> tip poses and rod midpoint (thin shell over core.py).
 
-Subscribes ccr_model.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort, so it
+Subscribes ccr_common.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort, so it
 hears either kind of publisher). Publishes, for every frame it can answer, TIP_POSES
 (geometry_msgs/PoseArray, one pose per marked body in marker-set order) and MIDPOINT
 (geometry_msgs/PointStamped), both in ``frame_id`` (world) and stamped with the marker message's
@@ -14,29 +14,24 @@ Run: ``ccr_vicon_bridge_node --ros-args --params-file src/ccr_vicon_bridge/confi
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Quaternion
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
-from ccr_model import topics
+from ccr_common import node as ccr_node
+from ccr_common import qos, topics
+from ccr_common.runner import run_node
 from ccr_model.config import SystemConfigError
 from ccr_model.marker_set import MarkerSetError
 from ccr_msgs.msg import MarkerArray
 
 from .core import BridgeCore, BridgeOutput
 from .midpoint import EstimatorConfigError
-from .params import DEFAULTS, NODE_NAME, BridgeParams, ParameterError
-from .ros_params import given_parameters
+from .params import NODE_NAME, SCHEMA, BridgeParams
 
 
 def quaternion_of(R: np.ndarray) -> Quaternion:
@@ -66,18 +61,16 @@ def _kv(key: str, value: object) -> KeyValue:
 
 class BridgeNode(Node):
     def __init__(self) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        self.params = BridgeParams.from_mapping(given_parameters(self, DEFAULTS))
+        super().__init__(NODE_NAME)
+        self.params: BridgeParams = ccr_node.declare(self, SCHEMA, BridgeParams.from_mapping)
         self.core = BridgeCore(self.params)
         p = self.params
-        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
-                                reliability=ReliabilityPolicy.BEST_EFFORT)
-        out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
-                             reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_mid = self.create_publisher(PointStamped, topics.MIDPOINT, out_qos)
-        self.pub_tips = self.create_publisher(PoseArray, topics.TIP_POSES, out_qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers, sensor_qos)
+        self.pub_mid = self.create_publisher(PointStamped, topics.MIDPOINT,
+                                             qos.sensor_publisher())
+        self.pub_tips = self.create_publisher(PoseArray, topics.TIP_POSES, qos.sensor_publisher())
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
+        self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers,
+                                 qos.sensor_subscriber())
         self.create_timer(p.diagnostics_period, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.refused = 0
@@ -194,34 +187,12 @@ class BridgeNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    # SIGINT/SIGTERM only set a flag, so a stop never raises inside a midpoint solve (an
-    # interrupt in the middle of scipy's least squares ended the node with exit 1)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    try:
-        try:
-            node = BridgeNode()
-        except (ParameterError, MarkerSetError, SystemConfigError, EstimatorConfigError,
-                ValueError, FileNotFoundError) as exc:
-            print(f"ccr_vicon_bridge_node: {exc}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            executor.shutdown()
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # a stop never raises inside a midpoint solve (run_node's stop flag): an interrupt in the
+    # middle of scipy's least squares used to end the node with exit 1
+    return run_node("ccr_vicon_bridge_node", BridgeNode, argv,
+                    config_errors=(MarkerSetError, SystemConfigError, EstimatorConfigError,
+                                   ValueError, FileNotFoundError))
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -16,20 +16,17 @@ import sys
 import time
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ccr_model import topics
+from ccr_common import node as ccr_node
+from ccr_common import qos, topics
+from ccr_common.runner import run_node
 from ccr_msgs.msg import MarkerArray
 
-from .params import ParameterError
-from .ros_params import given_parameters
-from .source_params import DEFAULTS, NODE_NAME, validate
+from .source_params import NODE_NAME, SCHEMA, validate
 from .sources import CsvSource, DataStreamSource, MarkerSource, SourceError, to_metres
 
 
@@ -42,14 +39,12 @@ def make_source(p: dict[str, Any]) -> MarkerSource:
 
 class SourceNode(Node):
     def __init__(self) -> None:
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True)
-        self.p = validate(given_parameters(self, DEFAULTS))
+        super().__init__(NODE_NAME)
+        self.p = ccr_node.declare(self, SCHEMA, validate)
         self.source = make_source(self.p)
         self.source.connect()
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.SENSOR_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = self.create_publisher(MarkerArray, topics.MARKERS, qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.pub = self.create_publisher(MarkerArray, topics.MARKERS, qos.sensor_publisher())
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
         self.published = 0
         self.done = False
         # a replay started with its consumers would otherwise play its first frames (or all
@@ -103,30 +98,16 @@ class SourceNode(Node):
         self.pub_diag.publish(arr)
 
 
+    # ------------------------------------------------------------------ run_node hooks
+    def finished(self) -> bool:
+        return self.done
+
+    def on_close(self, _signum: int | None) -> None:
+        self.source.close()
+
+
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    node = None
-    try:
-        try:
-            node = SourceNode()
-        except (ParameterError, SourceError) as exc:
-            print(f"ccr_vicon_source_node: {exc}", file=sys.stderr)
-            return 2
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return 130
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while rclpy.ok() and not node.done:
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    finally:
-        if node is not None:
-            node.source.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node("ccr_vicon_source_node", SourceNode, argv, config_errors=(SourceError,))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 # ccr_vicon_bridge_node parameters (ccr_vicon_bridge_node --ros-args --params-file config/bridge.yaml).
-# SI units. The same defaults live in ccr_vicon_bridge/params.py (DEFAULTS); a test keeps them equal.
+# SI units. The defaults are those of ccr_vicon_bridge/params.py (SCHEMA); a test keeps them equal.
 /**:
   ros__parameters:
     system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml

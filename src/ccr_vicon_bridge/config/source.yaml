@@ -1,5 +1,5 @@
 # ccr_vicon_source_node parameters (ccr_vicon_source_node --ros-args --params-file config/source.yaml).
-# The same defaults live in ccr_vicon_bridge/source_params.py (DEFAULTS); a test keeps them equal.
+# The defaults are those of ccr_vicon_bridge/source_params.py (SCHEMA); a test keeps them equal.
 /**:
   ros__parameters:
     backend: datastream          # datastream (live Vicon, needs pyvicon-datastream) | csv (replay)

@@ -5,14 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ccr_common.params import load_param_file
 from ccr_model import se3
 from ccr_vicon_bridge.core import BridgeCore
 from ccr_vicon_bridge.params import (
     DEFAULTS,
+    NODE_NAME,
     BridgeParams,
     ParameterError,
     default_param_file,
-    load_param_file,
 )
 
 T_VW = se3.pose(np.array([1.1, -0.3, 0.2]), se3.rpy_to_rotation(np.array([0.1, -0.05, 1.9])))
@@ -27,7 +28,7 @@ def feed(core, ms, pose, markers_of, stamp, occluded=None, noise=0.0, rng=None, 
 
 
 def test_bridge_yaml_holds_exactly_the_code_defaults() -> None:
-    values = load_param_file(default_param_file())
+    values = load_param_file(default_param_file(), NODE_NAME)
     assert values == DEFAULTS
     BridgeParams.from_mapping(values)
 

@@ -16,7 +16,8 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseArray
 
-from ccr_model import se3, topics
+from ccr_common import topics
+from ccr_model import se3
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
 
 #: the first node start in a fresh environment compiles the model's numba kernels

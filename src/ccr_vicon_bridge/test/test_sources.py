@@ -229,7 +229,7 @@ def test_bad_captures_are_refused(tmp_path, text, why) -> None:
 
 
 def test_source_yaml_holds_exactly_the_code_defaults_and_bad_values_are_named() -> None:
-    from ccr_vicon_bridge.params import ParameterError, load_param_file
+    from ccr_common.params import ParameterError, load_param_file
     from ccr_vicon_bridge.source_params import DEFAULTS, default_param_file, validate
     values = load_param_file(default_param_file(), node_name="ccr_vicon_source")
     assert values == DEFAULTS

@@ -1,7 +1,8 @@
-"""Topic names of the CCR graph (DESIGN.md section 2), the one place that defines them.
+"""Topic names of the CCR graph and the history depths of its streams, the one place that
+defines them.
 
-Plain strings, so that every node can share them without depending on one another; ccr_model
-stays free of ROS imports.
+Plain strings and numbers (no ROS import), so that nodes, recorders and analysis scripts share
+them without depending on one another; qos.py builds the QoS profiles from the depths.
 """
 
 CLOCK = "/clock"

@@ -1,0 +1,162 @@
+"""``run_node``: the one ``main()`` of every CCR node (signals, executor, stop flag, exit codes).
+
+SIGINT and SIGTERM only set a stop flag; the loop ends after the callback in progress. rclpy's
+own handlers would shut the context down under a running callback (a publish or the wait set
+then raises) and a KeyboardInterrupt raised inside a compiled model period or a scipy solve
+surfaces as an unrelated error, not a clean stop.
+
+Exit status: 0 after a stop or when the node's work is done; 2 for a bad configuration (a
+ParameterError, or one of the node's ``config_errors`` while it is built), with one line
+``<executable>: invalid parameters: parameter '<name>': ...`` (or ``cannot start: ...``) on
+stderr; 1 when the node cannot start its hardware (``StartError``) or fails while running
+(traceback printed).
+
+A node may define these hooks (all optional), called by the runner in this order:
+
+- ``on_start()``: after construction, before the first spin (skipped if stopped already);
+- ``finished() -> bool``: true ends the loop (e.g. a replay that reached its end);
+- ``run(ok) -> int``: a blocking body instead of the spin loop (``ok()`` is false once a stop
+  was asked); the executor then spins in a background thread, so services still answer;
+- ``on_stop(executor)``: after the loop, on a normal stop (e.g. drain, then close the file);
+- ``on_close(signum)``: always last, signals ignored (e.g. torque off; ``signum`` is the
+  stop signal or None).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+import traceback
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from .params import ParameterError
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_CONFIG = 2
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StartError(RuntimeError):
+    """The node's hardware refused to start (no port, wrong device): exit status 1."""
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM; remembers which signal came first."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, _frame: object = None) -> None:
+        if self.signum is None:
+            self.signum = signum
+        self.event.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+
+def _say(executable: str, text: str) -> None:
+    print(f"{executable}: {text}", file=sys.stderr, flush=True)
+
+
+def run_node(executable: str, make_node: Callable[[], Node],
+             argv: Sequence[str] | None = None, *,
+             config_errors: tuple[type[BaseException], ...] = (),
+             spin_period: float = 0.1) -> int:
+    """Run the node ``make_node()`` builds until a stop; returns the exit status.
+
+    ``argv``: the arguments after the program name (default: sys.argv's). ``config_errors``:
+    the node's own exception types (besides ParameterError) that mean a bad configuration
+    while it is built (a malformed system file, a missing bag): exit status 2.
+    """
+    args = list(sys.argv) if argv is None else [executable, *argv]
+    stop = StopFlag()
+    previous = {s: signal.signal(s, stop) for s in _STOP_SIGNALS}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node: Node | None = None
+    executor: SingleThreadedExecutor | None = None
+    code = EXIT_OK
+
+    def ok() -> bool:
+        return not stop.is_set() and rclpy.ok()
+
+    try:
+        try:
+            node = make_node()
+        except ParameterError as exc:
+            _say(executable, f"invalid parameters: {exc}")
+            return EXIT_CONFIG
+        except config_errors as exc:
+            _say(executable, f"cannot start: {exc}")
+            return EXIT_CONFIG
+        if not stop.is_set() and hasattr(node, "on_start"):
+            node.on_start()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        if hasattr(node, "run"):
+            code = _run_body(node, executor, ok)
+        else:
+            finished = getattr(node, "finished", None)
+            while ok() and not (finished is not None and finished()):
+                executor.spin_once(timeout_sec=spin_period)
+        if hasattr(node, "on_stop") and rclpy.ok():
+            node.on_stop(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartError as exc:
+        _say(executable, f"refusing to start: {exc}")
+        code = EXIT_FAILURE
+    except BaseException:  # noqa: BLE001 - the hooks below must run whatever happened
+        traceback.print_exc()
+        code = EXIT_FAILURE
+    finally:
+        for s in _STOP_SIGNALS:  # a second signal must not interrupt the clean-up
+            signal.signal(s, signal.SIG_IGN)
+        if node is not None and hasattr(node, "on_close"):
+            try:
+                node.on_close(stop.signum)
+            except Exception:  # noqa: BLE001 - still shut ROS down
+                traceback.print_exc()
+                code = code or EXIT_FAILURE
+        if executor is not None:
+            with contextlib.suppress(Exception):
+                executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            with contextlib.suppress(Exception):
+                node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return code
+
+
+def _run_body(node: Node, executor: SingleThreadedExecutor, ok: Callable[[], bool]) -> int:
+    """node.run(ok) in this thread while the executor spins in another."""
+    done = threading.Event()
+
+    def spin() -> None:
+        while not done.is_set() and rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - context going away at shutdown
+                if done.is_set() or not rclpy.ok():
+                    return
+                raise
+
+    spinner = threading.Thread(target=spin, name="ccr_spin", daemon=True)
+    spinner.start()
+    try:
+        return int(node.run(ok))
+    finally:
+        done.set()
+        spinner.join(timeout=2.0)
