@@ -1,17 +1,20 @@
-"""Parameters of ccr_controller_node: names, defaults and validation (no ROS import).
+"""Parameters of ccr_controller_node: the schema (names, defaults, ranges) and the checks that
+involve several parameters (no ROS import).
 
-The node reads every parameter given in its params file (config/controller.yaml), rejects
-unknown names (a typo must not silently fall back to a default) and validates the rest here;
-each error names the parameter. Gains given as ROS parameters are flat double arrays:
+SCHEMA is the only place a default lives (config/controller.yaml lists the same values; a test
+keeps them equal); unknown names are refused (a typo must not silently fall back to a default)
+and each error names the parameter. Gains given as ROS parameters are flat double arrays:
 ``gains.lambda`` 1 (times I), 3 (diagonal) or 9 (row-major) entries, ``gains.ks`` 1, n or n^2,
 ``gains.gamma`` 1, p or p^2; a gain that is not given takes the scenario's default
-(gains.default_gains: per scenario and state source).
+(gains.default_gains: per scenario and state source). A new parameter is one ``Param`` line in
+SCHEMA: its checked value is in ``ControllerParameters.values`` (and in the field of the same
+name, if one is added for typed access).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +90,9 @@ class ControllerParameters:
     sync_timeout: float
     true_inertia_scale: float
     frame_id: str
+    #: every schema parameter by name, checked (model_dt filled in); a parameter without a
+    #: field of its own is read from here
+    values: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def gain_scenario(self) -> str:
@@ -122,7 +128,9 @@ def validate(given: Mapping[str, Any]) -> ControllerParameters:
     if v["model_dt"] is None:
         scen = "tracking" if v["scenario"] == "tracking" else "regulation"
         v["model_dt"] = SCENARIO_DEFAULTS[scen].dt
-    params = ControllerParameters(gain_values=gain_values, **v)
+    own = {f.name for f in fields(ControllerParameters)}
+    params = ControllerParameters(gain_values=gain_values, values=dict(v),
+                                  **{k: x for k, x in v.items() if k in own})
     if params.max_period < params.measurement_period:
         raise ParameterError("max_period", f"must be at least measurement_period "
                              f"({params.measurement_period}), got {params.max_period}")

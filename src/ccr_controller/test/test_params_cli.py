@@ -94,3 +94,18 @@ def test_simulate_text_table_and_errors(capsys, tmp_path: Path) -> None:
     assert "trajectory.position" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         simulate_cli.main(["--duration", "-1"])
+
+
+def test_every_schema_parameter_reaches_the_parameters(monkeypatch) -> None:
+    """A parameter is one schema entry: without a field of its own it is in ``values``."""
+    from ccr_common.params import Param, Schema
+    from ccr_controller import params
+
+    schema = Schema(params.NODE_NAME, [*params.SCHEMA, Param("leak", "double", 0.5, "1/s",
+                                                              minimum=0.0)])
+    monkeypatch.setattr(params, "SCHEMA", schema)
+    p = validate({"leak": 2})
+    assert p.values["leak"] == 2.0 and p.values["tension_bound"] == p.tension_bound == 20.0
+    assert validate({}).values["leak"] == 0.5
+    with pytest.raises(ParameterError, match="'leak'"):
+        validate({"leak": -1.0})
