@@ -74,7 +74,8 @@ class ControllerCore:
                       if params.true_inertia_scale > 0.0 else None)
         self.controller = ProjectedController(ch, params.gains(ch.n, ch.n_theta), params.mode,
                                               params.tension_bound, theta_true=theta_true,
-                                              displacement_reference=self.S_rest)
+                                              displacement_reference=self.S_rest,
+                                              adaptation=params.adaptation)
         self.model: ModelPropagator | None = None
         if params.state_source == "model":
             self.model = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt)

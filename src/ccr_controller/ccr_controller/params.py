@@ -22,7 +22,9 @@ import numpy as np
 
 from ccr_common.params import Param, ParameterError, Schema
 
+from .adaptation import COMPOSITE, Adaptation, AdaptationConfigError
 from .gains import SCENARIO_DEFAULTS, GainError, Gains, default_gains, gain_matrix
+from .kernel import ADAPTATION_LAWS
 from .law import MODES
 from .reference import REFERENCE_FRAMES
 
@@ -49,6 +51,15 @@ SCHEMA = Schema(NODE_NAME, [
     Param("gains.ks", "double_array", None, "K_s: 1 (x I_n), n or n*n entries; unset: scenario's"),
     Param("gains.gamma", "double_array", None,
           "Gamma: 1 (x I_p), p or p*p entries; unset: scenario's"),
+    Param("adaptation.law", "string", COMPOSITE.law,
+          "adaptive mode's theta_hat_dot: composite (scaled, projected, prediction error) | "
+          "paper (eq. 46)", choices=ADAPTATION_LAWS),
+    Param("adaptation.kappa", "double", COMPOSITE.kappa,
+          "composite law: weight of the normalized prediction-error term", minimum=0.0),
+    Param("adaptation.band", "double_array", list(COMPOSITE.band),
+          "composite law: theta_hat kept within [low, high] x nominal", size=2),
+    Param("adaptation.filter_time", "double", COMPOSITE.filter_time,
+          "s, composite law: low-pass of the prediction-error regression", minimum=0.0),
     Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
     Param("model_dt", "double", None,
           "s, model substep (state_source model); unset: the scenario's dt", positive=True),
@@ -98,10 +109,18 @@ class ControllerParameters:
     def gain_scenario(self) -> str:
         return "tracking" if self.scenario == "tracking" else "regulation"
 
+    @property
+    def adaptation(self) -> Adaptation:
+        """The adaptation law's settings (checked in validate)."""
+        v = self.values
+        return Adaptation(law=v["adaptation.law"], band=tuple(v["adaptation.band"]),
+                          kappa=v["adaptation.kappa"], filter_time=v["adaptation.filter_time"])
+
     def gains(self, n: int, n_theta: int) -> Gains:
         """The gains at the model's sizes; ParameterError names the gain parameter."""
         d = default_gains(self.gain_scenario, self.state_source)
-        values = {"lambda": d.Lambda, "ks": d.Ks, "gamma": d.Gamma, **self.gain_values}
+        values = {"lambda": d.Lambda, "ks": d.Ks, "gamma": d.gamma(self.adaptation.law),
+                  **self.gain_values}
         try:
             return Gains(gain_matrix(values["lambda"], 3, "lambda"),
                          gain_matrix(values["ks"], n, "ks"),
@@ -131,6 +150,10 @@ def validate(given: Mapping[str, Any]) -> ControllerParameters:
     own = {f.name for f in fields(ControllerParameters)}
     params = ControllerParameters(gain_values=gain_values, values=dict(v),
                                   **{k: x for k, x in v.items() if k in own})
+    try:
+        params.adaptation.check()
+    except AdaptationConfigError as exc:
+        raise ParameterError("adaptation.band", str(exc)) from None
     if params.max_period < params.measurement_period:
         raise ParameterError("max_period", f"must be at least measurement_period "
                              f"({params.measurement_period}), got {params.max_period}")

@@ -6,7 +6,7 @@
 # 25 Hz). To fix gains for every run, uncomment the block below.
 ccr_controller:
   ros__parameters:
-    mode: adaptive               # adaptive | nominal | baseline (identical gains)
+    mode: adaptive               # adaptive | nominal | baseline | oracle (true theta; needs true_inertia_scale)
     state_source: model          # model: the rig's scheme (own model, displacements) | plant: sim ground truth
     scenario: regulation         # regulation | tracking (Section V) | trajectory (trajectory_file)
     trajectory_file: ""          # trajectory YAML (ccr_controller/reference.py) for scenario: trajectory
@@ -15,7 +15,12 @@ ccr_controller:
     # gains:
     #   lambda: [9.0e+5, 4.5e+4, 2.25e+5]  # Lambda: 1 (x I3), 3 (diagonal) or 9 (row-major) entries, 1/s
     #   ks: [1.0e-3]                     # K_s: 1 (x I_n), n or n*n entries
-    #   gamma: [1.0e-4]                  # Gamma: 1 (x I_p), p or p*p entries
+    #   gamma: [1.0]                     # Gamma: 1 (x I_p), p or p*p entries; composite law: on theta / theta_nom
+    adaptation:                  # the adaptive mode's theta_hat_dot (ccr_controller/adaptation.py)
+      law: composite             # composite: scaled, projected, prediction error | paper: eq. 46
+      kappa: 30.0                # composite: weight of the normalized prediction-error term
+      band: [0.2, 5.0]           # composite: theta_hat within [low, high] x nominal
+      filter_time: 0.0           # s, composite: low-pass of the prediction-error regression
     tension_bound: 20.0          # N, per tendon pair
     model_dt: 3.5e-4             # s, model substep (state_source: model)
     measurement_period: 0.04     # s, midpoint period the model integrates per sample (25 Hz rig)
