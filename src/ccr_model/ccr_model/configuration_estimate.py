@@ -38,11 +38,16 @@ from . import se3
 from .chain import ClosedChain
 from .statics import solve_equilibrium
 
+try:  # the compiled kernels: one dispatch for the kinematics, one for the constraints
+    from . import fast
+except ImportError:  # pragma: no cover - numba missing
+    fast = None
+
 #: m/rad: rotation errors against position errors. A rigid fit of 4 markers 0.5 mm noisy has
 #: about 0.25 mm of position and 15 mrad of rotation noise per tip; their ratio is 0.017 m/rad.
 DEFAULT_ROTATION_WEIGHT = 0.02
 #: Hz: the velocity filter's bandwidth (the double pole at exp(-2 pi f dt))
-DEFAULT_VELOCITY_BANDWIDTH = 3.0
+DEFAULT_VELOCITY_BANDWIDTH = 2.0
 
 
 class MeasurementError(ValueError):
@@ -155,7 +160,7 @@ class ConfigurationEstimator:
                  rotation_weight: float = DEFAULT_ROTATION_WEIGHT,
                  q0: np.ndarray | None = None,
                  tip_markers: Mapping[str, np.ndarray] | None = None,
-                 max_iterations: int = 30, step_tolerance: float = 1e-6,
+                 max_iterations: int = 30, step_tolerance: float = 1e-5,
                  constraint_tolerance: float = 1e-10, max_residual: float = 0.01) -> None:
         self.chain = chain
         names = tuple(b.name for b in chain.bodies if not b.free_base) if measured is None \
@@ -189,9 +194,17 @@ class ConfigurationEstimator:
         self.q_start = q0.copy()
         self.q = q0.copy()
         self.warm = False
-        #: A(q) at the last good estimate (for the projector of the velocity filter)
-        self.A: np.ndarray | None = None
+        #: orthonormal basis of the null space of A at the last good estimate (n x (n - rank)):
+        #: the tangent space, P = N N^T
+        self.N: np.ndarray | None = None
         self._rows = 6 * len(names)
+        # the compiled path packs the chain once: build the estimator again after changing
+        # the chain's joints or bases
+        self._packed = chain.pack() if (chain.backend == "fast" and fast is not None) else None
+        self._zero = np.zeros(chain.n)
+        if self._packed is not None:
+            nsteps = self._packed[4]  # nodes per body: the tip is the last
+            self._tip_nodes = [(b, int(nsteps[b]), chain.bodies[b].ndof) for b in self.body_ids]
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Start the next frame from q0 (default: the start configuration)."""
@@ -203,22 +216,27 @@ class ConfigurationEstimator:
         """Weighted residual r (6k,), its Jacobian J_r (6k x n), A, e and the unweighted tip
         errors delta (k, 6) at q."""
         ch = self.chain
-        kin = ch.kinematics(q)
-        A, _, e = ch.constraints(kin)
+        if self._packed is not None:
+            G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
+            A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+            ends = [(G[b, node], Jn[b, node, :, :nb]) for b, node, nb in self._tip_nodes]
+        else:
+            kin = ch.kinematics(q)
+            A, _, e = ch.constraints(kin)
+            ends = [(kin.bodies[b].tip.g, kin.bodies[b].tip.J) for b in self.body_ids]
         r = np.empty(self._rows)
         Jr = np.zeros((self._rows, ch.n))
         deltas = np.empty((len(self.body_ids), 6))
-        for k, (b, g_m) in enumerate(zip(self.body_ids, tips, strict=True)):
-            st = kin.bodies[b].tip
+        for k, (b, g_m, (g, Jt)) in enumerate(zip(self.body_ids, tips, ends, strict=True)):
             R_m = g_m[:3, :3]
-            Rrel = R_m.T @ st.g[:3, :3]
+            Rrel = R_m.T @ g[:3, :3]
             # the model tip relative to the measured one, in the measured tip's frame
             delta = deltas[k]
             delta[:3] = se3.log_so3(Rrel)
-            delta[3:] = R_m.T @ (st.g[:3, 3] - g_m[:3, 3])
-            D = np.empty((6, st.J.shape[1]))
-            D[:3] = _so3_right_jacobian_inv(delta[:3]) @ st.J[:3]
-            D[3:] = Rrel @ st.J[3:]
+            delta[3:] = R_m.T @ (g[:3, 3] - g_m[:3, 3])
+            D = np.empty((6, Jt.shape[1]))
+            D[:3] = _so3_right_jacobian_inv(delta[:3]) @ Jt[:3]
+            D[3:] = Rrel @ Jt[3:]
             S = self.sqrt_information[k]
             r[6 * k:6 * k + 6] = S @ delta
             Jr[6 * k:6 * k + 6, ch.slices[b]] = S @ D
@@ -275,7 +293,7 @@ class ConfigurationEstimator:
               and c_err < 1e3 * self.constraint_tolerance)
         if ok:
             self.q = q.copy()
-            self.A = A
+            self.N = N
             self.warm = True
             return ConfigurationEstimate(q, residual, pos, rot, c_err, it,
                                          time.perf_counter() - t0, False)
@@ -369,23 +387,21 @@ class ChainStateEstimator:
     def __init__(self, chain: ClosedChain, measured: Sequence[str] | None = None,
                  rotation_weight: float = DEFAULT_ROTATION_WEIGHT,
                  velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH,
-                 q0: np.ndarray | None = None, max_gap: float = 0.5) -> None:
+                 q0: np.ndarray | None = None, max_gap: float = 0.5,
+                 tip_markers: Mapping[str, np.ndarray] | None = None) -> None:
         self.chain = chain
-        self.configuration = ConfigurationEstimator(chain, measured, rotation_weight, q0)
+        self.configuration = ConfigurationEstimator(chain, measured, rotation_weight, q0,
+                                                    tip_markers)
         self.velocity = ManifoldVelocityFilter(chain.n, velocity_bandwidth, max_gap)
 
     def update(self, tips: Mapping[str, np.ndarray] | Sequence[np.ndarray], stamp: float
                ) -> ChainState:
         """Fit the frame's tips and advance the velocity filter. On a failed fit the state is
         the last good one with qdot = 0 and the filter restarts at the next good frame."""
-        f = self.velocity
-        guess = None
-        if f.q_f is not None and f.stamp is not None and 0.0 < stamp - f.stamp <= f.max_gap:
-            guess = self.configuration.q + (stamp - f.stamp) * f.v  # constant-rate prediction
-        fit = self.configuration.estimate(tips, guess)
+        fit = self.configuration.estimate(tips)
         if fit.failed:
             self.velocity.reset()
             return ChainState(stamp, fit.q, np.zeros(self.chain.n), fit)
-        A = self.configuration.A
-        qdot = self.velocity.update(fit.q, ClosedChain.projector(A), stamp)
+        N = self.configuration.N
+        qdot = self.velocity.update(fit.q, N @ N.T, stamp)
         return ChainState(stamp, fit.q, qdot, fit)
