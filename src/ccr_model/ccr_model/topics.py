@@ -12,6 +12,7 @@ REFERENCE = "/ccr/reference"
 TENDON_COMMAND = "/ccr/tendon_command"
 CONTROLLER_STATE = "/ccr/controller_state"
 PLANT_STATE = "/ccr/plant_state"
+CHAIN_ESTIMATE = "/ccr/chain_estimate"
 MOTOR_STATES = "/ccr/motor_states"
 DIAGNOSTICS = "/diagnostics"
 

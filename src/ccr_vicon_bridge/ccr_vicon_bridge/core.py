@@ -9,7 +9,8 @@ Per frame (positions in metres in the Vicon frame, occlusion flags, a stamp in s
    pose in place, flagged stale, aged by the stamps;
 3. once every tip has a pose, the tip poses (world frame, marker-set order) are output; if no
    tip is older than ``stale_timeout`` the midpoint estimator (midpoint.py) runs on them and its
-   task point is output. Nothing non-finite is ever output.
+   task point is output; the ``chain`` estimator also gives the chain state (q, qdot), output
+   with it. Nothing non-finite is ever output.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from ccr_model.config import load_system
 from ccr_model.marker_set import MarkerSet, load_marker_set
 
-from .midpoint import Estimate, make_estimator
+from .midpoint import ChainStateEstimate, Estimate, make_estimator, rod_clamps
 from .params import BridgeParams
 from .rigid_fit import TipFit, fit_tip
 from .world_frame import WorldFrameEstimator
@@ -52,6 +53,7 @@ class BridgeOutput:
     midpoint: np.ndarray | None
     estimate: Estimate | None
     reason: str = ""  # why there is no midpoint
+    chain_state: ChainStateEstimate | None = None  # the chain estimator's (q, qdot)
 
 
 @dataclass
@@ -73,13 +75,15 @@ class BridgeCore:
             else marker_set
         chain = load_system(params.system_path)
         self.marker_set.check_bodies([b.name for b in chain.bodies])
-        self.estimator = make_estimator(params.estimator, chain, params.inertia_scale,
-                                        params.rotation_weight)
-        for clamp in (self.estimator.base, self.estimator.tip):
+        _, base, tip = rod_clamps(chain)
+        for clamp in (base, tip):
             if clamp.body not in self.marker_set.bodies:
                 raise ValueError(f"{self.marker_set.source}: the rod is clamped to '{clamp.body}'"
                                  f"'s tip, which carries no markers (marked: "
                                  f"{list(self.marker_set.bodies)})")
+        self.estimator = make_estimator(
+            params.estimator, chain, params.inertia_scale, params.rotation_weight,
+            {t.body: t.points for t in self.marker_set.tips}, params.velocity_bandwidth)
         self.world = WorldFrameEstimator(self.marker_set, params.base_frame_frames,
                                          params.base_move_bound, params.base_frame_max_frames)
         self.tips = [TipState(t.body) for t in self.marker_set.tips]
@@ -149,7 +153,7 @@ class BridgeCore:
             c.withheld += 1
             return BridgeOutput(stamp, poses, None, None,
                                 f"tip {', '.join(too_old)} stale beyond stale_timeout")
-        est = self.estimator.estimate({st.body: st.g_world for st in self.tips})
+        est = self.estimator.estimate({st.body: st.g_world for st in self.tips}, stamp)
         c.cost.append(est.seconds)
         self.last_estimate = est
         if not est.converged:
@@ -162,4 +166,4 @@ class BridgeCore:
             c.withheld += 1
             return BridgeOutput(stamp, poses, None, est, "estimate not finite")
         c.midpoints += 1
-        return BridgeOutput(stamp, poses, est.point.copy(), est)
+        return BridgeOutput(stamp, poses, est.point.copy(), est, chain_state=est.chain_state)

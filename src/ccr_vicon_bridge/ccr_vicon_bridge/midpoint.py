@@ -18,6 +18,14 @@ poses. Two estimators:
   position errors) and does not depend on the rod's weight; a richer rod basis meets the clamps
   exactly and gravity then selects the shape. The task point (the system's task_point, the
   rod's X = 0.11 m) of that configuration is the estimate.
+- ``chain``: the whole closed chain's configuration q fitted to both measured tip poses on the
+  constraint manifold e(q) = 0 (ccr_model.configuration_estimate; the 4 free coordinates of the
+  rig against the 12 numbers of the two poses), tip errors weighted by the information of each
+  tip's marker fit when the marker templates are given (else rotation_weight m/rad), with a
+  velocity qdot from the manifold alpha-beta tracker (bandwidth velocity_bandwidth). The task
+  point of that q is the estimate, and (q, qdot) is the estimated chain state. A failed fit
+  (no convergence, or tips more than 1 cm RMS from any configuration) falls back to the chord
+  point, flagged, like ``model``.
 - ``chord``: the point at the task point's arc fraction X / L on the straight line between the
   two clamp positions (for ablation, and the fallback when the model solve fails).
 """
@@ -34,9 +42,10 @@ import numpy as np
 from ccr_model import se3
 from ccr_model.chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint
 from ccr_model.config import load_system
+from ccr_model.configuration_estimate import DEFAULT_VELOCITY_BANDWIDTH, ChainStateEstimator
 from ccr_model.statics import equilibrium_residual
 
-ESTIMATORS: tuple[str, ...] = ("model", "chord")
+ESTIMATORS: tuple[str, ...] = ("model", "chain", "chord")
 
 
 class EstimatorConfigError(ValueError):
@@ -52,6 +61,18 @@ class Clamp:
 
 
 @dataclass(frozen=True)
+class ChainStateEstimate:
+    """The chain state behind a ``chain`` estimate (q, qdot on the manifold) and its energies
+    under the model (theta = inertia_scale x nominal)."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    constraint_error: float  # |e(q)| (both joints stacked)
+    kinetic_energy: float  # 1/2 qdot^T M(q) qdot, J
+    potential_energy: float  # elastic + gravitational, J
+
+
+@dataclass(frozen=True)
 class Estimate:
     """One frame's estimate: task point (world, m), the method used and what it cost."""
 
@@ -59,8 +80,9 @@ class Estimate:
     method: str
     seconds: float
     iterations: int = 0
-    clamp_error: float = 0.0  # model: RMS clamp position error at the solution (m)
+    clamp_error: float = 0.0  # model: RMS clamp position error; chain: RMS tip error (m)
     converged: bool = True
+    chain_state: ChainStateEstimate | None = None  # chain only
 
 
 def rod_clamps(chain: ClosedChain) -> tuple[int, Clamp, Clamp]:
@@ -100,7 +122,7 @@ class ChordEstimator:
     def clamp_poses(self, tips: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         return tips[self.base.body] @ self.base.offset, tips[self.tip.body] @ self.tip.offset
 
-    def estimate(self, tips: dict[str, np.ndarray]) -> Estimate:
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
         t0 = time.perf_counter()
         g0, g1 = self.clamp_poses(tips)
         p = g0[:3, 3] + self.fraction * (g1[:3, 3] - g0[:3, 3])
@@ -157,7 +179,7 @@ class RodModelEstimator(ChordEstimator):
         return np.linalg.lstsq(self._phi_w, np.tile(k, self.body.quadrature_points),
                                rcond=None)[0]
 
-    def estimate(self, tips: dict[str, np.ndarray]) -> Estimate:
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
         t0 = time.perf_counter()
         g0, g1 = self.clamp_poses(tips)
         ch = self.chain
@@ -241,12 +263,68 @@ class RodModelEstimator(ChordEstimator):
         return Jq
 
 
+class ChainEstimator(ChordEstimator):
+    """The whole chain's configuration fitted to both tips; its task point and its state.
+
+    The tips are those of the bodies the rod is clamped to. tip_markers (body -> template points
+    in the tip frame, m) weights each tip's error by its marker fit's information; without it
+    rotation_weight (m/rad) does. The first frame starts from the chain's zero-tension
+    equilibrium, every later one from the last estimate moved on by the filtered velocity.
+    """
+
+    name = "chain"
+
+    def __init__(self, chain: ClosedChain, inertia_scale: float = 1.0,
+                 rotation_weight: float = 0.02,
+                 tip_markers: dict[str, np.ndarray] | None = None,
+                 velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH) -> None:
+        super().__init__(chain)
+        self.chain = chain
+        self.theta = inertia_scale * chain.theta_nominal
+        measured = (self.base.body, self.tip.body)
+        markers = None if tip_markers is None else {b: tip_markers[b] for b in measured}
+        self.state = ChainStateEstimator(chain, measured, rotation_weight, velocity_bandwidth,
+                                         tip_markers=markers)
+        self._last_stamp = 0.0
+
+    def reset(self) -> None:
+        self.state.configuration.reset()
+        self.state.velocity.reset()
+
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
+        """stamp (s): the frame's time for the velocity filter; None: 0.04 s after the last."""
+        t0 = time.perf_counter()
+        stamp = self._last_stamp + 0.04 if stamp is None else float(stamp)
+        self._last_stamp = stamp
+        st = self.state.update(tips, stamp)
+        fit = st.fit
+        if fit.failed:
+            fallback = super().estimate(tips)
+            return Estimate(fallback.point, "chord", time.perf_counter() - t0, fit.iterations,
+                            float("nan"), False)
+        ch = self.chain
+        kin = ch.kinematics(st.q, st.qdot)
+        point = ch.task(kin)[0]
+        e = ch.constraints(kin)[2]
+        state = ChainStateEstimate(st.q.copy(), st.qdot.copy(), float(np.linalg.norm(e)),
+                                   ch.kinetic_energy(kin, self.theta),
+                                   ch.potential_energy(kin, self.theta))
+        return Estimate(point, self.name, time.perf_counter() - t0, fit.iterations,
+                        fit.position_rms, True, state)
+
+
 def make_estimator(kind: str, system: str | Path | ClosedChain, inertia_scale: float = 1.0,
-                   rotation_weight: float = 0.02) -> ChordEstimator:
-    """The estimator ``kind`` ('model' or 'chord') for the system (a path or a loaded chain)."""
+                   rotation_weight: float = 0.02,
+                   tip_markers: dict[str, np.ndarray] | None = None,
+                   velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH) -> ChordEstimator:
+    """The estimator ``kind`` ('model', 'chain' or 'chord') for the system (a path or a loaded
+    chain); tip_markers and velocity_bandwidth concern 'chain' only."""
     chain = system if isinstance(system, ClosedChain) else load_system(system)
     if kind == "model":
         return RodModelEstimator(chain, inertia_scale, rotation_weight)
+    if kind == "chain":
+        return ChainEstimator(chain, inertia_scale, rotation_weight, tip_markers,
+                              velocity_bandwidth)
     if kind == "chord":
         return ChordEstimator(chain)
     raise ValueError(f"unknown estimator '{kind}' (choose from {list(ESTIMATORS)})")

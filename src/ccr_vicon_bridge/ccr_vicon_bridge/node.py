@@ -4,8 +4,11 @@ Subscribes ccr_model.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; 
 hears either kind of publisher). Publishes, for every frame it can answer, TIP_POSES
 (geometry_msgs/PoseArray, one pose per marked body in marker-set order) and MIDPOINT
 (geometry_msgs/PointStamped), both in ``frame_id`` (world) and stamped with the marker message's
-stamp; and DIAGNOSTICS once per ``diagnostics_period`` of wall time: per tip (visible markers,
-fit residual, stale flag, age), the world frame (state, moves) and the estimator (method, cost).
+stamp; with ``estimator: chain`` (the default) also CHAIN_ESTIMATE (ccr_msgs/PlantState: the
+estimated q, qdot, task point, constraint error and model energies; tension empty) with the same
+stamp, whenever a midpoint of that method is published; and DIAGNOSTICS once per
+``diagnostics_period`` of wall time: per tip (visible markers, fit residual, stale flag, age),
+the world frame (state, moves) and the estimator (method, cost).
 A tip held stale beyond ``stale_timeout`` stops the midpoint (the controller then holds).
 Parameters: config/bridge.yaml (params.py). A bad parameter ends the node with exit status 2 and
 one line naming it.
@@ -31,10 +34,10 @@ from rclpy.signals import SignalHandlerOptions
 from ccr_model import topics
 from ccr_model.config import SystemConfigError
 from ccr_model.marker_set import MarkerSetError
-from ccr_msgs.msg import MarkerArray
+from ccr_msgs.msg import MarkerArray, PlantState
 
 from .core import BridgeCore, BridgeOutput
-from .midpoint import EstimatorConfigError
+from .midpoint import ChainStateEstimate, EstimatorConfigError
 from .params import DEFAULTS, NODE_NAME, BridgeParams, ParameterError
 from .ros_params import given_parameters
 
@@ -60,6 +63,22 @@ def quaternion_of(R: np.ndarray) -> Quaternion:
     return Quaternion(x=float(x / n), y=float(y / n), z=float(z / n), w=float(w / n))
 
 
+def chain_estimate_msg(state: ChainStateEstimate, midpoint: np.ndarray, stamp,
+                       frame_id: str) -> PlantState:
+    """The chain estimator's state as a PlantState (no tensions: the bridge does not know them)."""
+    msg = PlantState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.q = state.q.tolist()
+    msg.qdot = state.qdot.tolist()
+    x, y, z = midpoint.tolist()
+    msg.midpoint = Point(x=x, y=y, z=z)
+    msg.constraint_error = state.constraint_error
+    msg.kinetic_energy = state.kinetic_energy
+    msg.potential_energy = state.potential_energy
+    return msg
+
+
 def _kv(key: str, value: object) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
@@ -76,6 +95,8 @@ class BridgeNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE)
         self.pub_mid = self.create_publisher(PointStamped, topics.MIDPOINT, out_qos)
         self.pub_tips = self.create_publisher(PoseArray, topics.TIP_POSES, out_qos)
+        self.pub_chain = (self.create_publisher(PlantState, topics.CHAIN_ESTIMATE, out_qos)
+                          if p.estimator == "chain" else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers, sensor_qos)
         self.create_timer(p.diagnostics_period, self._publish_diagnostics,
@@ -118,6 +139,9 @@ class BridgeNode(Node):
             x, y, z = out.midpoint.tolist()
             mid.point = Point(x=x, y=y, z=z)
             self.pub_mid.publish(mid)
+            if self.pub_chain is not None and out.chain_state is not None:
+                self.pub_chain.publish(chain_estimate_msg(out.chain_state, out.midpoint, stamp,
+                                                          fid))
         elif out.reason != self.last_reason:
             self.get_logger().warning(f"no midpoint: {out.reason}")
         self.last_reason = out.reason

@@ -11,6 +11,7 @@ from typing import Any
 import yaml
 
 from ccr_model.config import default_system_path
+from ccr_model.configuration_estimate import DEFAULT_VELOCITY_BANDWIDTH
 from ccr_model.marker_set import default_marker_set_path
 from ccr_model.paths import package_config_file
 
@@ -18,18 +19,19 @@ from .midpoint import ESTIMATORS
 
 NODE_NAME = "ccr_vicon_bridge"
 
-#: what a frame gets when the model solve fails: no midpoint (the controller holds on a stale
-#: stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
+#: what a frame gets when the model or chain solve fails: no midpoint (the controller holds on a
+#: stale stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
 MODEL_FALLBACKS: tuple[str, ...] = ("withhold", "chord")
 
 #: Parameters and defaults (config/bridge.yaml holds the same values; a test keeps them equal).
 DEFAULTS: dict[str, Any] = {
     "system_file": "",
     "marker_set_file": "",
-    "estimator": "model",
+    "estimator": "chain",
     "model_fallback": "withhold",
     "inertia_scale": 1.0,
     "rotation_weight": 0.02,
+    "velocity_bandwidth": DEFAULT_VELOCITY_BANDWIDTH,
     "fit_residual_bound": 0.003,
     "base_frame_frames": 10,
     "base_frame_max_frames": 1000,
@@ -72,6 +74,7 @@ class BridgeParams:
     model_fallback: str
     inertia_scale: float
     rotation_weight: float
+    velocity_bandwidth: float
     fit_residual_bound: float
     base_frame_frames: int
     base_frame_max_frames: int
@@ -118,6 +121,7 @@ class BridgeParams:
             model_fallback=fallback,
             inertia_scale=_num(d, "inertia_scale", positive=True),
             rotation_weight=_num(d, "rotation_weight", positive=True),
+            velocity_bandwidth=_num(d, "velocity_bandwidth", positive=True),
             fit_residual_bound=_num(d, "fit_residual_bound", positive=True),
             base_frame_frames=frames,
             base_frame_max_frames=max_frames,

@@ -40,6 +40,7 @@ def test_bridge_yaml_holds_exactly_the_code_defaults() -> None:
     ("base_frame_frames", 2.5),
     ("stale_timeout", "soon"),
     ("inertia_scale", 0.0),
+    ("velocity_bandwidth", -3.0),
     ("system_file", 3),
     ("frame_id", ""),
     ("bogus", 1),
@@ -59,7 +60,7 @@ def test_frames_give_the_true_tip_poses_and_midpoint(marker_set, tensioned, mark
     for g, body in zip(out.tip_poses, ("arm1", "arm2"), strict=True):
         np.testing.assert_allclose(g, tensioned.tips[body], atol=1e-12)
     assert np.linalg.norm(out.midpoint - tensioned.midpoint) < 1e-9
-    assert out.estimate.method == "model"
+    assert out.estimate.method == DEFAULTS["estimator"] == "chain"
 
 
 def test_occluded_tip_is_held_then_withheld_after_the_timeout(marker_set, rest, tensioned,
@@ -98,7 +99,7 @@ def test_a_swapped_marker_is_rejected_and_the_pose_held(marker_set, rest, tensio
 def test_noisy_frames_give_the_midpoint_within_a_millimetre(marker_set, tensioned,
                                                             markers_of) -> None:
     rng = np.random.default_rng(11)
-    core = BridgeCore(BridgeParams.from_mapping({}), marker_set)
+    core = BridgeCore(BridgeParams.from_mapping({"estimator": "model"}), marker_set)
     errs, chord_errs = [], []
     chord = BridgeCore(BridgeParams.from_mapping({"estimator": "chord"}), marker_set)
     for k in range(60):
@@ -115,6 +116,81 @@ def test_noisy_frames_give_the_midpoint_within_a_millimetre(marker_set, tensione
           f"{1e3 * np.sqrt(np.mean(np.square(chord_errs))):.2f} mm")
     assert rms < 1.0e-3
     assert np.mean(chord_errs) > 0.02
+
+
+def test_chain_estimator_gives_the_chain_state_and_a_midpoint_as_good_as_model(
+        marker_set, tensioned, markers_of) -> None:
+    """The same noisy marker frames (0.5 mm) through the core with 'chain' and with 'model':
+    'chain' outputs its (q, qdot) with each midpoint, on the manifold, q near the truth, and its
+    midpoint RMS error is within 10 % of the model's (both printed; docs/state_estimation.md)."""
+    from ccr_model.config import load_system
+
+    chain = load_system(BridgeParams.from_mapping({}).system_path)
+    cores = {k: BridgeCore(BridgeParams.from_mapping({"estimator": k}), marker_set)
+             for k in ("chain", "model")}
+    rng = np.random.default_rng(11)
+    errs: dict[str, list[float]] = {k: [] for k in cores}
+    q_errs = []
+    for k in range(150):
+        pos = markers_of(marker_set, tensioned.tips, T_VW, 0.5e-3, rng)
+        occ = np.zeros(len(pos), bool)
+        for name, core in cores.items():
+            out = core.process(marker_set.names, pos, occ, 0.04 * k)
+            if out.midpoint is None:
+                continue
+            errs[name].append(float(np.linalg.norm(out.midpoint - tensioned.midpoint)))
+            if name == "chain":
+                st = out.chain_state
+                assert out.estimate.method == "chain" and st is not None
+                assert st.constraint_error < 1e-9
+                assert np.all(np.isfinite(st.qdot)) and st.kinetic_energy >= 0.0
+                q_errs.append(np.abs(st.q - tensioned.q).max())
+                kin = chain.kinematics(st.q)
+                np.testing.assert_allclose(chain.task(kin)[0], out.midpoint, atol=1e-12)
+            else:
+                assert out.chain_state is None
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errs.items()}
+    print(f"0.5 mm marker noise, {len(errs['chain'])} frames: chain RMS "
+          f"{1e3 * rms['chain']:.3f} mm, model RMS {1e3 * rms['model']:.3f} mm, "
+          f"chain q error median {np.median(q_errs):.3g}")
+    assert len(errs["chain"]) == len(errs["model"]) == 150 - 9
+    assert rms["chain"] < 1.0e-3 and rms["chain"] < 1.1 * rms["model"]
+
+
+def test_chain_velocity_follows_a_slow_motion_through_noisy_markers(marker_set, chain, rest,
+                                                                    truth_of, markers_of
+                                                                    ) -> None:
+    """Equilibria along a smooth tension cycle (10 N on u1..u3 and back in 3 s: the midpoint
+    travels ~15 mm), 25 Hz frames with 0.5 mm marker noise: after the filter's first second the
+    estimated midpoint velocity J qdot is within 50 % RMS of the path's (the rest is the marker
+    noise through the filter and its lag; figures printed, docs/state_estimation.md)."""
+    from ccr_model.statics import solve_equilibrium
+
+    dt, frames = 0.04, 75
+    u = lambda t: 10.0 * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / 3.0)) * np.ones(3)  # noqa: E731
+    qs, q = [], rest.q
+    for k in range(frames + 1):
+        q = solve_equilibrium(chain, tensions=u(k * dt), q0=q).q
+        qs.append(q)
+    core = BridgeCore(BridgeParams.from_mapping({"estimator": "chain", "base_frame_frames": 1}),
+                      marker_set)
+    rng = np.random.default_rng(3)
+    v_err, v_true = [], []
+    for k in range(1, frames):
+        pose = truth_of(qs[k])
+        out = feed(core, marker_set, pose, markers_of, k * dt, noise=0.5e-3, rng=rng)
+        assert out.chain_state is not None
+        if k * dt < 1.0:
+            continue
+        J = chain.task(chain.kinematics(qs[k]))[1]
+        v = J @ (qs[k + 1] - qs[k - 1]) / (2 * dt)
+        J_est = chain.task(chain.kinematics(out.chain_state.q))[1]
+        v_err.append(np.linalg.norm(J_est @ out.chain_state.qdot - v))
+        v_true.append(np.linalg.norm(v))
+    err, speed = (float(np.sqrt(np.mean(np.square(x)))) for x in (v_err, v_true))
+    print(f"slow cycle: midpoint velocity error RMS {1e3 * err:.2f} mm/s, path speed RMS "
+          f"{1e3 * speed:.2f} mm/s")
+    assert speed > 5e-3 and err < 0.5 * speed
 
 
 def test_a_marker_set_without_the_rods_holders_is_refused(marker_set) -> None:

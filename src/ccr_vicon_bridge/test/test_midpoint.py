@@ -8,6 +8,7 @@ import pytest
 from ccr_model import se3
 from ccr_model.config import system_from_dict
 from ccr_vicon_bridge.midpoint import (
+    ChainEstimator,
     ChordEstimator,
     EstimatorConfigError,
     RodModelEstimator,
@@ -40,6 +41,35 @@ def test_model_estimator_reproduces_the_chain_midpoint(chain, state, request) ->
     chord_err = np.linalg.norm(chord.estimate(pose.tips).point - pose.midpoint)
     print(f"{state}: model {1e3 * err:.2e} mm, chord {1e3 * chord_err:.2f} mm")
     assert 0.02 < chord_err < 0.05
+
+
+@pytest.mark.parametrize("state", ["rest", "tensioned"])
+def test_chain_estimator_gives_back_the_chain_configuration(chain, marker_set, state,
+                                                            request) -> None:
+    """Exact tip poses of the full chain's equilibrium: the chain estimator's q is the chain's
+    (1e-8), its task point the chain's midpoint, and a still chain has qdot = 0."""
+    pose = request.getfixturevalue(state)
+    est = make_estimator("chain", chain, tip_markers={t.body: t.points for t in marker_set.tips})
+    assert isinstance(est, ChainEstimator)
+    for k in range(3):
+        out = est.estimate(pose.tips, 0.04 * k)
+        assert out.method == "chain" and out.converged
+        st = out.chain_state
+        assert np.abs(st.q - pose.q).max() < 1e-8
+        assert np.linalg.norm(out.point - pose.midpoint) < 1e-9
+        assert st.constraint_error < 1e-10 and np.abs(st.qdot).max() < 1e-6
+    assert st.potential_energy == pytest.approx(chain.potential_energy(chain.kinematics(pose.q)))
+
+
+def test_chain_estimator_falls_back_to_the_chord_on_incompatible_tips(chain, rest) -> None:
+    est = ChainEstimator(chain)
+    far = dict(rest.tips)
+    far["arm2"] = se3.pose(np.array([0.05, 0.0, 0.0]), np.eye(3)) @ rest.tips["arm2"]
+    out = est.estimate(far, 0.0)
+    assert out.method == "chord" and not out.converged and out.chain_state is None
+    np.testing.assert_allclose(out.point, ChordEstimator(chain).estimate(far).point, atol=1e-15)
+    good = est.estimate(rest.tips, 0.04)
+    assert good.method == "chain" and np.linalg.norm(good.point - rest.midpoint) < 1e-9
 
 
 def test_tensioned_and_rest_midpoints_differ(rest, tensioned) -> None:

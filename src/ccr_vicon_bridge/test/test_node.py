@@ -72,7 +72,7 @@ def rotation_of(q) -> np.ndarray:
 def test_bad_parameter_files_are_refused_naming_the_parameter(spawn, tmp_path) -> None:
     cases = [
         (["ccr_vicon_bridge_node", "ccr_vicon_bridge.node"], {"estimator": "spline"},
-         "parameter 'estimator': expected one of ['model', 'chord']"),
+         "parameter 'estimator': expected one of ['model', 'chain', 'chord']"),
         (["ccr_vicon_bridge_node", "ccr_vicon_bridge.node"],
          {"marker_set_file": str(tmp_path / "none.yaml")}, "none.yaml: cannot read"),
         (["ccr_vicon_source_node", "ccr_vicon_bridge.source_node"], {"backend": "csv"},
@@ -93,7 +93,7 @@ def test_bad_parameter_files_are_refused_naming_the_parameter(spawn, tmp_path) -
 
 def test_bridge_publishes_true_poses_and_midpoint_then_goes_stale(
         spawn, tmp_path, peer, marker_set, tensioned, markers_of) -> None:
-    """Scripted noise-free frames of a known configuration: the midpoint (model estimator) and
+    """Scripted noise-free frames of a known configuration: the midpoint (default estimator) and
     both tip poses come back in the world frame, stamped with the frames' stamps; with 2 of
     arm 2's 4 markers occluded the midpoint stops after stale_timeout of stamp time while the
     tip poses (arm 2 held) go on, and /diagnostics says arm 2 is stale."""
@@ -165,23 +165,27 @@ def test_bridge_publishes_true_poses_and_midpoint_then_goes_stale(
         send(visible)
 
 
-def test_simulated_rig_end_to_end(spawn, tmp_path, peer) -> None:
+@pytest.mark.parametrize("estimator", ["model", "chain"])
+def test_simulated_rig_end_to_end(spawn, tmp_path, peer, estimator) -> None:
     """ccr_sim_node (realtime, markers on, 0.5 mm noise, 1 % dropout, a rotated and shifted
     Vicon frame, publish_midpoint false) + ccr_vicon_bridge_node: the bridge's midpoint against
     the plant's true midpoint at the same stamps, while a constant tension makes the rig move.
+    With the chain estimator, /ccr/chain_estimate's q and qdot against the plant's too.
 
     dt = 1 ms so that the 25 Hz marker instants fall on the 100 Hz plant-state instants (equal
-    stamps). The true plant has 0.7 x nominal inertia; the bridge's estimate does not depend on
-    the rod's weight with the rig's basis (test_midpoint), so no inertia parameter is needed."""
+    stamps). The true plant has 0.7 x nominal inertia; neither estimate depends on the rod's
+    weight with the rig's basis (test_midpoint; the chain fit is kinematic), so no inertia
+    parameter is needed."""
     mid_key = peer.record(PointStamped, topics.MIDPOINT)
     state_key = peer.record(PlantState, topics.PLANT_STATE, depth=500)
+    chain_key = peer.record(PlantState, topics.CHAIN_ESTIMATE, depth=500)
     sim_cfg = params_file(tmp_path, "sim", "ccr_sim", timing_mode="realtime", dt=1e-3,
                           marker_rate=25.0, plant_state_rate=100.0, marker_noise_mm=0.5,
                           publish_midpoint=False, seed=3,
                           world_to_vicon=[0.4, -0.2, 1.1, 0.05, -0.1, 0.8])
     sim = spawn([*console("ccr_sim_node", "ccr_sim.node"), "--ros-args", "--params-file",
                  sim_cfg], name="ccr_sim_node-e2e")
-    start_bridge(spawn, tmp_path, name="e2e")
+    start_bridge(spawn, tmp_path, name=f"e2e-{estimator}", estimator=estimator)
     sim.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
     cmd_pub = peer.publisher(TendonCommand, topics.TENDON_COMMAND)
 
@@ -210,12 +214,58 @@ def test_simulated_rig_end_to_end(spawn, tmp_path, peer) -> None:
     # mean of 50 frames of ~0.45 mm noise per axis still scatters by ~0.06 mm per axis
     bias = np.linalg.norm((est - true)[len(err) // 2:].mean(axis=0))
     travel = np.linalg.norm(true.max(axis=0) - true.min(axis=0))
-    print(f"end to end: {len(err)} frames, error RMS {1e3 * np.sqrt(np.mean(err ** 2)):.3f} mm, "
-          f"max {1e3 * err.max():.3f} mm, bias {1e3 * bias:.3f} mm, travel {1e3 * travel:.1f} mm")
+    print(f"end to end ({estimator}): {len(err)} frames, error RMS "
+          f"{1e3 * np.sqrt(np.mean(err ** 2)):.3f} mm, max {1e3 * err.max():.3f} mm, "
+          f"bias {1e3 * bias:.3f} mm, travel {1e3 * travel:.1f} mm")
     assert travel > 2e-3  # the rig moved under the tension
     assert np.sqrt(np.mean(err ** 2)) < 1.2e-3
     assert bias < 0.6e-3
     assert np.all(np.isfinite(est))
+    if estimator == "model":
+        assert not peer.got(chain_key)  # published only by the chain estimator
+        return
+    check_chain_estimates(peer.got(chain_key), peer.got(state_key), peer.got(mid_key))
+
+
+def check_chain_estimates(estimates, states, mids) -> None:
+    """The published chain states at the plant's stamps: q on the manifold near the plant's,
+    the task point the midpoint's; the midpoint velocity J qdot against the plant's after the
+    filter's transient, printed. Under the constant tension the rig rings at its first mode
+    (~3.5 Hz, sub-millimetre amplitude, below what 25 Hz frames with 0.5 mm noise resolve), so
+    only a bound that catches a wrong scale is asserted here; test_core checks the velocity on a
+    slow motion."""
+    from ccr_model.config import default_system_path, load_system
+
+    chain = load_system(default_system_path())
+    truth = {ns(s): s for s in states}
+    mid_at = {ns(m): np.array([m.point.x, m.point.y, m.point.z]) for m in mids}
+    rows = []
+    for m in estimates:
+        s = truth.get(ns(m))
+        if s is None:
+            continue
+        q, qd = np.array(m.q), np.array(m.qdot)
+        assert q.shape == qd.shape == (chain.n,) and m.header.frame_id == "world"
+        assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and len(m.tension) == 0
+        assert m.constraint_error < 1e-9
+        x_est = np.array([m.midpoint.x, m.midpoint.y, m.midpoint.z])
+        if ns(m) in mid_at:
+            np.testing.assert_allclose(x_est, mid_at[ns(m)], atol=1e-12)
+        J_est = chain.task(chain.kinematics(q))[1]
+        J_true = chain.task(chain.kinematics(np.array(s.q)))[1]
+        rows.append((ns(m), J_est @ qd, J_true @ np.array(s.qdot), np.abs(q - np.array(s.q))))
+    assert len(rows) >= 80, f"only {len(rows)} chain estimates at plant-state stamps"
+    rows.sort(key=lambda r: r[0])
+    later = rows[25:]  # after the filter's transient (1 s at 25 Hz)
+    v_err = np.array([np.linalg.norm(r[1] - r[2]) for r in later])
+    v_true = np.array([np.linalg.norm(r[2]) for r in later])
+    q_err = np.array([r[3].max() for r in later])
+    print(f"chain estimate: {len(rows)} states; midpoint velocity error RMS "
+          f"{1e3 * np.sqrt(np.mean(v_err ** 2)):.2f} mm/s (true speed RMS "
+          f"{1e3 * np.sqrt(np.mean(v_true ** 2)):.2f} mm/s); q error max-norm median "
+          f"{np.median(q_err):.3g}")
+    assert np.sqrt(np.mean(v_err ** 2)) < 2.0 * np.sqrt(np.mean(v_true ** 2)) + 10e-3
+    assert np.median(q_err) < 0.5
 
 
 @pytest.mark.parametrize("loop", [False])
