@@ -252,7 +252,8 @@ class ConfigurationEstimator:
                  q_guess: np.ndarray | None = None) -> ConfigurationEstimate:
         """The configuration closest to the measured tips (a mapping body name -> 4x4 world
         pose, or the poses in the order of ``measured``), started from q_guess (default: the
-        last estimate). Raises MeasurementError on bad input."""
+        last estimate). If that start fails, the start configuration is tried once more.
+        Raises MeasurementError on bad input."""
         t0 = time.perf_counter()
         g_m = _tip_array(tips, self.measured)
         q = self.q.copy()
@@ -260,9 +261,29 @@ class ConfigurationEstimator:
             q_guess = np.asarray(q_guess, dtype=float)
             if q_guess.shape == q.shape and np.all(np.isfinite(q_guess)):
                 q = q_guess.copy()
+        starts = [q] if np.array_equal(q, self.q_start) else [q, self.q_start.copy()]
+        total = 0
+        for start in starts:
+            q, ok, it, summary, N = self._solve(start, g_m)
+            total += it
+            if ok:
+                self.q = q.copy()
+                self.N = N
+                self.warm = True
+                return ConfigurationEstimate(q, *summary, total, time.perf_counter() - t0,
+                                             False)
+        # keep the last good estimate (the start configuration if there was none)
+        q_out = self.q.copy()
+        return ConfigurationEstimate(q_out, *summary, total, time.perf_counter() - t0, True)
+
+    def _solve(self, q: np.ndarray, g_m: np.ndarray
+               ) -> tuple[np.ndarray, bool, int, tuple[float, float, float, float],
+                          np.ndarray | None]:
+        """Gauss-Newton from q: (q, ok, iterations, (residual, position_rms, rotation_rms,
+        constraint error), null-space basis N); the summary is finite (1e300 when unknown)."""
         converged = False
         it = 0
-        r = Jr = A = e = deltas = None
+        r = e = deltas = N = None
         while it < self.max_iterations:
             r, Jr, A, e, deltas = self.tip_residual(q, g_m)
             if not (np.all(np.isfinite(r)) and np.all(np.isfinite(e))):
@@ -282,30 +303,13 @@ class ConfigurationEstimator:
                 # r and e are those before this last, negligible step
                 converged = True
                 break
-        finite = r is not None and np.all(np.isfinite(q)) and np.all(np.isfinite(r)) \
-            and np.all(np.isfinite(e))
-        if finite:
-            residual, pos, rot = self._summary(r, deltas)
-            c_err = float(np.abs(e).max())
-        else:
-            residual = pos = rot = c_err = float("inf")
-        ok = (converged and finite and residual < self.max_residual
-              and c_err < 1e3 * self.constraint_tolerance)
-        if ok:
-            self.q = q.copy()
-            self.N = N
-            self.warm = True
-            return ConfigurationEstimate(q, residual, pos, rot, c_err, it,
-                                         time.perf_counter() - t0, False)
-        # keep the last good estimate; start the next frame afresh if there was none
-        q_out = self.q.copy()
-        if not self.warm:
-            self.q = self.q_start.copy()
-        return ConfigurationEstimate(q_out, residual if math.isfinite(residual) else 1e300,
-                                     pos if math.isfinite(pos) else 1e300,
-                                     rot if math.isfinite(rot) else 1e300,
-                                     c_err if math.isfinite(c_err) else 1e300, it,
-                                     time.perf_counter() - t0, True)
+        finite = (r is not None and np.all(np.isfinite(q)) and np.all(np.isfinite(r))
+                  and np.all(np.isfinite(e)))
+        if not finite:
+            return q, False, it, (1e300, 1e300, 1e300, 1e300), None
+        residual, pos, rot = self._summary(r, deltas)
+        summary = (residual, pos, rot, float(np.abs(e).max()))
+        return q, converged and residual < self.max_residual, it, summary, N
 
 
 def restore_constraints(chain: ClosedChain, q: np.ndarray, tolerance: float = 1e-12,

@@ -137,6 +137,17 @@ def test_tips_no_configuration_explains_are_flagged_with_the_last_good_state(
     assert not est.estimate(good).failed
 
 
+def test_a_warm_start_that_fails_is_retried_from_the_start_configuration(rig, rig_eq,
+                                                                          tensioned) -> None:
+    """A last estimate from which Gauss-Newton cannot reach the tips (every coordinate 1 off):
+    the frame is solved again from the zero-tension start and succeeds."""
+    est = ConfigurationEstimator(rig, q0=rig_eq.q)
+    est.q, est.warm = rig_eq.q + np.linspace(-1.0, 1.0, rig.n), True
+    fit = est.estimate(tips_of(rig, tensioned))
+    assert not fit.failed and fit.iterations > est.max_iterations
+    assert np.abs(fit.q - tensioned).max() < 1e-8
+
+
 def test_alpha_beta_gains_put_a_double_pole_at_the_bandwidth() -> None:
     alpha, beta = alpha_beta_gains(3.0, DT)
     p = np.exp(-2.0 * np.pi * 3.0 * DT)
