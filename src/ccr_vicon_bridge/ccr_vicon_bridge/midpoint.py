@@ -269,7 +269,8 @@ class ChainEstimator(ChordEstimator):
     The tips are those of the bodies the rod is clamped to. tip_markers (body -> template points
     in the tip frame, m) weights each tip's error by its marker fit's information; without it
     rotation_weight (m/rad) does. The first frame starts from the chain's zero-tension
-    equilibrium, every later one from the last estimate moved on by the filtered velocity.
+    equilibrium, every later one from the last estimate. inertia_scale only scales the
+    energies reported with the state (the fit is kinematic).
     """
 
     name = "chain"
