@@ -43,7 +43,7 @@ def run(scenario: str, seconds: float, seed: int, bandwidths: list[float], settl
     cores = {"model": BridgeCore(BridgeParams.from_mapping({"estimator": "model"}))}
     for f in bandwidths:
         cores[f"chain {f:g} Hz"] = BridgeCore(BridgeParams.from_mapping(
-            {"estimator": "chain", "velocity_bandwidth": f}))
+            {"estimator": "chain", "filter_bandwidth": f}))
     out = {k: {"mid": [], "vel": [], "speed": [], "cost": []} for k in cores}
     steps = int(round(1.0 / (25.0 * sim.dt)))
     for _ in range(int(seconds * 25.0)):

@@ -20,16 +20,17 @@ manifold (de/dq = A at e = 0, ClosedChain.constraints), the second the Gauss-New
 it: one kinematics pass per iteration. Frames are warm-started from the previous estimate; the
 first from the zero-tension equilibrium (ccr_model.statics) or the caller's q.
 
-The velocity comes from ManifoldVelocityFilter: an alpha-beta (position-velocity) tracker on the
-successive estimates with a critically damped double pole, its velocity kept tangent to the
-manifold with P = I - A^+ A (Lemma 1 of the paper). docs/state_estimation.md gives the figures.
+The state (q, qdot) comes from ManifoldAlphaBetaFilter: an alpha-beta (position-velocity)
+tracker on the successive estimates with a critically damped double pole, its velocity kept
+tangent to the manifold with P = I - A^+ A (Lemma 1 of the paper) and its configuration put back
+on the manifold. docs/state_estimation.md gives the figures.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,8 +47,8 @@ except ImportError:  # pragma: no cover - numba missing
 #: m/rad: rotation errors against position errors. A rigid fit of 4 markers 0.5 mm noisy has
 #: about 0.25 mm of position and 15 mrad of rotation noise per tip; their ratio is 0.017 m/rad.
 DEFAULT_ROTATION_WEIGHT = 0.02
-#: Hz: the velocity filter's bandwidth (the double pole at exp(-2 pi f dt))
-DEFAULT_VELOCITY_BANDWIDTH = 2.0
+#: Hz: the state filter's bandwidth (its double pole at exp(-2 pi f dt))
+DEFAULT_FILTER_BANDWIDTH = 2.0
 
 
 class MeasurementError(ValueError):
@@ -194,9 +195,6 @@ class ConfigurationEstimator:
         self.q_start = q0.copy()
         self.q = q0.copy()
         self.warm = False
-        #: orthonormal basis of the null space of A at the last good estimate (n x (n - rank)):
-        #: the tangent space, P = N N^T
-        self.N: np.ndarray | None = None
         self._rows = 6 * len(names)
         # the compiled path packs the chain once: build the estimator again after changing
         # the chain's joints or bases
@@ -210,6 +208,22 @@ class ConfigurationEstimator:
         """Start the next frame from q0 (default: the start configuration)."""
         self.q = (self.q_start if q0 is None else np.asarray(q0, dtype=float)).copy()
         self.warm = False
+
+    def project(self, q: np.ndarray, max_iterations: int = 5) -> tuple[np.ndarray, np.ndarray]:
+        """q moved onto the constraint manifold by Newton steps q <- q - A^+ e(q) (for a q near
+        it, such as the filter's; the last iterate if |e| is still above the tolerance), and
+        the projector P = I - A^+ A there."""
+        q = np.asarray(q, dtype=float).copy()
+        for _ in range(max_iterations + 1):
+            if self._packed is not None:
+                G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
+                A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+            else:
+                A, _, e = self.chain.constraints(self.chain.kinematics(q))
+            if float(np.abs(e).max()) < self.constraint_tolerance:
+                break
+            q -= np.linalg.lstsq(A, e, rcond=None)[0]
+        return q, ClosedChain.projector(A)
 
     def tip_residual(self, q: np.ndarray, tips: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -264,11 +278,10 @@ class ConfigurationEstimator:
         starts = [q] if np.array_equal(q, self.q_start) else [q, self.q_start.copy()]
         total = 0
         for start in starts:
-            q, ok, it, summary, N = self._solve(start, g_m)
+            q, ok, it, summary = self._solve(start, g_m)
             total += it
             if ok:
                 self.q = q.copy()
-                self.N = N
                 self.warm = True
                 return ConfigurationEstimate(q, *summary, total, time.perf_counter() - t0,
                                              False)
@@ -277,13 +290,12 @@ class ConfigurationEstimator:
         return ConfigurationEstimate(q_out, *summary, total, time.perf_counter() - t0, True)
 
     def _solve(self, q: np.ndarray, g_m: np.ndarray
-               ) -> tuple[np.ndarray, bool, int, tuple[float, float, float, float],
-                          np.ndarray | None]:
+               ) -> tuple[np.ndarray, bool, int, tuple[float, float, float, float]]:
         """Gauss-Newton from q: (q, ok, iterations, (residual, position_rms, rotation_rms,
-        constraint error), null-space basis N); the summary is finite (1e300 when unknown)."""
+        constraint error)); the summary is finite (1e300 when unknown)."""
         converged = False
         it = 0
-        r = e = deltas = N = None
+        r = e = deltas = None
         while it < self.max_iterations:
             r, Jr, A, e, deltas = self.tip_residual(q, g_m)
             if not (np.all(np.isfinite(r)) and np.all(np.isfinite(e))):
@@ -306,10 +318,10 @@ class ConfigurationEstimator:
         finite = (r is not None and np.all(np.isfinite(q)) and np.all(np.isfinite(r))
                   and np.all(np.isfinite(e)))
         if not finite:
-            return q, False, it, (1e300, 1e300, 1e300, 1e300), None
+            return q, False, it, (1e300, 1e300, 1e300, 1e300)
         residual, pos, rot = self._summary(r, deltas)
         summary = (residual, pos, rot, float(np.abs(e).max()))
-        return q, converged and residual < self.max_residual, it, summary, N
+        return q, converged and residual < self.max_residual, it, summary
 
 
 def restore_constraints(chain: ClosedChain, q: np.ndarray, tolerance: float = 1e-12,
@@ -334,22 +346,25 @@ def alpha_beta_gains(bandwidth: float, dt: float) -> tuple[float, float]:
     return 1.0 - p * p, (1.0 - p) ** 2
 
 
-class ManifoldVelocityFilter:
-    """qdot from successive configuration estimates: an alpha-beta tracker on the manifold.
+class ManifoldAlphaBetaFilter:
+    """(q, qdot) from successive configuration estimates: an alpha-beta tracker on the manifold.
 
-    Per frame at stamp t (dt = t - t_prev):
+    Per frame at stamp t (dt = t - t_prev), with q_m the frame's configuration estimate:
         q_p = q_f + dt v                       (prediction)
         d   = q_m - q_p                        (innovation)
-        q_f = q_p + alpha d,   v = P(q_m) (v + beta d / dt)
-    with (alpha, beta) from alpha_beta_gains(bandwidth, dt), so the tracking error of q_f decays
-    with a critically damped double pole at the bandwidth; a constant rate is tracked without
-    steady-state error. P = I - A^+ A keeps v tangent to the manifold (A v = 0). The first frame,
-    and any frame after a gap longer than max_gap (s) or a non-increasing stamp, restarts the
-    filter at v = 0.
+        q_f = project(q_p + alpha d),   v = P(q_m) (v + beta d / dt)
+    with (alpha, beta) from alpha_beta_gains(bandwidth, dt), so the tracking error decays with a
+    critically damped double pole at the bandwidth and a constant rate is tracked without
+    steady-state error. P = I - A^+ A keeps v tangent to the manifold (A v = 0). ``project``
+    (q -> (q on the manifold, P there); default none: q_f is left as it is and P is the caller's)
+    puts q_f back on the manifold and gives P at q_f. The first frame, and any frame after a gap
+    longer than max_gap (s) or a non-increasing stamp, restarts the filter at q_f = q_m, v = 0.
     """
 
-    def __init__(self, n: int, bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH,
-                 max_gap: float = 0.5) -> None:
+    def __init__(self, n: int, bandwidth: float = DEFAULT_FILTER_BANDWIDTH,
+                 max_gap: float = 0.5,
+                 project: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+                 ) -> None:
         if not (math.isfinite(bandwidth) and bandwidth > 0.0):
             raise ValueError(f"bandwidth: expected a positive number (Hz), got {bandwidth!r}")
         if not (math.isfinite(max_gap) and max_gap > 0.0):
@@ -357,6 +372,7 @@ class ManifoldVelocityFilter:
         self.n = int(n)
         self.bandwidth = float(bandwidth)
         self.max_gap = float(max_gap)
+        self.project = project
         self.reset()
 
     def reset(self) -> None:
@@ -364,14 +380,15 @@ class ManifoldVelocityFilter:
         self.v = np.zeros(self.n)
         self.stamp: float | None = None
 
-    def update(self, q: np.ndarray, P: np.ndarray, stamp: float) -> np.ndarray:
-        """The velocity estimate after the configuration estimate q at stamp (s)."""
+    def update(self, q: np.ndarray, P: np.ndarray | None, stamp: float) -> np.ndarray:
+        """The velocity estimate after the configuration estimate q at stamp (s); the filtered
+        configuration is then ``q_f``. P: the projector (ignored with ``project``)."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,) or not np.all(np.isfinite(q)):
-            raise MeasurementError(f"velocity filter: expected {self.n} finite coordinates, "
+            raise MeasurementError(f"state filter: expected {self.n} finite coordinates, "
                                    f"got shape {q.shape}")
         if not math.isfinite(stamp):
-            raise MeasurementError(f"velocity filter: stamp must be finite, got {stamp!r}")
+            raise MeasurementError(f"state filter: stamp must be finite, got {stamp!r}")
         dt = None if self.stamp is None else stamp - self.stamp
         if dt is None or dt <= 0.0 or dt > self.max_gap:
             self.q_f, self.v, self.stamp = q.copy(), np.zeros(self.n), stamp
@@ -379,33 +396,51 @@ class ManifoldVelocityFilter:
         alpha, beta = alpha_beta_gains(self.bandwidth, dt)
         q_p = self.q_f + dt * self.v
         d = q - q_p
-        self.q_f = q_p + alpha * d
-        self.v = P @ (self.v + (beta / dt) * d)
+        q_f = q_p + alpha * d
+        if self.project is not None:
+            q_f, P = self.project(q_f)
+        self.q_f = q_f
+        v = self.v + (beta / dt) * d
+        self.v = v if P is None else P @ v
         self.stamp = stamp
         return self.v.copy()
 
 
 class ChainStateEstimator:
-    """(q, qdot) of the chain per frame of measured tip poses: the fit, then the filter."""
+    """(q, qdot) of the chain per frame of measured tip poses: the fit, then the filter.
+
+    qdot is the filter's v. q is the frame's fit, or with filtered_q the filter's q_f (on the
+    manifold): less noise on a steady or slow motion, but a transient of millimetres when the
+    filter starts on a moving chain or the motion accelerates hard (docs/state_estimation.md).
+    """
 
     def __init__(self, chain: ClosedChain, measured: Sequence[str] | None = None,
                  rotation_weight: float = DEFAULT_ROTATION_WEIGHT,
-                 velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH,
+                 filter_bandwidth: float = DEFAULT_FILTER_BANDWIDTH,
                  q0: np.ndarray | None = None, max_gap: float = 0.5,
-                 tip_markers: Mapping[str, np.ndarray] | None = None) -> None:
+                 tip_markers: Mapping[str, np.ndarray] | None = None,
+                 filtered_q: bool = False) -> None:
         self.chain = chain
+        self.filtered_q = bool(filtered_q)
         self.configuration = ConfigurationEstimator(chain, measured, rotation_weight, q0,
                                                     tip_markers)
-        self.velocity = ManifoldVelocityFilter(chain.n, velocity_bandwidth, max_gap)
+        self.filter = ManifoldAlphaBetaFilter(chain.n, filter_bandwidth, max_gap,
+                                              self.configuration.project)
+        self._last_q: np.ndarray | None = None
 
     def update(self, tips: Mapping[str, np.ndarray] | Sequence[np.ndarray], stamp: float
                ) -> ChainState:
-        """Fit the frame's tips and advance the velocity filter. On a failed fit the state is
-        the last good one with qdot = 0 and the filter restarts at the next good frame."""
+        """Fit the frame's tips and advance the filter. On a failed fit the state is the last
+        good one with qdot = 0, and the filter restarts at the next good frame."""
         fit = self.configuration.estimate(tips)
         if fit.failed:
-            self.velocity.reset()
-            return ChainState(stamp, fit.q, np.zeros(self.chain.n), fit)
-        N = self.configuration.N
-        qdot = self.velocity.update(fit.q, N @ N.T, stamp)
-        return ChainState(stamp, fit.q, qdot, fit)
+            self.filter.reset()
+            q = fit.q if self._last_q is None else self._last_q
+            return ChainState(stamp, q.copy(), np.zeros(self.chain.n), fit)
+        qdot = self.filter.update(fit.q, None, stamp)
+        if not self.filtered_q:
+            # tangent at the fit, the q given out (the filter made it tangent at q_f)
+            qdot = self.configuration.project(fit.q)[1] @ qdot
+            self.filter.v = qdot.copy()
+        self._last_q = (self.filter.q_f if self.filtered_q else fit.q).copy()
+        return ChainState(stamp, self._last_q.copy(), qdot, fit)

@@ -10,7 +10,7 @@ from ccr_model.chain import ClosedChain
 from ccr_model.configuration_estimate import (
     ChainStateEstimator,
     ConfigurationEstimator,
-    ManifoldVelocityFilter,
+    ManifoldAlphaBetaFilter,
     MeasurementError,
     alpha_beta_gains,
     marker_sqrt_information,
@@ -159,7 +159,7 @@ def test_velocity_filter_tracks_a_constant_rate_without_lag(rng) -> None:
     """A ramp q(t) = q0 + v t in R^n (P = I): after the transient (1 s at 3 Hz) the filter's
     velocity is v to round-off; the transient decays like the double pole predicts."""
     n = 5
-    f = ManifoldVelocityFilter(n, bandwidth=3.0)
+    f = ManifoldAlphaBetaFilter(n, bandwidth=3.0)
     q0, v = rng.standard_normal(n), rng.standard_normal(n)
     errs = []
     for k in range(50):
@@ -174,7 +174,7 @@ def test_velocity_filter_tracks_a_constant_rate_without_lag(rng) -> None:
 
 
 def test_velocity_filter_restarts_after_a_gap_and_refuses_bad_input() -> None:
-    f = ManifoldVelocityFilter(2, bandwidth=3.0, max_gap=0.5)
+    f = ManifoldAlphaBetaFilter(2, bandwidth=3.0, max_gap=0.5)
     f.update(np.zeros(2), np.eye(2), 0.0)
     assert np.abs(f.update(np.ones(2) * 0.04, np.eye(2), 0.04)).max() > 0.0
     assert np.array_equal(f.update(np.ones(2), np.eye(2), 1.0), np.zeros(2))  # 0.96 s gap
@@ -184,34 +184,45 @@ def test_velocity_filter_restarts_after_a_gap_and_refuses_bad_input() -> None:
     with pytest.raises(MeasurementError, match="stamp must be finite"):
         f.update(np.zeros(2), np.eye(2), float("inf"))
     with pytest.raises(ValueError, match="bandwidth"):
-        ManifoldVelocityFilter(2, bandwidth=0.0)
+        ManifoldAlphaBetaFilter(2, bandwidth=0.0)
 
 
 def test_chain_state_recovers_a_constant_rate_motion_on_the_manifold(rig, rig_eq) -> None:
     """Noise-free tips along a path of the manifold with a constant coordinate rate (the rest
     configuration moved along one tangent direction, restored onto the manifold), 25 Hz: after
-    1 s the estimated qdot is the path's to 1 % and tangent (A qdot = 0)."""
+    1 s the estimated qdot is the path's to 1 % and tangent (A qdot = 0); the filtered q
+    (filtered_q) is on the manifold and on the path to 1e-5, the default q is the fit."""
     kin = rig.kinematics(rig_eq.q)
     A = rig.constraints(kin)[0]
     P = ClosedChain.projector(A)
     direction = P @ np.linspace(-1.0, 1.0, rig.n)
     direction *= 0.2 / np.abs(direction).max()  # 0.2 per s in the largest coordinate
-    est = ChainStateEstimator(rig, q0=rig_eq.q, velocity_bandwidth=3.0)
+    est = ChainStateEstimator(rig, q0=rig_eq.q, filter_bandwidth=3.0, filtered_q=True)
+    raw = ChainStateEstimator(rig, q0=rig_eq.q, filter_bandwidth=3.0)
 
     def path(t: float) -> np.ndarray:
         return restore_constraints(rig, rig_eq.q + direction * t)
 
     for k in range(40):
         t = k * DT
-        state = est.update(tips_of(rig, path(t)), 5.0 + t)
+        tips = tips_of(rig, path(t))
+        state = est.update(tips, 5.0 + t)
+        unfiltered = raw.update(tips, 5.0 + t)
         assert not state.fit.failed
+        assert np.array_equal(unfiltered.q, unfiltered.fit.q)
+    np.testing.assert_allclose(unfiltered.qdot, state.qdot, rtol=0, atol=1e-6)
+    A_fit = rig.constraints(rig.kinematics(unfiltered.q))[0]
+    assert np.abs(A_fit @ unfiltered.qdot).max() < 1e-12
     h = 1e-4
     true_rate = (path(t + h) - path(t - h)) / (2 * h)
     err = np.abs(state.qdot - true_rate).max() / np.abs(true_rate).max()
     assert err < 1e-2, err
     assert np.abs(est.chain.constraints(est.chain.kinematics(state.q))[0] @ state.qdot).max() \
         < 1e-9
-    assert np.abs(state.q - path(t)).max() < 1e-8
+    assert np.abs(state.fit.q - path(t)).max() < 1e-8  # the frame's fit: exact
+    # the filtered q lags only by the path's curvature (its acceleration)
+    assert np.abs(state.q - path(t)).max() < 1e-5
+    assert constraint_error(rig, state.q) < 1e-10
 
 
 def test_restore_constraints_lands_on_the_manifold(rig, rig_eq, rng) -> None:

@@ -10,7 +10,8 @@ Per frame (positions in metres in the Vicon frame, occlusion flags, a stamp in s
 3. once every tip has a pose, the tip poses (world frame, marker-set order) are output; if no
    tip is older than ``stale_timeout`` the midpoint estimator (midpoint.py) runs on them and its
    task point is output; the ``chain`` estimator also gives the chain state (q, qdot), output
-   with it. Nothing non-finite is ever output.
+   with it. Its filter restarts on a frame with a held (stale) tip and on the first frame after
+   one or after a frame without an estimate. Nothing non-finite is ever output.
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ class BridgeCore:
                                  f"{list(self.marker_set.bodies)})")
         self.estimator = make_estimator(
             params.estimator, chain, params.inertia_scale, params.rotation_weight,
-            {t.body: t.points for t in self.marker_set.tips}, params.velocity_bandwidth)
+            {t.body: t.points for t in self.marker_set.tips}, params.filter_bandwidth)
         self.world = WorldFrameEstimator(self.marker_set, params.base_frame_frames,
                                          params.base_move_bound, params.base_frame_max_frames)
         self.tips = [TipState(t.body) for t in self.marker_set.tips]
@@ -92,6 +93,7 @@ class BridgeCore:
         self._index_key: tuple[str, ...] | None = None
         self._index: np.ndarray = np.zeros(0, dtype=int)
         self.last_estimate: Estimate | None = None
+        self._fresh_frame = -1  # the last frame estimated with every tip freshly fitted
 
     def _rows(self, names: tuple[str, ...]) -> np.ndarray:
         """Row of each marker-set label in the message (-1: absent, read as occluded)."""
@@ -153,7 +155,14 @@ class BridgeCore:
             c.withheld += 1
             return BridgeOutput(stamp, poses, None, None,
                                 f"tip {', '.join(too_old)} stale beyond stale_timeout")
-        est = self.estimator.estimate({st.body: st.g_world for st in self.tips}, stamp)
+        # a frame with a held (stale) tip, or the first after one or after a frame without an
+        # estimate, breaks the sequence the chain estimator's filter runs on
+        fresh = not any(st.stale for st in self.tips)
+        restart = not (fresh and self._fresh_frame == c.frames - 1)
+        est = self.estimator.estimate({st.body: st.g_world for st in self.tips}, stamp,
+                                      restart=restart)
+        if fresh:
+            self._fresh_frame = c.frames
         c.cost.append(est.seconds)
         self.last_estimate = est
         if not est.converged:

@@ -21,9 +21,9 @@ poses. Two estimators:
 - ``chain``: the whole closed chain's configuration q fitted to both measured tip poses on the
   constraint manifold e(q) = 0 (ccr_model.configuration_estimate; the 4 free coordinates of the
   rig against the 12 numbers of the two poses), tip errors weighted by the information of each
-  tip's marker fit when the marker templates are given (else rotation_weight m/rad), with a
-  velocity qdot from the manifold alpha-beta tracker (bandwidth velocity_bandwidth). The task
-  point of that q is the estimate, and (q, qdot) is the estimated chain state. A failed fit
+  tip's marker fit when the marker templates are given (else rotation_weight m/rad), then
+  filtered frame to frame by the manifold alpha-beta tracker (bandwidth filter_bandwidth), which
+  gives the estimated chain state (q, qdot). The task point of that q is the estimate. A failed fit
   (no convergence, or tips more than 1 cm RMS from any configuration) falls back to the chord
   point, flagged, like ``model``.
 - ``chord``: the point at the task point's arc fraction X / L on the straight line between the
@@ -42,7 +42,7 @@ import numpy as np
 from ccr_model import se3
 from ccr_model.chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint
 from ccr_model.config import load_system
-from ccr_model.configuration_estimate import DEFAULT_VELOCITY_BANDWIDTH, ChainStateEstimator
+from ccr_model.configuration_estimate import DEFAULT_FILTER_BANDWIDTH, ChainStateEstimator
 from ccr_model.statics import equilibrium_residual
 
 ESTIMATORS: tuple[str, ...] = ("model", "chain", "chord")
@@ -122,7 +122,9 @@ class ChordEstimator:
     def clamp_poses(self, tips: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         return tips[self.base.body] @ self.base.offset, tips[self.tip.body] @ self.tip.offset
 
-    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None,
+                 restart: bool = False) -> Estimate:
+        """The frame's estimate (stamp and restart concern the chain estimator only)."""
         t0 = time.perf_counter()
         g0, g1 = self.clamp_poses(tips)
         p = g0[:3, 3] + self.fraction * (g1[:3, 3] - g0[:3, 3])
@@ -179,7 +181,8 @@ class RodModelEstimator(ChordEstimator):
         return np.linalg.lstsq(self._phi_w, np.tile(k, self.body.quadrature_points),
                                rcond=None)[0]
 
-    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None,
+                 restart: bool = False) -> Estimate:
         t0 = time.perf_counter()
         g0, g1 = self.clamp_poses(tips)
         ch = self.chain
@@ -278,25 +281,29 @@ class ChainEstimator(ChordEstimator):
     def __init__(self, chain: ClosedChain, inertia_scale: float = 1.0,
                  rotation_weight: float = 0.02,
                  tip_markers: dict[str, np.ndarray] | None = None,
-                 velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH) -> None:
+                 filter_bandwidth: float = DEFAULT_FILTER_BANDWIDTH) -> None:
         super().__init__(chain)
         self.chain = chain
         self.theta = inertia_scale * chain.theta_nominal
         measured = (self.base.body, self.tip.body)
         markers = None if tip_markers is None else {b: tip_markers[b] for b in measured}
-        self.state = ChainStateEstimator(chain, measured, rotation_weight, velocity_bandwidth,
+        self.state = ChainStateEstimator(chain, measured, rotation_weight, filter_bandwidth,
                                          tip_markers=markers)
         self._last_stamp = 0.0
 
     def reset(self) -> None:
         self.state.configuration.reset()
-        self.state.velocity.reset()
+        self.state.filter.reset()
 
-    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None) -> Estimate:
-        """stamp (s): the frame's time for the velocity filter; None: 0.04 s after the last."""
+    def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None,
+                 restart: bool = False) -> Estimate:
+        """stamp (s): the frame's time for the state filter (None: 0.04 s after the last);
+        restart: the frame does not follow the last one (the filter starts again from it)."""
         t0 = time.perf_counter()
         stamp = self._last_stamp + 0.04 if stamp is None else float(stamp)
         self._last_stamp = stamp
+        if restart:
+            self.state.filter.reset()
         st = self.state.update(tips, stamp)
         fit = st.fit
         if fit.failed:
@@ -317,15 +324,15 @@ class ChainEstimator(ChordEstimator):
 def make_estimator(kind: str, system: str | Path | ClosedChain, inertia_scale: float = 1.0,
                    rotation_weight: float = 0.02,
                    tip_markers: dict[str, np.ndarray] | None = None,
-                   velocity_bandwidth: float = DEFAULT_VELOCITY_BANDWIDTH) -> ChordEstimator:
+                   filter_bandwidth: float = DEFAULT_FILTER_BANDWIDTH) -> ChordEstimator:
     """The estimator ``kind`` ('model', 'chain' or 'chord') for the system (a path or a loaded
-    chain); tip_markers and velocity_bandwidth concern 'chain' only."""
+    chain); tip_markers and filter_bandwidth concern 'chain' only."""
     chain = system if isinstance(system, ClosedChain) else load_system(system)
     if kind == "model":
         return RodModelEstimator(chain, inertia_scale, rotation_weight)
     if kind == "chain":
         return ChainEstimator(chain, inertia_scale, rotation_weight, tip_markers,
-                              velocity_bandwidth)
+                              filter_bandwidth)
     if kind == "chord":
         return ChordEstimator(chain)
     raise ValueError(f"unknown estimator '{kind}' (choose from {list(ESTIMATORS)})")

@@ -11,7 +11,7 @@ from typing import Any
 import yaml
 
 from ccr_model.config import default_system_path
-from ccr_model.configuration_estimate import DEFAULT_VELOCITY_BANDWIDTH
+from ccr_model.configuration_estimate import DEFAULT_FILTER_BANDWIDTH
 from ccr_model.marker_set import default_marker_set_path
 from ccr_model.paths import package_config_file
 
@@ -31,7 +31,7 @@ DEFAULTS: dict[str, Any] = {
     "model_fallback": "withhold",
     "inertia_scale": 1.0,
     "rotation_weight": 0.02,
-    "velocity_bandwidth": DEFAULT_VELOCITY_BANDWIDTH,
+    "filter_bandwidth": DEFAULT_FILTER_BANDWIDTH,
     "fit_residual_bound": 0.003,
     "base_frame_frames": 10,
     "base_frame_max_frames": 1000,
@@ -74,7 +74,7 @@ class BridgeParams:
     model_fallback: str
     inertia_scale: float
     rotation_weight: float
-    velocity_bandwidth: float
+    filter_bandwidth: float
     fit_residual_bound: float
     base_frame_frames: int
     base_frame_max_frames: int
@@ -121,7 +121,7 @@ class BridgeParams:
             model_fallback=fallback,
             inertia_scale=_num(d, "inertia_scale", positive=True),
             rotation_weight=_num(d, "rotation_weight", positive=True),
-            velocity_bandwidth=_num(d, "velocity_bandwidth", positive=True),
+            filter_bandwidth=_num(d, "filter_bandwidth", positive=True),
             fit_residual_bound=_num(d, "fit_residual_bound", positive=True),
             base_frame_frames=frames,
             base_frame_max_frames=max_frames,

@@ -8,7 +8,7 @@
     model_fallback: withhold     # model or chain solve failed: withhold (no midpoint, the controller holds) | chord (~30 mm off)
     inertia_scale: 1.0           # rod weight = scale x nominal in the model estimator (no effect with the rig's rod basis)
     rotation_weight: 0.02        # m/rad: clamp angle errors against clamp position errors in the model fit
-    velocity_bandwidth: 2.0      # Hz, chain estimator: bandwidth of the qdot filter (critically damped alpha-beta)
+    filter_bandwidth: 2.0        # Hz, chain estimator: bandwidth of the (q, qdot) filter (critically damped alpha-beta)
     fit_residual_bound: 0.003    # m, RMS residual above which a tip fit is rejected (swapped/ghost marker)
     base_frame_frames: 10        # frames with all 3 base markers averaged to latch the world frame
     base_frame_max_frames: 1000  # later frames (within base_move_bound) refine that average up to this many

@@ -40,7 +40,7 @@ def test_bridge_yaml_holds_exactly_the_code_defaults() -> None:
     ("base_frame_frames", 2.5),
     ("stale_timeout", "soon"),
     ("inertia_scale", 0.0),
-    ("velocity_bandwidth", -3.0),
+    ("filter_bandwidth", -3.0),
     ("system_file", 3),
     ("frame_id", ""),
     ("bogus", 1),

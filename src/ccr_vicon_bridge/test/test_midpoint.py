@@ -61,6 +61,24 @@ def test_chain_estimator_gives_back_the_chain_configuration(chain, marker_set, s
     assert st.potential_energy == pytest.approx(chain.potential_energy(chain.kinematics(pose.q)))
 
 
+def test_chain_estimator_filters_the_velocity_unless_restarted(chain, rest, tensioned) -> None:
+    """A jump from rest to the tensioned tips: the midpoint is the frame's fit at once, the
+    velocity goes through the filter (non-zero after the jump, back to nil 1.5 s later);
+    restarted at the jump, the velocity is zero at once."""
+    est = ChainEstimator(chain)
+    est.estimate(rest.tips, 0.0)
+    jumped = est.estimate(tensioned.tips, 0.04)
+    assert np.linalg.norm(jumped.point - tensioned.midpoint) < 1e-9
+    assert np.abs(jumped.chain_state.qdot).max() > 0.1
+    for k in range(2, 40):
+        settled = est.estimate(tensioned.tips, 0.04 * k)
+    assert np.abs(settled.chain_state.qdot).max() < 1e-3
+    est.estimate(rest.tips, 2.0)
+    restarted = est.estimate(tensioned.tips, 2.04, restart=True)
+    assert np.linalg.norm(restarted.point - tensioned.midpoint) < 1e-9
+    assert np.array_equal(restarted.chain_state.qdot, np.zeros(chain.n))
+
+
 def test_chain_estimator_falls_back_to_the_chord_on_incompatible_tips(chain, rest) -> None:
     est = ChainEstimator(chain)
     far = dict(rest.tips)
