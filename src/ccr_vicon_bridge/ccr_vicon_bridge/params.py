@@ -9,6 +9,7 @@ from typing import Any
 
 from ccr_common.params import Param, ParameterError, Schema
 from ccr_model.config import default_system_path
+from ccr_model.configuration_estimate import DEFAULT_FILTER_BANDWIDTH
 from ccr_model.marker_set import default_marker_set_path
 from ccr_model.paths import package_config_file
 
@@ -16,16 +17,18 @@ from .midpoint import ESTIMATORS
 
 NODE_NAME = "ccr_vicon_bridge"
 
-#: what a frame gets when the model solve fails: no midpoint (the controller holds on a stale
-#: stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
+#: what a frame gets when the model or chain solve fails: no midpoint (the controller holds on a
+#: stale stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
 MODEL_FALLBACKS: tuple[str, ...] = ("withhold", "chord")
 
 SCHEMA = Schema(NODE_NAME, [
     Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
     Param("marker_set_file", "string", "",
           "marker layout; '' = ccr_model's config/ccr_two_arm_markers.yaml"),
-    Param("estimator", "string", "model",
-          "model: the rod's statics between the measured clamps | chord", choices=ESTIMATORS),
+    Param("estimator", "string", "chain",
+          "chain: the whole chain's configuration fitted to both tip poses (also publishes "
+          "/ccr/chain_estimate) | model: the rod's statics between the measured clamps | chord",
+          choices=ESTIMATORS),
     Param("model_fallback", "string", "withhold",
           "when the model solve fails: withhold (no midpoint) | chord (~30 mm off)",
           choices=MODEL_FALLBACKS),
@@ -34,6 +37,8 @@ SCHEMA = Schema(NODE_NAME, [
     Param("rotation_weight", "double", 0.02,
           "m/rad: clamp angle errors against clamp position errors in the model fit",
           positive=True),
+    Param("filter_bandwidth", "double", DEFAULT_FILTER_BANDWIDTH,
+          "Hz, chain estimator: bandwidth of the velocity filter", positive=True),
     Param("fit_residual_bound", "double", 0.003,
           "m, RMS residual above which a tip fit is rejected", positive=True),
     Param("base_frame_frames", "integer", 10,
@@ -61,6 +66,7 @@ class BridgeParams:
     model_fallback: str
     inertia_scale: float
     rotation_weight: float
+    filter_bandwidth: float
     fit_residual_bound: float
     base_frame_frames: int
     base_frame_max_frames: int
