@@ -5,9 +5,10 @@
 For both scenarios and true inertia 0.5 / 0.7 / 1.0 / 1.5 x nominal, the adaptive (composite law),
 nominal and oracle controllers with identical Lambda, K_s and dt: full-run and tail (t >= 2 s)
 RMSE, final error, the arms' final rho A estimates over the truth and the range of
-theta_hat / theta_true. Then random smooth references (sums of sines about the rest midpoint) at
-0.5 and 1.5 x, and one long run per scenario whose tail is compared between its two halves (an
-error that creeps up shows as a growing second half). Each criterion prints PASS or FAIL.
+theta_hat / theta_true. Then reachable smooth references (the true chain's midpoint under
+smooth random tensions) at 0.5 and 1.5 x, and one long run per scenario whose tail is compared
+between its two halves (an error that creeps up shows as a growing second half). Each criterion
+prints PASS or FAIL.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ import platform
 
 import numpy as np
 
-from ccr_controller.reference import ShiftedReference, SineTerm, SumOfSinesReference
+from ccr_controller.reference import WaypointReference
 from ccr_controller.simulation import SimulationConfig, SimulationResult, simulate
-from ccr_controller.terms import StepTerms
 from ccr_model.config import default_system_path, load_system
+from ccr_model.plant import Plant
 from ccr_model.statics import solve_equilibrium
 
 CONTROLLERS = ("adaptive", "nominal", "oracle")
@@ -32,14 +33,26 @@ def _tail(res: SimulationResult, t0: float = 2.0, t1: float = np.inf) -> float:
     return float(1e3 * np.sqrt(np.mean(np.sum(res.e[keep] ** 2, axis=1))))
 
 
-def random_reference(rng: np.random.Generator, rest: np.ndarray) -> SumOfSinesReference:
-    """A smooth reference about the rest midpoint: two sines per axis, 0.3-2 rad/s, within
-    +-15 mm in y and +-4 mm in x and z, plus an offset of a few mm."""
-    spans = np.array([0.002, 0.0075, 0.002])
-    terms = [[SineTerm(float(rng.uniform(-1, 1) * spans[i]), float(rng.uniform(0.3, 2.0)),
-                       float(rng.uniform(0, 2 * np.pi))) for _ in range(2)] for i in range(3)]
-    offset = rest + rng.uniform(-1, 1, 3) * np.array([0.001, 0.005, 0.003])
-    return SumOfSinesReference(offset, terms)
+def reachable_reference(chain, q0: np.ndarray, theta: np.ndarray, rng: np.random.Generator,
+                        duration: float, bound: float = 3.0) -> WaypointReference:
+    """A smooth reference inside the workspace: the true chain's midpoint under smooth random
+    tensions (per tendon a_1 (1 - cos w_1 t) + a_2 sin w_2 t, |a| <= bound / 2, w in
+    0.3..1.5 rad/s), sampled every 50 ms and joined by a C2 spline. Reachable by construction."""
+    plant = Plant(chain, theta=theta, integrator="semi_implicit")
+    m = len(chain.actuated)
+    a = rng.uniform(-0.5, 0.5, (2, m)) * bound
+    w = rng.uniform(0.3, 1.5, (2, m))
+    h, every = 1e-3, 50
+    q, qd = q0.copy(), np.zeros(chain.n)
+    times, points = [], []
+    for k in range(int(round(duration / h)) + every):
+        t = k * h
+        if k % every == 0:
+            times.append(t)
+            points.append(chain.task(chain.kinematics(q))[0])
+        u = a[0] * (1.0 - np.cos(w[0] * t)) + a[1] * np.sin(w[1] * t)
+        q, qd = plant.step(q, qd, u, h)
+    return WaypointReference(np.array(times), np.array(points), interpolation="cubic")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,7 +65,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     chain = load_system(default_system_path())
     q0 = solve_equilibrium(chain).q
-    rest = StepTerms.at(chain, q0, np.zeros(chain.n)).task[0]
     nom = chain.theta_nominal
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"load {os.getloadavg()[0]:.2f}")
@@ -104,23 +116,25 @@ def main(argv: list[str] | None = None) -> int:
                   f"({(a.theta_hat / nom).min():.3f}..{(a.theta_hat / nom).max():.3f} x nominal)",
                   bool(np.all(a.theta_hat > 0) and np.all(a.theta_hat <= 5.0 * nom + 1e-300)))
     rng = np.random.default_rng(args.seed)
-    print(f"random smooth references (seed {args.seed}), {args.duration:g} s:")
+    print(f"reachable smooth references (seed {args.seed}), {args.duration:g} s:")
     for i in range(args.random):
-        ref = ShiftedReference(random_reference(rng, rest), np.zeros(3))
         for scale in (0.5, 1.5):
+            ref = reachable_reference(chain, q0, scale * nom, rng, args.duration)
             a = run("tracking", "adaptive", scale, args.duration, ref)
             n = run("tracking", "nominal", scale, args.duration, ref)
             o = run("tracking", "oracle", scale, args.duration, ref)
+            ta, tn, to = _tail(a), _tail(n), _tail(o)
             ratio = a.theta_hat / (scale * nom)
-            print(f"  reference {i} at {scale}x: tail adaptive {_tail(a):.4f} / nominal "
-                  f"{_tail(n):.4f} / oracle {_tail(o):.4f} mm, RMSE {a.metrics['rmse_mm']:.3f} / "
+            print(f"  reference {i} at {scale}x: tail adaptive {ta:.4f} / nominal {tn:.4f} / "
+                  f"oracle {to:.4f} mm, RMSE {a.metrics['rmse_mm']:.3f} / "
                   f"{n.metrics['rmse_mm']:.3f} / {o.metrics['rmse_mm']:.3f}, arms rho A "
                   f"{ratio[-1, 3]:.4f} {ratio[-1, 7]:.4f}")
             check(f"reference {i} {scale}x: tail <= 0.5 x nominal, RMSE <= 1.02 x nominal, "
                   "arms' rho A within 5 %",
-                  _tail(a) <= 0.5 * _tail(n)
-                  and a.metrics["rmse_mm"] <= 1.02 * n.metrics["rmse_mm"]
+                  ta <= 0.5 * tn and a.metrics["rmse_mm"] <= 1.02 * n.metrics["rmse_mm"]
                   and bool(np.all(np.abs(ratio[-1, [3, 7]] - 1) <= 0.05)))
+            check(f"reference {i} {scale}x: 90 % of the oracle's tail gain "
+                  f"({tn - ta:.4f} of {tn - to:.4f} mm)", tn - ta >= 0.9 * (tn - to))
     print(f"long runs, {args.long:g} s at 0.7x (adaptive):")
     for scenario in ("regulation", "tracking"):
         a = run(scenario, "adaptive", 0.7, args.long)
