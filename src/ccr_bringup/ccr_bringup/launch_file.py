@@ -21,7 +21,9 @@ reads the same YAML) on a full ROS 2 install. The form:
     ready:                      # optional: subscriptions that mean "the graph is wired";
       - {topic: /ccr/midpoint, node: ccr_controller}   # ccr-experiment waits for them
 
-`$(NAME)` in any string is replaced by the argument's value.
+`$(NAME)` in any string is replaced by the argument's value, also in another argument's
+default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
+from ccr_controller.gains (the one place it is written), so no launch file repeats it.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import Any
 
 import yaml
 
+from ccr_controller.gains import default_gains
 from ccr_model.paths import package_share_file
 from ccr_model.yaml_keys import KeyReader
 
@@ -231,6 +234,11 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
                     {str(k): str(v) for k, v in env.items()})
 
 
+def scenario_dt(scenario: str) -> float:
+    """The time step of a scenario (a user trajectory takes regulation's)."""
+    return default_gains("tracking" if scenario == "tracking" else "regulation").dt
+
+
 def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) -> LaunchDescription:
     """Read a launch file; overrides (from NAME:=VALUE) must name declared arguments."""
     path = Path(path)
@@ -252,6 +260,10 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
             raise reader.fail(f"arguments.{name}",
                               f"a declared argument (declared: {sorted(args)})")
         args[name] = value
+    if "scenario" in args and "scenario_dt" not in args:
+        args["scenario_dt"] = repr(scenario_dt(args["scenario"]))
+    for name in list(args):
+        args[name] = _substitute(args[name], args, reader, f"arguments.{name}")
     raw_nodes = data["nodes"]
     if not isinstance(raw_nodes, list) or not raw_nodes:
         raise reader.fail("nodes", "a non-empty list of nodes", raw_nodes)

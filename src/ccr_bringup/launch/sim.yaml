@@ -4,7 +4,7 @@
 arguments:
   mode: adaptive            # adaptive | nominal | baseline
   scenario: regulation      # regulation | tracking
-  control_period: 3.5e-4    # s, lockstep period (the paper's dt)
+  control_period: $(scenario_dt)   # s, lockstep period: the scenario's dt (ccr_controller/gains.py)
   record: "false"           # true: record every /ccr/* topic, /clock and /diagnostics to MCAP
   output: ""                # bag path ("" = the recorder's timestamped default)
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
@@ -26,7 +26,7 @@ nodes:
     params_files: [package://ccr_sim/config/sim.yaml]
     parameters:
       timing_mode: lockstep
-      dt: 3.5e-4
+      dt: $(scenario_dt)                  # the scenario's (ccr_controller/gains.py)
       control_period: $(control_period)
       integrator: euler                   # the paper's integrator
       start_state: nominal_equilibrium    # as ccr-simulate

@@ -26,6 +26,7 @@ nodes:
     params_files: [package://ccr_sim/config/sim.yaml]
     parameters:
       timing_mode: realtime
+      dt: $(scenario_dt)                  # the scenario's (ccr_controller/gains.py)
       actuation_mode: displacement        # position-controlled tendons, as the servos
       publish_midpoint: false             # the midpoint comes from the markers
       start_paused: $(start_paused)

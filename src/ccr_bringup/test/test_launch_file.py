@@ -134,3 +134,17 @@ def test_every_shipped_graph_resolves_with_the_recorder(graph: str) -> None:
         assert files and all(Path(f).is_file() for f in files), (graph, node.name, files)
     if graph != "hardware":
         assert desc.ready, graph  # ccr-experiment can start it paused and wait for the wiring
+
+
+@pytest.mark.parametrize(("scenario", "dt"), [("regulation", "0.00035"), ("tracking", "0.0004")])
+def test_the_sim_graph_takes_the_scenario_time_step_from_the_gains(scenario: str, dt: str) -> None:
+    """The lockstep period and the plant step are the scenario's (ccr_controller.gains), not a
+    second copy in the launch file; an explicit control_period still wins."""
+    desc = load_launch(resolve_launch_file("sim"), {"scenario": scenario})
+    sim = next(n for n in desc.nodes if n.name == "sim")
+    assert f"dt:={dt}" in sim.argv and f"control_period:={dt}" in sim.argv
+    assert desc.arguments["scenario_dt"] == dt
+    desc = load_launch(resolve_launch_file("sim"),
+                       {"scenario": scenario, "control_period": "0.004"})
+    sim = next(n for n in desc.nodes if n.name == "sim")
+    assert "control_period:=0.004" in sim.argv and f"dt:={dt}" in sim.argv

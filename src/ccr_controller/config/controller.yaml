@@ -22,7 +22,7 @@ ccr_controller:
       band: [0.2, 5.0]           # composite: theta_hat within [low, high] x nominal
       filter_time: 0.0           # s, composite: low-pass of the prediction-error regression
     tension_bound: 20.0          # N, per tendon pair
-    model_dt: 3.5e-4             # s, model substep (state_source: model)
+    # model_dt: 3.5e-4           # s, model substep (state_source: model); unset: the scenario's dt (ccr_controller/gains.py)
     measurement_period: 0.04     # s, midpoint period the model integrates per sample (25 Hz rig)
     max_period: 0.2              # s, a longer gap restarts the model clock instead of integrating it
     midpoint_timeout: 0.25       # s (wall clock) without a midpoint: hold the last command, WARN
