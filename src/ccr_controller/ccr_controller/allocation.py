@@ -1,6 +1,6 @@
 """Tension allocation for the underactuated chain: least squares of P B u = tau_p, then clipping.
 
-The law (eq. u_adapt) asks for a generalized force tau_p in the n-dimensional range of P, but
+The law (eq. 43) asks for a generalized force tau_p in the n-dimensional range of P, but
 only m = 3 tendon pairs act (tau = B u), so u is the least-squares solution of P B u = tau_p,
 clipped to the tension bound. Saturation events count transitions into the bound, per tendon
 (a tension that stays at the bound is one event; leaving and re-entering is another), summed over

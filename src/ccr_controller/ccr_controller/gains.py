@@ -2,9 +2,10 @@
 
 A gain can be given as a scalar (times the identity), a vector (the diagonal) or a full square
 matrix, flat (row-major, as ROS parameters are) or nested. Each must be symmetric positive
-definite (eqs. xr_def, u_adapt, theta_dot); a violation raises GainError naming the gain.
+definite (eqs. 36, 43, 46); a violation raises GainError naming the gain.
 
-Why the defaults differ from Table II read in SI (evidence: stability.py, test_stability.py):
+Why the defaults differ from Table II read in SI (evidence: studies/gain_stability.py and
+test_stability.py):
 
 - K_s = 0.07 I16 at dt = 3.5e-4 / 4e-4 s: the sampled loop's linearization has a real eigenvalue
   near -35 / -40. Velocity feedback held over a step is stable only for K_s dt / m < 2, and the
@@ -16,10 +17,11 @@ Why the defaults differ from Table II read in SI (evidence: stability.py, test_s
   are ~(190, 290, 20) 1/s (regulation) and ~(6, 200, 2.6) 1/s (tracking). With K_s = 1e-3 the
   regulation value overshoots by several mm (1 s runs: RMSE 5.3 mm against 3.3 mm at 0.3 x);
   0.3 x Table II is kept for regulation, Table II itself for tracking.
-- Gamma = 1e-4 I12 is kept. Larger scalar gains let the estimate run off during the saturated
-  transient (1e-2: 8 mm error after 1 s; 1: the rod's rho A estimate goes negative) because
-  the three tendons cannot produce tau_p in the fourth constrained direction (the adaptation
-  then integrates an s it cannot remove). With 1e-4 the estimates hardly move in 20 s.
+- Gamma: 1e-4 I12 (Table II) for the paper's law (eq. 46), where larger scalar gains let the
+  estimate run off during the saturated transient (1e-2: 8 mm error after 1 s; 1: the rod's
+  rho A goes negative) and 1e-4 hardly moves the estimates in 20 s. The composite law
+  (adaptation.py) takes Gamma_rel = COMPOSITE_GAMMA on theta / theta_nom, bounded by its
+  projection (docs/adaptive_control.md).
 - The `model` state source closes the outer loop once per 25 Hz sample, like an integrator
   sampled at T = 0.04 s: it needs (J P J^+ Lambda) T well below 2, hence 0.03 x Table II.
 """
@@ -69,7 +71,7 @@ def gain_matrix(value: Any, size: int, name: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Gains:
-    """Lambda (3x3, eq. xr_def), K_s (n x n, eq. u_adapt), Gamma (p x p, eq. theta_dot)."""
+    """Lambda (3x3, eq. 36), K_s (n x n, eq. 43), Gamma (p x p, eq. 46)."""
 
     Lambda: np.ndarray
     Ks: np.ndarray
