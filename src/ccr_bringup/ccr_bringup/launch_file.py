@@ -40,6 +40,7 @@ from typing import Any
 
 import yaml
 
+from ccr_common.params import flatten_parameters
 from ccr_controller.gains import default_gains
 from ccr_model.paths import package_share_file
 from ccr_model.yaml_keys import KeyReader
@@ -128,18 +129,6 @@ def _truth(value: Any, reader: KeyReader, key: str) -> bool:
     if text in _FALSE:
         return False
     raise reader.fail(key, "true or false (or 1/0, yes/no)", value)
-
-
-def flatten_parameters(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{'gains': {'ks': [1e-3]}} -> {'gains.ks': [1e-3]}: ROS 2 names nested parameters so."""
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten_parameters(v, name + "."))
-        else:
-            out[name] = v
-    return out
 
 
 def parameter_argument(name: str, value: Any) -> str:

@@ -284,12 +284,13 @@ class Schema:
         return load_param_file(path, self.node_name)
 
 
-def _flatten(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_parameters(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{'gains': {'ks': [1e-3]}} -> {'gains.ks': [1e-3]}: ROS 2 names nested parameters so."""
     out: dict[str, Any] = {}
     for key, value in section.items():
         name = f"{prefix}{key}"
         if isinstance(value, dict):
-            out.update(_flatten(value, name + "."))
+            out.update(flatten_parameters(value, name + "."))
         else:
             out[name] = value
     return out
@@ -318,5 +319,5 @@ def load_param_file(path: str | Path, node_name: str) -> dict[str, Any]:
             params = section.get("ros__parameters") or {}
             if not isinstance(params, dict):
                 raise ValueError(f"{path}: {key}.ros__parameters is not a mapping")
-            out.update(_flatten(params))
+            out.update(flatten_parameters(params))
     return out

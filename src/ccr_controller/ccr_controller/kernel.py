@@ -94,24 +94,13 @@ def projector(A, rcond):
     P = np.eye(n)
     if nc == 0:
         return P, True
-    AAt = A @ A.T
-    L = np.zeros((nc, nc))
-    for j in range(nc):
-        d = AAt[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            return P, False
-        L[j, j] = np.sqrt(d)
-        for i in range(j + 1, nc):
-            v = AAt[i, j]
-            for k in range(j):
-                v -= L[i, k] * L[j, k]
-            L[i, j] = v / L[j, j]
+    L, ok = fast.cholesky_factor(A @ A.T)
+    if not ok:
+        return P, False
     piv = np.diag(L)
     if piv.min() <= rcond * piv.max():
         return P, False
-    P -= A.T @ fast.cholesky_solve(AAt, A)
+    P -= A.T @ fast.cholesky_solve_factored(L, A)
     return P, True
 
 

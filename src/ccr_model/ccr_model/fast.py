@@ -733,23 +733,30 @@ def constraint_terms(pk, G, J, Jd, qd):
 
 
 @njit(cache=True)
-def cholesky_solve(M, B):
-    """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
+def cholesky_factor(M):
+    """Lower-triangular L with L L^T = M, and whether M is positive definite (else L is partial)."""
     n = M.shape[0]
-    m = B.shape[1]
     L = np.zeros((n, n))
     for j in range(n):
         s = M[j, j]
         for k in range(j):
             s -= L[j, k] * L[j, k]
         if not s > 0.0:
-            raise np.linalg.LinAlgError("matrix is not positive definite")
+            return L, False
         L[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
             s = M[i, j]
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
+    return L, True
+
+
+@njit(cache=True)
+def cholesky_solve_factored(L, B):
+    """(L L^T)^-1 B by forward and back substitution."""
+    n = L.shape[0]
+    m = B.shape[1]
     X = np.empty((n, m))
     for c in range(m):
         for i in range(n):
@@ -763,6 +770,15 @@ def cholesky_solve(M, B):
                 s -= L[k, i] * X[k, c]
             X[i, c] = s / L[i, i]
     return X
+
+
+@njit(cache=True)
+def cholesky_solve(M, B):
+    """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
+    L, ok = cholesky_factor(M)
+    if not ok:
+        raise np.linalg.LinAlgError("matrix is not positive definite")
+    return cholesky_solve_factored(L, B)
 
 
 @njit(cache=True)
