@@ -6,6 +6,9 @@
 Each RUN is a bag of ccr_recorder (.mcap: /ccr/controller_state and /ccr/tendon_command) or
 a `ccr-simulate --output` file (.npz); both go through the same metrics code as ccr-simulate.
 Rows are named by the run's controller mode (or the file name when two runs share a mode).
+A bag of a simulated graph also has the plant's truth (/ccr/plant_state): the true
+midpoint's errors are printed beside the measured one's. With --true-inertia-scale S (the
+sim's inertia_scale) the estimates are judged against S x the system's nominal parameters.
 """
 
 from __future__ import annotations
@@ -16,7 +19,10 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ccr_bringup.figures import plot_runs
+from ccr_bringup.report import truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
@@ -30,7 +36,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="leave out the first T seconds of each run (from its first sample)")
     p.add_argument("--figure", type=Path, help="write a comparison figure (.png/.pdf/.svg)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--true-inertia-scale", type=float, default=None, metavar="S",
+                   help="the plant's true inertia over the nominal (the sim's inertia_scale): "
+                        "judge the estimates against S x theta_nominal (default: unknown, not "
+                        "judged)")
     return p
+
+
+def true_parameters(scale: float | None, width: int) -> np.ndarray | None:
+    """S x the default system's theta_nominal, checked against the runs' estimate width."""
+    if scale is None:
+        return None
+    from ccr_model.config import default_system_path, load_system
+
+    theta = scale * load_system(default_system_path()).theta_nominal
+    if width and theta.shape != (width,):
+        raise RunRecordError(f"--true-inertia-scale: the runs estimate {width} parameters, the "
+                             f"default system has {theta.shape[0]}")
+    return theta
 
 
 def row_names(runs: list[RunRecord]) -> list[str]:
@@ -44,8 +67,17 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.skip >= 0.0 and math.isfinite(args.skip)):
         print("ccr-analyze: --skip: expected a non-negative number of seconds", file=sys.stderr)
         return 2
+    scale = args.true_inertia_scale
+    if scale is not None and not (scale > 0.0 and math.isfinite(scale)):
+        print("ccr-analyze: --true-inertia-scale: expected a positive number", file=sys.stderr)
+        return 2
     try:
         runs = [load_run(p) for p in args.runs]
+        widths = {r.theta_hat.shape[1] for r in runs if r.theta_hat.ndim == 2}
+        if len(widths) > 1 and scale is not None:
+            raise RunRecordError(f"--true-inertia-scale: the runs estimate different numbers "
+                                 f"of parameters ({sorted(widths)})")
+        truth = true_parameters(scale, widths.pop() if widths else 0)
     except RunRecordError as exc:
         print(f"ccr-analyze: {exc}", file=sys.stderr)
         return 2
@@ -56,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ccr-analyze: no samples left after --skip in {', '.join(empty)}", file=sys.stderr)
         return 2
     names = row_names(runs)
-    rows = {n: r.metrics() for n, r in zip(names, runs, strict=True)}
+    rows = {n: r.metrics(theta_true=truth) for n, r in zip(names, runs, strict=True)}
     if args.json:
         payload = {n: {"file": str(p), "samples": len(r.t), "duration_s": float(r.t[-1] - r.t[0]),
                        **finite_or_none(rows[n])}
@@ -67,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{n}: {p} ({len(r.t)} samples over {r.t[-1] - r.t[0]:.3f} s)")
         print()
         print(table_iii(args.scenario, rows))
+        print()
+        print("measured vs true midpoint, estimates vs truth (inertia scale "
+              f"{'unknown' if scale is None else f'{scale:g}'}):")
+        print(truth_table(rows))
     if args.figure is not None:
         for run, name in zip(runs, names, strict=True):
             run.label = name

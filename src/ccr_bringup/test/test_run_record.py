@@ -69,7 +69,11 @@ def test_messages_pair_by_stamp_and_held_repeats_count_once() -> None:
     sat = np.array([t[2] for t in truth])
     np.testing.assert_array_equal(run.e, e)
     np.testing.assert_array_equal(run.S, S)
-    assert run.metrics() == run_metrics(e, S, sat, t=run.t, theta_hat=run.theta_hat)
+    # time counts from the first update (the controller's reference start), not the stamps'
+    # origin: the tail (t >= 2 s) of a run that starts at sim time 5 s is its last part
+    assert run.t0 == pytest.approx(5.0)
+    assert run.metrics() == run_metrics(e, S, sat, t=run.t - 5.0, theta_hat=run.theta_hat)
+    assert run.metrics()["tail_rmse_mm"] is None  # 12 updates span 0.44 s
     assert run.metrics()["saturation_events"] == 4  # k = 0, 3, 6, 9 on u2
     np.testing.assert_allclose(run.x + run.e, run.x_d, atol=1e-15)
     late = run.window(5.2)
@@ -157,3 +161,98 @@ def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path) -> N
     (tmp_path / "torn.mcap").write_bytes((tmp_path / "run.mcap").read_bytes()[:40])
     with pytest.raises(RunRecordError):
         from_bag(tmp_path / "torn.mcap")
+
+
+def _plant_states(t: np.ndarray, midpoints: np.ndarray) -> list:
+    from geometry_msgs.msg import Point
+
+    from ccr_msgs.msg import PlantState
+
+    out = []
+    for tk, xk in zip(t, midpoints, strict=True):
+        ps = PlantState()
+        _stamp(ps, int(round(tk * 1e9)))
+        ps.midpoint = Point(x=float(xk[0]), y=float(xk[1]), z=float(xk[2]))
+        ps.q, ps.qdot = [0.0] * 4, [0.0] * 4
+        out.append(ps)
+    return out
+
+
+def test_true_midpoint_errors_come_from_the_plant_state_stream(tmp_path: Path) -> None:
+    """The sim's ground truth, sampled at 100 Hz while the controller updates at 25 Hz: the
+    true midpoint's RMSE over the controller's run, its tail from the first update + 2 s."""
+    from rclpy.serialization import serialize_message
+
+    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.run_record import from_bag, true_midpoint_metrics
+
+    states, commands, _ = _messages(100)  # updates at 5.00 ... 8.96 s, x_d constant
+    x_d = np.array([0.3145, 0.0182, 0.3316])
+    # plant at 100 Hz from 4.5 s (before the controller's first update) to 9.5 s (after its
+    # last): true error 3 mm along x before t = 7 s (2 s after the first update), 1 mm after
+    tp = 4.5 + 0.01 * np.arange(501)
+    err = np.where(tp < 7.0 - 1e-9, 3e-3, 1e-3)
+    xp = x_d - np.outer(err, [1.0, 0.0, 0.0])
+    plant = _plant_states(tp[::-1], xp[::-1])  # any order: sorted by stamp
+    run = from_messages(states, commands, "r", plant)
+    np.testing.assert_allclose(run.plant_t, tp)
+    m = run.metrics()
+    inside = (tp >= 5.0 - 1e-9) & (tp <= 8.96 + 1e-9)
+    want = np.sqrt(np.mean((1e3 * err[inside]) ** 2))
+    assert m["true_rmse_mm"] == pytest.approx(want, rel=1e-9)
+    assert m["true_tail_rmse_mm"] == pytest.approx(1.0, rel=1e-9)
+    assert m["true_final_error_mm"] == pytest.approx(1.0, rel=1e-9)
+    assert 1.0 < want < 3.0
+    # the measured errors (1 mm noise) are the controller's, untouched by the truth
+    assert m["rmse_mm"] == from_messages(states, commands, "r").metrics()["rmse_mm"]
+    # a window keeps both streams and the time origin
+    late = run.window(7.5)
+    assert late.t0 == run.t0 and late.plant_t[0] >= 7.5
+    assert late.metrics()["true_rmse_mm"] == pytest.approx(1.0, rel=1e-9)
+    # x_d is interpolated between updates: a ramp reference is followed exactly
+    t = np.linspace(0.0, 4.0, 101)
+    ramp = np.column_stack([0.01 * t, np.zeros_like(t), np.zeros_like(t)])
+    tq = np.linspace(0.0, 4.0, 401)
+    exact = np.column_stack([0.01 * tq - 2e-3, np.zeros_like(tq), np.zeros_like(tq)])
+    got = true_midpoint_metrics(t, ramp, tq, exact)
+    assert got["true_rmse_mm"] == pytest.approx(2.0, rel=1e-9)
+    assert true_midpoint_metrics(t, ramp, tq + 10.0, exact)["true_rmse_mm"] is None
+    # through a bag: the recorder's topics give the same run
+    with BagWriter(tmp_path / "run.mcap") as w:
+        for k, (st, c) in enumerate(zip(states, commands, strict=True)):
+            w.write("/ccr/tendon_command", "ccr_msgs/msg/TendonCommand", serialize_message(c),
+                    2 * k, 2 * k)
+            w.write("/ccr/controller_state", "ccr_msgs/msg/ControllerState",
+                    serialize_message(st), 2 * k + 1, 2 * k + 1)
+        for k, ps in enumerate(plant):
+            w.write("/ccr/plant_state", "ccr_msgs/msg/PlantState", serialize_message(ps),
+                    1000 + k, 1000 + k)
+    assert from_bag(tmp_path / "run.mcap").metrics() == m
+
+
+def test_ccr_analyze_judges_estimates_against_the_true_inertia_scale(tmp_path: Path) -> None:
+    from ccr_bringup.analyze_cli import main
+
+    exe = Path(sys.executable).parent / "ccr-simulate"
+    done = subprocess.run([str(exe), "--scenario", "regulation", "--controller", "nominal",
+                           "--duration", "0.1", "--output", str(tmp_path / "n.npz")],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    run = str(tmp_path / "n.npz")
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main([run, "--json"]) == 0
+    assert json.loads(buf.getvalue())["nominal"]["rhoA_error_pct"] is None  # truth unknown
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main([run, "--json", "--true-inertia-scale", "0.7"]) == 0
+    got = json.loads(buf.getvalue())["nominal"]
+    # the nominal controller keeps theta_nominal: 1 / 0.7 of the truth
+    assert got["rhoA_error_pct"] == pytest.approx(100.0 * (1.0 / 0.7 - 1.0), rel=1e-9)
+    assert got["rhoA_ratio"] == pytest.approx([1.0 / 0.7] * 3, rel=1e-9)
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main([run, "--true-inertia-scale", "0.7"]) == 0
+    assert "1.429/1.429/1.429" in buf.getvalue() and "inertia scale 0.7" in buf.getvalue()
+    assert main([run, "--true-inertia-scale", "-1"]) == 2
+    assert main([run, "--true-inertia-scale", "nan"]) == 2
