@@ -1,15 +1,20 @@
 """`ccr-experiment`: the comparison study as ROS graph runs, recorded and analysed.
 
     ccr-experiment --scenario regulation --controller all --duration 20 --out runs/
+    ccr-experiment --scenario tracking --trials 5 --duration 10 --out runs/
     ccr-experiment --graph sim --scenario tracking --controller adaptive --duration 2
 
-For each controller: start the graph (a launch file of ccr_bringup, with the recorder),
-let it run until the controller's updates span `duration` seconds of simulated time, stop
-it (recorder last), then read the bags and print the Table III comparison beside the
-paper's values, with a figure and a JSON summary in the output folder. The default graph
-`sim_rig` is the rig's (simulated markers through the bridge, the controller's own model,
-displacement commands, real time); `sim` is the paper's simulation over topics (lockstep,
-one control update per 0.35 ms plant step: exact but about 15 x slower than real time here).
+For each controller (and each trial: marker-noise seeds seed, seed + 1, ...): start the graph
+(a launch file of ccr_bringup, with the recorder), let it run until the controller's updates
+span `duration` seconds of simulated time, stop it (recorder last), then read the bags and
+print the Table III comparison beside the paper's values, the measured midpoint's errors
+beside the simulated plant's true midpoint's, the estimates against the true parameters
+(the sim's inertia scale x the system's nominal ones), and with several trials each metric's
+mean ± std beside the paper's experimental rows; the tables, a JSON summary and figures go
+to the output folder. The default graph `sim_rig` is the rig's (simulated markers through
+the bridge, the controller's own model, displacement commands, real time); `sim` is the
+paper's simulation over topics (lockstep, one control update per 0.35 ms plant step: exact
+but about 15 x slower than real time here).
 """
 
 from __future__ import annotations
@@ -23,23 +28,41 @@ import threading
 import time
 from pathlib import Path
 
-from ccr_bringup.figures import plot_runs
+import numpy as np
+
+from ccr_bringup.figures import plot_runs, plot_trials
 from ccr_bringup.launch_cli import resolve_launch_file
-from ccr_bringup.launch_file import LaunchFileError, load_launch
-from ccr_bringup.run_record import RunRecordError, load_run
+from ccr_bringup.launch_file import LaunchDescription, LaunchFileError, load_launch
+from ccr_bringup.report import truth_table
+from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
+from ccr_bringup.trials import aggregate, trial_seeds, trials_table
+from ccr_controller.law import MODES
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 from ccr_model import topics
 
-MODES = ("adaptive", "baseline", "nominal")
+#: launch arguments of a simulated graph that ccr-experiment sets: the plant's true inertia
+#: scale (also the controller's true_inertia_scale: V and the oracle) and the marker-noise seed
+SCALE_ARGUMENT = "inertia_scale"
+SEED_ARGUMENT = "seed"
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ccr-experiment", description=__doc__.split("\n\n")[0])
     p.add_argument("--graph", default="sim_rig", help="launch file (default: sim_rig)")
     p.add_argument("--scenario", choices=sorted(PAPER_TABLE_III), default="regulation")
-    p.add_argument("--controller", choices=[*MODES, "all"], default="all")
+    p.add_argument("--controller", choices=[*MODES, "all"], default="all",
+                   help="one controller, or all of them (the oracle where the graph is "
+                        "simulated)")
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
+    p.add_argument("--trials", type=int, default=1,
+                   help="runs per controller, each with its own marker-noise seed (default: 1)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="marker-noise seed of the first trial; trial i has seed + i (default: "
+                        "the launch file's)")
+    p.add_argument("--inertia-scale", type=float, default=None, metavar="S",
+                   help="the simulated plant's true inertia over the nominal (default: the "
+                        "launch file's); the estimates are judged against S x theta_nominal")
     p.add_argument("--out", type=Path, default=Path("runs"), help="folder for bags and results")
     p.add_argument("--timeout", type=float, default=None,
                    help="wall-clock limit per run, s (default: 20 x duration + 120)")
@@ -161,12 +184,13 @@ class _Discard:
         pass
 
 
-def run_one(graph: Path, mode: str, scenario: str, duration: float, bag: Path,
-            timeout: float, watch: GraphWatch, quiet: bool) -> tuple[bool, str]:
+def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: float,
+            watch: GraphWatch, quiet: bool) -> tuple[bool, str]:
     """One graph run; True when it ran `duration` s of sim time from the controller's first
     update (its reference time 0) and stopped cleanly. The sim starts paused and runs once
     the graph is wired, so the recorder has every topic from the first sample on."""
-    desc = load_launch(graph, launch_arguments(mode, scenario, bag))
+    mode = arguments["mode"]
+    desc = load_launch(graph, arguments)
     sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0)
     watch.reset()
     gate = RunGate(watch, desc.ready, duration)
@@ -185,9 +209,67 @@ def run_one(graph: Path, mode: str, scenario: str, duration: float, bag: Path,
     return reached and outcome.ok, note
 
 
-def launch_arguments(mode: str, scenario: str, bag: Path) -> dict[str, str]:
-    return {"mode": mode, "scenario": scenario, "record": "true", "output": str(bag),
-            "start_paused": "true"}
+def launch_arguments(mode: str, scenario: str, bag: Path, inertia_scale: float | None = None,
+                     seed: int | None = None) -> dict[str, str]:
+    """The launch arguments of one run (inertia scale and seed: only where given)."""
+    out = {"mode": mode, "scenario": scenario, "record": "true", "output": str(bag),
+           "start_paused": "true"}
+    if inertia_scale is not None:
+        out[SCALE_ARGUMENT] = repr(float(inertia_scale))
+    if seed is not None:
+        out[SEED_ARGUMENT] = str(int(seed))
+    return out
+
+
+def graph_truth(desc: LaunchDescription, inertia_scale: float | None,
+                seed: int | None) -> tuple[float | None, int | None]:
+    """The inertia scale and first seed the runs use: the given ones, else the launch file's
+    defaults; None where the graph declares no such argument (it is not simulated). Raises
+    LaunchFileError when one is given for a graph that cannot take it."""
+    out: list[float | int | None] = []
+    for name, value, kind in ((SCALE_ARGUMENT, inertia_scale, float), (SEED_ARGUMENT, seed, int)):
+        if name not in desc.arguments:
+            if value is not None:
+                raise LaunchFileError(f"{desc.source}: declares no argument {name!r}: not a "
+                                      f"simulated graph, so --{name.replace('_', '-')} cannot "
+                                      "be set")
+            out.append(None)
+            continue
+        text = desc.arguments[name] if value is None else str(value)
+        try:
+            out.append(kind(text))
+        except ValueError:
+            raise LaunchFileError(f"{desc.source}: argument {name}: expected a "
+                                  f"{kind.__name__}, got {text!r}") from None
+    scale, first = out
+    if scale is not None and not (scale > 0 and math.isfinite(scale)):
+        raise LaunchFileError(f"{desc.source}: {SCALE_ARGUMENT}: expected a positive number, "
+                              f"got {scale}")
+    return scale, first  # type: ignore[return-value]
+
+
+def theta_true(inertia_scale: float | None) -> np.ndarray | None:
+    """The simulated plant's true parameters: inertia_scale x the default system's nominal ones
+    (the sim's own rule, ccr_sim.simulation), or None when the scale is unknown."""
+    if inertia_scale is None:
+        return None
+    from ccr_model.config import default_system_path, load_system
+
+    return inertia_scale * load_system(default_system_path()).theta_nominal
+
+
+def study_modes(controller: str, inertia_scale: float | None) -> list[str]:
+    """The controllers of --controller: one, or all (the oracle only where the true inertia
+    scale is known: it runs on the true parameters)."""
+    if controller != "all":
+        return [controller]
+    return [m for m in MODES if m != "oracle" or inertia_scale is not None]
+
+
+def bag_path(out: Path, scenario: str, mode: str, trial: int, trials: int) -> Path:
+    """<scenario>_<mode>.mcap for a single trial, <scenario>_<mode>_<trial>.mcap for several."""
+    return out / (f"{scenario}_{mode}.mcap" if trials == 1 else
+                  f"{scenario}_{mode}_{trial}.mcap")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -196,57 +278,112 @@ def main(argv: list[str] | None = None) -> int:
         print("ccr-experiment: --duration: expected a positive number of seconds",
               file=sys.stderr)
         return 2
+    if args.trials < 1:
+        print("ccr-experiment: --trials: expected at least 1", file=sys.stderr)
+        return 2
     timeout = args.timeout if args.timeout is not None else 20.0 * args.duration + 120.0
-    modes = list(MODES) if args.controller == "all" else [args.controller]
     try:
         graph = resolve_launch_file(args.graph)
+        scale, first_seed = graph_truth(load_launch(graph), args.inertia_scale, args.seed)
+        if args.trials > 1 and first_seed is None:
+            raise LaunchFileError(f"{graph}: declares no argument {SEED_ARGUMENT!r}: trials "
+                                  "would differ in nothing")
+        modes = study_modes(args.controller, scale)
+        seeds: list[int | None] = (trial_seeds(first_seed, args.trials)
+                                   if first_seed is not None else [None])
         for mode in modes:  # every launch argument checked before anything starts
-            load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap")))
+            load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap"),
+                                                scale, seeds[0]))
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2
+    truth = theta_true(scale)
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"ccr-experiment: graph {graph.stem}, scenario {args.scenario}, {args.duration:g} s "
-          f"per run, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}",
-          flush=True)
+          f"per run, {args.trials} trial(s), inertia scale "
+          f"{'unknown' if scale is None else f'{scale:g}'}, seeds "
+          f"{'-' if seeds[0] is None else seeds}, "
+          f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}", flush=True)
     watch = GraphWatch()
     notes: dict[str, str] = {}
-    bags: dict[str, Path] = {}
+    planned: list[tuple[str, int, int | None, Path]] = []
     failed: list[str] = []
     try:
         for mode in modes:
-            bag = args.out / f"{args.scenario}_{mode}.mcap"
-            bag.unlink(missing_ok=True)
-            ok, note = run_one(graph, mode, args.scenario, args.duration, bag, timeout, watch,
-                               args.quiet)
-            print(f"ccr-experiment: {note}", flush=True)
-            bags[mode] = bag
-            if not ok:
-                failed.append(mode)
-                notes[mode] = "run incomplete: " + note
+            for trial, seed in enumerate(seeds):
+                bag = bag_path(args.out, args.scenario, mode, trial, len(seeds))
+                bag.unlink(missing_ok=True)
+                ok, note = run_one(graph, launch_arguments(mode, args.scenario, bag, scale, seed),
+                                   args.duration, timeout, watch, args.quiet)
+                tag = mode if len(seeds) == 1 else f"{mode} trial {trial} (seed {seed})"
+                print(f"ccr-experiment: {tag}: {note}", flush=True)
+                planned.append((mode, trial, seed, bag))
+                if not ok:
+                    failed.append(tag)
+                    notes.setdefault(mode, "")
+                    notes[mode] += f"run incomplete ({tag}): {note} "
     finally:
         watch.close()
-    rows, runs = {}, []
-    for mode, bag in bags.items():
+    runs: dict[str, list[RunRecord]] = {}
+    metrics: dict[str, list[dict]] = {}
+    entries: dict[str, list[dict]] = {}
+    for mode, trial, seed, bag in planned:
         try:
-            run = load_run(bag, label=mode)
+            run = load_run(bag, label=mode if len(seeds) == 1 else f"{mode}_{trial}")
         except RunRecordError as exc:
             print(f"ccr-experiment: {mode}: {exc}", file=sys.stderr)
-            failed.append(mode)
+            failed.append(f"{mode} trial {trial}")
             continue
         # the graph runs on while it is being stopped: the study is the first `duration` s
-        run = run.window(run.t[0], run.t[0] + args.duration)
-        rows[mode] = run.metrics()
-        runs.append(run)
-    if rows:
+        run = run.window(run.t0, run.t0 + args.duration)
+        m = run.metrics(theta_true=truth)
+        runs.setdefault(mode, []).append(run)
+        metrics.setdefault(mode, []).append(m)
+        entries.setdefault(mode, []).append({"bag": str(bag), "seed": seed,
+                                             **finite_or_none(m)})
+    if metrics:
+        report = write_report(args, graph.stem, scale, runs, metrics, entries, notes)
         print()
-        print(table_iii(args.scenario, rows, notes))
-        summary = {m: {"bag": str(bags[m]), **finite_or_none(rows[m])} for m in rows}
-        (args.out / f"{args.scenario}.json").write_text(json.dumps(summary, indent=2))
-        figure = plot_runs(runs, args.out / f"{args.scenario}.png",
-                           title=f"{args.scenario} ({graph.stem} graph)")
-        print(f"\nbags, {args.scenario}.json and {figure.name} in {args.out}")
+        print(report)
     return 1 if failed else 0
+
+
+def write_report(args: argparse.Namespace, graph: str, scale: float | None,
+                 runs: dict[str, list[RunRecord]], metrics: dict[str, list[dict]],
+                 entries: dict[str, list[dict]], notes: dict[str, str]) -> str:
+    """The tables (also to <scenario>.txt), <scenario>.json and the figures; the text."""
+    scenario, out = args.scenario, args.out
+    first = {mode: ms[0] for mode, ms in metrics.items()}
+    several = args.trials > 1
+    parts = [f"{scenario}, {graph} graph, {args.duration:g} s per run"
+             + (f", first of {args.trials} trials per controller" if several else ""),
+             table_iii(scenario, first, {m: n.strip() for m, n in notes.items()}), "",
+             "measured vs true midpoint, estimates vs truth (inertia scale "
+             f"{'unknown' if scale is None else f'{scale:g}'}):", truth_table(first)]
+    summary: dict[str, object]
+    if several:
+        stats = {mode: aggregate(ms) for mode, ms in metrics.items()}
+        parts += ["", f"{args.trials} trials per controller (mean ± std):",
+                  trials_table(scenario, stats)]
+        summary = {mode: {"trials": entries[mode],
+                          "stats": {k: finite_or_none(v.as_dict())
+                                    for k, v in stats[mode].items()}}
+                   for mode in metrics}
+    else:
+        summary = {mode: entries[mode][0] for mode in metrics}
+    summary["_study"] = {"graph": graph, "scenario": scenario, "duration_s": args.duration,
+                         "trials": args.trials, "inertia_scale": scale}
+    (out / f"{scenario}.json").write_text(json.dumps(summary, indent=2))
+    figures = [plot_runs([rs[0] for rs in runs.values()], out / f"{scenario}.png",
+                         title=f"{scenario} ({graph} graph)")]
+    if several:
+        figures.append(plot_trials(runs, out / f"{scenario}_trials.png",
+                                   title=f"{scenario} ({graph} graph), {args.trials} trials: "
+                                         "gray each, black the mean"))
+    text = "\n".join(parts)
+    (out / f"{scenario}.txt").write_text(text + "\n")
+    return (text + f"\n\nbags, {scenario}.txt, {scenario}.json and "
+            f"{', '.join(f.name for f in figures)} in {out}")
 
 
 if __name__ == "__main__":

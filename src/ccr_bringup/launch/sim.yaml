@@ -2,12 +2,14 @@
 # sensing, the controller on the sim's ground-truth state, one control update per plant step.
 #   ccr-launch sim mode:=nominal scenario:=tracking record:=true output:=bags/tracking.mcap
 arguments:
-  mode: adaptive            # adaptive | nominal | baseline
+  mode: adaptive            # adaptive | nominal | baseline | oracle
   scenario: regulation      # regulation | tracking
   control_period: 3.5e-4    # s, lockstep period (the paper's dt)
   record: "false"           # true: record every /ccr/* topic, /clock and /diagnostics to MCAP
   output: ""                # bag path ("" = the recorder's timestamped default)
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
+  inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
+  seed: "0"                 # of the sim's marker noise (no effect on this graph's perfect sensing)
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: /ccr/plant_state, node: ccr_controller}
   - {topic: /ccr/midpoint, node: ccr_controller}
@@ -32,6 +34,8 @@ nodes:
       start_state: nominal_equilibrium    # as ccr-simulate
       publish_midpoint: true              # perfect sensing
       start_paused: $(start_paused)
+      inertia_scale: $(inertia_scale)
+      seed: $(seed)
     required: true
   - name: controller
     package: ccr_controller
@@ -42,5 +46,5 @@ nodes:
       state_source: plant
       mode: $(mode)
       scenario: $(scenario)
-      true_inertia_scale: 0.7             # V with the plant's true theta
+      true_inertia_scale: $(inertia_scale)  # V with the plant's true theta; the oracle's theta
     required: true

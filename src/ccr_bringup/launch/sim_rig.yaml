@@ -9,6 +9,8 @@ arguments:
   record: "false"
   output: ""
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
+  inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
+  seed: "0"                 # of the simulated markers' noise (ccr-experiment --trials varies it)
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: /ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: /ccr/midpoint, node: ccr_controller}
@@ -29,6 +31,8 @@ nodes:
       actuation_mode: displacement        # position-controlled tendons, as the servos
       publish_midpoint: false             # the midpoint comes from the markers
       start_paused: $(start_paused)
+      inertia_scale: $(inertia_scale)
+      seed: $(seed)
       marker_rate: 25.0                   # the rig's Vicon rate
       # every use_sim_time node handles each /clock message in Python: 100 Hz is plenty for
       # them (control runs on message stamps) and leaves the 2 cores to the graph
@@ -49,4 +53,5 @@ nodes:
       state_source: model
       mode: $(mode)
       scenario: $(scenario)
+      true_inertia_scale: $(inertia_scale)  # V with the plant's true theta; the oracle's theta
     required: true

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ccr_bringup.bag import BagReader
@@ -72,3 +73,89 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
         assert got[key] == pytest.approx(want[key], rel=0.02), (key, got[key], want[key])
     assert got["saturation_events"] == want["saturation_events"]
     assert got["final_error_mm"] == pytest.approx(want["final_error_mm"], abs=0.02)
+
+
+def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
+    """No graph runs: what ccr-experiment derives from its flags and the launch file."""
+    from ccr_bringup.experiment_cli import (
+        bag_path,
+        graph_truth,
+        launch_arguments,
+        main,
+        study_modes,
+        theta_true,
+    )
+    from ccr_bringup.launch_cli import resolve_launch_file
+    from ccr_bringup.launch_file import LaunchFileError, load_launch
+    from ccr_model.config import default_system_path, load_system
+
+    rig = load_launch(resolve_launch_file("sim_rig"))
+    assert graph_truth(rig, None, None) == (0.7, 0)  # the launch file's defaults
+    assert graph_truth(rig, 0.5, 3) == (0.5, 3)
+    hardware = load_launch(resolve_launch_file("hardware"))
+    assert graph_truth(hardware, None, None) == (None, None)
+    with pytest.raises(LaunchFileError, match="not a simulated graph"):
+        graph_truth(hardware, 0.7, None)
+    with pytest.raises(LaunchFileError, match="positive"):
+        graph_truth(rig, -1.0, None)
+    assert study_modes("all", 0.7) == ["adaptive", "nominal", "baseline", "oracle"]
+    assert study_modes("all", None) == ["adaptive", "nominal", "baseline"]
+    assert study_modes("oracle", 0.7) == ["oracle"]
+    np.testing.assert_allclose(theta_true(0.7),
+                               0.7 * load_system(default_system_path()).theta_nominal)
+    assert theta_true(None) is None
+    assert bag_path(tmp_path, "tracking", "oracle", 0, 1).name == "tracking_oracle.mcap"
+    assert bag_path(tmp_path, "tracking", "oracle", 2, 5).name == "tracking_oracle_2.mcap"
+    # the scale and the seed reach the sim, the scale also the controller's truth
+    args = launch_arguments("oracle", "regulation", tmp_path / "b.mcap", 0.6, 11)
+    argv = {n.name: n.argv for n in load_launch(resolve_launch_file("sim_rig"), args).nodes}
+    assert "inertia_scale:=0.6" in argv["sim"] and "seed:=11" in argv["sim"]
+    assert "true_inertia_scale:=0.6" in argv["controller"]
+    argv = {n.name: n.argv for n in load_launch(resolve_launch_file("sim"), args).nodes}
+    assert "inertia_scale:=0.6" in argv["sim"] and "true_inertia_scale:=0.6" in argv["controller"]
+    # bad flags end before anything starts
+    assert main(["--trials", "0", "--out", str(tmp_path / "x")]) == 2
+    assert main(["--graph", "hardware", "--inertia-scale", "0.7",
+                 "--out", str(tmp_path / "x")]) == 2
+    seedless = tmp_path / "seedless.yaml"
+    seedless.write_text("nodes:\n  - {name: a, command: [true]}\n")
+    assert main(["--graph", str(seedless), "--trials", "2", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path: Path) -> None:
+    """Two short trials of one controller on the rig's graph: each its own seed (different
+    marker noise), mean ± std and the true midpoint's errors in the summary, the figure."""
+    from ccr_bringup.bag import BagReader
+
+    exe = Path(sys.executable).parent / "ccr-experiment"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    out = tmp_path / "runs"
+    proc = spawn([*cmd, "--controller", "nominal", "--trials", "2", "--seed", "5",
+                  "--duration", "2.5", "--out", str(out), "--quiet", "--timeout", "300"],
+                 name="ccr-experiment")
+    rc = proc.wait(timeout=420)
+    text = proc.output()
+    assert rc == 0, text[-3000:]
+    assert "nominal trial 1 (seed 6)" in text and "2 trials per controller" in text
+    assert "2.33 ± 0.18" in text  # the paper's experimental row beside the means
+    summary = json.loads((out / "regulation.json").read_text())
+    trials = summary["nominal"]["trials"]
+    assert [t["seed"] for t in trials] == [5, 6]
+    stats = summary["nominal"]["stats"]
+    rmse = [t["rmse_mm"] for t in trials]
+    assert stats["rmse_mm"]["mean"] == pytest.approx(sum(rmse) / 2)
+    assert stats["rmse_mm"]["std"] == pytest.approx(abs(rmse[0] - rmse[1]) / math.sqrt(2))
+    assert stats["rmse_mm"]["n"] == 2
+    for t in trials:  # the sim's truth is in the bag; the estimates are judged (1 / 0.7)
+        assert math.isfinite(t["true_rmse_mm"]) and math.isfinite(t["true_tail_rmse_mm"])
+        assert t["rhoA_error_pct"] == pytest.approx(100.0 * (1.0 / 0.7 - 1.0), rel=1e-6)
+    assert summary["_study"]["inertia_scale"] == 0.7
+    assert (out / "regulation_trials.png").stat().st_size > 20_000
+    assert "true" in (out / "regulation.txt").read_text()
+    first = [next(BagReader(out / f"regulation_nominal_{i}.mcap").messages(
+        ["/ccr/vicon/markers"])).message for i in (0, 1)]
+    a, b = ([(p.x, p.y, p.z) for p in f.positions] for f in first)
+    assert a != b  # other seed, other noise
+    states = BagReader(out / "regulation_nominal_0.mcap").messages(["/ccr/controller_state"])
+    assert all(math.isfinite(s.message.lyapunov) for s in states)  # the controller knew theta

@@ -26,6 +26,17 @@ PAPER_TABLE_III: dict[str, dict[str, tuple[float, float, float, int]]] = {
                  "nominal": (1.52, 9411.96, 1707.03, 30751)},
 }
 
+#: Table III, experimental rows (the rig, mean ± std over five trials; no saturation count):
+#: ((RMSE mm mean, std), (TV_e mean, std), (TV_S mean, std)).
+PAPER_TABLE_III_EXPERIMENT: dict[str, dict[str, tuple[tuple[float, float], ...]]] = {
+    "regulation": {"adaptive": ((1.98, 0.12), (72.99, 8.15), (1.55, 0.02)),
+                   "baseline": ((2.10, 0.13), (91.53, 16.94), (1.80, 0.03)),
+                   "nominal": ((2.33, 0.18), (265.33, 38.89), (74.73, 3.17))},
+    "tracking": {"adaptive": ((2.50, 0.02), (384.17, 4.38), (19.36, 1.05)),
+                 "baseline": ((3.18, 0.02), (398.87, 5.25), (20.51, 1.76)),
+                 "nominal": ((2.98, 0.03), (407.33, 10.80), (21.42, 1.82))},
+}
+
 
 def rmse(e: np.ndarray) -> float:
     """sqrt(mean ||e_k||^2) of an (N, 3) error history, in its own units."""
