@@ -382,8 +382,8 @@ def write_report(args: argparse.Namespace, graph: str, scale: float | None,
                                          "gray each, black the mean"))
     text = "\n".join(parts)
     (out / f"{scenario}.txt").write_text(text + "\n")
-    return (text + f"\n\nbags, {scenario}.txt, {scenario}.json and "
-            f"{', '.join(f.name for f in figures)} in {out}")
+    written = ["bags", f"{scenario}.txt", f"{scenario}.json", *(f.name for f in figures)]
+    return text + f"\n\n{', '.join(written[:-1])} and {written[-1]} in {out}"
 
 
 if __name__ == "__main__":
