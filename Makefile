@@ -4,21 +4,33 @@ VENV := .venv
 PY := $(VENV)/bin/python
 
 # The main job: change this one line to change what `make demo` runs.
-# The paper's simulation study (Section V, Table III): both scenarios, all three controllers.
-DEMO_CMD = $(VENV)/bin/ccr-simulate --scenario regulation --controller all \
+# The paper's study (Section V, Table III) over the ROS graph: both scenarios, the adaptive,
+# nominal, baseline and oracle controllers, 20 s each on the rig's graph with the simulated
+# plant, recorded to MCAP and analysed from the bags; tables, figures and bags in DEMO_OUT.
+DEMO_OUT ?= runs/demo
+DEMO_CMD = $(VENV)/bin/ccr-experiment --scenario regulation --controller all --duration 20 \
+	--quiet --out $(DEMO_OUT) \
+	&& $(VENV)/bin/ccr-experiment --scenario tracking --controller all --duration 20 \
+	--quiet --out $(DEMO_OUT)
+# The same study offline (ccr-simulate: the paper's loop in one process, about 30 s).
+DEMO_OFFLINE_CMD = $(VENV)/bin/ccr-simulate --scenario regulation --controller all \
 	&& $(VENV)/bin/ccr-simulate --scenario tracking --controller all
 
 # A ROS-wheel guard variable inherited from another venv's Python would keep this
 # venv's interpreter from setting its own library path.
 unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
-.PHONY: setup demo test lint pytest clean
+.PHONY: setup demo demo-offline test lint pytest clean
 
 setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(DEMO_CMD)
+	@start=$$(date +%s); $(DEMO_CMD); rc=$$?; \
+	  echo "make demo: $$(( $$(date +%s) - start )) s wall; results in $(DEMO_OUT)/"; exit $$rc
+
+demo-offline: setup
+	$(DEMO_OFFLINE_CMD)
 
 # Lint and tests both run (so one CI log shows every problem); either failing fails.
 test: setup
