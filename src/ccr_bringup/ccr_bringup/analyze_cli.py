@@ -19,10 +19,8 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ccr_bringup.figures import plot_runs
-from ccr_bringup.report import truth_table
+from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
@@ -43,19 +41,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def true_parameters(scale: float | None, width: int) -> np.ndarray | None:
-    """S x the default system's theta_nominal, checked against the runs' estimate width."""
-    if scale is None:
-        return None
-    from ccr_model.config import default_system_path, load_system
-
-    theta = scale * load_system(default_system_path()).theta_nominal
-    if width and theta.shape != (width,):
-        raise RunRecordError(f"--true-inertia-scale: the runs estimate {width} parameters, the "
-                             f"default system has {theta.shape[0]}")
-    return theta
-
-
 def row_names(runs: list[RunRecord]) -> list[str]:
     """The controller mode where it names one run, else the run's label."""
     modes = [r.mode for r in runs]
@@ -73,13 +58,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         runs = [load_run(p) for p in args.runs]
-        widths = {r.theta_hat.shape[1] for r in runs if r.theta_hat.ndim == 2}
-        if len(widths) > 1 and scale is not None:
-            raise RunRecordError(f"--true-inertia-scale: the runs estimate different numbers "
-                                 f"of parameters ({sorted(widths)})")
-        truth = true_parameters(scale, widths.pop() if widths else 0)
     except RunRecordError as exc:
         print(f"ccr-analyze: {exc}", file=sys.stderr)
+        return 2
+    try:
+        widths = {r.theta_hat.shape[1] for r in runs if r.theta_hat.ndim == 2}
+        if len(widths) > 1 and scale is not None:
+            raise ValueError(f"the runs estimate different numbers of parameters "
+                             f"({sorted(widths)})")
+        truth = true_parameters(scale, widths.pop() if widths else 0)
+    except ValueError as exc:
+        print(f"ccr-analyze: --true-inertia-scale: {exc}", file=sys.stderr)
         return 2
     if args.skip > 0.0:
         runs = [r.window(r.t[0] + args.skip) for r in runs]

@@ -28,12 +28,10 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ccr_bringup.figures import plot_runs, plot_trials
 from ccr_bringup.launch_cli import resolve_launch_file
 from ccr_bringup.launch_file import LaunchDescription, LaunchFileError, load_launch
-from ccr_bringup.report import truth_table
+from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
 from ccr_bringup.trials import aggregate, trial_seeds, trials_table
@@ -248,16 +246,6 @@ def graph_truth(desc: LaunchDescription, inertia_scale: float | None,
     return scale, first  # type: ignore[return-value]
 
 
-def theta_true(inertia_scale: float | None) -> np.ndarray | None:
-    """The simulated plant's true parameters: inertia_scale x the default system's nominal ones
-    (the sim's own rule, ccr_sim.simulation), or None when the scale is unknown."""
-    if inertia_scale is None:
-        return None
-    from ccr_model.config import default_system_path, load_system
-
-    return inertia_scale * load_system(default_system_path()).theta_nominal
-
-
 def study_modes(controller: str, inertia_scale: float | None) -> list[str]:
     """The controllers of --controller: one, or all (the oracle only where the true inertia
     scale is known: it runs on the true parameters)."""
@@ -297,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2
-    truth = theta_true(scale)
+    truth = true_parameters(scale)
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"ccr-experiment: graph {graph.stem}, scenario {args.scenario}, {args.duration:g} s "
           f"per run, {args.trials} trial(s), inertia scale "
@@ -336,7 +324,11 @@ def main(argv: list[str] | None = None) -> int:
             continue
         # the graph runs on while it is being stopped: the study is the first `duration` s
         run = run.window(run.t0, run.t0 + args.duration)
-        m = run.metrics(theta_true=truth)
+        judged = truth is not None and run.theta_hat.shape[1:] == truth.shape
+        if truth is not None and not judged:
+            notes[mode] = (notes.get(mode, "") + f"estimates not judged: {run.theta_hat.shape[1]} "
+                           f"of them, the default system has {truth.shape[0]} ")
+        m = run.metrics(theta_true=truth if judged else None)
         runs.setdefault(mode, []).append(run)
         metrics.setdefault(mode, []).append(m)
         entries.setdefault(mode, []).append({"bag": str(bag), "seed": seed,

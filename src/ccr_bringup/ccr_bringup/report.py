@@ -1,6 +1,7 @@
 """The part of a run's report Table III has no column for: the measured midpoint's errors beside
 the simulated plant's true midpoint's (marker noise sets the measured one's floor), and the
-final estimates against the true parameters. No ROS here."""
+final estimates against the true parameters (the simulated plant's: its inertia scale x the
+system's nominal ones). No ROS here."""
 
 from __future__ import annotations
 
@@ -9,6 +10,21 @@ from collections.abc import Mapping
 import numpy as np
 
 from ccr_controller.metrics import TAIL_START
+
+
+def true_parameters(inertia_scale: float | None, width: int = 0) -> np.ndarray | None:
+    """The simulated plant's true parameters: inertia_scale x the default system's nominal ones
+    (the sim's rule, ccr_sim.simulation), None when the scale is unknown. width: the runs'
+    number of estimates (0: unchecked); ValueError when the system has another number."""
+    if inertia_scale is None:
+        return None
+    from ccr_model.config import default_system_path, load_system
+
+    theta = inertia_scale * load_system(default_system_path()).theta_nominal
+    if width and theta.shape != (width,):
+        raise ValueError(f"the runs estimate {width} parameters, the default system "
+                         f"({default_system_path()}) has {theta.shape[0]}")
+    return theta
 
 
 def _num(v: object, fmt: str, w: int) -> str:

@@ -83,10 +83,10 @@ def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
         launch_arguments,
         main,
         study_modes,
-        theta_true,
     )
     from ccr_bringup.launch_cli import resolve_launch_file
     from ccr_bringup.launch_file import LaunchFileError, load_launch
+    from ccr_bringup.report import true_parameters
     from ccr_model.config import default_system_path, load_system
 
     rig = load_launch(resolve_launch_file("sim_rig"))
@@ -101,9 +101,12 @@ def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
     assert study_modes("all", 0.7) == ["adaptive", "nominal", "baseline", "oracle"]
     assert study_modes("all", None) == ["adaptive", "nominal", "baseline"]
     assert study_modes("oracle", 0.7) == ["oracle"]
-    np.testing.assert_allclose(theta_true(0.7),
+    np.testing.assert_allclose(true_parameters(0.7),
                                0.7 * load_system(default_system_path()).theta_nominal)
-    assert theta_true(None) is None
+    assert true_parameters(None) is None
+    assert true_parameters(0.7, 12).shape == (12,)
+    with pytest.raises(ValueError, match="estimate 8 parameters"):
+        true_parameters(0.7, 8)
     assert bag_path(tmp_path, "tracking", "oracle", 0, 1).name == "tracking_oracle.mcap"
     assert bag_path(tmp_path, "tracking", "oracle", 2, 5).name == "tracking_oracle_2.mcap"
     # the scale and the seed reach the sim, the scale also the controller's truth
