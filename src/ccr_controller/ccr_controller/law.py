@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model.chain import ChainKinematics, ClosedChain
+from ccr_model.chain import ClosedChain
+from ccr_model.state import ChainState
 
 from . import kernel
 from .adaptation import COMPOSITE, Adaptation
@@ -87,7 +88,8 @@ def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptati
     return kernel.LawConfig(
         Lambda=gains.Lambda, Ks=gains.Ks,
         Gamma=adaptation.gamma_matrix(gains.Gamma, chain.theta_nominal),
-        K=np.ascontiguousarray(chain.K, dtype=float), D=np.ascontiguousarray(chain.D, dtype=float),
+        # writable copies of the chain's read-only K, D: the kernels keep plain-array types
+        K=np.array(chain.K, dtype=float), D=np.array(chain.D, dtype=float),
         F_ext=np.asarray(F_ext, dtype=float), use_model=mode != "baseline",
         adapt=mode == "adaptive", theta_scale=adaptation.scale(chain.theta_nominal),
         theta_lo=lo, theta_hi=hi, kappa=adaptation.kappa_used,
@@ -136,7 +138,7 @@ class ProjectedController:
         th = self.theta_init if theta_hat is None else np.asarray(theta_hat, dtype=float)
         self.memory = kernel.initial_memory(th, self.chain.n)
         self.t_prev: float | None = None
-        self._kin_prev: ChainKinematics | None = None
+        self._kin_prev: ChainState | None = None
         self.allocator.reset()
         self.last: ControlStep | None = None
 
@@ -197,12 +199,12 @@ class ProjectedController:
             cfg, mem, dt, q, qd, x_meas, np.asarray(ref.x, dtype=float),
             np.asarray(ref.xd, dtype=float), Jt, P)
         p = chain.n_theta
-        Y = (chain.regressor(terms.kin, qd_r, qdd_r) if cfg.use_model
+        Y = (terms.regressor(qd_r, qdd_r) if cfg.use_model
              else np.zeros((chain.n, p)))
         Y_pred = np.zeros((chain.n, p))
         if has_pred and self._kin_prev is not None:
             # the previous state's kinematics carry qdot_prev, so this is Y(., qdot, qddot)
-            Y_pred = chain.regressor(self._kin_prev, mem.qd_prev, qdd_meas)
+            Y_pred = self._kin_prev.regressor(mem.qd_prev, qdd_meas)
         else:
             has_pred = False
         S = terms.tendons[0] - self.S_ref
@@ -221,7 +223,7 @@ class ProjectedController:
         alloc = self.allocator.clip(u_raw)
         self.memory = memory
         self.t_prev = t
-        self._kin_prev = terms.kin
+        self._kin_prev = terms
         step = ControlStep(t=t, x=x_meas, x_d=ref.x, e=e, xd_r=xd_r, qd_r=qd_r, qdd_r=qdd_r, s=s,
                            tau_p=tau_p, tau=tau, allocation=alloc,
                            theta_hat=theta_hat.copy(), theta_rate=memory.theta_rate, S=S, V=V,

@@ -276,11 +276,11 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
 def _warm_up(chain: ClosedChain, terms: StepTerms, theta: np.ndarray) -> None:
     """Evaluate every term once so that lazy compilation stays out of the timed loop."""
     n = chain.n
-    t = StepTerms(chain, terms.kin)
+    t = StepTerms(chain, terms.q, terms.qd, terms.bodies)  # fresh terms, same kinematics
     _ = (t.P, t.task, t.tendons)
-    chain.regressor(t.kin, np.zeros(n), np.zeros(n))
+    t.regressor(np.zeros(n), np.zeros(n))
     constrained_accelerations(t, theta, np.zeros(n), 0.01)
-    chain.tendon_force(t.kin, np.zeros(len(chain.actuated)))
+    t.tendon_force(np.zeros(len(chain.actuated)))
 
 
 def _accelerations(chain: ClosedChain, terms: StepTerms, theta: np.ndarray, force: np.ndarray,

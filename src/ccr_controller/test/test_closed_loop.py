@@ -32,11 +32,11 @@ def test_shared_terms_give_the_plants_accelerations(rig) -> None:
     plant = Plant(chain, inertia_scale=0.7)
     ref = plant.accelerations(q, qd, u).qdd
     terms = StepTerms.at(chain, q, qd)
-    ours = constrained_accelerations(terms, plant.theta, chain.tendon_force(terms.kin, u),
+    ours = constrained_accelerations(terms, plant.theta, chain.tendon_force(terms, u),
                                      plant.baumgarte_time)
     assert ours == pytest.approx(ref, rel=1e-9, abs=1e-9 * np.abs(ref).max())
     assert terms.tendon_force(u, linear=True) == pytest.approx(
-        chain.tendon_force(terms.kin, u), abs=1e-15)
+        chain.tendon_force(terms, u), abs=1e-15)
 
 
 def test_lyapunov_non_increasing_with_exact_model(rig) -> None:
@@ -68,7 +68,7 @@ def test_theta_hat_moves_toward_the_true_inertia(rig) -> None:
     assert r.failure is None
 
     def gravity_mismatch(theta_hat: np.ndarray) -> float:
-        dF = chain.gravity_force(terms0.kin, theta_hat) - chain.gravity_force(terms0.kin, 0.7 * th)
+        dF = chain.gravity_force(terms0, theta_hat) - chain.gravity_force(terms0, 0.7 * th)
         return float(np.linalg.norm(terms0.P @ dF))
 
     g = np.array([gravity_mismatch(t) for t in r.theta_hat[::50]])

@@ -37,7 +37,6 @@ def test_fused_loop_equals_the_reference_harness(rig, scenario, mode) -> None:
 def test_the_fused_loop_needs_a_task_point_on_a_node(rig) -> None:
     chain, _ = rig
     assert fused.task_node(chain) == 4  # the rod's midpoint is its middle Gauss point
-    moved = load_system(default_system_path())
-    moved.task_point.X = 0.1
+    moved = load_system(default_system_path()).with_task_point(X=0.1)
     assert fused.task_node(moved) is None
     assert not _fused_eligible(moved, SimulationConfig())

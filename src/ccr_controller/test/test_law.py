@@ -51,7 +51,7 @@ def test_cantilever_by_hand(cantilever) -> None:
     assert x == pytest.approx([L, 0.0, 0.0], abs=1e-15)
     assert J[:, 0] == pytest.approx([0.0, 0.0, -L**2 / 2], abs=1e-15)
     assert ch.K[0, 0] == pytest.approx(E * I_y * L, rel=1e-12)
-    assert ch.gravity_force(terms.kin)[0] == pytest.approx(RHO * A * G * L**3 / 6, rel=1e-12)
+    assert ch.gravity_force(terms)[0] == pytest.approx(RHO * A * G * L**3 / 6, rel=1e-12)
     assert terms.B[0, 0] == pytest.approx(-R_T * L, rel=1e-12)
     Fg = RHO * A * G * L**3 / 6
     ks = 1e-4
@@ -94,7 +94,7 @@ def test_cantilever_adaptation_and_discrete_qddot_r(cantilever) -> None:
     assert s2.qdd_r == pytest.approx([250.0], rel=1e-9)
     assert s2.s == pytest.approx([0.1 - 5.0], rel=1e-12)
     # tau_p by the other road: M, C, F_g of the model at theta_hat instead of the regressor
-    kin = terms2.kin
+    kin = terms2
     tau = (ch.D[0, 0] * 0.1 + ch.mass_matrix(kin, th2)[0, 0] * 250.0
            + ch.coriolis_matrix(kin, th2)[0, 0] * 5.0 - ch.gravity_force(kin, th2)[0]
            + 1e-4 * 4.9)
@@ -122,14 +122,14 @@ def test_modes_differ_only_where_they_should(cantilever) -> None:
     nom_a, nom_b, nom = steps["nominal"]
     base_a, base_b, base = steps["baseline"]
     th = ch.theta_nominal
-    kin_a = StepTerms.at(ch, np.array([0.3]), np.array([0.2])).kin
+    kin_a = StepTerms.at(ch, np.array([0.3]), np.array([0.2]))
     Y_a = ch.regressor(kin_a, nom_a.qd_r, nom_a.qdd_r)
     assert nom_a.tau_p - base_a.tau_p == pytest.approx(Y_a @ th, rel=1e-12)  # P = I here
     assert ad_a.tau_p == pytest.approx(nom_a.tau_p, abs=0)  # theta_hat still nominal
     assert np.abs(ad_a.theta_rate).max() > 0 and not nom_a.theta_rate.any()
     assert not base_a.theta_rate.any()
     assert nom_b.theta_hat == pytest.approx(th, abs=0) and base_b.theta_hat == pytest.approx(th)
-    kin_b = StepTerms.at(ch, np.array([0.31]), np.array([0.25])).kin
+    kin_b = StepTerms.at(ch, np.array([0.31]), np.array([0.25]))
     Y_b = ch.regressor(kin_b, nom_b.qd_r, nom_b.qdd_r)
     assert ad_b.theta_hat == pytest.approx(th + 0.01 * ad_a.theta_rate, rel=1e-14)
     assert ad_b.tau_p - nom_b.tau_p == pytest.approx(Y_b @ (ad_b.theta_hat - th), rel=1e-9)
@@ -152,7 +152,7 @@ def test_rig_projected_law_and_mode_differences() -> None:
     assert np.abs(A @ nom.qd_r).max() < 1e-10 * np.abs(nom.qd_r).max()  # A qdot_r = 0 (Assump. 1)
     J = terms.task[1]
     assert nom.qd_r == pytest.approx(P @ np.linalg.pinv(J) @ nom.xd_r, rel=1e-9, abs=1e-12)
-    Y = chain.regressor(terms.kin, nom.qd_r, nom.qdd_r)
+    Y = chain.regressor(terms, nom.qd_r, nom.qdd_r)
     base = out["baseline"]
     assert nom.tau_p - base.tau_p == pytest.approx(P @ Y @ chain.theta_nominal, abs=1e-14)
     expected_base = P @ (chain.K @ terms.q + chain.D @ terms.qd) - 1e-3 * nom.s

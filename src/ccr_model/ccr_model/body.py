@@ -40,7 +40,14 @@ class Section:
         return 2.0 * self.inertia
 
 
-@dataclass
+def frozen_array(a: np.ndarray | list | tuple, dtype: type = float) -> np.ndarray:
+    """A read-only copy: a chain description cannot be changed behind its packed copy."""
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
 class StrainBasis:
     """Legendre strain basis: for each active mode, P_0..P_order in s = 2X/L - 1."""
 
@@ -49,7 +56,9 @@ class StrainBasis:
     length: float
 
     def __post_init__(self) -> None:
-        self.rows = np.array([MODE_NAMES.index(m) for m in self.modes], dtype=int)
+        object.__setattr__(self, "modes", tuple(self.modes))
+        object.__setattr__(self, "rows", frozen_array([MODE_NAMES.index(m) for m in self.modes],
+                                                      dtype=int))
 
     @property
     def size(self) -> int:
@@ -66,9 +75,12 @@ class StrainBasis:
         return out
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Body:
-    """A soft link: geometry, material (Table I of the paper) and discretisation."""
+    """A soft link: geometry, material (Table I of the paper) and discretisation.
+
+    Immutable (arrays read-only): variants are made with dataclasses.replace.
+    """
 
     name: str
     length: float
@@ -86,20 +98,26 @@ class Body:
     seated: bool = True
 
     def __post_init__(self) -> None:
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)
+
+        put("base_pose", frozen_array(self.base_pose))
         x, w = legendre.leggauss(self.quadrature_points)
-        self.quad_X = 0.5 * self.length * (x + 1.0)
-        self.quad_w = 0.5 * self.length * w
+        quad_X = 0.5 * self.length * (x + 1.0)
+        put("quad_X", frozen_array(quad_X))
+        put("quad_w", frozen_array(0.5 * self.length * w))
         # Kinematic nodes: base, quadrature points, tip. Magnus steps join consecutive nodes.
-        self.nodes = np.concatenate([[0.0], self.quad_X, [self.length]])
-        self.steps = np.diff(self.nodes)
-        self.phi_zanna = np.array([
+        nodes = np.concatenate([[0.0], quad_X, [self.length]])
+        put("nodes", frozen_array(nodes))
+        put("steps", frozen_array(np.diff(nodes)))
+        put("phi_zanna", frozen_array([
             [self.basis(X0 + c * h) for c in ZANNA_C]
-            for X0, h in zip(self.nodes[:-1], self.steps, strict=True)
-        ])  # (n_steps, 2, 6, n_strain)
-        self.phi_quad = np.array([self.basis(X) for X in self.quad_X])  # (N, 6, n_strain)
-        self.n_base = 6 if self.free_base else 0
-        self.n_strain = self.basis.size
-        self.ndof = self.n_base + self.n_strain
+            for X0, h in zip(nodes[:-1], np.diff(nodes), strict=True)
+        ]))  # (n_steps, 2, 6, n_strain)
+        put("phi_quad", frozen_array([self.basis(X) for X in quad_X]))  # (N, 6, n_strain)
+        put("n_base", 6 if self.free_base else 0)
+        put("n_strain", self.basis.size)
+        put("ndof", self.n_base + self.n_strain)
 
     @property
     def shear_modulus(self) -> float:

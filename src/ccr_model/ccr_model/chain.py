@@ -9,24 +9,45 @@ body (eq. M_linear_decomp); they are evaluated from one kinematics pass for any 
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import se3
-from .body import Body
-from .kinematics import BodyKinematics, NodeState, body_kinematics
+from . import backend_reference, se3
+from .backend_reference import PARAMETER_ROWS
+from .body import Body, frozen_array
+from .kinematics import BodyKinematics, NodeState
+from .state import ChainState
 
-try:  # the compiled fast path; the plain implementation stays the reference and the fallback
-    from . import fast
+try:  # the compiled backend; the plain one stays the reference and the fallback
+    from . import backend_fast, fast
 except ImportError:  # pragma: no cover - numba missing
+    backend_fast = None
     fast = None
+
+if TYPE_CHECKING:
+    from .fast import PackedChain
 
 BACKENDS = ("fast", "reference")
 
-#: Rows of the screw inertia that each inertial parameter scales (selectors E_x, E_y, E_z, E_A).
-PARAMETER_ROWS: tuple[tuple[int, ...], ...] = ((0,), (1,), (2,), (3, 4, 5))
 PARAMETER_NAMES: tuple[str, ...] = ("rho_Jx", "rho_Jy", "rho_Jz", "rho_A")
+
+__all__ = ["BACKENDS", "PARAMETER_NAMES", "PARAMETER_ROWS", "BodyEnd", "ChainState",
+           "ClosedChain", "ConstraintRankError", "FixedJoint", "TaskPoint", "Tendon",
+           "UnseatedBaseError", "seat_free_bases"]
+
+
+def backend_module(name: str) -> ModuleType:
+    """The backend module of a name in BACKENDS ('fast' needs numba)."""
+    if name == "reference":
+        return backend_reference
+    if name == "fast" and backend_fast is not None:
+        return backend_fast
+    raise ValueError(f"backend '{name}' unavailable (choose from {BACKENDS}; 'fast' needs numba)")
 
 
 class UnseatedBaseError(ValueError):
@@ -47,13 +68,14 @@ class BodyEnd:
     end: str  # "base" or "tip"
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class FixedJoint:
     """Fixed joint: frame b coincides with frame a composed with the offset, g_b = g_a g_off.
 
     b is a body end or the world (then world_pose is g_b). Constraint rows
     A_i = Ad_{g_off^-1} J_a - J_b (eq. A_matrix_form with B_p = I6), position error
     e_i = log(g_b^-1 g_a g_off), whose rate is A_i qdot on the constraint manifold.
+    Immutable: a moved joint is dataclasses.replace(joint, offset=...).
     """
 
     a: BodyEnd
@@ -62,17 +84,14 @@ class FixedJoint:
     world_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     name: str = ""
 
-    @property
-    def Ad_offset_inv(self) -> np.ndarray:
-        """Ad_{g_off^-1}, cached per offset (the offset is constant in use)."""
-        cached = getattr(self, "_ad_cache", None)
-        if cached is None or cached[0] is not self.offset:
-            cached = (self.offset, se3.Ad_inv(self.offset))
-            self._ad_cache = cached
-        return cached[1]
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", frozen_array(self.offset))
+        object.__setattr__(self, "world_pose", frozen_array(self.world_pose))
+        #: Ad_{g_off^-1}
+        object.__setattr__(self, "Ad_offset_inv", frozen_array(se3.Ad_inv(self.offset)))
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Tendon:
     """A straight-routed tendon (or a signed antagonistic pair) at a section offset (y, z)."""
 
@@ -82,53 +101,103 @@ class Tendon:
     paired: bool = True
     actuated: bool = True
 
-    @property
-    def r(self) -> np.ndarray:
-        return np.array([0.0, self.offset[0], self.offset[1]])
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", frozen_array(self.offset))
+        object.__setattr__(self, "r", frozen_array([0.0, self.offset[0], self.offset[1]]))
 
 
-@dataclass
+@dataclass(frozen=True)
 class TaskPoint:
     body: int
     X: float
 
 
-@dataclass
-class ChainKinematics:
-    """Kinematics of every body at one (q, qdot)."""
-
-    q: np.ndarray
-    qd: np.ndarray
-    bodies: list[BodyKinematics]
+class FrozenChainError(AttributeError):
+    """A ClosedChain is immutable: build a variant with replace / with_backend / ..."""
 
 
 class ClosedChain:
-    """Closed chain of Cosserat rods with the GVS model of the paper (Section III)."""
+    """Closed chain of Cosserat rods with the GVS model of the paper (Section III).
 
-    def __init__(self, bodies: list[Body], joints: list[FixedJoint], tendons: list[Tendon],
-                 task_point: TaskPoint, gravity: np.ndarray, backend: str | None = None) -> None:
-        self.bodies = bodies
-        self.joints = joints
-        self.tendons = tendons
-        self.task_point = task_point
-        self.gravity = np.asarray(gravity, dtype=float)
+    The model: immutable after construction (attributes frozen, arrays read-only), so its packed
+    copy (pack) is built once and cannot go stale. Variants are new chains: replace(**changes),
+    with_backend(name), with_task_point(body, X). The per-state data live in ChainState
+    (kinematics(q, qd)). The backend ('fast' or 'reference') is chosen once: the chain holds
+    its module (backend_fast or backend_reference) and calls it for every per-body term.
+    """
+
+    def __init__(self, bodies: Iterable[Body], joints: Iterable[FixedJoint],
+                 tendons: Iterable[Tendon], task_point: TaskPoint, gravity: np.ndarray,
+                 backend: str | None = None) -> None:
+        put = self._put
+        bodies = tuple(bodies)
+        put("bodies", bodies)
+        put("joints", tuple(joints))
+        put("tendons", tuple(tendons))
+        put("task_point", task_point)
+        put("gravity", frozen_array(gravity))
         sizes = [b.ndof for b in bodies]
         starts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-        self.slices = [slice(int(starts[i]), int(starts[i + 1])) for i in range(len(bodies))]
-        self.n = int(starts[-1])
-        self.n_c = 6 * len(joints)
-        self.n_theta = 4 * len(bodies)
-        self.theta_nominal = np.concatenate([b.theta() for b in bodies])
-        self.K = np.zeros((self.n, self.n))
-        self.D = np.zeros((self.n, self.n))
+        put("slices", tuple(slice(int(starts[i]), int(starts[i + 1]))
+                            for i in range(len(bodies))))
+        put("n", int(starts[-1]))
+        put("n_c", 6 * len(self.joints))
+        put("n_theta", 4 * len(bodies))
+        put("theta_nominal", frozen_array(np.concatenate([b.theta() for b in bodies])))
+        K = np.zeros((self.n, self.n))
+        D = np.zeros((self.n, self.n))
         for b, sl in zip(bodies, self.slices, strict=True):
-            self.K[sl, sl] = b.stiffness_matrix()
-            self.D[sl, sl] = b.damping_matrix()
-        self.actuated = [i for i, t in enumerate(tendons) if t.actuated]
-        self.backend = ("fast" if fast is not None else "reference") if backend is None else backend
-        if self.backend not in BACKENDS or (self.backend == "fast" and fast is None):
-            raise ValueError(f"backend '{self.backend}' unavailable (choose from {BACKENDS}; "
-                             "'fast' needs numba)")
+            K[sl, sl] = b.stiffness_matrix()
+            D[sl, sl] = b.damping_matrix()
+        put("K", frozen_array(K))
+        put("D", frozen_array(D))
+        #: indices of the actuated tendons (an index array: rows of dS/dq select with it)
+        put("actuated", frozen_array([i for i, t in enumerate(self.tendons) if t.actuated],
+                                     dtype=int))
+        name = ("fast" if backend_fast is not None else "reference") if backend is None \
+            else backend
+        put("backend_module", backend_module(name))
+        put("backend", name)
+        put("_packed", None)
+
+    def _put(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise FrozenChainError(
+            f"ClosedChain is immutable: cannot set '{name}' (build a variant with "
+            "chain.replace(...), chain.with_backend(...) or chain.with_task_point(...))")
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenChainError(f"ClosedChain is immutable: cannot delete '{name}'")
+
+    # ------------------------------------------------------------------ variants
+    def replace(self, **changes: Any) -> ClosedChain:
+        """A new chain with some constructor arguments changed (bodies, joints, tendons,
+        task_point, gravity, backend), like dataclasses.replace."""
+        fields = ("bodies", "joints", "tendons", "task_point", "gravity", "backend")
+        unknown = set(changes) - set(fields)
+        if unknown:
+            raise TypeError(f"ClosedChain.replace: unknown field(s) {sorted(unknown)} "
+                            f"(expected some of {fields})")
+        args = {f: changes.get(f, getattr(self, f)) for f in fields}
+        return ClosedChain(**args)
+
+    def with_backend(self, backend: str) -> ClosedChain:
+        """The same chain evaluated by another backend ('fast' or 'reference')."""
+        return self.replace(backend=backend)
+
+    def with_task_point(self, body: int | None = None, X: float | None = None) -> ClosedChain:
+        """The same chain with the task point moved (body index, arc length X in m)."""
+        tp = self.task_point
+        body = tp.body if body is None else int(body)
+        X = tp.X if X is None else float(X)
+        if not 0 <= body < len(self.bodies):
+            raise ValueError(f"task point body {body} outside 0..{len(self.bodies) - 1}")
+        if not 0.0 <= X <= self.bodies[body].length:
+            raise ValueError(f"task point X = {X} m outside [0, {self.bodies[body].length}] of "
+                             f"body '{self.bodies[body].name}'")
+        return self.replace(task_point=TaskPoint(body, X))
 
     # ------------------------------------------------------------------ kinematics
     def body_index(self, name: str) -> int:
@@ -137,33 +206,28 @@ class ClosedChain:
                 return i
         raise KeyError(f"no body named '{name}' (bodies: {[b.name for b in self.bodies]})")
 
-    def kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> ChainKinematics:
-        q = np.asarray(q, dtype=float)
-        qd = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float)
+    def kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> ChainState:
+        """The state (q, qdot): kinematics of every body, evaluated once, and the workspace that
+        computes each derived term at most once (ChainState)."""
+        return ChainState(self, q, qd)
+
+    def body_kinematics(self, q: np.ndarray, qd: np.ndarray) -> list[BodyKinematics]:
+        """Kinematics of every body at (q, qdot) of shape (n,) each (ChainState calls this)."""
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qdot must have shape ({self.n},), got {q.shape}, {qd.shape}")
-        if self.backend == "fast":
-            bodies = []
-            for b, sl in zip(self.bodies, self.slices, strict=True):
-                qb = np.ascontiguousarray(q[sl])
-                qdb = np.ascontiguousarray(qd[sl])
-                G, J, Jd = fast.body_kinematics(b.free_base, b.base_pose, b.phi_zanna, b.steps,
-                                                qb, qdb)
-                bodies.append(BodyKinematics(b, qb, qdb, G, J, Jd))
-            return ChainKinematics(q, qd, bodies)
-        return ChainKinematics(q, qd, [body_kinematics(b, q[sl], qd[sl])
-                                       for b, sl in zip(self.bodies, self.slices, strict=True)])
+        op = self.backend_module.body_kinematics
+        return [op(b, q[sl], qd[sl]) for b, sl in zip(self.bodies, self.slices, strict=True)]
 
     def _global(self, i: int, local: np.ndarray) -> np.ndarray:
         out = np.zeros(local.shape[:-1] + (self.n,))
         out[..., self.slices[i]] = local
         return out
 
-    def end_state(self, kin: ChainKinematics, end: BodyEnd) -> NodeState:
+    def end_state(self, kin: ChainState, end: BodyEnd) -> NodeState:
         bk = kin.bodies[end.body]
         return bk.base if end.end == "base" else bk.tip
 
-    def point(self, kin: ChainKinematics, body: int, X: float
+    def point(self, kin: ChainState, body: int, X: float
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position p of (body, X), its Jacobian dp/dq (3 x n) and Jdot qdot (3,)."""
         st = kin.bodies[body].at(X)
@@ -175,7 +239,7 @@ class ClosedChain:
         Jdot_qd = R @ (st.Jdot[3:] @ qd + np.cross(eta[:3], eta[3:]))
         return st.g[:3, 3].copy(), Jp, Jdot_qd
 
-    def task(self, kin: ChainKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def task(self, kin: ChainState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Task point x, its Jacobian J (3 x n) and Jdot qdot: the rod midpoint by default."""
         return self.point(kin, self.task_point.body, self.task_point.X)
 
@@ -196,86 +260,53 @@ class ClosedChain:
         """M_s = theta_x E_x + theta_y E_y + theta_z E_z + theta_A E_A (eq. M_linear_decomp)."""
         return np.array([theta_b[0], theta_b[1], theta_b[2], theta_b[3], theta_b[3], theta_b[3]])
 
-    def mass_matrix(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+    def mass_matrix(self, kin: ChainState, theta: np.ndarray | None = None) -> np.ndarray:
         """M = int J^T M_s J dX (eq. generalized_dynamics), block diagonal over bodies."""
         th = self._split_theta(theta)
         M = np.zeros((self.n, self.n))
+        op = self.backend_module.body_mass
         for i, bk in enumerate(kin.bodies):
             J, _, _, w = self._quad(bk)
-            ms = self.screw_inertia(th[i])
-            if self.backend == "fast":
-                M[self.slices[i], self.slices[i]] = fast.body_mass(J, w, ms)
-                continue
-            M[self.slices[i], self.slices[i]] = np.einsum("q,qak,a,qal->kl", w, J, ms, J)
+            M[self.slices[i], self.slices[i]] = op(J, w, self.screw_inertia(th[i]))
         return M
 
-    def coriolis_matrix(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+    def coriolis_matrix(self, kin: ChainState, theta: np.ndarray | None = None) -> np.ndarray:
         """C = int J^T (M_s Jdot - Abar(M_s eta) J) dX: the paper's C qdot, and Lemma 2 holds."""
         th = self._split_theta(theta)
         C = np.zeros((self.n, self.n))
+        op = self.backend_module.body_coriolis
         for i, bk in enumerate(kin.bodies):
             J, Jd, _, w = self._quad(bk)
-            ms = self.screw_inertia(th[i])
-            qd = kin.qd[self.slices[i]]
-            if self.backend == "fast":
-                C[self.slices[i], self.slices[i]] = fast.body_coriolis(J, Jd, w, ms, bk.qd)
-                continue
-            block = np.einsum("q,qak,a,qal->kl", w, J, ms, Jd)
-            for k in range(len(w)):
-                mu = ms * (J[k] @ qd)
-                block -= w[k] * J[k].T @ se3.abar(mu) @ J[k]
-            C[self.slices[i], self.slices[i]] = block
+            C[self.slices[i], self.slices[i]] = op(J, Jd, w, self.screw_inertia(th[i]), bk.qd)
         return C
 
-    def gravity_force(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> np.ndarray:
+    def gravity_force(self, kin: ChainState, theta: np.ndarray | None = None) -> np.ndarray:
         """F_g = int J^T M_s Ad_g^-1 G dX (eq. Fg_compact) with G = [0; gravity]."""
         th = self._split_theta(theta)
         F = np.zeros(self.n)
+        op = self.backend_module.body_gravity
         for i, bk in enumerate(kin.bodies):
             J, _, R, w = self._quad(bk)
-            if self.backend == "fast":
-                F[self.slices[i]] = fast.body_gravity(J, R, w, th[i, 3], self.gravity)
-                continue
-            a_local = np.einsum("qji,j->qi", R, self.gravity)  # R^T gravity per point
-            F[self.slices[i]] = th[i, 3] * np.einsum("q,qak,qa->k", w, J[:, 3:], a_local)
+            F[self.slices[i]] = op(J, R, w, th[i, 3], self.gravity)
         return F
 
-    def regressor(self, kin: ChainKinematics, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
+    def regressor(self, kin: ChainState, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
         """Y(q, qdot, qdot_r, qddot_r) with Y theta = M qddot_r + C(q, qdot) qdot_r - F_g.
 
         (eqs. Mddq_compact_all - Y_total_def, with the Lemma-2 factorization of C.)
         """
         Y = np.zeros((self.n, self.n_theta))
+        op = self.backend_module.body_regressor
         for i, bk in enumerate(kin.bodies):
             sl = self.slices[i]
             J, Jd, R, w = self._quad(bk)
-            qd, qdr, qddr = kin.qd[sl], qd_r[sl], qdd_r[sl]
-            if self.backend == "fast":
-                Y[sl, 4 * i:4 * i + 4] = fast.body_regressor(
-                    J, Jd, R, w, bk.qd, np.ascontiguousarray(qdr), np.ascontiguousarray(qddr),
-                    self.gravity)
-                continue
-            eta = J @ qd  # (N, 6)
-            beta = J @ qdr
-            alpha = J @ qddr + Jd @ qdr
-            alpha[:, 3:] -= np.einsum("qji,j->qi", R, self.gravity)
-            # Z[:, :, p]: the wrench per point that parameter p multiplies
-            Z = np.zeros((len(w), 6, 4))
-            for p, rows in enumerate(PARAMETER_ROWS):
-                sel = np.zeros(6)
-                sel[list(rows)] = 1.0
-                mu = eta * sel
-                # -Abar(mu) beta = [-(mu_w x b_w + mu_v x b_v); -(mu_v x b_w)]
-                Z[:, :, p] = alpha * sel
-                Z[:, :3, p] -= np.cross(mu[:, :3], beta[:, :3]) + np.cross(mu[:, 3:], beta[:, 3:])
-                Z[:, 3:, p] -= np.cross(mu[:, 3:], beta[:, :3])
-            Y[sl, 4 * i:4 * i + 4] = np.einsum("q,qak,qap->kp", w, J, Z)
+            Y[sl, 4 * i:4 * i + 4] = op(J, Jd, R, w, bk.qd, qd_r[sl], qdd_r[sl], self.gravity)
         return Y
 
-    def kinetic_energy(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> float:
+    def kinetic_energy(self, kin: ChainState, theta: np.ndarray | None = None) -> float:
         return float(0.5 * kin.qd @ self.mass_matrix(kin, theta) @ kin.qd)
 
-    def potential_energy(self, kin: ChainKinematics, theta: np.ndarray | None = None) -> float:
+    def potential_energy(self, kin: ChainState, theta: np.ndarray | None = None) -> float:
         """Elastic 1/2 q^T K q plus gravity -int rho A gravity . p dX."""
         th = self._split_theta(theta)
         U = 0.5 * float(kin.q @ self.K @ kin.q)
@@ -285,11 +316,12 @@ class ClosedChain:
         return U
 
     # ------------------------------------------------------------------ constraints
-    def constraints(self, kin: ChainKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def constraints(self, kin: ChainState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A (n_c x n), Adot qdot (n_c,) and the position error e (n_c,)."""
         A = np.zeros((self.n_c, self.n))
         Adot_qd = np.zeros(self.n_c)
         e = np.zeros(self.n_c)
+        joint_error = self.backend_module.joint_error
         for j, joint in enumerate(self.joints):
             rows = slice(6 * j, 6 * j + 6)
             sa = self.end_state(kin, joint.a)
@@ -305,10 +337,7 @@ class ClosedChain:
                 A[rows, self.slices[ib]] -= sb.J
                 Adot_qd[rows] -= sb.Jdot @ kin.qd[self.slices[ib]]
                 g_b = sb.g
-            if self.backend == "fast":
-                e[rows] = fast.joint_error(sa.g, joint.offset, np.ascontiguousarray(g_b))
-            else:
-                e[rows] = se3.log_se3(se3.inv(g_b) @ sa.g @ joint.offset)
+            e[rows] = joint_error(sa.g, joint.offset, g_b)
         return A, Adot_qd, e
 
     @staticmethod
@@ -325,33 +354,20 @@ class ClosedChain:
         return np.eye(n) - Vt.T @ Vt
 
     # ------------------------------------------------------------------ tendons
-    def _tendon_length_change(self, kin: ChainKinematics, ti: int, side: float
+    def _tendon_length_change(self, kin: ChainState, ti: int, side: float
                               ) -> tuple[float, np.ndarray]:
         """S and dS/dq (n,) of tendon ti routed at offset side * r."""
         t = self.tendons[ti]
         body = self.bodies[t.body]
         sl = self.slices[t.body]
         q_s = kin.q[sl][body.n_base:]
-        r = side * t.r
-        if self.backend == "fast":
-            S, grad = fast.tendon_length_change(body.phi_quad, body.quad_w,
-                                                np.ascontiguousarray(q_s), r)
-            dS = np.zeros(self.n)
-            dS[sl][body.n_base:] = grad
-            return S, dS
-        xi = body.phi_quad @ q_s  # (N, 6)
-        xi[:, 3] += 1.0
-        path = xi[:, 3:] + np.cross(xi[:, :3], r)
-        length = np.sqrt(np.einsum("qi,qi->q", path, path))
-        tangent = path / length[:, None]
-        S = -float(body.quad_w @ (length - 1.0))
-        wrench = np.concatenate([np.cross(r, tangent), tangent], axis=1)  # (N, 6)
-        grad = -np.einsum("q,qa,qak->k", body.quad_w, wrench, body.phi_quad)
+        S, grad = self.backend_module.tendon_length_change(body.phi_quad, body.quad_w, q_s,
+                                                           side * t.r)
         dS = np.zeros(self.n)
         dS[sl][body.n_base:] = grad
         return S, dS
 
-    def tendon_geometry(self, kin: ChainKinematics, which: list[int] | None = None
+    def tendon_geometry(self, kin: ChainState, which: list[int] | None = None
                         ) -> tuple[np.ndarray, np.ndarray]:
         """Tendon displacements S (length pulled in, m) and dS/dq (m x n).
 
@@ -366,11 +382,11 @@ class ClosedChain:
             S[row], dS[row] = self._tendon_length_change(kin, ti, 1.0)
         return S, dS
 
-    def tendon_map(self, kin: ChainKinematics) -> np.ndarray:
+    def tendon_map(self, kin: ChainState) -> np.ndarray:
         """B (n x m) of the actuated tendons: tau = B u (eq. compact_dynamics)."""
         return self.tendon_geometry(kin)[1].T
 
-    def tendon_force(self, kin: ChainKinematics, u: np.ndarray) -> np.ndarray:
+    def tendon_force(self, kin: ChainState, u: np.ndarray) -> np.ndarray:
         """Generalized force of signed pair tensions u: the pulling side of each pair acts.
 
         A negative u pulls the antagonist at -r with |u| (for bending-only bases this equals B u);
@@ -388,11 +404,18 @@ class ClosedChain:
         return tau
 
     # ------------------------------------------------------------------ fused fast path
-    def pack(self) -> fast.PackedChain:
+    def pack(self) -> PackedChain:
         """The chain's data as padded arrays for the fused kernels of ccr_model.fast.
 
-        A snapshot: build it again after changing joints, tendons or bases.
+        Built on the first call and cached: the chain is immutable, so it cannot go stale.
         """
+        if self._packed is None:
+            if fast is None:  # pragma: no cover - numba missing
+                raise RuntimeError("ClosedChain.pack needs numba (ccr_model.fast)")
+            self._put("_packed", self._build_pack())
+        return self._packed
+
+    def _build_pack(self) -> PackedChain:
         nb = len(self.bodies)
         st_max = max(len(b.steps) for b in self.bodies)
         ns_max = max(b.n_strain for b in self.bodies)
@@ -439,8 +462,9 @@ class ClosedChain:
         return {b.name: sl for b, sl in zip(self.bodies, self.slices, strict=True)}
 
 
-def seat_free_bases(chain: ClosedChain) -> None:
-    """Give every free base without an initial pose the pose of the frame it is joined to.
+def seat_free_bases(chain: ClosedChain) -> ClosedChain:
+    """The chain with every free base without an initial pose given the pose of the frame it is
+    joined to (a new chain: ClosedChain is immutable).
 
     The partner is evaluated in the reference (q = 0) configuration, so the assembled chain starts
     with that loop closed; other loops are closed by the statics' assembly continuation.
@@ -449,7 +473,7 @@ def seat_free_bases(chain: ClosedChain) -> None:
     for _ in range(len(chain.bodies)):
         pending = [i for i, b in enumerate(chain.bodies) if not b.seated]
         if not pending:
-            return
+            return chain
         kin = chain.kinematics(q0)
         for joint in chain.joints:
             sides = [(joint.a, joint.b), (joint.b, joint.a)]
@@ -465,11 +489,13 @@ def seat_free_bases(chain: ClosedChain) -> None:
                     g_mine = g_other @ joint.offset
                 else:
                     g_mine = g_other @ se3.inv(joint.offset)
-                body = chain.bodies[mine.body]
-                body.base_pose = g_mine
-                body.seated = True
+                bodies = list(chain.bodies)
+                bodies[mine.body] = dataclasses.replace(bodies[mine.body], base_pose=g_mine,
+                                                        seated=True)
+                chain = chain.replace(bodies=bodies)
                 kin = chain.kinematics(q0)
     for i, b in enumerate(chain.bodies):
         if not b.seated:
             raise UnseatedBaseError(i, f"free body '{b.name}' has no initial_pose and its base "
                                     "is not joined to a fixed body or the world")
+    return chain

@@ -197,7 +197,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
         if args.backend not in available:
             raise UsageError(f"--backend {args.backend}: not available here "
                              f"(available: {', '.join(available)})")
-        chain.backend = args.backend
+        chain = chain.with_backend(args.backend)
     eq = _equilibrium(chain, np.zeros(len(chain.actuated)))
     rng = np.random.default_rng(0)
     A0 = chain.constraints(chain.kinematics(eq.q))[0]

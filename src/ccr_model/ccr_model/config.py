@@ -190,7 +190,7 @@ def system_from_dict(data: Any, source: str = "<system>") -> ClosedChain:
         task = TaskPoint(last, 0.5 * bodies[last].length)
     chain = ClosedChain(bodies, joints, tendons, task, gravity)
     try:
-        seat_free_bases(chain)
+        chain = seat_free_bases(chain)
     except UnseatedBaseError as exc:
         raise r.fail(f"bodies[{exc.body}].initial_pose",
                      "a pose {position, rotation_rpy}, or a joint seating this free base on a "

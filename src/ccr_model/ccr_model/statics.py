@@ -10,7 +10,7 @@ and tensions are ramped up, the equilibrium being tracked along the way.
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,17 +122,14 @@ class _Assembly:
         return any(np.abs(se3.log_se3(se3.inv(s) @ t)).max() > tol for s, t, _ in self.paths)
 
     def chain_at(self, s: float) -> ClosedChain:
-        staged = copy.copy(self.chain)
-        staged.joints = [copy.copy(j) for j in self.chain.joints]
-        for joint, (start, target, w) in zip(staged.joints, self.paths, strict=True):
+        joints = []
+        for joint, (start, target, w) in zip(self.chain.joints, self.paths, strict=True):
             g = np.eye(4)
             g[:3, :3] = start[:3, :3] @ se3.exp_se3(np.concatenate([s * w, np.zeros(3)]))[:3, :3]
             g[:3, 3] = (1.0 - s) * start[:3, 3] + s * target[:3, 3]
-            if joint.b is None:
-                joint.world_pose = g
-            else:
-                joint.offset = g
-        return staged
+            joints.append(dataclasses.replace(joint, world_pose=g) if joint.b is None
+                          else dataclasses.replace(joint, offset=g))
+        return self.chain.replace(joints=joints)
 
 
 def solve_equilibrium(chain: ClosedChain, tensions: np.ndarray | None = None,

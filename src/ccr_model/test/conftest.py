@@ -90,9 +90,7 @@ def chain_from() -> Callable[..., ClosedChain]:
 
     def _make(data: dict, backend: str | None = None, source: str = "<test>") -> ClosedChain:
         chain = system_from_dict(copy.deepcopy(data), source)
-        if backend is not None:
-            chain.backend = backend
-        return chain
+        return chain if backend is None else chain.with_backend(backend)
 
     return _make
 

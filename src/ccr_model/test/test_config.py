@@ -150,7 +150,7 @@ def test_defaults_and_the_shipped_file(rig_path: Path, make_beam) -> None:
     np.testing.assert_allclose(chain.gravity, [0.0, 0.0, -9.81])
     assert chain.bodies[0].quadrature_points == 7 and chain.bodies[0].damping == 0.0
     assert (chain.task_point.body, chain.task_point.X) == (0, 0.5)  # last body's midpoint
-    assert chain.n_c == 0 and chain.tendons == []
+    assert chain.n_c == 0 and chain.tendons == ()
 
 
 def test_world_joint_on_side_a_is_swapped(make_beam) -> None:

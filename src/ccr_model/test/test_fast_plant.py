@@ -1,6 +1,5 @@
 """The fused plant kernel (ccr_model.fast.plant_accelerations) against the reference path."""
 
-import copy
 
 import numpy as np
 import pytest
@@ -13,8 +12,7 @@ from ccr_model.statics import solve_equilibrium
 @pytest.fixture(scope="module")
 def chains():
     fast = load_system(default_system_path())
-    reference = copy.copy(fast)
-    reference.backend = "reference"
+    reference = fast.with_backend("reference")
     return fast, reference, solve_equilibrium(fast).q
 
 

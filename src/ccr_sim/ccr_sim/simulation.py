@@ -49,6 +49,7 @@ from ccr_model.config import default_system_path, load_system
 from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
 from ccr_model.paths import package_config_file
 from ccr_model.plant import INTEGRATORS, Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
 from .actuation import (
@@ -314,10 +315,8 @@ class Simulation:
         self.qd = np.zeros(ch.n)
         self.actuator.neutral(self.q, self.qd)
         self.diverged: str | None = None
-        self._kin = None
-        self._kin_key: tuple[int, int] | None = None
-        self._mid = np.zeros(3)
-        self._mid_key: tuple[int, int] | None = None
+        self._state: ChainState | None = None
+        self._state_key: tuple[int, int] | None = None
         self._version = 0
         self.schedule = self._make_schedule()
 
@@ -395,19 +394,16 @@ class Simulation:
         self.actuator.set_mode(mode, self.q, self.qd)
 
     # ------------------------------------------------------------------ outputs
-    def kinematics(self):
+    def kinematics(self) -> ChainState:
+        """The plant's current state (q, qdot) with its terms, evaluated once per state."""
         key = (self.k, self._version)
-        if self._kin_key != key:
-            self._kin = self.chain.kinematics(self.q, self.qd)
-            self._kin_key = key
-        return self._kin
+        if self._state is None or self._state_key != key:
+            self._state = self.chain.kinematics(self.q, self.qd)
+            self._state_key = key
+        return self._state
 
     def midpoint(self) -> np.ndarray:
-        key = (self.k, self._version)
-        if self._mid_key != key:
-            self._mid = self.chain.task(self.kinematics())[0]
-            self._mid_key = key
-        return self._mid.copy()
+        return self.kinematics().task[0].copy()
 
     def tip_poses(self) -> list[np.ndarray]:
         return [bk.tip.g for bk in self.kinematics().bodies]
@@ -416,18 +412,17 @@ class Simulation:
         return self.markers.frame(self.tip_poses())
 
     def snapshot(self) -> PlantSnapshot:
-        kin = self.kinematics()
-        ch = self.chain
+        state = self.kinematics()
         theta = self.plant.theta
-        e = ch.constraints(kin)[2] if ch.n_c else np.zeros(0)
+        e = state.constraints[2] if self.chain.n_c else np.zeros(0)
         return PlantSnapshot(
             stamp_ns=self.t_ns,
             q=self.q.copy(),
             qd=self.qd.copy(),
             midpoint=self.midpoint(),
             constraint_error=float(np.linalg.norm(e)),
-            kinetic_energy=ch.kinetic_energy(kin, theta),
-            potential_energy=ch.potential_energy(kin, theta),
+            kinetic_energy=state.kinetic_energy(theta),
+            potential_energy=state.potential_energy(theta),
             tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float),
         )
 

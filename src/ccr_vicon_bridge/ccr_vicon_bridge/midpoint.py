@@ -185,11 +185,13 @@ class RodModelEstimator(ChordEstimator):
                  restart: bool = False) -> Estimate:
         t0 = time.perf_counter()
         g0, g1 = self.clamp_poses(tips)
-        ch = self.chain
+        # this frame's rod: the free base starts on the measured arm-1 clamp, the clamps are
+        # the measured poses (a new chain: ClosedChain is immutable)
+        self.body = dataclasses.replace(self.body, base_pose=g0)
+        clamps = [dataclasses.replace(j, world_pose=g)
+                  for j, g in zip(self.chain.joints, (g0, g1), strict=True)]
+        ch = self.chain = self.chain.replace(bodies=[self.body], joints=clamps)
         n, nc = ch.n, ch.n_c
-        self.body.base_pose = g0  # the free base starts on the measured arm-1 clamp
-        ch.joints[0].world_pose = g0
-        ch.joints[1].world_pose = g1
         q = np.concatenate([np.zeros(6), self._start(g0, g1)])
         lam = self._lam.copy() if self._warm else np.zeros(nc)
         r, A = self._residual(q, lam)

@@ -185,5 +185,6 @@ def test_why_least_squares_solve_equilibrium_refuses_measured_clamps(chain, rest
     est = model.estimate(off)
     assert est.method == "model" and 1e-5 < est.clamp_error < 2e-4
     assert np.linalg.norm(est.point - rest.midpoint) < 2e-4
+    rod = model.chain  # the rod between this frame's (measured) clamps
     with pytest.raises(EquilibriumError):
         solve_equilibrium(rod, q0=q0)
