@@ -1,7 +1,6 @@
 """The compiled backend of ClosedChain: backend_reference's functions on fast.py's kernels.
 
-Importing it needs numba (fast.py); the arguments are made contiguous here, so ClosedChain passes
-the same slices to either backend.
+Importing it needs numba (fast.py).
 """
 
 from __future__ import annotations
@@ -25,29 +24,11 @@ def body_kinematics(body: Body, q: np.ndarray, qd: np.ndarray) -> BodyKinematics
     return BodyKinematics(body, qb, qdb, G, J, Jd)
 
 
-def body_mass(J: np.ndarray, w: np.ndarray, ms: np.ndarray) -> np.ndarray:
-    return fast.body_mass(J, w, ms)
-
-
-def body_coriolis(J: np.ndarray, Jd: np.ndarray, w: np.ndarray, ms: np.ndarray,
-                  qd: np.ndarray) -> np.ndarray:
-    return fast.body_coriolis(J, Jd, w, ms, _c(qd))
-
-
-def body_gravity(J: np.ndarray, R: np.ndarray, w: np.ndarray, rho_A: float,
-                 gravity: np.ndarray) -> np.ndarray:
-    return fast.body_gravity(J, R, w, rho_A, gravity)
-
-
-def body_regressor(J: np.ndarray, Jd: np.ndarray, R: np.ndarray, w: np.ndarray, qd: np.ndarray,
-                   qdr: np.ndarray, qddr: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-    return fast.body_regressor(J, Jd, R, w, _c(qd), _c(qdr), _c(qddr), gravity)
-
-
-def joint_error(g_a: np.ndarray, g_off: np.ndarray, g_b: np.ndarray) -> np.ndarray:
-    return fast.joint_error(g_a, g_off, _c(g_b))
-
-
-def tendon_length_change(phi_quad: np.ndarray, w: np.ndarray, q_s: np.ndarray, r: np.ndarray
-                         ) -> tuple[float, np.ndarray]:
-    return fast.tendon_length_change(phi_quad, w, _c(q_s), r)
+# The kernels themselves: numba accepts any layout, and every array ClosedChain passes is
+# contiguous already (slices of q, the body kinematics' arrays, the frozen body and joint data).
+body_mass = fast.body_mass
+body_coriolis = fast.body_coriolis
+body_gravity = fast.body_gravity
+body_regressor = fast.body_regressor
+joint_error = fast.joint_error
+tendon_length_change = fast.tendon_length_change

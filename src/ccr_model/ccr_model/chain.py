@@ -247,7 +247,7 @@ class ClosedChain:
     @staticmethod
     def _quad(bk: BodyKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """J, Jdot (N, 6, nb), R (N, 3, 3) and weights at the quadrature nodes."""
-        return bk.J[1:-1], bk.Jdot[1:-1], np.ascontiguousarray(bk.G[1:-1, :3, :3]), bk.body.quad_w
+        return bk.quadrature_terms
 
     def _split_theta(self, theta: np.ndarray | None) -> np.ndarray:
         theta = self.theta_nominal if theta is None else np.asarray(theta, dtype=float)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -86,6 +87,13 @@ class BodyKinematics:
 
     def node(self, k: int) -> NodeState:
         return NodeState(self.G[k], self.J[k], self.Jdot[k])
+
+    @cached_property
+    def quadrature_terms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """J, Jdot (N, 6, ndof), R (N, 3, 3) and weights at the quadrature points, built once:
+        every dynamic term of the state integrates over them."""
+        return (self.J[1:-1], self.Jdot[1:-1], np.ascontiguousarray(self.G[1:-1, :3, :3]),
+                self.body.quad_w)
 
     @property
     def nodes(self) -> list[NodeState]:

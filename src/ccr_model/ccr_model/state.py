@@ -12,7 +12,6 @@ copied, so that a caller can recognise its own arrays).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
@@ -22,10 +21,6 @@ from .kinematics import BodyKinematics, NodeState
 
 if TYPE_CHECKING:
     from .chain import BodyEnd, ClosedChain
-
-
-def _key(*arrays: np.ndarray | None) -> Hashable:
-    return tuple(None if a is None else np.asarray(a, dtype=float).tobytes() for a in arrays)
 
 
 class ChainState:
@@ -44,19 +39,12 @@ class ChainState:
         self.q = q
         self.qd = qd
         self.bodies = chain.body_kinematics(q, qd) if bodies is None else bodies
-        self._memo: dict[Hashable, Any] = {}
+        self._by_theta: dict[bytes, dict[str, Any]] = {}
+        self._regressors: dict[bytes, np.ndarray] = {}
 
     @classmethod
     def at(cls, chain: ClosedChain, q: np.ndarray, qd: np.ndarray | None = None) -> ChainState:
         return cls(chain, q, qd)
-
-    def memo(self, key: Hashable, compute: Callable[[], Any]) -> Any:
-        """compute() the first time key is asked for at this state, the stored value after."""
-        try:
-            return self._memo[key]
-        except KeyError:
-            value = self._memo[key] = compute()
-            return value
 
     # ------------------------------------------------------------------ geometry
     def end_state(self, end: BodyEnd) -> NodeState:
@@ -99,44 +87,83 @@ class ChainState:
         return self.chain.tendon_force(self, u)
 
     # ------------------------------------------------------------------ dynamics
-    def _theta(self, theta: np.ndarray | None) -> np.ndarray:
-        return self.chain.theta_nominal if theta is None else theta
+    # Per-theta terms live in one dict per theta (keyed by its bytes); lookups stay cheap
+    # (no exceptions, one key per call) because the reference loop asks for them every step.
+    def _at_theta(self, theta: np.ndarray | None) -> tuple[np.ndarray, dict[str, Any]]:
+        th = self.chain.theta_nominal if theta is None else theta
+        if type(th) is not np.ndarray or th.dtype != np.float64:
+            th = np.asarray(th, dtype=float)
+        key = th.tobytes()
+        slot = self._by_theta.get(key)
+        if slot is None:
+            slot = self._by_theta[key] = {}
+        return th, slot
+
+    def _mass(self, th: np.ndarray, slot: dict[str, Any]) -> np.ndarray:
+        M = slot.get("M")
+        if M is None:
+            M = slot["M"] = self.chain.mass_matrix(self, th)
+        return M
+
+    def _coriolis(self, th: np.ndarray, slot: dict[str, Any]) -> np.ndarray:
+        C = slot.get("C")
+        if C is None:
+            C = slot["C"] = self.chain.coriolis_matrix(self, th)
+        return C
+
+    def _coriolis_force(self, th: np.ndarray, slot: dict[str, Any]) -> np.ndarray:
+        Cqd = slot.get("Cqd")
+        if Cqd is None:
+            Cqd = slot["Cqd"] = self._coriolis(th, slot) @ self.qd
+        return Cqd
+
+    def _gravity(self, th: np.ndarray, slot: dict[str, Any]) -> np.ndarray:
+        F = slot.get("Fg")
+        if F is None:
+            F = slot["Fg"] = self.chain.gravity_force(self, th)
+        return F
 
     def mass_matrix(self, theta: np.ndarray | None = None) -> np.ndarray:
         """M(theta) (default nominal), computed once per theta."""
-        th = self._theta(theta)
-        return self.memo(("M",) + _key(th), lambda: self.chain.mass_matrix(self, th))
+        return self._mass(*self._at_theta(theta))
 
     def coriolis_matrix(self, theta: np.ndarray | None = None) -> np.ndarray:
         """C(q, qdot; theta), computed once per theta."""
-        th = self._theta(theta)
-        return self.memo(("C",) + _key(th), lambda: self.chain.coriolis_matrix(self, th))
+        return self._coriolis(*self._at_theta(theta))
 
     def coriolis_force(self, theta: np.ndarray | None = None) -> np.ndarray:
         """C qdot, computed once per theta."""
-        th = self._theta(theta)
-        return self.memo(("Cqd",) + _key(th), lambda: self.coriolis_matrix(th) @ self.qd)
+        return self._coriolis_force(*self._at_theta(theta))
 
     def gravity_force(self, theta: np.ndarray | None = None) -> np.ndarray:
         """F_g(theta), computed once per theta."""
-        th = self._theta(theta)
-        return self.memo(("Fg",) + _key(th), lambda: self.chain.gravity_force(self, th))
+        return self._gravity(*self._at_theta(theta))
 
-    def regressor(self, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
-        """Y(q, qdot, qdot_r, qddot_r), computed once per (qdot_r, qddot_r)."""
-        return self.memo(("Y",) + _key(qd_r, qdd_r),
-                         lambda: self.chain.regressor(self, qd_r, qdd_r))
+    def free_force(self, theta: np.ndarray | None = None) -> np.ndarray:
+        """F_g - K q - D qdot - C qdot: every generalized force but the inputs and A^T lambda,
+        computed once per theta."""
+        th, slot = self._at_theta(theta)
+        f = slot.get("f")
+        if f is None:
+            ch = self.chain
+            f = slot["f"] = (self._gravity(th, slot) - ch.K @ self.q - ch.D @ self.qd
+                             - self._coriolis_force(th, slot))
+        return f
+
+    def potential_energy(self, theta: np.ndarray | None = None) -> float:
+        th, slot = self._at_theta(theta)
+        U = slot.get("U")
+        if U is None:
+            U = slot["U"] = self.chain.potential_energy(self, th)
+        return U
 
     def kinetic_energy(self, theta: np.ndarray | None = None) -> float:
         return float(0.5 * self.qd @ self.mass_matrix(theta) @ self.qd)
 
-    def potential_energy(self, theta: np.ndarray | None = None) -> float:
-        th = self._theta(theta)
-        return self.memo(("U",) + _key(th), lambda: self.chain.potential_energy(self, th))
-
-    def free_force(self, theta: np.ndarray | None = None) -> np.ndarray:
-        """F_g - K q - D qdot - C qdot: every generalized force but the inputs and A^T lambda."""
-        ch = self.chain
-        th = self._theta(theta)
-        return self.memo(("f",) + _key(th), lambda: (self.gravity_force(th) - ch.K @ self.q
-                                                     - ch.D @ self.qd - self.coriolis_force(th)))
+    def regressor(self, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
+        """Y(q, qdot, qdot_r, qddot_r), computed once per (qdot_r, qddot_r)."""
+        key = np.asarray(qd_r, dtype=float).tobytes() + np.asarray(qdd_r, dtype=float).tobytes()
+        Y = self._regressors.get(key)
+        if Y is None:
+            Y = self._regressors[key] = self.chain.regressor(self, qd_r, qdd_r)
+        return Y
