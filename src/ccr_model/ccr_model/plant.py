@@ -54,17 +54,16 @@ class Plant:
                                                    np.asarray(qd, dtype=float), self.theta, u,
                                                    self.baumgarte_time)
             return Accelerations(qdd, lam, e)
-        kin = ch.kinematics(q, qd)
-        M = ch.mass_matrix(kin, self.theta)
-        f = (ch.gravity_force(kin, self.theta) - ch.K @ q - ch.D @ qd
-             - ch.coriolis_matrix(kin, self.theta) @ qd)
+        state = ch.kinematics(q, qd)
+        M = state.mass_matrix(self.theta)
+        f = state.free_force(self.theta)
         if len(tensions):
-            f += ch.tendon_force(kin, tensions)
+            f = f + state.tendon_force(tensions)
         if external is not None:
-            f += external
+            f = f + external
         if ch.n_c == 0:
             return Accelerations(np.linalg.solve(M, f), np.zeros(0), np.zeros(0))
-        A, Adot_qd, e = ch.constraints(kin)
+        A, Adot_qd, e = state.constraints
         qdd, lam = constrained_accelerations(M, f, A, Adot_qd, e, qd, self.baumgarte_time)
         return Accelerations(qdd, lam, e)
 
@@ -77,9 +76,8 @@ class Plant:
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
         """Kinetic and potential (elastic + gravity) energy with the true parameters."""
-        kin = self.chain.kinematics(q, qd)
-        return (self.chain.kinetic_energy(kin, self.theta),
-                self.chain.potential_energy(kin, self.theta))
+        state = self.chain.kinematics(q, qd)
+        return state.kinetic_energy(self.theta), state.potential_energy(self.theta)
 
 
 def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_qd: np.ndarray,
