@@ -37,8 +37,8 @@ BACKENDS = ("fast", "reference")
 PARAMETER_NAMES: tuple[str, ...] = ("rho_Jx", "rho_Jy", "rho_Jz", "rho_A")
 
 __all__ = ["BACKENDS", "PARAMETER_NAMES", "PARAMETER_ROWS", "BodyEnd", "ChainState",
-           "ClosedChain", "ConstraintRankError", "FixedJoint", "TaskPoint", "Tendon",
-           "UnseatedBaseError", "seat_free_bases"]
+           "ClosedChain", "ConstraintRankError", "FixedJoint", "FrozenChainError", "TaskPoint",
+           "Tendon", "UnseatedBaseError", "seat_free_bases"]
 
 
 def backend_module(name: str) -> ModuleType:
