@@ -2,9 +2,9 @@
 
 Bodies are open chains of their own (a base is a fixed pose or a free 6-DOF base), so M, K and D
 are block diagonal and every body's Jacobian has non-zero columns only in its own coordinates;
-the loops are closed by the Pfaffian constraints A(q) qdot = 0 (eq. pfaffian_constraint).
+the loops are closed by the Pfaffian constraints A(q) qdot = 0 (eq. 15).
 All terms that carry the screw inertia are linear in theta = [rho Jx, rho Jy, rho Jz, rho A] per
-body (eq. M_linear_decomp); they are evaluated from one kinematics pass for any theta.
+body (eq. 28); they are evaluated from one kinematics pass for any theta.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class FixedJoint:
     """Fixed joint: frame b coincides with frame a composed with the offset, g_b = g_a g_off.
 
     b is a body end or the world (then world_pose is g_b). Constraint rows
-    A_i = Ad_{g_off^-1} J_a - J_b (eq. A_matrix_form with B_p = I6), position error
+    A_i = Ad_{g_off^-1} J_a - J_b (eq. 18 with B_p = I6), position error
     e_i = log(g_b^-1 g_a g_off), whose rate is A_i qdot on the constraint manifold.
     Immutable: a moved joint is dataclasses.replace(joint, offset=...).
     """
@@ -257,11 +257,11 @@ class ClosedChain:
 
     @staticmethod
     def screw_inertia(theta_b: np.ndarray) -> np.ndarray:
-        """M_s = theta_x E_x + theta_y E_y + theta_z E_z + theta_A E_A (eq. M_linear_decomp)."""
+        """M_s = theta_x E_x + theta_y E_y + theta_z E_z + theta_A E_A (eq. 28)."""
         return np.array([theta_b[0], theta_b[1], theta_b[2], theta_b[3], theta_b[3], theta_b[3]])
 
     def mass_matrix(self, kin: ChainState, theta: np.ndarray | None = None) -> np.ndarray:
-        """M = int J^T M_s J dX (eq. generalized_dynamics), block diagonal over bodies."""
+        """M = int J^T M_s J dX (eq. 13), block diagonal over bodies."""
         th = self._split_theta(theta)
         M = np.zeros((self.n, self.n))
         op = self.backend_module.body_mass
@@ -281,7 +281,7 @@ class ClosedChain:
         return C
 
     def gravity_force(self, kin: ChainState, theta: np.ndarray | None = None) -> np.ndarray:
-        """F_g = int J^T M_s Ad_g^-1 G dX (eq. Fg_compact) with G = [0; gravity]."""
+        """F_g = int J^T M_s Ad_g^-1 G dX (eq. 31) with G = [0; gravity]."""
         th = self._split_theta(theta)
         F = np.zeros(self.n)
         op = self.backend_module.body_gravity
@@ -293,7 +293,7 @@ class ClosedChain:
     def regressor(self, kin: ChainState, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
         """Y(q, qdot, qdot_r, qddot_r) with Y theta = M qddot_r + C(q, qdot) qdot_r - F_g.
 
-        (eqs. Mddq_compact_all - Y_total_def, with the Lemma-2 factorization of C.)
+        (eqs. 29-33, with the Lemma-2 factorization of C.)
         """
         Y = np.zeros((self.n, self.n_theta))
         op = self.backend_module.body_regressor
@@ -383,7 +383,7 @@ class ClosedChain:
         return S, dS
 
     def tendon_map(self, kin: ChainState) -> np.ndarray:
-        """B (n x m) of the actuated tendons: tau = B u (eq. compact_dynamics)."""
+        """B (n x m) of the actuated tendons: tau = B u (eq. 14)."""
         return self.tendon_geometry(kin)[1].T
 
     def tendon_force(self, kin: ChainState, u: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Constrained forward dynamics of the closed chain and its time integrators.
 
-M qdd + C qd + K q + D qd = tau + F_g + A^T lambda (eq. compact_dynamics_constrain) with the
+M qdd + C qd + K q + D qd = tau + F_g + A^T lambda (eq. 19) with the
 loop constraints kept by Baumgarte stabilisation, A qdd + Adot qd + 2/T A qd + e/T^2 = 0, and
 lambda from the Schur complement of the KKT system [M A^T; A 0].
 """
