@@ -18,7 +18,9 @@ from collections.abc import Callable
 import numpy as np
 
 from ccr_controller import fused, kernel
+from ccr_controller.adaptation import COMPOSITE, PAPER
 from ccr_controller.gains import default_gains
+from ccr_controller.kernel import ADAPTATION_LAWS
 from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
 from ccr_controller.simulation import SimulationConfig, simulate
@@ -44,7 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calls", type=int, default=3000, help="calls per figure (default 3000)")
     ap.add_argument("--duration", type=float, default=5.0,
                     help="simulated seconds of each ccr-simulate run (default 5)")
+    ap.add_argument("--adaptation", choices=ADAPTATION_LAWS, default="composite",
+                    help="the adaptive mode's law (paper: the same work as eq. 46 alone; "
+                         "composite adds one regressor per step)")
     args = ap.parse_args(argv)
+    adaptation = PAPER if args.adaptation == "paper" else COMPOSITE
     chain = load_system(default_system_path())
     q = solve_equilibrium(chain).q
     rng = np.random.default_rng(0)
@@ -55,11 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     G, J, Jd = fast.chain_kinematics(pk, q, qd)
     A, Adot_qd, e = fast.constraint_terms(pk, G, J, Jd, qd)
     M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)
-    gains = default_gains("regulation", "plant").gains(n, chain.n_theta)
+    gains = default_gains("regulation", "plant").gains(n, chain.n_theta, adaptation.law)
     sample = scenario_reference("regulation", "equilibrium", chain.task(chain.kinematics(q))[0])
     ref = sample(0.0)
     tn = fused.task_node(chain)
-    ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p)
+    ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p,
+                               adaptation=adaptation)
     mem = ctrl.memory._replace(has_prev=True)
     step_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, 3.5e-4, 3.5e-4, ref.x, ref.xd,
                  ref.x, False, chain.task_point.body, tn, 0.01, 0)
@@ -93,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}")
     for scenario in ("regulation", "tracking"):
         res = simulate(chain, SimulationConfig(scenario=scenario, mode="adaptive",
+                                               adaptation=adaptation,
                                                duration=args.duration), q)
         print(f"  ccr-simulate {scenario:<10s} adaptive, {args.duration:g} s at dt "
               f"{res.dt:g} s: wall {res.wall_s:.3f} s, real-time factor "

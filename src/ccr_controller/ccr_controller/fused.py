@@ -54,31 +54,37 @@ def _task(pk, G, J, task_body, task_node, n):
 
 
 @njit(cache=True)
-def _plant_qdd(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time):
-    """The plant's qddot at the state whose kinematics are (G, J, Jd), tau held."""
+def _plant_qdd(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time):
+    """The plant's qddot at the state whose kinematics and constraint terms are given."""
     M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)
-    A, Adot_qd, e_c = fast.constraint_terms(pk, G, J, Jd, qd)
+    A, Adot_qd, e_c = constraints
     qdd, _ = fast.kkt_accelerations(M, f + tau, A, Adot_qd, e_c, qd, baumgarte_time)
     return qdd, M
 
 
 @njit(cache=True)
-def _plant_step(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time, integrator, h):
-    """One plant step from (q, qd), whose kinematics are given; returns (q, qd, M(q))."""
-    qdd, M = _plant_qdd(pk, G, J, Jd, q, qd, theta, tau, baumgarte_time)
+def _stage_qdd(pk, q, qd, theta, tau, baumgarte_time):
+    """qddot at an intermediate RK4 state (its own kinematics)."""
+    G, J, Jd = fast.chain_kinematics(pk, q, qd)
+    return _plant_qdd(pk, G, J, Jd, fast.constraint_terms(pk, G, J, Jd, qd), q, qd, theta, tau,
+                      baumgarte_time)[0]
+
+
+@njit(cache=True)
+def _plant_step(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time, integrator, h):
+    """One plant step from (q, qd), whose kinematics and constraint terms are given; returns
+    (q, qd, M(q))."""
+    qdd, M = _plant_qdd(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time)
     if integrator != 2:
         q_new, qd_new = fast.step_state(integrator, q, qd, qdd, h)
         return q_new, qd_new, M
     # classical RK4 (plant.integrate's), the tensions held over the step
     q2, v2 = q + 0.5 * h * qd, qd + 0.5 * h * qdd
-    G2, J2, Jd2 = fast.chain_kinematics(pk, q2, v2)
-    a2, _ = _plant_qdd(pk, G2, J2, Jd2, q2, v2, theta, tau, baumgarte_time)
+    a2 = _stage_qdd(pk, q2, v2, theta, tau, baumgarte_time)
     q3, v3 = q + 0.5 * h * v2, qd + 0.5 * h * a2
-    G3, J3, Jd3 = fast.chain_kinematics(pk, q3, v3)
-    a3, _ = _plant_qdd(pk, G3, J3, Jd3, q3, v3, theta, tau, baumgarte_time)
+    a3 = _stage_qdd(pk, q3, v3, theta, tau, baumgarte_time)
     q4, v4 = q + h * v3, qd + h * a3
-    G4, J4, Jd4 = fast.chain_kinematics(pk, q4, v4)
-    a4, _ = _plant_qdd(pk, G4, J4, Jd4, q4, v4, theta, tau, baumgarte_time)
+    a4 = _stage_qdd(pk, q4, v4, theta, tau, baumgarte_time)
     q_new = q + h / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
     qd_new = qd + h / 6.0 * (qdd + 2.0 * a2 + 2.0 * a3 + a4)
     return q_new, qd_new, M
@@ -99,8 +105,8 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
     G, J, Jd = fast.chain_kinematics(pk, q, qd)
     x_model, Jt = _task(pk, G, J, task_body, task_node, n)
     x = x_meas.copy() if use_meas else x_model
-    A, _, _ = fast.constraint_terms(pk, G, J, Jd, qd)
-    P, ok = kernel.projector(A, cfg.projector_rcond)
+    constraints = fast.constraint_terms(pk, G, J, Jd, qd)
+    P, ok = kernel.projector(constraints[0], cfg.projector_rcond)
     S_abs, dS = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
     M0 = np.zeros((n, n))
     if not ok:
@@ -120,8 +126,8 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
         Y_pred = np.zeros((n, p))
     memory, tau_p, u_raw, u, saturated, tau, status = kernel.law_end(
         cfg, mem, dt_ctrl, theta_hat, q, qd, s, qd_r, qdd_r, P, Y, Y_pred, has_pred, dS)
-    q_new, qd_new, M = _plant_step(pk, G, J, Jd, q, qd, theta_plant, tau, baumgarte_time,
-                                   integrator, h)
+    q_new, qd_new, M = _plant_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
+                                   baumgarte_time, integrator, h)
     return (q_new, qd_new, memory, (G, J, Jd), status, M, x, e, xd_r, s, tau_p, u_raw, u,
             saturated, tau, S_abs)
 
