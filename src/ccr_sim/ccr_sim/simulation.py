@@ -314,6 +314,9 @@ class Simulation:
         self.q = self.q_start.copy()
         self.qd = np.zeros(ch.n)
         self.actuator.neutral(self.q, self.qd)
+        # one plant step on copies: its compiled kernels load (or compile) now, before the node
+        # says "ready", not on the first step while the graph waits for the clock
+        self.plant.step(self.q.copy(), self.qd.copy(), np.zeros(len(ch.actuated)), self.dt)
         self.diverged: str | None = None
         self._state: ChainState | None = None
         self._state_key: tuple[int, int] | None = None

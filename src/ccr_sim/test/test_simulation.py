@@ -248,3 +248,23 @@ def test_rtf_meter_leaves_out_paused_time() -> None:
     assert m.window(7.0, 3.5) == pytest.approx(0.5)
     assert m.total(7.0, 3.5) == pytest.approx(3.5 / 3.0)
     assert math.isnan(float("nan")) and RtfMeter().window(1.0, 1.0) is None
+
+
+def test_the_plant_kernels_are_loaded_when_the_simulation_is_built() -> None:
+    """A fresh process: building the Simulation loads (or compiles) the plant's compiled step, so
+    the node's 'ready' is not followed by a silent compile; the state is left at the start."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from ccr_model import fast\n"
+        "from ccr_sim.simulation import SimParams, Simulation\n"
+        "before = len(fast.plant_accelerations.signatures)\n"
+        "sim = Simulation(SimParams.from_mapping({}))\n"
+        "assert before == 0 and len(fast.plant_accelerations.signatures) > 0\n"
+        "assert sim.k == 0 and np.array_equal(sim.q, sim.q_start) and not sim.qd.any()\n"
+        "print('warm')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "warm", out.stderr[-2000:]
