@@ -145,4 +145,15 @@ fi
 # --- check -------------------------------------------------------------------------
 "$VPY" -c 'import rclpy, ccr_msgs.msg, ccr_model' \
   || die "the venv does not import rclpy/ccr_msgs/ccr_model; delete .venv and rerun"
+
+# --- compiled kernels ---------------------------------------------------------------
+# numba compiles on first use and caches on disk (keyed by each source file); compiling here
+# means no node spends its first start (about a minute on 2 cores) compiling after "ready".
+mapfile -t py_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' | LC_ALL=C sort)
+kernels_hash="$(hash_files "${py_files[@]}" "$ROOT/scripts/warm_up.py")-$req_hash"
+if ! stamp_ok kernels "$kernels_hash"; then
+  log "compiling the numba kernels (first time: about two minutes)"
+  "$VPY" "$ROOT/scripts/warm_up.py" || die "compiling the kernels failed (scripts/warm_up.py)"
+  stamp_set kernels "$kernels_hash"
+fi
 log "ready ($((SECONDS - t0)) s): $VPY ($pyver)"
