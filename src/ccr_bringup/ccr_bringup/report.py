@@ -9,7 +9,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ccr_controller.metrics import TAIL_START
+from ccr_controller.metrics import TAIL_START, cell, row_order
 
 
 def true_parameters(inertia_scale: float | None, width: int = 0) -> np.ndarray | None:
@@ -27,12 +27,6 @@ def true_parameters(inertia_scale: float | None, width: int = 0) -> np.ndarray |
     return theta
 
 
-def _num(v: object, fmt: str, w: int) -> str:
-    if v is None or isinstance(v, bool) or (isinstance(v, float) and not np.isfinite(v)):
-        return f"{'-':>{w}}"
-    return f"{v:{w}{fmt}}"
-
-
 def _ratios(v: object) -> str:
     if not isinstance(v, list | tuple) or not v:
         return "-"
@@ -44,8 +38,7 @@ def truth_table(rows: Mapping[str, Mapping[str, object]]) -> str:
     the final rho A and rho Jx estimates over their true values per body, and the range of
     theta_hat / theta_true over the run. '-' where the run cannot tell (no plant state, or
     unknown true parameters)."""
-    order = [m for m in ("adaptive", "baseline", "nominal", "oracle") if m in rows]
-    order += [k for k in rows if k not in order]
+    order = row_order(rows)
     width = max([10, *(len(k) for k in order)])
     head = (f"{'controller':<{width}} {'RMSE':>7} {'true':>7} {'tail':>7} {'true':>7} "
             f"{'final':>7} {'true':>7} | {'rhoA/true per body':>20} {'rhoJx/true per body':>20} "
@@ -56,11 +49,11 @@ def truth_table(rows: Mapping[str, Mapping[str, object]]) -> str:
         lo, hi = m.get("theta_ratio_min"), m.get("theta_ratio_max")
         span = f"{lo:.3f}..{hi:.3f}" if isinstance(lo, float) and isinstance(hi, float) else "-"
         lines.append(
-            f"{name:<{width}} {_num(m.get('rmse_mm'), '.3f', 7)} "
-            f"{_num(m.get('true_rmse_mm'), '.3f', 7)} {_num(m.get('tail_rmse_mm'), '.3f', 7)} "
-            f"{_num(m.get('true_tail_rmse_mm'), '.3f', 7)} "
-            f"{_num(m.get('final_error_mm'), '.3f', 7)} "
-            f"{_num(m.get('true_final_error_mm'), '.3f', 7)} | "
+            f"{name:<{width}} {cell(m.get('rmse_mm'), '.3f', 7)} "
+            f"{cell(m.get('true_rmse_mm'), '.3f', 7)} {cell(m.get('tail_rmse_mm'), '.3f', 7)} "
+            f"{cell(m.get('true_tail_rmse_mm'), '.3f', 7)} "
+            f"{cell(m.get('final_error_mm'), '.3f', 7)} "
+            f"{cell(m.get('true_final_error_mm'), '.3f', 7)} | "
             f"{_ratios(m.get('rhoA_ratio')):>20} {_ratios(m.get('rhoJx_ratio')):>20} "
             f"{span:>16}")
     lines.append(f"mm; each pair: the measured midpoint's error (the controller's e), then the "

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_controller.metrics import PAPER_TABLE_III_EXPERIMENT, TAIL_START
+from ccr_controller.metrics import PAPER_TABLE_III_EXPERIMENT, TAIL_START, row_order
 
 
 @dataclass(frozen=True)
@@ -85,8 +85,7 @@ def trials_table(scenario: str | None, stats: Mapping[str, Mapping[str, Spread]]
     """Per controller, each metric's mean ± std over its trials, beside the paper's experimental
     rows of Table III (the rig: mean ± std of five trials; RMSE, TV_e, TV_S)."""
     paper = PAPER_TABLE_III_EXPERIMENT.get(scenario or "", {})
-    order = [m for m in ("adaptive", "baseline", "nominal", "oracle") if m in stats]
-    order += [k for k in stats if k not in order]
+    order = row_order(stats)
     width = max([10, *(len(k) for k in order)])
     head = (f"{'controller':<{width}} {'n':>2} "
             + " ".join(f"{h:>{w}}" for _, h, _, w in _COLUMNS)

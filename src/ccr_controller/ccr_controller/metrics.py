@@ -7,6 +7,8 @@ of a few mm, and its TV_e of ~22 for an error falling monotonically from ~20 mm 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 #: Metric keys in the order they are printed.
@@ -122,6 +124,19 @@ def finite_or_none(obj: object) -> object:
     return obj
 
 
+def row_order(rows: Mapping[str, object]) -> list[str]:
+    """Table rows: the controllers in the paper's order, then the oracle, then other labels."""
+    order = [m for m in ("adaptive", "baseline", "nominal", "oracle") if m in rows]
+    return order + [k for k in rows if k not in order]
+
+
+def cell(v: object, fmt: str, width: int) -> str:
+    """A number right-aligned in width, or '-' for what a run cannot tell (None, NaN, a flag)."""
+    if v is None or isinstance(v, bool) or (isinstance(v, float) and not np.isfinite(v)):
+        return f"{'-':>{width}}"
+    return f"{v:{width}{fmt}}"
+
+
 def table_iii(scenario: str | None, rows: dict[str, dict[str, float]],
               notes: dict[str, str] | None = None) -> str:
     """Table III-style text: each row's metrics (keyed by controller mode or run label) beside
@@ -132,29 +147,23 @@ def table_iii(scenario: str | None, rows: dict[str, dict[str, float]],
     and the largest final rho A error against the truth (where known).
     """
     paper = PAPER_TABLE_III.get(scenario or "", {})
-    order = [m for m in ("adaptive", "baseline", "nominal", "oracle") if m in rows]
-    order += [k for k in rows if k not in order]
+    order = row_order(rows)
     width = max([10, *(len(k) for k in order)])
     head = (f"{'controller':<{width}} {'RMSE':>7} {'tail':>7} {'final':>7} {'TV_e':>8} "
             f"{'TV_S':>8} {'Sat.':>5} {'<1s/>1s':>9} {'@bound':>7} {'rhoA%':>6} | "
             f"{'paper RMSE':>10} {'TV_e':>8} {'TV_S':>8} {'Sat.':>6}")
     lines = [head, "-" * len(head)]
 
-    def num(v: object, fmt: str, w: int) -> str:
-        if v is None or (isinstance(v, float) and not np.isfinite(v)):
-            return f"{'-':>{w}}"
-        return f"{v:{w}{fmt}}"
-
     for name in order:
         m = rows[name]
         split = (f"{int(m['sat_events_first_s'])}/{int(m['sat_events_after'])}"
                  if m.get("sat_events_first_s") is not None else "-")
-        line = (f"{name:<{width}} {num(m['rmse_mm'], '.3f', 7)} "
-                f"{num(m.get('tail_rmse_mm'), '.3f', 7)} {num(m['final_error_mm'], '.3f', 7)} "
-                f"{num(m['tv_e'], '.2f', 8)} {num(m['tv_s'], '.3f', 8)} "
+        line = (f"{name:<{width}} {cell(m['rmse_mm'], '.3f', 7)} "
+                f"{cell(m.get('tail_rmse_mm'), '.3f', 7)} {cell(m['final_error_mm'], '.3f', 7)} "
+                f"{cell(m['tv_e'], '.2f', 8)} {cell(m['tv_s'], '.3f', 8)} "
                 f"{int(m['saturation_events']):5d} {split:>9} "
                 f"{int(m.get('samples_at_bound', 0)):7d} "
-                f"{num(m.get('rhoA_error_pct'), '.1f', 6)} |")
+                f"{cell(m.get('rhoA_error_pct'), '.1f', 6)} |")
         pr = paper.get(name)
         line += (f" {pr[0]:10.2f} {pr[1]:8.2f} {pr[2]:8.2f} {pr[3]:6d}" if pr
                  else f" {'-':>10} {'-':>8} {'-':>8} {'-':>6}")
