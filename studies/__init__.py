@@ -11,5 +11,8 @@ them all) and imports the packages under src/ as any user would:
 - ``gain_stability``: the spectral radius of the sampled closed loop, the evidence behind the
   default gains (docs/gains.md);
 - ``bench_elastica``: the side-by-side cantilever run against PyElastica (needs
-  requirements-bench.txt).
+  requirements-bench.txt);
+- ``adaptive_study``: the adaptive law against nominal and the oracle over true inertias
+  0.5-1.5 x, reachable random references and 60 s runs, with PASS/FAIL per criterion
+  (docs/adaptive_control.md; about 10 minutes).
 """
