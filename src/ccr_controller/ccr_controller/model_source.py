@@ -1,8 +1,9 @@
 """The `model` state source: the paper's experimental scheme (Section VI-A).
 
 On the rig only the midpoint is measured. The controller carries its own model of the chain
-(nominal theta) and, for each measurement period, integrates it forward in substeps with the
-control law closed on the model's (q, qdot) and the measured midpoint held in e; the tendon
+(at its own parameters: nominal; the truth for the oracle) and, for each measurement period,
+integrates it forward in substeps with the control law closed on the model's (q, qdot) and the
+measured midpoint held in e; the tendon
 displacements S(q) of the model's configuration at the end of the period are what the servos are
 sent. The model is integrated with the paper's explicit Euler unless told otherwise.
 """
@@ -39,7 +40,10 @@ class ModelPropagator:
         self.chain = chain
         self.controller = controller
         self.dt = float(dt)
-        self.theta = chain.theta_nominal.copy() if theta is None else np.asarray(theta, float)
+        # the controller's own parameters: nominal, or the truth for the oracle (a model at
+        # nominal driven by a law at the truth would fight its own gravity compensation)
+        self.theta = (controller.theta_init.copy() if theta is None
+                      else np.asarray(theta, float))
         self.baumgarte_time = baumgarte_time
         self.integrator = integrator
         self.max_substeps = max_substeps
