@@ -72,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
 RECORDED = (topics.MARKERS, topics.MIDPOINT, topics.TENDON_COMMAND, topics.CONTROLLER_STATE,
             topics.PLANT_STATE, topics.CLOCK)
 RECORDER_NODE = "ccr_recorder"
+#: a run's samples are the controller's state and command of one stamp (run_record.py)
+SAMPLE_TOPICS = (topics.CONTROLLER_STATE, topics.TENDON_COMMAND)
 SIM_PAUSE_SERVICE = "/ccr_sim/pause"
 
 
@@ -115,14 +117,15 @@ class GraphWatch:
 
     def missing(self, ready: tuple[tuple[str, str], ...]) -> list[str]:
         """What is not wired yet: the launch file's (topic, node) subscriptions, the recorder
-        on every published topic of RECORDED, and this node on the controller's states."""
+        on every published topic of RECORDED and always on the two that make a sample (the
+        controller's states and commands: a publisher this node has not discovered yet must
+        not let the run start unrecorded), and this node on the controller's states."""
         node = self._node
         want = list(ready) + [(t, RECORDER_NODE) for t in RECORDED
-                              if node.count_publishers(t) > 0]
+                              if t in SAMPLE_TOPICS or node.count_publishers(t) > 0]
         out = [f"{n} on {t}" for t, n in want
                if not any(i.node_name == n for i in node.get_subscriptions_info_by_topic(t))]
-        if node.count_publishers(topics.CONTROLLER_STATE) == 0:
-            out.append(f"a publisher of {topics.CONTROLLER_STATE}")
+        out += [f"a publisher of {t}" for t in SAMPLE_TOPICS if node.count_publishers(t) == 0]
         if not self._pause.service_is_ready():
             out.append(f"the service {SIM_PAUSE_SERVICE}")
         return out
@@ -151,7 +154,7 @@ class RunGate:
     """The supervisor's stop test of one run: wait for the wiring (then settle, then start the
     sim), then for `duration` s of control."""
 
-    SETTLE = 0.5  # s after the wiring is seen, for the last subscriptions to match
+    SETTLE = 2.0  # s after the wiring is seen, for the last subscriptions to match
 
     def __init__(self, watch: GraphWatch, ready: tuple[tuple[str, str], ...],
                  duration: float) -> None:

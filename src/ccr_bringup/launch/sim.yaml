@@ -47,4 +47,8 @@ nodes:
       mode: $(mode)
       scenario: $(scenario)
       true_inertia_scale: $(inertia_scale)  # V with the plant's true theta; the oracle's theta
+      # lockstep: the sim waits for the command, so waiting for the plant state's own midpoint
+      # costs nothing; the default 0.05 s would, after a stall of the 2 cores, update with the
+      # previous midpoint and the run would leave the offline loop's trajectory
+      sync_timeout: 5.0
     required: true
