@@ -29,8 +29,13 @@ def main() -> int:
 
     chain = load_system(default_system_path())
     q0 = solve_equilibrium(chain).q
+    # as the shipped graphs run it: with the true inertia known (V, the oracle) and without
     for source in ("model", "plant"):
-        ControllerCore(validate({"state_source": source}), chain=chain, q_rest=q0).warm_up()
+        for scale in (0.0, 0.7):
+            for mode in ("adaptive", "oracle") if scale else ("adaptive",):
+                params = validate({"state_source": source, "mode": mode,
+                                   "true_inertia_scale": scale})
+                ControllerCore(params, chain=chain, q_rest=q0).warm_up()
     for adaptation in (COMPOSITE, PAPER):
         for fused in (True, False):
             simulate(chain, SimulationConfig(duration=0.002, adaptation=adaptation, fused=fused),
