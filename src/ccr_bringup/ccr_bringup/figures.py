@@ -50,11 +50,18 @@ def plot_runs(runs: Sequence[RunRecord], path: str | Path, title: str = "") -> P
     for a in ax:
         a.grid(True, lw=0.3)
     ax[0].legend(fontsize=8)
+    return _save(fig, path, title, dpi=120)
+
+
+def _save(fig, path: str | Path, title: str | None, dpi: int) -> Path:
+    """Title, lay out, write and close a figure."""
+    import matplotlib.pyplot as plt
+
     if title:
         fig.suptitle(title)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -122,10 +129,4 @@ def plot_trials(trials: Mapping[str, Sequence[RunRecord]], path: str | Path,
             a.grid(True, lw=0.3)
     axes[3, 0].set_ylabel("||e|| [mm]")
     axes[0, 0].legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title, dpi=110)

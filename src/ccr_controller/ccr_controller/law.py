@@ -36,7 +36,7 @@ from .adaptation import COMPOSITE, Adaptation
 from .allocation import Allocation, TensionAllocator
 from .gains import Gains
 from .reference import ReferenceSample
-from .terms import StepTerms
+from .terms import PROJECTOR_RCOND, StepTerms
 
 MODES = ("adaptive", "nominal", "baseline", "oracle")
 
@@ -81,7 +81,7 @@ class ControlStep:
 
 def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptation,
                bound: float, rcond: float, F_ext: np.ndarray,
-               projector_rcond: float = 1e-9) -> kernel.LawConfig:
+               projector_rcond: float = PROJECTOR_RCOND) -> kernel.LawConfig:
     """The kernel's constants of one controller."""
     adaptation.check()
     lo, hi = adaptation.bounds(chain.theta_nominal)
