@@ -152,6 +152,9 @@ fi
 mapfile -t py_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' | LC_ALL=C sort)
 kernels_hash="$(hash_files "${py_files[@]}" "$ROOT/scripts/warm_up.py")-$req_hash"
 if ! stamp_ok kernels "$kernels_hash"; then
+  # numba keys each cache entry on its own file only: a kernel that inlines a changed kernel
+  # of another file would load stale code, so a changed tree starts from an empty cache
+  find "$ROOT/src" -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
   log "compiling the numba kernels (first time: about two minutes)"
   "$VPY" "$ROOT/scripts/warm_up.py" || die "compiling the kernels failed (scripts/warm_up.py)"
   stamp_set kernels "$kernels_hash"
