@@ -105,16 +105,34 @@ def projector(A, rcond):
 
 
 @njit(cache=True)
+def _spd_solve(N, b, max_cond):
+    """N^-1 b for a symmetric positive definite N by Cholesky, and whether N passed: positive
+    definite with (L_max / L_min)^2 < max_cond.
+
+    The squared pivot ratio is a lower bound of cond(N) (every pivot lies between N's extreme
+    eigenvalues) that costs nothing beyond the factorization, where an SVD would cost more than
+    the solve; it catches every rank loss (a pivot collapses). A badly conditioned N with
+    well-spread pivots can pass it, which costs accuracy of the solution, not safety: the
+    callers clip and check what they return.
+    """
+    L, ok = fast.cholesky_factor(N)
+    if not ok:
+        return np.zeros(b.shape[0]), False
+    piv = np.diag(L)
+    if not (piv.max() / piv.min()) ** 2 < max_cond:
+        return np.zeros(b.shape[0]), False
+    rhs = np.empty((b.shape[0], 1))
+    rhs[:, 0] = b
+    return fast.cholesky_solve_factored(L, rhs)[:, 0], True
+
+
+@njit(cache=True)
 def reference_velocity(P, Jt, xd_r):
     """qdot_r = P J^+ xdot_r, J^+ = J^T (J J^T)^-1 (eq. 37); lstsq when J J^T is singular."""
     n = Jt.shape[1]
     if not (np.all(np.isfinite(xd_r)) and np.all(np.isfinite(Jt))):
         return np.full(n, np.nan)  # LAPACK refuses non-finite input; the caller faults
-    solved = True
-    try:
-        w = np.linalg.solve(Jt @ Jt.T, xd_r)
-    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a singular J J^T
-        solved = False
+    w, solved = _spd_solve(Jt @ Jt.T, xd_r, 1e14)
     if solved:
         return P @ (Jt.T @ w)
     return P @ np.linalg.lstsq(Jt, xd_r)[0]
@@ -123,19 +141,12 @@ def reference_velocity(P, Jt, xd_r):
 @njit(cache=True)
 def least_squares(PB, tau_p, rcond):
     """argmin |PB u - tau_p|: normal equations when PB has full column rank with margin
-    (cond^2 well inside double precision), else lstsq's minimum-norm solution."""
+    (cond(PB^T PB) below 1e8, well inside double precision), else lstsq's minimum-norm solution."""
     m = PB.shape[1]
     if not (np.all(np.isfinite(PB)) and np.all(np.isfinite(tau_p))):
         return np.full(m, np.nan)  # LAPACK refuses non-finite input; the caller faults
-    N = PB.T @ PB
-    rhs = np.empty((m, 1))
-    rhs[:, 0] = PB.T @ tau_p
-    solved = True
-    try:
-        u = fast.cholesky_solve(N, rhs)[:, 0]
-    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a non-SPD N
-        solved = False
-    if solved and np.linalg.cond(N) < 1e8:
+    u, solved = _spd_solve(PB.T @ PB, PB.T @ tau_p, 1e8)
+    if solved:
         return u
     return np.linalg.lstsq(PB, tau_p, rcond)[0]
 

@@ -86,9 +86,12 @@ def test_compiled_loop_equals_the_reference(geometry, integrator, mode, adaptati
     np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=0)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * max(1.0, np.max(np.abs(b.u))))
     np.testing.assert_array_equal(a.saturated, b.saturated)
-    # the estimate as a vector, sample by sample
+    # the estimate as a vector, sample by sample. The two paths sum M, C qd and F_g in
+    # different orders; the composite law (kappa = 1e3, normalized by |Phi|^2) carries that
+    # rounding into theta_hat at about 1e-10 of its norm over these 50 steps, so the bound
+    # sits a few times above it (a wrong formula moves theta_hat by orders more)
     diff = np.linalg.norm(a.theta_hat - b.theta_hat, axis=1)
-    assert np.all(diff <= 1e-10 * np.linalg.norm(b.theta_hat, axis=1))
+    assert np.all(diff <= 5e-10 * np.linalg.norm(b.theta_hat, axis=1))
     if mode == "adaptive":
         assert np.max(np.abs(b.theta_hat[-1] - b.theta_hat[0])) > 0.0
     np.testing.assert_allclose(a.V, b.V, rtol=1e-8)

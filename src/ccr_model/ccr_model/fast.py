@@ -295,11 +295,24 @@ def joint_error(g_a, g_off, g_b):
 @njit(cache=True)
 def tendon_length_change(phi_quad, w, q_s, r):
     """S = -int (|v + k x r| - 1) dX and dS/dq_strain of one straight-routed tendon."""
-    N, _, ns = phi_quad.shape
+    grad = np.zeros(q_s.shape[0])
+    S = _tendon_length_change_into(phi_quad, w, phi_quad.shape[0], q_s, r, grad)
+    return S, grad
+
+
+@njit(cache=True)
+def _tendon_length_change_into(phi_quad, w, nq, q_s, r, grad):
+    """tendon_length_change over the first nq points, its gradient added into grad (len(q_s)
+    columns of phi_quad are read, so phi_quad may be padded)."""
+    ns = q_s.shape[0]
     S = 0.0
-    grad = np.zeros(ns)
-    for i in range(N):
-        xi = mv(phi_quad[i], q_s)
+    xi = np.empty(6)
+    for i in range(nq):
+        for a in range(6):
+            acc = 0.0
+            for k in range(ns):
+                acc += phi_quad[i, a, k] * q_s[k]
+            xi[a] = acc
         xi[3] += 1.0
         p0 = xi[3] + xi[1] * r[2] - xi[2] * r[1]
         p1 = xi[4] + xi[2] * r[0] - xi[0] * r[2]
@@ -307,14 +320,12 @@ def tendon_length_change(phi_quad, w, q_s, r):
         length = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
         t0, t1, t2 = p0 / length, p1 / length, p2 / length
         S -= w[i] * (length - 1.0)
-        wr = np.array([r[1] * t2 - r[2] * t1, r[2] * t0 - r[0] * t2, r[0] * t1 - r[1] * t0,
-                       t0, t1, t2])
+        wr0, wr1, wr2 = r[1] * t2 - r[2] * t1, r[2] * t0 - r[0] * t2, r[0] * t1 - r[1] * t0
         for k in range(ns):
-            s = 0.0
-            for a in range(6):
-                s += wr[a] * phi_quad[i, a, k]
-            grad[k] -= w[i] * s
-    return S, grad
+            grad[k] -= w[i] * (wr0 * phi_quad[i, 0, k] + wr1 * phi_quad[i, 1, k]
+                               + wr2 * phi_quad[i, 2, k] + t0 * phi_quad[i, 3, k]
+                               + t1 * phi_quad[i, 4, k] + t2 * phi_quad[i, 5, k])
+    return S
 
 
 # --------------------------------------------------------------------------- allocation-free step
@@ -450,6 +461,16 @@ def _adinv_cols(E, X, out, m):
 
 
 @njit(cache=True)
+def _kinematics_buffers(width, nb_max):
+    """Scratch arrays of _body_kinematics_into, allocated once per chain evaluation."""
+    return (np.empty(4), np.empty(4), np.empty((5, 6, width)), np.empty((6, width)),
+            np.empty((6, width)), np.empty((4, 4)), np.empty(6), np.empty(6), np.empty(6),
+            np.empty(6), np.empty((6, width)), np.empty((6, width)), np.empty((6, width)),
+            np.empty((6, width)), np.empty((6, width)), np.empty((6, nb_max)),
+            np.empty((6, 6)), np.empty((6, 6)), np.eye(6))
+
+
+@njit(cache=True)
 def body_kinematics(free, base_pose, phi_z, steps, q, qd):
     """g, J, Jdot at the nodes [base, quadrature points, tip] (kinematics.body_kinematics)."""
     n_base = 6 if free else 0
@@ -459,32 +480,27 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
     G = np.zeros((nn, 4, 4))
     Js = np.zeros((nn, 6, nb))
     Jds = np.zeros((nn, 6, nb))
-    width = max(ns + 1, 6)
-    c = np.empty(4)
-    d = np.empty(4)
-    Y = np.empty((5, 6, width))
-    P = np.empty((6, width))
-    tmp = np.empty((6, width))
-    E = np.empty((4, 4))
-    xi1 = np.empty(6)
-    xi2 = np.empty(6)
-    Om = np.empty(6)
-    Omd = np.empty(6)
-    S = np.empty((6, width))
-    TS = np.empty((6, width))
-    TdS = np.empty((6, width))
-    X2 = np.empty((6, width))  # [Sd | Omega_dot]
-    TX2 = np.empty((6, width))
-    adz = np.empty((6, nb))
+    buffers = _kinematics_buffers(max(ns + 1, 6), nb)
+    _body_kinematics_into(free, base_pose, phi_z, steps, steps.shape[0], ns, q, qd, G, Js, Jds,
+                          buffers)
+    return G, Js, Jds
+
+
+@njit(cache=True)
+def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, Js, Jds,
+                          buffers):
+    """body_kinematics written into G, Js, Jds (which may be padded: only the first nsteps + 1
+    nodes and nb = len(q) columns are touched; phi_z may be padded past ns columns)."""
+    n_base = 6 if free else 0
+    nb = q.shape[0]
+    (c, d, Y, P, tmp, E, xi1, xi2, Om, Omd, S, TS, TdS, X2, TX2, adz, T0, Td0,
+     eye) = buffers
     q_s = q[n_base:]
     qd_s = qd[n_base:]
     if free:
         for i in range(6):
             Om[i] = q[i]
             Omd[i] = qd[i]
-        eye = np.eye(6)
-        T0 = np.empty((6, 6))
-        Td0 = np.empty((6, 6))
         _tangent_cols(Om, Omd, eye, 6, T0, Td0, True, c, d, Y, P, tmp)
         _exp_into(Om, E)
         for i in range(4):
@@ -502,7 +518,7 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
             for j in range(4):
                 G[0, i, j] = base_pose[i, j]
     cm = _MAGNUS
-    for kstep in range(steps.shape[0]):
+    for kstep in range(nsteps):
         h = steps[kstep]
         phi1 = phi_z[kstep, 0]
         phi2 = phi_z[kstep, 1]
@@ -579,7 +595,6 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
                 for k in range(4):
                     s += G[kstep, i, k] * E[k, j]
                 G[kstep + 1, i, j] = s
-    return G, Js, Jds
 
 
 # --------------------------------------------------------------------------- fused plant step
@@ -590,23 +605,19 @@ def body_kinematics(free, base_pose, phi_z, steps, q, qd):
 @njit(cache=True)
 def chain_kinematics(pk, q, qd):
     """G, J, Jdot of every body at its nodes, padded to the largest body."""
-    (free, base_pose, phi_z, steps, nsteps, ns, nbase, offset, ndof, quad_w, nq, phi_quad,
-     ja_body, ja_node, jb_body, jb_node, j_adinv, j_off, j_world, t_body, t_r, t_paired,
-     K, D, gravity) = pk
+    free, nsteps, ns, offset, ndof = pk.free, pk.nsteps, pk.ns, pk.offset, pk.ndof
     nbod = free.shape[0]
-    nn_max = steps.shape[1] + 1
+    nn_max = pk.steps.shape[1] + 1
     nb_max = ndof.max()
     G = np.zeros((nbod, nn_max, 4, 4))
     J = np.zeros((nbod, nn_max, 6, nb_max))
     Jd = np.zeros((nbod, nn_max, 6, nb_max))
+    buffers = _kinematics_buffers(max(ns.max() + 1, 6), nb_max)
     for b in range(nbod):
-        o, nb, st = offset[b], ndof[b], nsteps[b]
-        Gb, Jb, Jdb = body_kinematics(free[b] == 1, base_pose[b],
-                                      phi_z[b, :st, :, :, :ns[b]].copy(), steps[b, :st].copy(),
-                                      q[o:o + nb].copy(), qd[o:o + nb].copy())
-        G[b, :st + 1] = Gb
-        J[b, :st + 1, :, :nb] = Jb
-        Jd[b, :st + 1, :, :nb] = Jdb
+        o, nb = offset[b], ndof[b]
+        _body_kinematics_into(free[b] == 1, pk.base_pose[b], pk.phi_z[b], pk.steps[b],
+                              nsteps[b], ns[b], q[o:o + nb], qd[o:o + nb], G[b], J[b], Jd[b],
+                              buffers)
     return G, J, Jd
 
 
@@ -681,13 +692,9 @@ def tendon_terms(pk, q, side_signs):
     dS = np.zeros((m, q.shape[0]))
     for t in range(m):
         b = t_body[t]
-        o, nbs, nsb = offset[b], nbase[b], ns[b]
-        St, grad = tendon_length_change(phi_quad[b, :nq[b], :, :nsb].copy(),
-                                        quad_w[b, :nq[b]].copy(),
-                                        q[o + nbs:o + nbs + nsb].copy(), side_signs[t] * t_r[t])
-        S[t] = St
-        for k in range(nsb):
-            dS[t, o + nbs + k] = grad[k]
+        o = offset[b] + nbase[b]
+        S[t] = _tendon_length_change_into(phi_quad[b], quad_w[b], nq[b], q[o:o + ns[b]],
+                                          side_signs[t] * t_r[t], dS[t, o:o + ns[b]])
     return S, dS
 
 
@@ -733,20 +740,44 @@ def constraint_terms(pk, G, J, Jd, qd):
 
 
 @njit(cache=True)
+def _envelope(M):
+    """First column of each row's nonzero band: start[i] = min{j : M[i, j] != 0} (i if none).
+
+    The chain's mass matrix is block diagonal by body, so its Cholesky factor keeps that
+    envelope; skipping the zeros outside it changes no rounding (only exact zeros are dropped).
+    """
+    n = M.shape[0]
+    start = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        j = 0
+        while j < i and M[i, j] == 0.0:
+            j += 1
+        start[i] = j
+    return start
+
+
+@njit(cache=True)
 def cholesky_factor(M):
-    """Lower-triangular L with L L^T = M, and whether M is positive definite (else L is partial)."""
+    """Lower-triangular L with L L^T = M, and whether M is positive definite (else L is partial).
+
+    An envelope (skyline) factorization: L[i, k] = 0 left of the first nonzero of row i of M.
+    """
     n = M.shape[0]
     L = np.zeros((n, n))
+    start = _envelope(M)
     for j in range(n):
         s = M[j, j]
-        for k in range(j):
+        for k in range(start[j], j):
             s -= L[j, k] * L[j, k]
         if not s > 0.0:
             return L, False
         L[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
+            k0 = max(start[i], start[j])
+            if start[i] > j:
+                continue
             s = M[i, j]
-            for k in range(j):
+            for k in range(k0, j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
     return L, True
@@ -754,20 +785,22 @@ def cholesky_factor(M):
 
 @njit(cache=True)
 def cholesky_solve_factored(L, B):
-    """(L L^T)^-1 B by forward and back substitution."""
+    """(L L^T)^-1 B by forward and back substitution (over L's envelope)."""
     n = L.shape[0]
     m = B.shape[1]
+    start = _envelope(L)
     X = np.empty((n, m))
     for c in range(m):
         for i in range(n):
             s = B[i, c]
-            for k in range(i):
+            for k in range(start[i], i):
                 s -= L[i, k] * X[k, c]
             X[i, c] = s / L[i, i]
         for i in range(n - 1, -1, -1):
             s = X[i, c]
             for k in range(i + 1, n):
-                s -= L[k, i] * X[k, c]
+                if start[k] <= i:
+                    s -= L[k, i] * X[k, c]
             X[i, c] = s / L[i, i]
     return X
 
