@@ -3,11 +3,12 @@
     ccr-analyze bags/regulation_adaptive.mcap bags/regulation_nominal.mcap --scenario regulation
     ccr-analyze run_adaptive.npz --skip 2 --figure run.png --json
 
-Each RUN is a bag of ccr_recorder (.mcap: /ccr/controller_state and /ccr/tendon_command) or
-a `ccr-simulate --output` file (.npz); both go through the same metrics code as ccr-simulate.
-Rows are named by the run's controller mode (or the file name when two runs share a mode).
-A bag of a simulated graph also has the plant's truth (/ccr/plant_state): the true
-midpoint's errors are printed beside the measured one's. With --true-inertia-scale S (the
+Each RUN is a bag of ccr_recorder or `ros2 bag record` (a .mcap file or a rosbag2 bag folder:
+/ccr/controller_state and /ccr/tendon_command) or a `ccr-simulate --output` file (.npz); all
+go through the same metrics code as ccr-simulate. Rows are named by the run's controller mode
+(or the file name when two runs share a mode). A bag of a simulated graph also has the
+plant's truth (/ccr/plant_state): the true midpoint's errors are printed beside the measured
+one's. With --true-inertia-scale S (the
 sim's inertia_scale) the estimates are judged against S x the system's nominal parameters.
 """
 
@@ -27,7 +28,8 @@ from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ccr-analyze", description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path, metavar="RUN", help=".mcap or .npz runs")
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN",
+                   help=".mcap, bag folder or .npz runs")
     p.add_argument("--scenario", choices=sorted(PAPER_TABLE_III),
                    help="print the paper's Table III values of this scenario beside")
     p.add_argument("--skip", type=float, default=0.0, metavar="T",

@@ -8,7 +8,7 @@ over at the end; otherwise the node exits 0 after the last message. ``publish_cl
 publishes /clock (rosgraph_msgs/Clock) from the log times, so nodes with ``use_sim_time``
 follow the replay; the recorded /clock is then not replayed. A missing or corrupt file, or a
 bad parameter: an error naming it, exit 2. Parameters: config/player.yaml (replay.py).
-Run: ``ccr_player BAG.mcap [--ros-args -p rate:=2.0]`` or
+Run: ``ccr_player BAG [--ros-args -p rate:=2.0]`` (BAG: a .mcap file or a bag folder) or
 ``ccr_player --ros-args --params-file src/ccr_bringup/config/player.yaml -p input:=BAG.mcap``.
 """
 

@@ -4,17 +4,23 @@ Subscribes, with ``raw=True`` (the bytes are never deserialized), every topic wh
 matches a ``topics`` glob and no ``exclude`` glob (default: every /ccr/* topic, /clock and
 /diagnostics); it looks for new topics every ``discovery_period`` s, so nodes started later
 are recorded too. QoS per topic: reliable while all publishers are reliable, else best effort
-(recording.py says why). Each message's log time is its receive time on the node's clock
-(ROS time: sim time with ``use_sim_time``, else system time); its publish time is the DDS
-source timestamp. Parameters: config/recorder.yaml (recording.py validates them).
+(recording.py says why). A topic seen before any publisher of it (only subscribers) is held:
+its channel is written, with the publishers' QoS, when the first publisher is known (at its
+first message, or at the next discovery), and its messages wait until then (as in rosbag2,
+a channel's QoS are those of the publishers known when it is written). Each channel carries
+the topic's type hash (``topic_type_hash``); the file ends with rosbag2's metadata record.
+Each message's log time is its receive time on the node's clock (ROS time: sim time with
+``use_sim_time``, else system time); its publish time is the DDS source timestamp.
+Parameters: config/recorder.yaml (recording.py validates them).
 
 Shutdown: SIGINT or SIGTERM stops taking new work, drains what DDS already delivered, and
 closes the file (summary and index written), exit 0. The file is flushed (chunk closed) at
 least every ``flush_period`` s or ``flush_messages`` messages, so after a crash or SIGKILL the
 prefix up to the last flush stays readable. /diagnostics every ``diagnostics_period`` s: the
 output, the topics and the message counts.
-Run: ``ccr_recorder --ros-args --params-file src/ccr_bringup/config/recorder.yaml
-[-p output:=run.mcap]``.
+``output`` ending in ``.mcap`` is one file, anything else a rosbag2 bag folder (metadata.yaml
+and ``<name>_0.mcap``). Run: ``ccr_recorder --ros-args --params-file
+src/ccr_bringup/config/recorder.yaml [-p output:=run.mcap]``.
 """
 
 from __future__ import annotations
@@ -54,10 +60,21 @@ def _kv(key: str, value: object) -> KeyValue:
 
 
 class _Recorded:
-    def __init__(self, type_name: str, choice: QosChoice, sub: Any) -> None:
+    def __init__(self, type_name: str, choice: QosChoice, sub: Any, held: list[bool]) -> None:
         self.type_name = type_name
         self.choice = choice
         self.sub = sub
+        self.held = held  # [True] while the bag holds the channel (shared with the callback)
+
+
+def type_hash_text(infos: list[Any]) -> str:
+    """The topic's type hash as rosbag2 stores it (``RIHS01_<hex>``), from the first endpoint
+    that reports a valid one; "" when none does."""
+    for info in infos:
+        text = str(getattr(info, "topic_type_hash", ""))
+        if text.startswith("RIHS"):
+            return text
+    return ""
 
 
 class RecorderNode(Node):
@@ -67,9 +84,9 @@ class RecorderNode(Node):
         p = self.params
         self.filter = TopicFilter(p.topics, p.exclude)
         self.path = p.output_path()
-        self.writer = bag.BagWriter(self.path, compression=p.compression,
-                                    chunk_size=p.chunk_size, flush_period=p.flush_period,
-                                    flush_messages=p.flush_messages)
+        self.writer = bag.open_writer(self.path, compression=p.compression,
+                                      chunk_size=p.chunk_size, flush_period=p.flush_period,
+                                      flush_messages=p.flush_messages)
         self.writer.metadata("ccr_recorder", {
             "topics": ",".join(p.topics), "exclude": ",".join(p.exclude),
             "log_time": "ros_time" if self._sim_time() else "system_time",
@@ -113,6 +130,8 @@ class RecorderNode(Node):
                 if have.type_name != type_name:
                     self._skip(topic, f"type changed from {have.type_name} to {type_name}")
                     continue
+                if infos:
+                    self._offered(topic, type_name, infos, have.held)
                 if have.choice == choice or not infos:
                     continue
                 # a publisher with other QoS appeared: subscribe again in a way that hears it,
@@ -124,11 +143,11 @@ class RecorderNode(Node):
                 self.destroy_subscription(have.sub)
                 self.get_logger().info(f"{topic}: publishers changed QoS, re-subscribing "
                                        f"{'reliable' if choice.reliable else 'best effort'}")
+            held = have.held if have is not None else [False]
             try:
                 msg_type = import_message_type(type_name)
                 if have is None:
-                    self.writer.add_topic(topic, type_name, [self._qos_dict(i.qos_profile)
-                                                             for i in infos])
+                    self._offered(topic, type_name, infos, held)
             except (ImportError, AttributeError, ValueError, msgdefs.DefinitionNotFoundError,
                     bag.BagError) as exc:
                 self._skip(topic, str(exc))
@@ -141,15 +160,25 @@ class RecorderNode(Node):
                             else DurabilityPolicy.VOLATILE))
             holder: list[Any] = []
             sub = self.create_subscription(
-                msg_type, topic, self._callback(topic, type_name, msg_type, holder), qos,
+                msg_type, topic, self._callback(topic, type_name, msg_type, holder, held), qos,
                 raw=True)
             holder.append(sub)
-            self.recorded[topic] = _Recorded(type_name, choice, sub)
+            self.recorded[topic] = _Recorded(type_name, choice, sub, held)
             self.skipped.pop(topic, None)
             if have is None:
                 self.get_logger().info(
                     f"recording {topic} ({type_name}, "
                     f"{'reliable' if choice.reliable else 'best effort'})")
+
+    def _offered(self, topic: str, type_name: str, infos: list[Any], held: list[bool]) -> None:
+        """Tell the bag the publishers' QoS and the type hash: a held channel is written once a
+        publisher is known."""
+        type_hash = type_hash_text(infos) or type_hash_text(
+            self.get_subscriptions_info_by_topic(topic))
+        cid = self.writer.add_topic(topic, type_name,
+                                    [self._qos_dict(i.qos_profile) for i in infos], type_hash,
+                                    hold=True)
+        held[0] = cid is None
 
     def _skip(self, topic: str, why: str) -> None:
         if self.skipped.get(topic) != why:
@@ -166,7 +195,8 @@ class RecorderNode(Node):
                 "liveliness_lease_duration": q.liveliness_lease_duration.nanoseconds,
                 "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
 
-    def _callback(self, topic: str, type_name: str, msg_type: Any, holder: list[Any]):
+    def _callback(self, topic: str, type_name: str, msg_type: Any, holder: list[Any],
+                  held: list[bool]):
         writer = self.writer
         clock = self.get_clock()
         sim_time = self._sim_time()
@@ -176,6 +206,10 @@ class RecorderNode(Node):
 
         def write(data: bytes, info: dict[str, Any]) -> None:
             log_time = now_ns()
+            if held[0]:  # a message means a publisher: its QoS are known now, usually
+                infos = self.get_publishers_info_by_topic(topic)
+                if infos:
+                    self._offered(topic, type_name, infos, held)
             writer.write(topic, type_name, data, log_time,
                          int(info.get("source_timestamp", log_time)),
                          int(info.get("publication_sequence_number", 0) or 0))

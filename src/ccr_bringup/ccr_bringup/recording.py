@@ -26,7 +26,8 @@ NODE_NAME = "ccr_recorder"
 
 SCHEMA = Schema(NODE_NAME, [
     Param("output", "string", "",
-          "bag file; '' = <bags_dir>/ccr_<UTC yyyymmdd_hhmmss>.mcap"),
+          "bag: a .mcap file, or any other name a rosbag2 bag folder (metadata.yaml + "
+          "<name>_0.mcap); '' = <bags_dir>/ccr_<UTC yyyymmdd_hhmmss>.mcap"),
     Param("bags_dir", "string", "bags", "folder of the automatic bag names"),
     Param("topics", "patterns", ("/ccr/*", "/clock", "/diagnostics"),
           "topics to record: globs over the whole name, a list or comma-separated"),

@@ -23,7 +23,8 @@ NODE_NAME = "ccr_player"
 CLOCK_TOPIC = "/clock"
 
 SCHEMA = Schema(NODE_NAME, [
-    Param("input", "string", "", "the bag (.mcap); or give it as the first argument"),
+    Param("input", "string", "",
+          "the bag (a .mcap file or a bag folder); or give it as the first argument"),
     Param("rate", "double", 1.0, "playback speed factor: 2.0 plays twice as fast",
           positive=True),
     Param("start_offset", "double", 0.0, "s of bag time skipped from the first message",

@@ -175,8 +175,9 @@ def from_messages(states: Iterable[Any], commands: Iterable[Any], label: str,
 
 
 def from_bag(path: str | Path, label: str | None = None) -> RunRecord:
-    """A recorded graph run (MCAP from ccr_recorder): its controller states and commands, and
-    the plant's true states where the bag has them (simulation)."""
+    """A recorded graph run (an MCAP file or bag folder of ccr_recorder or ros2 bag record): its
+    controller states and commands, and the plant's true states where the bag has them
+    (simulation)."""
     from ccr_bringup.bag import BagError, BagReader
 
     path = Path(path)
@@ -192,11 +193,11 @@ def from_bag(path: str | Path, label: str | None = None) -> RunRecord:
 
 
 def load_run(path: str | Path, label: str | None = None) -> RunRecord:
-    """A run from a .npz (ccr-simulate) or a .mcap (a recorded graph run)."""
+    """A run from a .npz (ccr-simulate), or a .mcap file or bag folder (a recorded graph run)."""
     suffix = Path(path).suffix.lower()
     if suffix == ".npz":
         return from_npz(path, label)
-    if suffix == ".mcap":
+    if suffix == ".mcap" or Path(path).is_dir():
         return from_bag(path, label)
-    raise RunRecordError(f"{path}: expected a .npz (ccr-simulate --output) or a .mcap "
-                         "(ccr_recorder) run")
+    raise RunRecordError(f"{path}: expected a .npz (ccr-simulate --output), a .mcap or a "
+                         "rosbag2 bag folder (ccr_recorder, ros2 bag record) run")
