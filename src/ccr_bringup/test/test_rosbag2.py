@@ -451,3 +451,19 @@ def test_a_recording_reads_in_rosbags_with_qos_and_type_hashes(launch, peer, tmp
     assert s.topics["/ccr/tendon_command"].count == n
     assert s.topics["/ccr/midpoint"].type_hash == hashes["/ccr/midpoint"]
     assert yaml.safe_load(s.topics["/ccr/midpoint"].qos)[0]["durability"] == "transient_local"
+
+
+def test_ccr_player_replays_a_rosbags_folder(launch, peer, tmp_path) -> None:
+    store = get_typestore(Stores.ROS2_JAZZY)
+    folder = tmp_path / "points"
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/ccr/midpoint", "geometry_msgs/msg/PointStamped",
+                                typestore=store)
+        for i in range(8):
+            w.write(conn, 1_000_000_000 + 50_000_000 * i, serialize_message(point(i)))
+    peer.record(PointStamped, "/ccr/midpoint")
+    proc = launch("ccr_player", {"input": str(folder), "wait_for_subscribers": 1,
+                                 "wait_timeout": 20.0, "start_delay": 0.3}, ready=False)
+    assert proc.wait(timeout=30.0) == 0, proc.output()
+    peer.wait_for(lambda: len(peer.got("/ccr/midpoint")) >= 8, 10.0, "8 midpoints")
+    assert [m.point.x for _, m in peer.got("/ccr/midpoint")] == [float(i) for i in range(8)]
