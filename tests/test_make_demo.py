@@ -52,3 +52,10 @@ def test_make_demo_offline_keeps_the_offline_study() -> None:
     parsed = [build_parser().parse_args(r[1:]) for r in runs]
     assert sorted(a.scenario for a in parsed) == ["regulation", "tracking"]
     assert all(a.controller == "all" for a in parsed)
+
+
+def test_make_demo_shows_progress_on_a_terminal_only() -> None:
+    """`make demo` leaves the progress at auto: bars on a terminal, none in a CI log."""
+    from ccr_bringup.experiment_cli import build_parser
+
+    assert {build_parser().parse_args(r[1:]).progress for r in _commands("demo")} == {"auto"}

@@ -36,6 +36,8 @@ from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
 from ccr_bringup.trials import aggregate, trial_seeds, trials_table
 from ccr_common import topics
+from ccr_common.progress import MODES as PROGRESS_MODES
+from ccr_common.progress import RunProgress
 from ccr_controller.law import MODES
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
@@ -65,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=None,
                    help="wall-clock limit per run, s (default: 20 x duration + 120)")
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' output")
+    p.add_argument("--progress", choices=PROGRESS_MODES, default="auto",
+                   help="per-run progress (sim time of control done, ETA) on stderr: 'auto' "
+                        "(default) on a terminal outside CI, 'always', 'never'")
     return p
 
 
@@ -157,8 +162,9 @@ class RunGate:
     SETTLE = 2.0  # s after the wiring is seen, for the last subscriptions to match
 
     def __init__(self, watch: GraphWatch, ready: tuple[tuple[str, str], ...],
-                 duration: float) -> None:
+                 duration: float, progress: RunProgress | None = None) -> None:
         self.watch, self.ready, self.duration = watch, ready, duration
+        self.progress = progress
         self.wired_at: float | None = None
         self.started = False
         self.waiting_for: list[str] = []
@@ -173,8 +179,13 @@ class RunGate:
             elif now - self.wired_at >= self.SETTLE:
                 self.watch.start_sim()
                 self.started = True
+            if self.progress is not None:
+                self.progress.update(0.0, "starting" if self.wired_at is None else "wired")
             return False
-        return self.watch.elapsed() >= self.duration
+        elapsed = self.watch.elapsed()
+        if self.progress is not None:
+            self.progress.update(elapsed, "running")
+        return elapsed >= self.duration
 
 
 class _Discard:
@@ -186,7 +197,8 @@ class _Discard:
 
 
 def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: float,
-            watch: GraphWatch, quiet: bool) -> tuple[bool, str]:
+            watch: GraphWatch, quiet: bool, progress: str = "never",
+            label: str | None = None) -> tuple[bool, str]:
     """One graph run; True when it ran `duration` s of sim time from the controller's first
     update (its reference time 0) and stopped cleanly. The sim starts paused and runs once
     the graph is wired, so the recorder has every topic from the first sample on."""
@@ -194,11 +206,15 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
     desc = load_launch(graph, arguments)
     sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0)
     watch.reset()
-    gate = RunGate(watch, desc.ready, duration)
+    bar = RunProgress(duration, label or mode, mode=progress)
+    gate = RunGate(watch, desc.ready, duration, bar)
     sup.install_signal_handlers()
     sup.start()
     started = time.monotonic()
-    outcome = sup.wait(duration=timeout, until=gate)
+    try:
+        outcome = sup.wait(duration=timeout, until=gate)
+    finally:
+        bar.close(max(watch.elapsed(), 0.0), "stopped")
     wall = time.monotonic() - started
     reached = watch.elapsed() >= duration
     first = "none" if watch.first_update is None else f"{watch.first_update:.2f} s"
@@ -304,9 +320,10 @@ def main(argv: list[str] | None = None) -> int:
             for trial, seed in enumerate(seeds):
                 bag = bag_path(args.out, args.scenario, mode, trial, len(seeds))
                 bag.unlink(missing_ok=True)
-                ok, note = run_one(graph, launch_arguments(mode, args.scenario, bag, scale, seed),
-                                   args.duration, timeout, watch, args.quiet)
                 tag = mode if len(seeds) == 1 else f"{mode} trial {trial} (seed {seed})"
+                ok, note = run_one(graph, launch_arguments(mode, args.scenario, bag, scale, seed),
+                                   args.duration, timeout, watch, args.quiet, args.progress,
+                                   f"{args.scenario} {tag}")
                 print(f"ccr-experiment: {tag}: {note}", flush=True)
                 planned.append((mode, trial, seed, bag))
                 if not ok:

@@ -25,6 +25,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     assert rc == 0, text[-3000:]
     assert "exit codes {'recorder': 0, 'sim': 0, 'bridge': 0, 'controller': 0}" in text, text
     assert "paper RMSE" in text and "adaptive" in text
+    assert " s sim [" not in text  # no progress bar off a terminal (output to a pipe)
     summary = json.loads((out / "regulation.json").read_text())["adaptive"]
     assert all(math.isfinite(summary[k]) for k in ("rmse_mm", "tv_e", "tv_s", "final_error_mm"))
     assert summary["final_error_mm"] < 10.0  # from ~18 mm; marker noise leaves ~1 mm
@@ -48,6 +49,19 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     # (on a quiet machine all but a few; with /clock at 1 kHz it was half; two test suites at
     # once on the 2 cores left 77-86 %)
     assert len(run.t) >= 0.75 * len(mids), (len(run.t), len(mids))
+
+
+def test_forced_progress_shows_the_sim_time_of_control_done(spawn, tmp_path: Path) -> None:
+    exe = Path(sys.executable).parent / "ccr-experiment"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    proc = spawn([*cmd, "--controller", "nominal", "--duration", "1.5", "--out",
+                  str(tmp_path / "runs"), "--quiet", "--timeout", "300", "--progress", "always"],
+                 name="ccr-experiment")
+    rc = proc.wait(timeout=420)
+    text = proc.output()
+    assert rc == 0, text[-3000:]
+    assert "regulation nominal:" in text and "/1.5 s sim [" in text, text[-3000:]
+    assert "regulation nominal: 100%" in text, text[-3000:]
 
 
 def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) -> None:

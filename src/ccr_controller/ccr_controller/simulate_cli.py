@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccr_common.progress import MODES as PROGRESS_MODES
+from ccr_common.progress import RunProgress
 from ccr_model import config as model_config
 from ccr_model import statics
 from ccr_model.plant import INTEGRATORS
@@ -80,6 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the time series (t, x, x_d, e, u, S, theta_hat, V) to this .npz; "
                         "with --controller all, one file per controller (name_<controller>.npz)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--progress", choices=PROGRESS_MODES, default="auto",
+                   help="per-run progress on stderr: 'auto' (default) on a terminal outside "
+                        "CI, 'always', 'never'")
+    p.add_argument("--quiet", action="store_true", help="no progress (--progress never)")
     return p
 
 
@@ -136,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
             integrator=args.integrator, tension_bound=args.tension_bound,
             state_source=args.state_source, measurement_period=args.measurement_period,
             reference_frame=args.reference_frame, adaptation=adaptation)
-        res = simulate(chain, cfg, q0, reference=reference)
+        with RunProgress(args.duration, mode,
+                         mode="never" if args.quiet else args.progress) as bar:
+            res = simulate(chain, cfg, q0, reference=reference, progress=bar.update)
+            bar.close(res.steps * res.dt, res.failure and "stopped early")
         results[mode] = res
         if args.output is not None:
             res.save(str(_output_path(args.output, mode, len(modes) > 1)))

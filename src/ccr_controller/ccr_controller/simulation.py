@@ -116,12 +116,14 @@ def _resolve(chain: ClosedChain, cfg: SimulationConfig) -> SimulationConfig:
 
 
 def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
-             reference: Reference | None = None, theta_true: np.ndarray | None = None
-             ) -> SimulationResult:
+             reference: Reference | None = None, theta_true: np.ndarray | None = None,
+             progress: Callable[[float], None] | None = None) -> SimulationResult:
     """Run one closed loop from (q0, 0) for cfg.duration seconds.
 
     q0 is the start state (the zero-tension equilibrium; computed once by the caller, it takes
-    seconds). theta_true defaults to cfg.inertia_scale x nominal.
+    seconds). theta_true defaults to cfg.inertia_scale x nominal. ``progress(t)`` is called
+    with the sim time done: every step of the Python loop (it must return quickly, e.g.
+    ccr_common.progress.RunProgress.update), once at the end of the compiled one.
     """
     cfg = _resolve(chain, cfg)
     dt = float(cfg.dt)
@@ -159,7 +161,10 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     k_done = 0
     r = 0
     if _fused_eligible(chain, cfg):
-        return _simulate_fused(chain, cfg, ctrl, ref, q0, theta_p, S_ref, n_steps, rec, out, sat)
+        res = _simulate_fused(chain, cfg, ctrl, ref, q0, theta_p, S_ref, n_steps, rec, out, sat)
+        if progress is not None:
+            progress(res.steps * dt)
+        return res
     _warm_up(chain, terms0, theta_p)
     wall0 = time.perf_counter()
     try:
@@ -199,6 +204,8 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 out["V"][r] = step_info.V
                 r += 1
             k_done = k
+            if progress is not None:
+                progress(t)
             if k == n_steps:
                 break
             q, qd = integrate(cfg.integrator, _accelerations(chain, terms, theta_p, force,
