@@ -145,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
         with RunProgress(args.duration, mode,
                          mode="never" if args.quiet else args.progress) as bar:
             res = simulate(chain, cfg, q0, reference=reference, progress=bar.update)
-            bar.close(res.steps * res.dt, res.failure and "stopped early")
+            # a finished run is the whole duration (steps x dt rounds it)
+            bar.close(args.duration if res.failure is None else res.steps * res.dt,
+                      res.failure and "stopped early")
         results[mode] = res
         if args.output is not None:
             res.save(str(_output_path(args.output, mode, len(modes) > 1)))
