@@ -130,7 +130,7 @@ class RecorderNode(Node):
                 if have.type_name != type_name:
                     self._skip(topic, f"type changed from {have.type_name} to {type_name}")
                     continue
-                if infos:
+                if infos and have.held[0]:
                     self._offered(topic, type_name, infos, have.held)
                 if have.choice == choice or not infos:
                     continue
