@@ -23,10 +23,11 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <!-- MCAP bags (PyPI: mcap, mcap-ros2-support; zstandard / lz4 for compressed chunks) -->
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-mcap-ros2-support</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <!-- MCAP bags: mcap-ros2-support is a rosdep key (installed with pip); the readers of
+       compressed chunks are not -->
+  <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
@@ -35,5 +36,6 @@
 
   <export>
     <build_type>ament_python</build_type>
+    <!-- pip only (no rosdep key; pinned in requirements.txt): mcap, zstandard, lz4 -->
   </export>
 </package>

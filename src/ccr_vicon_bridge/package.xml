@@ -21,5 +21,7 @@
 
   <export>
     <build_type>ament_python</build_type>
+    <!-- pip only, optional (no rosdep key, not in requirements.txt; only the datastream
+         source backend imports it): pyvicon-datastream -->
   </export>
 </package>
