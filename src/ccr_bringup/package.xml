@@ -23,7 +23,6 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <!-- MCAP bags: mcap-ros2-support is a rosdep key (installed with pip); the readers of
        compressed chunks are not -->

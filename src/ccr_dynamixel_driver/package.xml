@@ -9,13 +9,12 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ccr_common</exec_depend>
   <exec_depend>ccr_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>dynamixel_sdk</exec_depend>
+  <!-- the SDK's PortHandler opens the port with pyserial -->
   <exec_depend>python3-serial</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -16,6 +16,10 @@ switches to reconnecting: the port is reopened with exponential backoff through 
 PortHandler, and commanding resumes only after every ID answers a ping and the start-up
 configuration has been applied again. shutdown() turns torque off on every servo (each one
 attempted) and closes the port. Not thread-safe: one thread drives a TendonDriver.
+
+The steps of start() are separate for the lifecycle node: connect() opens the port and checks
+every servo (ping, model number) without writing a register, engage() writes the start-up
+configuration and turns torque on, release() turns torque off and keeps the port open.
 """
 
 from __future__ import annotations
@@ -290,21 +294,56 @@ class TendonDriver:
 
     # --- start-up --------------------------------------------------------------------
     def start(self) -> None:
-        """Open the port and run the handshake; raises StartupError or BusLostError."""
+        """connect() then engage(): raises StartupError or BusLostError."""
+        self.connect()
+        self.engage()
+
+    def connect(self) -> None:
+        """Open the port, ping every id and check its model; writes no register.
+
+        Raises StartupError (the port is closed again) or BusLostError; the driver stays
+        IDLE (torque untouched) until engage().
+        """
         self.bus.open()
         failures = self._ping_all()
         if failures:
             self.bus.close()
             raise StartupError("; ".join(failures))
+        self.message = "connected, not commanding (torque off)"
+        ids = ", ".join(f"{s.tendon}=id {s.servo_id}" for s in self.servos)
+        self.log(f"AX-12A bus on {self.config.port}: every id answered ({ids})")
+        latency = usb_latency_timer_ms(self.config.port)
+        if latency is not None and latency > 2:
+            self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
+                     "each servo read waits for it (set it to 1 ms)")
+
+    def engage(self) -> None:
+        """Write the start-up configuration and turn torque on; then cycle() commands.
+
+        Raises StartupError or BusLostError; torque may then be on in some servos (release()
+        turns it off again).
+        """
         self._configure()
         self.state = DriverState.RUNNING
         self.message = "running"
         ids = ", ".join(f"{s.tendon}=id {s.servo_id}" for s in self.servos)
         self.log(f"AX-12A bus on {self.config.port} ready ({ids})")
-        latency = usb_latency_timer_ms(self.config.port)
-        if latency is not None and latency > 2:
-            self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
-                     "each servo read waits for it (set it to 1 ms)")
+
+    def release(self) -> dict[int, str]:
+        """Torque off on every servo (each attempted), the port left open; back to IDLE.
+
+        Returns each id's outcome ("ok" when the servo confirmed); the last command is
+        dropped, so a later engage() starts by holding position.
+        """
+        results = {s.servo_id: self._torque_off(s.servo_id) for s in self.servos}
+        self.state = DriverState.IDLE
+        self._command = None
+        self.holding = True
+        failed = {i: r for i, r in results.items() if r != "ok"}
+        self.message = ("not commanding (torque off)" if not failed else
+                        f"not commanding; torque off unconfirmed: {failed}")
+        self.log(f"torque off: {results}")
+        return results
 
     def _ping_all(self) -> list[str]:
         failures = []

@@ -1,23 +1,42 @@
-"""``ccr_dynamixel_driver_node``: thin rclpy shell around TendonDriver.
+"""``ccr_dynamixel_driver_node``: the AX-12A driver as a lifecycle node, a thin TendonDriver shell.
 
 Subscribes /ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
 /ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
 tendon's sign convention so that S = position * shaft radius; velocity in rad/s; effort =
 present load as a signed fraction of max torque, the AX-12A's only load figure) and
-/diagnostics. One thread (the executor's) runs both callbacks, so only it touches the port.
-SIGINT, SIGTERM (after the callback in progress) or any exception end the spin; then torque
-goes off on every servo and the port is closed. Command ages are measured on the monotonic
-clock, never on /clock.
+/diagnostics. One thread (the executor's) runs the callbacks and the transitions, so only it
+touches the port. Command ages are measured on the monotonic clock, never on /clock.
+
+The node starts unconfigured; the standard lifecycle services (``<node>/change_state``,
+``<node>/get_state``) move it:
+
+- configure: open the port, ping every id and check its model (no register written); report
+  on /diagnostics; a failure leaves it unconfigured with the port closed;
+- activate: write the start-up configuration, torque on, command and publish motor states
+  (a failure turns torque off again and stays inactive, or is an error as below when a
+  servo cannot confirm it);
+- deactivate: torque off on every servo, port kept open (an unconfirmed torque off is an
+  error: on_error retries it for ERROR_RELEASE_WINDOW s with the port reopened, then closes
+  the port and leaves the node unconfigured);
+- cleanup: close the port; shutdown (from any state): torque off where it was on, close,
+  and the process ends.
+
+SIGINT, SIGTERM (after the callback in progress) or an exception in a callback end the spin;
+then the shutdown transition runs (torque off, port closed). ``--autostart`` (before
+``--ros-args``) runs configure and activate at start-up, exiting 1 if either fails.
 """
 
 from __future__ import annotations
 
+import functools
 import signal
 import sys
-from collections.abc import Sequence
+import time
+import traceback
+from collections.abc import Callable, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
 from ccr_common import node as ccr_node
@@ -38,8 +57,17 @@ from ccr_dynamixel_driver.driver import (
 )
 from ccr_msgs.msg import TendonCommand
 
+AUTOSTART_FLAG = "--autostart"
 DIAGNOSTICS_MAX_RATE = 5.0  # Hz, plus an immediate message whenever a level changes
 SPIN_TIMEOUT = 0.05  # s: bounds how long a signal waits for the loop to notice it
+#: s that on_error keeps retrying an unconfirmed torque off (a USB adapter re-enumerating
+#: after a glitch comes back within about a second)
+ERROR_RELEASE_WINDOW = 3.0
+ERROR_RELEASE_RETRY = 0.1  # s between those tries
+
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+ERROR = TransitionCallbackReturn.ERROR
 
 
 
@@ -70,6 +98,9 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticSt
         st.level = DiagnosticStatus.ERROR
         st.message = (f"alarm {', '.join(p.decode_error_bits(s.alarm_bits))}: "
                       "servo no longer commanded")
+    elif report.state is DriverState.IDLE:
+        st.level = DiagnosticStatus.OK
+        st.message = "not commanded (driver inactive, torque off)"
     elif report.state is not DriverState.RUNNING:
         st.level = DiagnosticStatus.ERROR
         st.message = f"bus {report.state.value}"
@@ -109,7 +140,9 @@ def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
     st = DiagnosticStatus()
     st.name = f"{NODE_NAME}: bus"
     st.hardware_id = driver.config.port
-    if report.state is not DriverState.RUNNING:
+    if report.state is DriverState.IDLE:
+        st.level = DiagnosticStatus.OK
+    elif report.state is not DriverState.RUNNING:
         st.level = DiagnosticStatus.ERROR
     elif report.holding:
         st.level = DiagnosticStatus.WARN
@@ -132,22 +165,49 @@ def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
     return st
 
 
-class DriverNode(Node):
-    def __init__(self) -> None:
+def _transition(method: Callable[[DriverNode, LifecycleState], TransitionCallbackReturn]
+                ) -> Callable[[DriverNode, LifecycleState], TransitionCallbackReturn]:
+    """An exception in a transition is an ERROR (so on_error runs), logged with its traceback
+    (rclpy turns it into ERROR without a word)."""
+    @functools.wraps(method)
+    def wrapper(self: DriverNode, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            return method(self, state)
+        except Exception:  # noqa: BLE001 - reported, then handled by on_error
+            self._say(f"{method.__name__} failed:\n{traceback.format_exc()}", error=True)
+            return ERROR
+    return wrapper
+
+
+class DriverNode(LifecycleNode):
+    def __init__(self, autostart: bool = False) -> None:
         super().__init__(NODE_NAME)
         self.config: DriverConfig = ccr_node.declare(self, SCHEMA, DriverConfig.from_mapping)
-        # started by on_start() once this object exists, so a failing start still shuts down
-        self.driver = TendonDriver(self.config, log=self.get_logger().info)
-        self._motor_pub = self.create_publisher(JointState, topics.MOTOR_STATES, qos.reliable())
+        self.autostart = autostart
+        self.driver: TendonDriver | None = None  # exists from configure to cleanup/shutdown
+        self.failure = ""  # why the last transition failed (for --autostart's exit message)
+        self._motor_pub = self.create_lifecycle_publisher(JointState, topics.MOTOR_STATES,
+                                                          qos.reliable())
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.reliable())
         self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
                                  qos.reliable())
         self._diag_every = max(1, round(self.config.rate / DIAGNOSTICS_MAX_RATE))
         self._last_levels: tuple[bytes, ...] = ()
-        self.create_timer(1.0 / self.config.rate, self._on_timer)
+        self._timer = None
+        self._active = False
 
+    def _say(self, message: str, error: bool = False) -> None:
+        # two call sites: rclpy refuses a second severity from one logging line
+        if error:
+            self.get_logger().error(message)
+        else:
+            self.get_logger().info(message)
+
+    # ------------------------------------------------------------------ callbacks
     def _on_command(self, msg: TendonCommand) -> None:
+        if not self._active or self.driver is None:
+            return  # only an active driver commands; an old command must not wait for it
         try:
             self.driver.set_command(list(msg.displacement), list(msg.names))
         except CommandError as exc:
@@ -155,36 +215,168 @@ class DriverNode(Node):
                                       throttle_duration_sec=1.0)
 
     def _on_timer(self) -> None:
+        if self.driver is None:
+            return
+        # inactive: IDLE, so cycle() reports without bus traffic
         report = self.driver.cycle()
-        stamp = self.get_clock().now().to_msg()
-        if report.state is DriverState.RUNNING:
+        if self._active and report.state is DriverState.RUNNING:
             js = joint_state(report, self.config)
-            js.header.stamp = stamp
+            js.header.stamp = self.get_clock().now().to_msg()
             self._motor_pub.publish(js)
+        self._publish_diagnostics(report)
+
+    def _publish_diagnostics(self, report: CycleReport, force: bool = False,
+                             level: bytes | None = None) -> None:
+        assert self.driver is not None
         statuses = [bus_status(report, self.driver)] + [
             servo_status(s, report, self.config.port) for s in report.servos]
+        if level is not None:
+            statuses[0].level = level
         levels = tuple(bytes(st.level) for st in statuses)
-        if levels != self._last_levels or report.cycle_index % self._diag_every == 0:
+        if force or levels != self._last_levels or report.cycle_index % self._diag_every == 0:
             self._last_levels = levels
             arr = DiagnosticArray()
-            arr.header.stamp = stamp
+            arr.header.stamp = self.get_clock().now().to_msg()
             arr.status = statuses
             self._diag_pub.publish(arr)
 
+    def _report_now(self, level: bytes | None = None) -> None:
+        if self.driver is not None:
+            self._publish_diagnostics(self.driver.cycle(), force=True, level=level)
+
+    # ------------------------------------------------------------------ transitions
+    @_transition
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        driver = TendonDriver(self.config, log=self.get_logger().info)
+        try:
+            driver.connect()
+        except (StartupError, BusLostError) as exc:  # nothing was written to any servo
+            driver.bus.close()
+            self.failure = str(exc)
+            self._say(f"configure failed: {exc}", error=True)
+            self._report_failure(driver, f"configure failed: {exc}")
+            return FAILURE
+        self.driver = driver
+        self._timer = self.create_timer(1.0 / self.config.rate, self._on_timer)
+        self._report_now()
+        return SUCCESS
+
+    @_transition
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        assert self.driver is not None
+        try:
+            self.driver.engage()
+        except (StartupError, BusLostError) as exc:
+            self.failure = str(exc)
+            self._say(f"activate failed: {exc}; turning torque off again", error=True)
+            results = self.driver.release()
+            self._report_now(DiagnosticStatus.ERROR)
+            return FAILURE if all(r == "ok" for r in results.values()) else ERROR
+        self._active = True
+        return super().on_activate(state)  # enables the motor_states publisher
+
+    @_transition
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        assert self.driver is not None
+        self._active = False
+        super().on_deactivate(state)
+        results = self.driver.release()
+        self._report_now()
+        if any(r != "ok" for r in results.values()):
+            self.failure = f"torque off not confirmed: {results}"
+            return ERROR
+        return SUCCESS
+
+    @_transition
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close_driver()
+        return SUCCESS
+
+    @_transition
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._close_driver()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Torque off (retried with the port reopened), close the port: unconfigured."""
+        self._active = False
+        try:
+            super().on_error(state)
+            if self.driver is not None:
+                results = self.driver.release()
+                deadline = time.monotonic() + ERROR_RELEASE_WINDOW
+                log, self.driver.log = self.driver.log, lambda _m: None  # one line at the end
+                try:
+                    while (any(r != "ok" for r in results.values())
+                           and time.monotonic() < deadline):
+                        time.sleep(ERROR_RELEASE_RETRY)
+                        self.driver.bus.close()  # a replugged adapter is a new device
+                        results = self.driver.release()
+                finally:
+                    self.driver.log = log
+                confirmed = all(r == "ok" for r in results.values())
+                self._report_now(DiagnosticStatus.ERROR)
+                self._say(f"error in transition from {state.label}: torque off "
+                          f"{'confirmed' if confirmed else 'NOT confirmed'} {results}; "
+                          "closing the port (unconfigured: configure to retry)", error=True)
+        except Exception:  # noqa: BLE001 - whatever happened, close the port below
+            _stderr_log(f"on_error:\n{traceback.format_exc()}")
+        self._close_driver()
+        return SUCCESS
+
+    def _close_driver(self) -> None:
+        """Torque off where it was on, close the port, stop cycling."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self.driver is not None:
+            self.driver.shutdown()
+            self._report_now()
+            self.driver = None
+
+    def _report_failure(self, driver: TendonDriver, message: str) -> None:
+        st = DiagnosticStatus(name=f"{NODE_NAME}: bus", hardware_id=self.config.port,
+                              level=DiagnosticStatus.ERROR, message=message)
+        statuses = [st] + [
+            DiagnosticStatus(name=f"{NODE_NAME}: {s.tendon} (id {s.servo_id})",
+                             hardware_id=f"dynamixel id {s.servo_id} on {self.config.port}",
+                             level=DiagnosticStatus.ERROR, message="not configured",
+                             values=[_kv("model_number", s.model_number)])
+            for s in driver.servos]
+        arr = DiagnosticArray(status=statuses)
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
 
     # ------------------------------------------------------------------ run_node hooks
     def on_start(self) -> None:
-        try:
-            self.driver.start()
-        except (StartupError, BusLostError) as exc:  # still idle: nothing was commanded
-            raise StartError(str(exc)) from None
+        if not self.autostart:
+            self._say("unconfigured; waiting for the configure transition "
+                      f"(ros2 lifecycle set {self.get_fully_qualified_name()} configure)")
+            return
+        for trigger, goal in ((self.trigger_configure, "inactive"),
+                              (self.trigger_activate, "active")):
+            trigger()
+            if self.lifecycle_state() != goal:
+                raise StartError(self.failure or f"{trigger.__name__} did not reach {goal}")
+
+    def finished(self) -> bool:
+        """A finalized node has nothing left to do: the process ends (exit status 0)."""
+        return self.lifecycle_state() == "finalized"
+
+    def lifecycle_state(self) -> str:
+        """The primary state's label (rclpy has no public accessor for it)."""
+        return self._state_machine.current_state[1]  # noqa: SLF001
 
     def on_close(self, signum: int | None) -> None:
-        """Torque off on every servo and close the port, whatever ended the node."""
+        """The shutdown transition (torque off, port closed), whatever ended the node."""
         if signum is not None:
             _stderr_log(f"{signal.Signals(signum).name} received")
-        self.driver.log = _stderr_log
-        self.driver.shutdown()
+        if self.driver is not None:
+            self.driver.log = _stderr_log
+        if self.lifecycle_state() in ("unconfigured", "inactive", "active"):
+            self.trigger_shutdown()
+        self._close_driver()  # no-op after the transition; the last resort otherwise
 
 
 def _stderr_log(message: str) -> None:
@@ -193,8 +385,14 @@ def _stderr_log(message: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     # SIGINT/SIGTERM end the spin after the callback in progress (run_node's stop flag);
-    # any failure still turns torque off (on_close)
-    return run_node("ccr_dynamixel_driver_node", DriverNode, argv, spin_period=SPIN_TIMEOUT)
+    # any failure still runs the shutdown transition (on_close)
+    args = list(sys.argv[1:] if argv is None else argv)
+    ros_at = args.index("--ros-args") if "--ros-args" in args else len(args)
+    autostart = AUTOSTART_FLAG in args[:ros_at]
+    if autostart:
+        args.remove(AUTOSTART_FLAG)
+    return run_node("ccr_dynamixel_driver_node", lambda: DriverNode(autostart), args,
+                    spin_period=SPIN_TIMEOUT)
 
 
 if __name__ == "__main__":

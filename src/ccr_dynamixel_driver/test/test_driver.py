@@ -299,3 +299,27 @@ def test_shutdown_with_port_gone_does_not_raise(emulator: EmulatorProcess,
     results = driver.shutdown()
     assert set(results) == {1, 2, 3}
     assert all(r.startswith("port failed") for r in results.values())
+
+
+def test_connect_checks_without_writing_then_engage_and_release(
+        emulator: EmulatorProcess, make_driver: MakeDriver) -> None:
+    drv = make_driver(start=False)
+    drv.connect()
+    assert drv.bus.is_open and drv.state is DriverState.IDLE
+    assert [s.model_number for s in drv.servos] == [p.AX12A_MODEL_NUMBER] * 3
+    assert all(emulator.counters(i)["instructions"].get(p.INST_WRITE, 0) == 0
+               for i in (1, 2, 3))
+    assert drv.cycle().state is DriverState.IDLE  # an idle driver sends nothing
+    assert emulator.counters(1)["goal_writes"] == 0
+    drv.engage()
+    assert drv.state is DriverState.RUNNING
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    drv.set_command([0.001, 0.0, 0.0])
+    drv.cycle()
+    assert drv.release() == {1: "ok", 2: "ok", 3: "ok"}
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
+    assert drv.bus.is_open and drv.state is DriverState.IDLE
+    drv.engage()  # again: no jump to the old command, it holds where the servos are
+    report = drv.cycle()
+    assert report.holding and report.command_age is None
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]

@@ -98,8 +98,11 @@ def start_node(spawn: Callable[..., Any], tmp_path: Path) -> Callable[..., Any]:
         params.update(overrides)
         path = tmp_path / "driver_params.yaml"
         path.write_text(yaml.safe_dump(doc))
-        return spawn([sys.executable, "-m", "ccr_dynamixel_driver.node", "--ros-args",
-                      "--params-file", str(path)], name="ccr_dynamixel_driver_node")
+        # --autostart: configure + activate at start-up (test_lifecycle.py drives the
+        # transitions through the lifecycle services)
+        return spawn([sys.executable, "-m", "ccr_dynamixel_driver.node", "--autostart",
+                      "--ros-args", "--params-file", str(path)],
+                     name="ccr_dynamixel_driver_node")
 
     return _start
 
