@@ -26,6 +26,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from ccr_bringup.figures import plot_runs, plot_trials
@@ -157,8 +158,9 @@ class RunGate:
     SETTLE = 2.0  # s after the wiring is seen, for the last subscriptions to match
 
     def __init__(self, watch: GraphWatch, ready: tuple[tuple[str, str], ...],
-                 duration: float) -> None:
+                 duration: float, active: Callable[[], bool] = lambda: True) -> None:
         self.watch, self.ready, self.duration = watch, ready, duration
+        self.active = active  # true once the graph's lifecycle nodes are active
         self.wired_at: float | None = None
         self.started = False
         self.waiting_for: list[str] = []
@@ -168,6 +170,8 @@ class RunGate:
             now = time.monotonic()
             if self.wired_at is None:
                 self.waiting_for = self.watch.missing(self.ready)
+                if not self.active():
+                    self.waiting_for.append("lifecycle nodes active")
                 if not self.waiting_for:
                     self.wired_at = now
             elif now - self.wired_at >= self.SETTLE:
@@ -194,7 +198,7 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
     desc = load_launch(graph, arguments)
     sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0)
     watch.reset()
-    gate = RunGate(watch, desc.ready, duration)
+    gate = RunGate(watch, desc.ready, duration, sup.lifecycle_ready.is_set)
     sup.install_signal_handlers()
     sup.start()
     started = time.monotonic()

@@ -14,6 +14,8 @@ reads the same YAML) on a full ROS 2 install. The form:
         params_files: [package://ccr_sim/config/sim.yaml]   # or paths relative to this file
         parameters: {timing_mode: lockstep}                 # -p overrides, nested keys flatten
         required: true          # its exit ends the launch
+        lifecycle: true         # a lifecycle node (needs ros_name): configured and activated
+                                # through its lifecycle services once started
         condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
@@ -47,7 +49,7 @@ from ccr_model.yaml_keys import KeyReader
 
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
-              "required", "condition", "ros_name", "env"}
+              "required", "condition", "ros_name", "env", "lifecycle"}
 _TRUE = {"true", "1", "yes", "on"}
 _FALSE = {"false", "0", "no", "off", ""}
 
@@ -64,6 +66,8 @@ class NodeSpec:
     argv: tuple[str, ...]
     required: bool = False
     env: Mapping[str, str] = field(default_factory=dict)
+    #: the ROS node name of a lifecycle node (its services are <lifecycle>/change_state ...)
+    lifecycle: str | None = None
 
 
 @dataclass(frozen=True)
@@ -218,9 +222,15 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     env = raw.get("env", {})
     if not isinstance(env, dict):
         raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
+    lifecycle = None
+    if _truth(raw.get("lifecycle", False), reader, f"{key}.lifecycle"):
+        lifecycle = raw.get("ros_name")
+        if not isinstance(lifecycle, str) or not lifecycle:
+            raise reader.fail(f"{key}.ros_name", "the node's ROS name, which a lifecycle node "
+                                                 "needs (its services are named after it)")
     return NodeSpec(name, tuple(argv), _truth(raw.get("required", False), reader,
                                               f"{key}.required"),
-                    {str(k): str(v) for k, v in env.items()})
+                    {str(k): str(v) for k, v in env.items()}, lifecycle)
 
 
 def scenario_dt(scenario: str) -> float:

@@ -4,6 +4,10 @@ Each process gets its own process group, so a signal to it reaches its children 
 the launcher's terminal. Stopping goes in the reverse start order (the recorder, started first,
 ends last and so loses nothing): SIGINT, then SIGTERM after `grace`, then SIGKILL. The launch
 ends when a required process exits, when the duration is over, or on SIGINT/SIGTERM.
+
+Lifecycle nodes (NodeSpec.lifecycle) are configured, then activated, through their lifecycle
+services once every process is started (ccr_common.lifecycle_client, in a thread beside the
+supervision); one that does not come up counts as failed and ends the launch.
 """
 
 from __future__ import annotations
@@ -54,6 +58,10 @@ class Supervisor:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._reason = ""
+        self.lifecycle_timeout = 30.0  # s per transition (the node's start-up included)
+        #: set once every lifecycle node is active (at once when there is none)
+        self.lifecycle_ready = threading.Event()
+        self._lifecycle_failed: list[str] = []
 
     def log(self, name: str, line: str) -> None:
         with self._lock:
@@ -77,6 +85,62 @@ class Supervisor:
             t.start()
             self._threads.append(t)
             self.log("launch", f"started {spec.name} (pid {proc.pid}): {command_line(spec.argv)}")
+        managed = [n for n in self.nodes if n.lifecycle]
+        if not managed:
+            self.lifecycle_ready.set()
+            return
+        t = threading.Thread(target=self._bring_up, args=(managed,), name="ccr_lifecycle",
+                             daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def _bring_up(self, managed: Sequence[NodeSpec]) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from ccr_common.lifecycle_client import LifecycleClient, LifecycleError
+
+        domain = self.env.get("ROS_DOMAIN_ID")
+        context = rclpy.Context()
+        rclpy.init(context=context, **({"domain_id": int(domain)} if domain else {}))
+        node = rclpy.create_node("ccr_launch_lifecycle", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        done = threading.Event()
+
+        def spin() -> None:
+            while not done.is_set() and context.ok():
+                try:
+                    executor.spin_once(timeout_sec=0.05)
+                except Exception:  # noqa: BLE001 - the context went away
+                    return
+
+        spinner = threading.Thread(target=spin, daemon=True)
+        spinner.start()
+        client = LifecycleClient(node, cancelled=self._stop.is_set)
+        try:
+            for spec in managed:
+                assert spec.lifecycle is not None
+                self.log("launch", f"{spec.name}: configure, then activate "
+                                   f"({spec.lifecycle}/change_state)")
+                try:
+                    client.bring_up(spec.lifecycle, self.lifecycle_timeout)
+                except LifecycleError as exc:
+                    if self._stop.is_set():
+                        return
+                    self._lifecycle_failed.append(spec.name)
+                    self.log("launch", str(exc))
+                    self.request_stop(f"lifecycle node {spec.name} did not come up")
+                    return
+                self.log("launch", f"{spec.name}: active")
+            self.lifecycle_ready.set()
+        finally:
+            client.close()
+            done.set()
+            spinner.join(timeout=2.0)
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
 
     def request_stop(self, reason: str) -> None:
         if not self._stop.is_set():
@@ -118,7 +182,7 @@ class Supervisor:
         self.log("launch", f"stopping: {self._reason}")
         self.stop_all()
         return Outcome({n: p.returncode for n, p in self.procs.items()}, self._reason,
-                       tuple(failed))
+                       tuple(failed + [n for n in self._lifecycle_failed if n not in failed]))
 
     def stop_all(self) -> None:
         for spec in reversed(self.nodes):

@@ -1,5 +1,6 @@
 # The rig: Vicon DataStream markers -> bridge -> controller (own model, 25 Hz) -> AX-12A
-# driver. The driver turns torque off on every servo when it is stopped.
+# driver. The driver is a lifecycle node: the launcher configures it (port opened, servos
+# checked) and activates it (torque on); stopping it turns torque off on every servo.
 #   ccr-launch hardware port:=/dev/ttyUSB0 vicon_host:=192.168.10.1:801 record:=true
 arguments:
   mode: adaptive
@@ -37,4 +38,6 @@ nodes:
     executable: ccr_dynamixel_driver_node
     params_files: [package://ccr_dynamixel_driver/config/driver.yaml]
     parameters: {port: $(port)}
+    ros_name: ccr_dynamixel_driver
+    lifecycle: true           # ccr-launch configures, then activates it (torque on)
     required: true

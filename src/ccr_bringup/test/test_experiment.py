@@ -162,3 +162,27 @@ def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path
     assert a != b  # other seed, other noise
     states = BagReader(out / "regulation_nominal_0.mcap").messages(["/ccr/controller_state"])
     assert all(math.isfinite(s.message.lyapunov) for s in states)  # the controller knew theta
+
+
+def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
+    """No sim starts (no run counts) before every lifecycle node is active."""
+    from ccr_bringup.experiment_cli import RunGate
+
+    class Watch:
+        started = 0
+
+        def missing(self, ready: tuple) -> list[str]:
+            return []
+
+        def start_sim(self) -> None:
+            self.started += 1
+
+    active = [False]
+    watch = Watch()
+    gate = RunGate(watch, (), 1.0, lambda: active[0])  # type: ignore[arg-type]
+    gate.SETTLE = 0.0
+    assert not gate() and gate.waiting_for == ["lifecycle nodes active"]
+    assert not gate() and watch.started == 0
+    active[0] = True
+    assert not gate() and gate.wired_at is not None
+    assert not gate() and watch.started == 1

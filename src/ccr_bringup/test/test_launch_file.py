@@ -148,3 +148,23 @@ def test_the_sim_graph_takes_the_scenario_time_step_from_the_gains(scenario: str
                        {"scenario": scenario, "control_period": "0.004"})
     sim = next(n for n in desc.nodes if n.name == "sim")
     assert "control_period:=0.004" in sim.argv and f"dt:={dt}" in sim.argv
+
+
+def test_a_lifecycle_node_is_named_by_its_ros_name(tmp_path: Path) -> None:
+    node = {"name": "drv", "command": ["true"], "ros_name": "ccr_dynamixel_driver",
+            "lifecycle": "$(managed)"}
+    path = write(tmp_path, {"arguments": {"managed": "true"}, "nodes": [node]})
+    assert load_launch(path).nodes[0].lifecycle == "ccr_dynamixel_driver"
+    assert load_launch(path, {"managed": "false"}).nodes[0].lifecycle is None
+    del node["ros_name"]
+    path = write(tmp_path, {"arguments": {"managed": "true"}, "nodes": [node]})
+    with pytest.raises(LaunchFileError,
+                       match=r"'nodes\.drv\.ros_name': expected .*lifecycle node"):
+        load_launch(path)
+
+
+def test_the_hardware_graph_brings_the_driver_up_through_its_lifecycle() -> None:
+    desc = load_launch(resolve_launch_file("hardware"))
+    driver = next(n for n in desc.nodes if n.name == "driver")
+    assert driver.lifecycle == "ccr_dynamixel_driver" and driver.required
+    assert [n.name for n in desc.nodes if n.lifecycle] == ["driver"]

@@ -98,3 +98,59 @@ def test_ccr_launch_runs_the_simulated_graph_and_stops_it_cleanly(spawn) -> None
     assert rc == 0, text[-3000:]
     assert "exit codes: sim=0, controller=0" in text, text[-3000:]
     assert "Traceback" not in text, text[-3000:]
+
+
+DRIVER_GRAPH = """
+arguments: {port: ""}
+nodes:
+  - name: driver
+    package: ccr_dynamixel_driver
+    executable: ccr_dynamixel_driver_node
+    params_files: [package://ccr_dynamixel_driver/config/driver.yaml]
+    parameters: {port: $(port)}
+    ros_name: ccr_dynamixel_driver
+    lifecycle: true
+    required: true
+"""
+
+
+def _ccr_launch() -> list[str]:
+    exe = Path(sys.executable).parent / "ccr-launch"
+    return [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
+
+
+def test_ccr_launch_configures_and_activates_a_lifecycle_driver(spawn, tmp_path: Path) -> None:
+    """The launcher drives the driver through configure and activate (torque on in every
+    emulated servo); its SIGINT stops the driver with torque off."""
+    from ccr_dynamixel_driver.emulator_process import EmulatorProcess
+
+    graph = tmp_path / "driver_graph.yaml"
+    graph.write_text(DRIVER_GRAPH)
+    with EmulatorProcess(ids=(1, 2, 3)) as emu:
+        proc = spawn([*_ccr_launch(), str(graph), f"port:={emu.port}"], name="ccr-launch")
+        proc.wait_for_output(r"\[launch\] driver: active", timeout=60)
+        assert [emu.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+        proc.send_signal_group(signal.SIGINT)
+        rc = proc.wait(timeout=30)
+        text = proc.output()
+        assert rc == 0, text[-3000:]
+        assert [emu.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
+        assert "configure, then activate (ccr_dynamixel_driver/change_state)" in text
+
+
+def test_ccr_launch_fails_when_the_driver_cannot_be_configured(spawn, tmp_path: Path) -> None:
+    from ccr_dynamixel_driver import protocol as p
+    from ccr_dynamixel_driver.emulator_process import EmulatorProcess
+
+    graph = tmp_path / "driver_graph.yaml"
+    graph.write_text(DRIVER_GRAPH)
+    with EmulatorProcess(ids=(1, 2, 3), models={3: 18}) as emu:
+        proc = spawn([*_ccr_launch(), str(graph), f"port:={emu.port}"], name="ccr-launch")
+        rc = proc.wait(timeout=90)
+        text = proc.output()
+        assert rc == 1, text[-3000:]
+        assert "servo id 3 (u3) reports model number 18" in text
+        assert "ccr_dynamixel_driver: configure failed" in text
+        assert "lifecycle node driver did not come up" in text
+        assert all(emu.counters(i)["instructions"].get(p.INST_WRITE, 0) == 0
+                   for i in (1, 2, 3))
