@@ -17,8 +17,8 @@ PortHandler, and commanding resumes only after every ID answers a ping and the s
 configuration has been applied again. shutdown() turns torque off on every servo (each one
 attempted) and closes the port. Not thread-safe: one thread drives a TendonDriver.
 
-The steps of start() are separate for the lifecycle node: connect() opens the port and checks
-every servo (ping, model number) without writing a register, engage() writes the start-up
+The steps of start() are separate for the lifecycle node: connect() opens the port, checks
+every servo (ping, model number) and turns torque off, engage() writes the start-up
 configuration and turns torque on, release() turns torque off and keeps the port open.
 """
 
@@ -299,13 +299,17 @@ class TendonDriver:
         self.engage()
 
     def connect(self) -> None:
-        """Open the port, ping every id and check its model; writes no register.
+        """Open the port, ping every id and check its model, then torque off in every servo
+        (a driver that died may have left it on); nothing is written unless every id answers
+        with the right model.
 
         Raises StartupError (the port is closed again) or BusLostError; the driver stays
-        IDLE (torque untouched) until engage().
+        IDLE until engage().
         """
         self.bus.open()
         failures = self._ping_all()
+        if not failures:
+            failures = [f for s in self.servos if (f := self._ensure_torque_off(s))]
         if failures:
             self.bus.close()
             raise StartupError("; ".join(failures))
@@ -316,6 +320,18 @@ class TendonDriver:
         if latency is not None and latency > 2:
             self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
                      "each servo read waits for it (set it to 1 ms)")
+
+    def _ensure_torque_off(self, s: ServoStatus) -> str:
+        """Torque off, verified by reading it back (a servo whose Status Return Level is
+        below 2 does not answer the write); '' when off, else why not."""
+        why = ""
+        for _ in range(HANDSHAKE_ATTEMPTS):
+            self.bus.write(s.servo_id, p.ADDR_TORQUE_ENABLE, 0, 1)
+            value, reply = self.bus.read_value(s.servo_id, p.ADDR_TORQUE_ENABLE, 1)
+            if reply.ok and value == 0:
+                return ""
+            why = (f"reads {value}" if reply.ok else self.bus.comm_text(reply.comm))
+        return f"servo id {s.servo_id} ({s.tendon}): torque off not confirmed: {why}"
 
     def engage(self) -> None:
         """Write the start-up configuration and turn torque on; then cycle() commands.

@@ -10,8 +10,9 @@ touches the port. Command ages are measured on the monotonic clock, never on /cl
 The node starts unconfigured; the standard lifecycle services (``<node>/change_state``,
 ``<node>/get_state``) move it:
 
-- configure: open the port, ping every id and check its model (no register written); report
-  on /diagnostics; a failure leaves it unconfigured with the port closed;
+- configure: open the port, ping every id and check its model, torque off; report on
+  /diagnostics; a failure leaves it unconfigured with the port closed (nothing written
+  unless every id answered with the right model);
 - activate: write the start-up configuration, torque on, command and publish motor states
   (a failure turns torque off again and stays inactive, or is an error as below when a
   servo cannot confirm it);
@@ -250,7 +251,7 @@ class DriverNode(LifecycleNode):
         driver = TendonDriver(self.config, log=self.get_logger().info)
         try:
             driver.connect()
-        except (StartupError, BusLostError) as exc:  # nothing was written to any servo
+        except (StartupError, BusLostError) as exc:  # at most a torque off was written
             driver.bus.close()
             self.failure = str(exc)
             self._say(f"configure failed: {exc}", error=True)

@@ -307,8 +307,9 @@ def test_connect_checks_without_writing_then_engage_and_release(
     drv.connect()
     assert drv.bus.is_open and drv.state is DriverState.IDLE
     assert [s.model_number for s in drv.servos] == [p.AX12A_MODEL_NUMBER] * 3
-    assert all(emulator.counters(i)["instructions"].get(p.INST_WRITE, 0) == 0
-               for i in (1, 2, 3))
+    for i in (1, 2, 3):  # the one write: torque off
+        assert emulator.counters(i)["instructions"].get(p.INST_WRITE, 0) == 1
+        assert emulator.register(i, "torque_enable") == 0
     assert drv.cycle().state is DriverState.IDLE  # an idle driver sends nothing
     assert emulator.counters(1)["goal_writes"] == 0
     drv.engage()

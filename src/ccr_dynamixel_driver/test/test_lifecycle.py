@@ -91,7 +91,7 @@ def test_transitions_switch_torque_in_every_servo(
         assert state(lifecycle) == "unconfigured"
         assert torque(emu) == [0, 0, 0] and not holds_port(node.pid, emu)
 
-        # configure: port open, every id pinged, nothing written, reported on /diagnostics
+        # configure: port open, every id pinged, torque off the only write, on /diagnostics
         assert change(lifecycle, "configure")
         assert state(lifecycle) == "inactive"
         assert holds_port(node.pid, emu)
@@ -99,7 +99,7 @@ def test_transitions_switch_torque_in_every_servo(
         for i in IDS:
             counts = emu.counters(i)["instructions"]
             assert counts.get(p.INST_PING, 0) >= 1, (i, counts)
-            assert counts.get(p.INST_WRITE, 0) == 0, (i, counts)
+            assert counts.get(p.INST_WRITE, 0) == 1, (i, counts)
 
         def model_reported() -> bool:
             for arr in peer.got("diag"):
