@@ -169,3 +169,36 @@ def test_activate_that_fails_turns_torque_off(lifecycle: LifecycleClient,
         assert change(lifecycle, "shutdown")
         assert node.wait(timeout=10.0) == 0, node.output()
         assert torque(emu) == [0, 0, 0]
+
+
+# the node's main() with a cycle that fails after a few good ones (a bug in a callback)
+FAILING_CYCLE = """
+import sys
+from ccr_dynamixel_driver import driver, node
+good = driver.TendonDriver.cycle
+calls = [0]
+def cycle(self, now=None):
+    calls[0] += 1
+    if calls[0] > 10:
+        raise RuntimeError("injected failure in the timer callback")
+    return good(self, now)
+driver.TendonDriver.cycle = cycle
+sys.exit(node.main(["--autostart", "--ros-args", "--params-file", sys.argv[1]]))
+"""
+
+
+def test_an_exception_in_a_callback_turns_torque_off(spawn: Callable[..., Any],
+                                                     tmp_path: Path) -> None:
+    with EmulatorProcess(ids=IDS) as emu:
+        doc = yaml.safe_load(DRIVER_YAML.read_text())
+        doc["/**"]["ros__parameters"]["port"] = emu.port
+        params = tmp_path / "driver_params.yaml"
+        params.write_text(yaml.safe_dump(doc))
+        node = spawn([sys.executable, "-c", FAILING_CYCLE, str(params)],
+                     name="ccr_dynamixel_driver_node")
+        node.wait_for_output(r"ready \(u1=id 1", START_TIMEOUT)
+        assert node.wait(timeout=20.0) == 1, node.output()
+        out = node.output()
+        assert "RuntimeError: injected failure in the timer callback" in out
+        assert "torque off: {1: 'ok', 2: 'ok', 3: 'ok'}; port closed" in out
+        assert torque(emu) == [0, 0, 0]
