@@ -99,9 +99,9 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticSt
         st.level = DiagnosticStatus.ERROR
         st.message = (f"alarm {', '.join(p.decode_error_bits(s.alarm_bits))}: "
                       "servo no longer commanded")
-    elif report.state is DriverState.IDLE:
+    elif report.state in (DriverState.IDLE, DriverState.STOPPED):
         st.level = DiagnosticStatus.OK
-        st.message = "not commanded (driver inactive, torque off)"
+        st.message = f"not commanded (driver {report.state.value})"
     elif report.state is not DriverState.RUNNING:
         st.level = DiagnosticStatus.ERROR
         st.message = f"bus {report.state.value}"
@@ -141,8 +141,8 @@ def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
     st = DiagnosticStatus()
     st.name = f"{NODE_NAME}: bus"
     st.hardware_id = driver.config.port
-    if report.state is DriverState.IDLE:
-        st.level = DiagnosticStatus.OK
+    if report.state in (DriverState.IDLE, DriverState.STOPPED):
+        st.level = DiagnosticStatus.OK  # not commanding on purpose (inactive, or closed)
     elif report.state is not DriverState.RUNNING:
         st.level = DiagnosticStatus.ERROR
     elif report.holding:
@@ -295,14 +295,18 @@ class DriverNode(LifecycleNode):
 
     @_transition
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._active = False
+        self._stop_commanding(state)
         self._close_driver()
         return SUCCESS
 
+    def _stop_commanding(self, state: LifecycleState) -> None:
+        self._active = False
+        self._motor_pub.on_deactivate(state)  # shutdown and error may leave active directly
+
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Torque off (retried with the port reopened), close the port: unconfigured."""
-        self._active = False
         try:
+            self._stop_commanding(state)
             super().on_error(state)
             if self.driver is not None:
                 results = self.driver.release()
@@ -332,8 +336,9 @@ class DriverNode(LifecycleNode):
             self.destroy_timer(self._timer)
             self._timer = None
         if self.driver is not None:
-            self.driver.shutdown()
-            self._report_now()
+            results = self.driver.shutdown()
+            unconfirmed = any(r not in ("ok", "never configured") for r in results.values())
+            self._report_now(DiagnosticStatus.ERROR if unconfirmed else None)
             self.driver = None
 
     def _report_failure(self, driver: TendonDriver, message: str) -> None:
