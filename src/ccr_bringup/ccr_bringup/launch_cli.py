@@ -72,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.dry_run:
         for node in desc.nodes:
-            print(f"{node.name}{' (required)' if node.required else ''}: "
-                  f"{command_line(node.argv)}")
+            notes = (" (required)" if node.required else "") + (
+                f" (lifecycle: {node.lifecycle}, configured and activated)"
+                if node.lifecycle else "")
+            print(f"{node.name}{notes}: {command_line(node.argv)}")
         return 0
     sup = Supervisor(desc.nodes, grace=args.grace)
     sup.install_signal_handlers()
