@@ -37,6 +37,8 @@ def polite(name: str, required: bool = False) -> NodeSpec:
 
 
 def wait_for(text: str, out: io.StringIO, timeout: float = 20.0) -> None:
+    # (match the process's own line, "[name] ...": the launcher's "started" line quotes the
+    # command, which contains the stand-in's text too)
     end = time.monotonic() + timeout
     while text not in out.getvalue():
         assert time.monotonic() < end, f"no {text!r} in:\n{out.getvalue()}"
@@ -48,8 +50,8 @@ def test_required_exit_stops_the_rest_in_reverse_order() -> None:
     short = NodeSpec("short", (PY, "-c", "import time; time.sleep(1.0); print('bye')"), True)
     sup = Supervisor([polite("first"), polite("second"), short], out=out, grace=5.0)
     sup.start()
-    wait_for("first up", out)
-    wait_for("second up", out)
+    wait_for("] first up", out)
+    wait_for("] second up", out)
     outcome = sup.wait(duration=30.0)
     text = out.getvalue()
     assert outcome.reason == "required process short exited (0)"
@@ -63,7 +65,7 @@ def test_a_process_ignoring_sigint_and_sigterm_is_killed_after_the_grace() -> No
     out = io.StringIO()
     sup = Supervisor([NodeSpec("stubborn", (PY, "-c", STUBBORN))], out=out, grace=0.3)
     sup.start()
-    wait_for("stubborn up", out)
+    wait_for("] stubborn up", out)
     t0 = time.monotonic()
     outcome = sup.wait(duration=0.1)
     assert outcome.returncodes["stubborn"] == -signal.SIGKILL
