@@ -16,6 +16,10 @@ switches to reconnecting: the port is reopened with exponential backoff through 
 PortHandler, and commanding resumes only after every ID answers a ping and the start-up
 configuration has been applied again. shutdown() turns torque off on every servo (each one
 attempted) and closes the port. Not thread-safe: one thread drives a TendonDriver.
+
+The steps of start() are separate for the lifecycle node: connect() opens the port, checks
+every servo (ping, model number) and turns torque off, engage() writes the start-up
+configuration and turns torque on, release() turns torque off and keeps the port open.
 """
 
 from __future__ import annotations
@@ -290,21 +294,72 @@ class TendonDriver:
 
     # --- start-up --------------------------------------------------------------------
     def start(self) -> None:
-        """Open the port and run the handshake; raises StartupError or BusLostError."""
+        """connect() then engage(): raises StartupError or BusLostError."""
+        self.connect()
+        self.engage()
+
+    def connect(self) -> None:
+        """Open the port, ping every id and check its model, then torque off in every servo
+        (a driver that died may have left it on); nothing is written unless every id answers
+        with the right model.
+
+        Raises StartupError (the port is closed again) or BusLostError; the driver stays
+        IDLE until engage().
+        """
         self.bus.open()
         failures = self._ping_all()
+        if not failures:
+            failures = [f for s in self.servos if (f := self._ensure_torque_off(s))]
         if failures:
             self.bus.close()
             raise StartupError("; ".join(failures))
+        self.message = "connected, not commanding (torque off)"
+        ids = ", ".join(f"{s.tendon}=id {s.servo_id}" for s in self.servos)
+        self.log(f"AX-12A bus on {self.config.port}: every id answered ({ids})")
+        latency = usb_latency_timer_ms(self.config.port)
+        if latency is not None and latency > 2:
+            self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
+                     "each servo read waits for it (set it to 1 ms)")
+
+    def _ensure_torque_off(self, s: ServoStatus) -> str:
+        """Torque off, verified by reading it back (a servo whose Status Return Level is
+        below 2 does not answer the write); '' when off, else why not."""
+        why = ""
+        for _ in range(HANDSHAKE_ATTEMPTS):
+            self.bus.write(s.servo_id, p.ADDR_TORQUE_ENABLE, 0, 1)
+            value, reply = self.bus.read_value(s.servo_id, p.ADDR_TORQUE_ENABLE, 1)
+            if reply.ok and value == 0:
+                return ""
+            why = (f"reads {value}" if reply.ok else self.bus.comm_text(reply.comm))
+        return f"servo id {s.servo_id} ({s.tendon}): torque off not confirmed: {why}"
+
+    def engage(self) -> None:
+        """Write the start-up configuration and turn torque on; then cycle() commands.
+
+        Raises StartupError or BusLostError; torque may then be on in some servos (release()
+        turns it off again).
+        """
         self._configure()
         self.state = DriverState.RUNNING
         self.message = "running"
         ids = ", ".join(f"{s.tendon}=id {s.servo_id}" for s in self.servos)
         self.log(f"AX-12A bus on {self.config.port} ready ({ids})")
-        latency = usb_latency_timer_ms(self.config.port)
-        if latency is not None and latency > 2:
-            self.log(f"warning: USB latency timer of {self.config.port} is {latency} ms; "
-                     "each servo read waits for it (set it to 1 ms)")
+
+    def release(self) -> dict[int, str]:
+        """Torque off on every servo (each attempted), the port left open; back to IDLE.
+
+        Returns each id's outcome ("ok" when the servo confirmed); the last command is
+        dropped, so a later engage() starts by holding position.
+        """
+        results = {s.servo_id: self._torque_off(s.servo_id) for s in self.servos}
+        self.state = DriverState.IDLE
+        self._command = None
+        self.holding = True
+        failed = {i: r for i, r in results.items() if r != "ok"}
+        self.message = ("not commanding (torque off)" if not failed else
+                        f"not commanding; torque off unconfirmed: {failed}")
+        self.log(f"torque off: {results}")
+        return results
 
     def _ping_all(self) -> list[str]:
         failures = []
