@@ -180,7 +180,9 @@ class ControllerNode(Node):
         last = self.last_midpoint_wall
         age = now - (last if last is not None else self.started_wall)
         stale = age > self.params.midpoint_timeout
-        status = DiagnosticStatus(name=f"{NODE_NAME}: control", hardware_id="ccr")
+        # the fully qualified name tells rigs apart on the global /diagnostics
+        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: control",
+                                  hardware_id="ccr")
         if self.core.fault is not None:
             self._on_fault()
             status.level = DiagnosticStatus.ERROR

@@ -1,7 +1,7 @@
 """``ccr_dynamixel_driver_node``: thin rclpy shell around TendonDriver.
 
-Subscribes /ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
-/ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
+Subscribes ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
+ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
 tendon's sign convention so that S = position * shaft radius; velocity in rad/s; effort =
 present load as a signed fraction of max torque, the AX-12A's only load figure) and
 /diagnostics. One thread (the executor's) runs both callbacks, so only it touches the port.
@@ -61,9 +61,10 @@ def _kv(key: str, value: object) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
 
-def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticStatus:
+def servo_status(s: ServoStatus, report: CycleReport, port: str,
+                 node_name: str = NODE_NAME) -> DiagnosticStatus:
     st = DiagnosticStatus()
-    st.name = f"{NODE_NAME}: {s.tendon} (id {s.servo_id})"
+    st.name = f"{node_name}: {s.tendon} (id {s.servo_id})"
     st.hardware_id = f"dynamixel AX-12A id {s.servo_id} on {port}"
     command_bits = s.last_error & ~p.HARDWARE_ALARM_BITS
     if s.faulted:
@@ -105,9 +106,10 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticSt
     return st
 
 
-def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
+def bus_status(report: CycleReport, driver: TendonDriver,
+               node_name: str = NODE_NAME) -> DiagnosticStatus:
     st = DiagnosticStatus()
-    st.name = f"{NODE_NAME}: bus"
+    st.name = f"{node_name}: bus"
     st.hardware_id = driver.config.port
     if report.state is not DriverState.RUNNING:
         st.level = DiagnosticStatus.ERROR
@@ -161,8 +163,9 @@ class DriverNode(Node):
             js = joint_state(report, self.config)
             js.header.stamp = stamp
             self._motor_pub.publish(js)
-        statuses = [bus_status(report, self.driver)] + [
-            servo_status(s, report, self.config.port) for s in report.servos]
+        me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
+        statuses = [bus_status(report, self.driver, me)] + [
+            servo_status(s, report, self.config.port, me) for s in report.servos]
         levels = tuple(bytes(st.level) for st in statuses)
         if levels != self._last_levels or report.cycle_index % self._diag_every == 0:
             self._last_levels = levels

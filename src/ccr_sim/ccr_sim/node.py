@@ -433,7 +433,7 @@ class SimNode(Node):
             rtf = self._meter.window(now, sim.t)
             rtf_total = self._meter.total(now, sim.t)
             st = DiagnosticStatus()
-            st.name = f"{NODE_NAME}: simulation"
+            st.name = f"{self.get_fully_qualified_name()}: simulation"
             st.hardware_id = "simulated rig"
             late = (not self._lockstep and not self._paused and rtf is not None
                     and rtf < 0.95 * p.real_time_factor)

@@ -145,8 +145,9 @@ class BridgeNode(Node):
         c = core.counters
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
+        me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
         for st in core.tips:
-            s = DiagnosticStatus(name=f"{NODE_NAME}: tip {st.body}", hardware_id="vicon")
+            s = DiagnosticStatus(name=f"{me}: tip {st.body}", hardware_id="vicon")
             fit = st.last_fit
             if st.g_world is None:
                 s.level, s.message = DiagnosticStatus.WARN, "never fitted"
@@ -167,7 +168,7 @@ class BridgeNode(Node):
             ]
             arr.status.append(s)
         w = core.world
-        s = DiagnosticStatus(name=f"{NODE_NAME}: base frame", hardware_id="vicon")
+        s = DiagnosticStatus(name=f"{me}: base frame", hardware_id="vicon")
         if not w.ready:
             s.level, s.message = DiagnosticStatus.WARN, "waiting for the base markers"
         elif w.moves:
@@ -181,7 +182,7 @@ class BridgeNode(Node):
                     _kv("world_to_vicon", "none" if T is None else
                         np.round(T, 6).tolist())]
         arr.status.append(s)
-        s = DiagnosticStatus(name=f"{NODE_NAME}: midpoint", hardware_id="vicon")
+        s = DiagnosticStatus(name=f"{me}: midpoint", hardware_id="vicon")
         cost = np.array(c.cost, dtype=float)
         if c.fallbacks:
             s.level = DiagnosticStatus.WARN

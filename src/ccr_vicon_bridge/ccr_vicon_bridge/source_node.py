@@ -81,7 +81,9 @@ class SourceNode(Node):
         self.published += 1
 
     def _diagnostics(self) -> None:
-        s = DiagnosticStatus(name=f"{NODE_NAME}: {self.p['backend']}", hardware_id="vicon")
+        # the fully qualified name tells rigs apart on the global /diagnostics
+        s = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: {self.p['backend']}",
+                             hardware_id="vicon")
         src = self.source
         connected = getattr(src, "connected", True)
         if not connected:
