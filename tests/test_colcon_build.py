@@ -142,7 +142,7 @@ def test_colcon_built_messages_import(colcon_install: Path) -> None:
 @pytest.mark.parametrize("pkg, module, function, name", [
     ("ccr_model", "ccr_model.config", "default_system_path", "config/ccr_two_arm.yaml"),
     ("ccr_sim", "ccr_sim.simulation", "default_param_file", "config/sim.yaml"),
-    ("ccr_bringup", "ccr_bringup.launch_cli", "shipped_launch_dir", "launch"),
+    ("ccr_bringup", "ccr_bringup.launch_cli", "shipped_graph_dir", "graphs"),
 ])
 def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: str, module: str,
                                                      function: str, name: str) -> None:
@@ -160,6 +160,10 @@ def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: 
     assert Path(module_file).is_relative_to(colcon_install / pkg)
     assert Path(found) == colcon_install / pkg / "share" / pkg / name
     assert Path(found).exists()
-    if name == "launch":  # the YAML graphs ccr-launch and ccr.launch.py read
-        assert {"sim.yaml", "sim_rig.yaml", "hardware.yaml", "ccr.launch.py"} <= {
+    if name == "graphs":  # the graph files ccr-launch and ccr.launch.py read
+        assert {"sim.graph.yaml", "sim_rig.graph.yaml", "hardware.graph.yaml"} <= {
             f.name for f in Path(found).iterdir()}
+        # launch/ holds only the ROS launch file, nothing ROS tools would take for launch YAML
+        launch = Path(found).parent / "launch"
+        assert (launch / "ccr.launch.py").is_file()
+        assert not [f.name for f in launch.iterdir() if f.suffix in (".yaml", ".yml", ".xml")]

@@ -24,8 +24,9 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml"))),
-        ("share/" + PACKAGE + "/launch",
-         sorted(glob("launch/*.launch.py") + glob("launch/*.yaml"))),
+        ("share/" + PACKAGE + "/launch", sorted(glob("launch/*.launch.py"))),
+        # the graph descriptions (launch_file.py's form, not ROS launch YAML)
+        ("share/" + PACKAGE + "/graphs", sorted(glob("graphs/*.graph.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -3,6 +3,7 @@
     ccr-experiment --scenario regulation --controller all --duration 20 --out runs/
     ccr-experiment --scenario tracking --trials 5 --duration 10 --out runs/
     ccr-experiment --graph sim --scenario tracking --controller adaptive --duration 2
+    ccr-experiment --namespace /rig2 ...   # the graph in /rig2, beside others in the domain
 
 For each controller (and each trial: marker-noise seeds seed, seed + 1, ...): start the graph
 (a launch file of ccr_bringup, with the recorder), let it run until the controller's updates
@@ -29,8 +30,13 @@ import time
 from pathlib import Path
 
 from ccr_bringup.figures import plot_runs, plot_trials
-from ccr_bringup.launch_cli import resolve_launch_file
-from ccr_bringup.launch_file import LaunchDescription, LaunchFileError, load_launch
+from ccr_bringup.launch_cli import graph_name, resolve_launch_file
+from ccr_bringup.launch_file import (
+    LaunchDescription,
+    LaunchFileError,
+    load_launch,
+    namespace_remaps,
+)
 from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
@@ -65,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=None,
                    help="wall-clock limit per run, s (default: 20 x duration + 120)")
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' output")
+    p.add_argument("--namespace", default="",
+                   help="ROS namespace of the graph (the launch argument namespace:=NS)")
     return p
 
 
@@ -74,14 +82,16 @@ RECORDED = (topics.MARKERS, topics.MIDPOINT, topics.TENDON_COMMAND, topics.CONTR
 RECORDER_NODE = "ccr_recorder"
 #: a run's samples are the controller's state and command of one stamp (run_record.py)
 SAMPLE_TOPICS = (topics.CONTROLLER_STATE, topics.TENDON_COMMAND)
-SIM_PAUSE_SERVICE = "/ccr_sim/pause"
+#: relative: the sim of this graph's namespace
+SIM_PAUSE_SERVICE = "ccr_sim/pause"
 
 
 class GraphWatch:
     """A background rclpy node that sees the graph: the stamps of the controller's first and
-    latest updates, whether the graph is wired, and the sim's pause service."""
+    latest updates, whether the graph is wired, and the sim's pause service; in `namespace`
+    (with the graph's clock remap, so it resolves every name as the graph's nodes do)."""
 
-    def __init__(self) -> None:
+    def __init__(self, namespace: str = "/") -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from std_srvs.srv import SetBool
@@ -92,7 +102,11 @@ class GraphWatch:
         self._SetBool = SetBool
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
-        self._node = rclpy.create_node("ccr_experiment", context=self._context)
+        remaps = [a for old, new in namespace_remaps(namespace) for a in ("-r", f"{old}:={new}")]
+        self._node = rclpy.create_node("ccr_experiment", context=self._context,
+                                       namespace=namespace,
+                                       cli_args=["--ros-args", *remaps] if remaps else None)
+        self.namespace = self._node.get_namespace()
         self.first_update: float | None = None
         self.last_update = -1.0
         self._node.create_subscription(ControllerState, topics.CONTROLLER_STATE, self._on_state,
@@ -121,13 +135,16 @@ class GraphWatch:
         controller's states and commands: a publisher this node has not discovered yet must
         not let the run start unrecorded), and this node on the controller's states."""
         node = self._node
+        name = node.resolve_topic_name  # relative names in this namespace, remaps applied
         want = list(ready) + [(t, RECORDER_NODE) for t in RECORDED
-                              if t in SAMPLE_TOPICS or node.count_publishers(t) > 0]
-        out = [f"{n} on {t}" for t, n in want
-               if not any(i.node_name == n for i in node.get_subscriptions_info_by_topic(t))]
-        out += [f"a publisher of {t}" for t in SAMPLE_TOPICS if node.count_publishers(t) == 0]
+                              if t in SAMPLE_TOPICS or node.count_publishers(name(t)) > 0]
+        out = [f"{n} on {name(t)}" for t, n in want
+               if not any(i.node_name == n and i.node_namespace == self.namespace
+                          for i in node.get_subscriptions_info_by_topic(name(t)))]
+        out += [f"a publisher of {name(t)}" for t in SAMPLE_TOPICS
+                if node.count_publishers(name(t)) == 0]
         if not self._pause.service_is_ready():
-            out.append(f"the service {SIM_PAUSE_SERVICE}")
+            out.append(f"the service {self._pause.srv_name}")
         return out
 
     def start_sim(self) -> None:
@@ -211,10 +228,10 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
 
 
 def launch_arguments(mode: str, scenario: str, bag: Path, inertia_scale: float | None = None,
-                     seed: int | None = None) -> dict[str, str]:
+                     seed: int | None = None, namespace: str = "") -> dict[str, str]:
     """The launch arguments of one run (inertia scale and seed: only where given)."""
     out = {"mode": mode, "scenario": scenario, "record": "true", "output": str(bag),
-           "start_paused": "true"}
+           "start_paused": "true", "namespace": namespace}
     if inertia_scale is not None:
         out[SCALE_ARGUMENT] = repr(float(inertia_scale))
     if seed is not None:
@@ -283,19 +300,19 @@ def main(argv: list[str] | None = None) -> int:
         seeds: list[int | None] = (trial_seeds(first_seed, args.trials)
                                    if first_seed is not None else [None])
         for mode in modes:  # every launch argument checked before anything starts
-            load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap"),
-                                                scale, seeds[0]))
+            desc = load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap"),
+                                                       scale, seeds[0], args.namespace))
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2
     truth = true_parameters(scale)
     args.out.mkdir(parents=True, exist_ok=True)
-    print(f"ccr-experiment: graph {graph.stem}, scenario {args.scenario}, {args.duration:g} s "
-          f"per run, {args.trials} trial(s), inertia scale "
+    print(f"ccr-experiment: graph {graph_name(graph)}, namespace {desc.namespace}, scenario "
+          f"{args.scenario}, {args.duration:g} s per run, {args.trials} trial(s), inertia scale "
           f"{'unknown' if scale is None else f'{scale:g}'}, seeds "
           f"{'-' if seeds[0] is None else seeds}, "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}", flush=True)
-    watch = GraphWatch()
+    watch = GraphWatch(desc.namespace)
     notes: dict[str, str] = {}
     planned: list[tuple[str, int, int | None, Path]] = []
     failed: list[str] = []
@@ -304,8 +321,9 @@ def main(argv: list[str] | None = None) -> int:
             for trial, seed in enumerate(seeds):
                 bag = bag_path(args.out, args.scenario, mode, trial, len(seeds))
                 bag.unlink(missing_ok=True)
-                ok, note = run_one(graph, launch_arguments(mode, args.scenario, bag, scale, seed),
-                                   args.duration, timeout, watch, args.quiet)
+                arguments = launch_arguments(mode, args.scenario, bag, scale, seed,
+                                             args.namespace)
+                ok, note = run_one(graph, arguments, args.duration, timeout, watch, args.quiet)
                 tag = mode if len(seeds) == 1 else f"{mode} trial {trial} (seed {seed})"
                 print(f"ccr-experiment: {tag}: {note}", flush=True)
                 planned.append((mode, trial, seed, bag))
@@ -337,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         entries.setdefault(mode, []).append({"bag": str(bag), "seed": seed,
                                              **finite_or_none(m)})
     if metrics:
-        report = write_report(args, graph.stem, scale, runs, metrics, entries, notes)
+        report = write_report(args, graph_name(graph), scale, runs, metrics, entries, notes)
         print()
         print(report)
     return 1 if failed else 0

@@ -1,11 +1,11 @@
-"""`ccr-launch`: start a CCR graph from a launch file and supervise it until it ends.
+"""`ccr-launch`: start a CCR graph from a graph file and supervise it until it ends.
 
-    ccr-launch sim [mode:=nominal ...] [--duration 30] [--dry-run]
-    ccr-launch path/to/my_graph.yaml
+    ccr-launch sim [mode:=nominal ...] [namespace:=/rig2] [--duration 30] [--dry-run]
+    ccr-launch path/to/my_graph.graph.yaml
 
-A bare name is one of the launch files shipped in ccr_bringup's launch/ folder
-(`ccr-launch --list` shows them). Exit code: 0 when every process ended well, 1 when one
-failed, 2 for a bad launch file or argument.
+A bare name is one of the graph files shipped in ccr_bringup's graphs/ folder
+(graphs/<name>.graph.yaml; `ccr-launch --list` shows them). Exit code: 0 when every process
+ended well, 1 when one failed, 2 for a bad graph file or argument.
 """
 
 from __future__ import annotations
@@ -18,45 +18,59 @@ from ccr_bringup.launch_file import LaunchFileError, load_launch, parse_assignme
 from ccr_bringup.supervisor import Supervisor, command_line
 from ccr_model.paths import package_share_file
 
+#: how a graph file's name ends (the rest is the graph's name)
+GRAPH_SUFFIX = ".graph.yaml"
 
-def shipped_launch_dir() -> Path:
-    """ccr_bringup's launch/ folder (source tree or install share)."""
-    return package_share_file(__file__, "ccr_bringup", "launch")
+
+def shipped_graph_dir() -> Path:
+    """ccr_bringup's graphs/ folder (source tree or install share)."""
+    return package_share_file(__file__, "ccr_bringup", "graphs")
+
+
+def shipped_graphs() -> dict[str, Path]:
+    """name -> graph file, for every graph shipped in graphs/."""
+    return {p.name.removesuffix(GRAPH_SUFFIX): p
+            for p in sorted(shipped_graph_dir().glob(f"*{GRAPH_SUFFIX}"))}
+
+
+def graph_name(path: Path) -> str:
+    """graphs/sim.graph.yaml -> sim; my.yaml -> my."""
+    return path.name.removesuffix(GRAPH_SUFFIX) if path.name.endswith(GRAPH_SUFFIX) else path.stem
 
 
 def resolve_launch_file(name: str) -> Path:
-    """A path as given, or the shipped launch/<name>.yaml."""
+    """A path as given, or the shipped graphs/<name>.graph.yaml."""
     path = Path(name)
     if path.suffix in (".yaml", ".yml") or path.exists():
         return path
-    shipped = shipped_launch_dir() / f"{name}.yaml"
-    if not shipped.exists():
-        known = sorted(p.stem for p in shipped_launch_dir().glob("*.yaml"))
-        raise LaunchFileError(f"launch file {name!r}: not a file and not a shipped launch file "
-                              f"(shipped: {', '.join(known)})")
-    return shipped
+    shipped = shipped_graphs()
+    if name not in shipped:
+        raise LaunchFileError(f"graph {name!r}: not a file and not a shipped graph "
+                              f"(shipped: {', '.join(shipped)})")
+    return shipped[name]
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ccr-launch", description=__doc__.split("\n\n")[0])
-    p.add_argument("launch_file", nargs="?", help="a shipped launch name or a YAML path")
+    p.add_argument("launch_file", nargs="?", help="a shipped graph name or a graph file path")
     p.add_argument("assignments", nargs="*", metavar="NAME:=VALUE",
-                   help="launch arguments (see the file's `arguments:`)")
+                   help="launch arguments (see the file's `arguments:`; every graph also "
+                        "takes namespace:=/NS)")
     p.add_argument("--duration", type=float, default=None,
                    help="stop everything after this many wall-clock seconds")
     p.add_argument("--grace", type=float, default=5.0,
                    help="seconds each process gets after SIGINT (then SIGTERM, then SIGKILL)")
     p.add_argument("--dry-run", action="store_true",
                    help="print the resolved command lines and exit")
-    p.add_argument("--list", action="store_true", help="list the shipped launch files")
+    p.add_argument("--list", action="store_true", help="list the shipped graphs")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.list:
-        for path in sorted(shipped_launch_dir().glob("*.yaml")):
-            print(path.stem)
+        for name in shipped_graphs():
+            print(name)
         return 0
     if args.launch_file is None:
         build_parser().print_usage(sys.stderr)

@@ -1,8 +1,10 @@
-"""Launch files of the CCR graph: which processes run, with which parameters (no ROS here).
+"""Graph files of the CCR stack: which processes run, with which parameters (no ROS here).
 
-The PyPI ROS 2 wheels have no `launch`/`launch_ros` (docs/development.md), so the graph is
-described once in YAML and started by `ccr-launch` here, or by `launch/ccr.launch.py` (which
-reads the same YAML) on a full ROS 2 install. The form:
+The PyPI ROS 2 wheels have no `launch`/`launch_ros` (docs/development.md), so each graph is
+described once in a YAML graph file (graphs/<name>.graph.yaml: not a ROS launch file, so no
+ROS tool takes it for one) and started by `ccr-launch` here, or by `launch/ccr.launch.py` on a
+full ROS 2 install, which turns the same description into launch_ros Node actions
+(`ros_launch_entities`). The form:
 
     arguments:                  # defaults, overridden by NAME:=VALUE on the command line
       mode: adaptive
@@ -19,11 +21,17 @@ reads the same YAML) on a full ROS 2 install. The form:
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
     ready:                      # optional: subscriptions that mean "the graph is wired";
-      - {topic: /ccr/midpoint, node: ccr_controller}   # ccr-experiment waits for them
+      - {topic: ccr/midpoint, node: ccr_controller}   # ccr-experiment waits for them
 
 `$(NAME)` in any string is replaced by the argument's value, also in another argument's
 default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
 from ccr_controller.gains (the one place it is written), so no launch file repeats it.
+
+Every graph also takes `namespace` (default none): each ROS node (package + executable) is
+started with `-r __ns:=NS`, so the graph's relative topics (ccr_common.topics) move with it,
+and with `-r /clock:=NS/clock`, so that two simulated graphs in one DDS domain each run on
+their own sim time (rclpy's time source follows the remap). /diagnostics stays global; the
+statuses carry each node's fully qualified name.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ from typing import Any
 
 import yaml
 
+from ccr_common import topics
 from ccr_common.params import flatten_parameters
 from ccr_controller.gains import default_gains
 from ccr_model.paths import package_share_file
@@ -48,6 +57,8 @@ from ccr_model.yaml_keys import KeyReader
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
               "required", "condition", "ros_name", "env"}
+#: the argument every graph takes, declared or not: the ROS namespace of all its nodes
+NAMESPACE_ARGUMENT = "namespace"
 _TRUE = {"true", "1", "yes", "on"}
 _FALSE = {"false", "0", "no", "off", ""}
 
@@ -58,12 +69,23 @@ class LaunchFileError(ValueError):
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One process of the launch: its command line, resolved, and how its exit counts."""
+    """One process of the launch: its command line, resolved, and how its exit counts. A ROS
+    node (package + executable) also keeps the parts of its command line, which
+    `ros_launch_entities` hands to launch_ros."""
 
     name: str
     argv: tuple[str, ...]
     required: bool = False
     env: Mapping[str, str] = field(default_factory=dict)
+    package: str | None = None
+    executable: str | None = None
+    params_files: tuple[str, ...] = ()
+    #: -p overrides, flattened (dotted names), YAML-typed
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    ros_name: str | None = None
+    namespace: str = "/"
+    #: (from, to) topic remaps
+    remaps: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -73,6 +95,8 @@ class LaunchDescription:
     nodes: tuple[NodeSpec, ...]
     #: (topic, ROS node name) subscriptions that must exist before a run counts as started
     ready: tuple[tuple[str, str], ...] = ()
+    #: the ROS namespace of every node ("/" = none)
+    namespace: str = "/"
 
 
 def parse_assignments(items: list[str], source: str = "command line") -> dict[str, str]:
@@ -166,8 +190,15 @@ def find_executable(package: str, executable: str) -> str | None:
     return shutil.which(executable)
 
 
+def namespace_remaps(namespace: str) -> tuple[tuple[str, str], ...]:
+    """The remaps a node of a graph in `namespace` gets besides its namespace: its own clock."""
+    if namespace == "/":
+        return ()
+    return ((topics.CLOCK, topics.resolve(topics.CLOCK.lstrip("/"), namespace)),)
+
+
 def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
-          reader: KeyReader) -> NodeSpec | None:
+          reader: KeyReader, namespace: str = "/") -> NodeSpec | None:
     key = f"nodes[{index}]"
     raw = reader.mapping(raw, key, _NODE_KEYS, {"name"})
     raw = _substitute(raw, args, reader, key)
@@ -179,6 +210,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         return None
     if ("command" in raw) == ("executable" in raw):
         raise reader.fail(key, "either 'command' or 'package' + 'executable'")
+    pkg = exe = None
     if "command" in raw:
         cmd = raw["command"]
         if not isinstance(cmd, list) or not cmd or not all(isinstance(c, str) for c in cmd):
@@ -195,6 +227,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
                                                    "(make setup, or colcon build and source)")
         argv = [path]
     ros: list[str] = []
+    resolved_files: list[str] = []
     files = raw.get("params_files", [])
     if not isinstance(files, list):
         raise reader.fail(f"{key}.params_files", "a list of files", files)
@@ -206,13 +239,26 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         if not path.is_file():
             raise reader.fail(fkey, "an existing file", str(path))
         ros += ["--params-file", str(path)]
+        resolved_files.append(str(path))
     params = raw.get("parameters", {})
     if not isinstance(params, dict):
         raise reader.fail(f"{key}.parameters", "a mapping of parameter names to values", params)
-    for pname, value in flatten_parameters(params).items():
+    flat = flatten_parameters(params)
+    for pname, value in flat.items():
         ros += ["-p", parameter_argument(pname, value)]
-    if "ros_name" in raw:
-        ros += ["-r", f"__node:={raw['ros_name']}"]
+    ros_name = raw.get("ros_name")
+    if ros_name is not None:
+        if not isinstance(ros_name, str) or not re.fullmatch(r"[A-Za-z_]\w*", ros_name):
+            raise reader.fail(f"{key}.ros_name", "a ROS node name (letters, digits, _)",
+                              ros_name)
+        ros += ["-r", f"__node:={ros_name}"]
+    # a ROS node moves with the graph's namespace; a bare command is not assumed to be one
+    node_ns = namespace if exe is not None else "/"
+    remaps = namespace_remaps(node_ns)
+    if node_ns != "/":
+        ros += ["-r", f"__ns:={node_ns}"]
+    for old, new in remaps:
+        ros += ["-r", f"{old}:={new}"]
     if ros:
         argv += ["--ros-args", *ros]
     env = raw.get("env", {})
@@ -220,7 +266,9 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
     return NodeSpec(name, tuple(argv), _truth(raw.get("required", False), reader,
                                               f"{key}.required"),
-                    {str(k): str(v) for k, v in env.items()})
+                    {str(k): str(v) for k, v in env.items()},
+                    package=pkg, executable=exe, params_files=tuple(resolved_files),
+                    parameters=flat, ros_name=ros_name, namespace=node_ns, remaps=remaps)
 
 
 def scenario_dt(scenario: str) -> float:
@@ -244,6 +292,7 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         raise reader.fail("arguments", "a mapping of argument names to default values", declared)
     args = {str(k): "" if v is None else str(v).lower() if isinstance(v, bool) else str(v)
             for k, v in declared.items()}
+    args.setdefault(NAMESPACE_ARGUMENT, "")
     for name, value in (overrides or {}).items():
         if name not in args:
             raise reader.fail(f"arguments.{name}",
@@ -253,11 +302,16 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         args["scenario_dt"] = repr(scenario_dt(args["scenario"]))
     for name in list(args):
         args[name] = _substitute(args[name], args, reader, f"arguments.{name}")
+    try:
+        namespace = topics.normalize_namespace(args[NAMESPACE_ARGUMENT])
+    except ValueError as exc:
+        raise reader.fail(f"arguments.{NAMESPACE_ARGUMENT}", str(exc)) from None
+    args[NAMESPACE_ARGUMENT] = "" if namespace == "/" else namespace
     raw_nodes = data["nodes"]
     if not isinstance(raw_nodes, list) or not raw_nodes:
         raise reader.fail("nodes", "a non-empty list of nodes", raw_nodes)
     nodes = [n for i, r in enumerate(raw_nodes)
-             if (n := _node(r, i, args, path.parent, reader)) is not None]
+             if (n := _node(r, i, args, path.parent, reader, namespace)) is not None]
     names = [n.name for n in nodes]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -271,4 +325,29 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         if not all(isinstance(item[k], str) and item[k] for k in ("topic", "node")):
             raise reader.fail(f"ready[{i}]", "topic and node names (strings)", item)
         ready.append((item["topic"], item["node"]))
-    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready))
+    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace)
+
+
+def ros_launch_entities(desc: LaunchDescription) -> list[dict[str, Any]]:
+    """The launch's processes as keyword arguments of launch_ros.actions.Node (a ROS node:
+    package, executable, name, namespace, parameters = its params files then its overrides,
+    remappings) or of launch.actions.ExecuteProcess (a bare command: cmd), each with `kind`
+    ("node" or "process"), `required` and `additional_env`. Pure data, so that it is tested
+    without launch_ros; launch/ccr.launch.py builds the actions from it."""
+    out: list[dict[str, Any]] = []
+    for node in desc.nodes:
+        common = {"name": node.ros_name if node.package is not None else node.name,
+                  "output": "screen", "additional_env": dict(node.env),
+                  "required": node.required}
+        if node.package is None:
+            out.append({"kind": "process", "cmd": list(node.argv), **common})
+            continue
+        parameters: list[Any] = list(node.params_files)
+        if node.parameters:
+            parameters.append(dict(node.parameters))
+        # no namespace: None, so that an including launch file's PushRosNamespace applies
+        out.append({"kind": "node", "package": node.package, "executable": node.executable,
+                    "namespace": None if node.namespace == "/" else node.namespace,
+                    "parameters": parameters,
+                    "remappings": list(node.remaps), **common})
+    return out

@@ -2,7 +2,8 @@
 
 Every replayed topic gets a publisher of its recorded type (reliable, so both kinds of
 subscriber hear it; transient-local when all its recorded publishers were) and the raw CDR
-bytes go out unchanged (header stamps included) at the recorded timing divided by ``rate``,
+bytes go out unchanged (header stamps included; the graph's topics in the player's namespace,
+ccr_common.topics.graph_name) at the recorded timing divided by ``rate``,
 from ``start_offset`` s into the bag, for the ``topics`` globs (default all). ``loop`` starts
 over at the end; otherwise the node exits 0 after the last message. ``publish_clock``
 publishes /clock (rosgraph_msgs/Clock) from the log times, so nodes with ``use_sim_time``
@@ -28,12 +29,12 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ccr_common import node as ccr_node
+from ccr_common import topics as ccr_topics
 from ccr_common.params import ParameterError
 from ccr_common.runner import EXIT_CONFIG, run_node
 
 from . import bag
 from .replay import (
-    CLOCK_TOPIC,
     NODE_NAME,
     SCHEMA,
     PlayerParams,
@@ -76,7 +77,8 @@ class PlayerNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                          else DurabilityPolicy.VOLATILE))
-            self.pubs[topic] = self.create_publisher(msg_type, topic, qos)
+            # the graph's topics go to this player's namespace, whichever they were recorded in
+            self.pubs[topic] = self.create_publisher(msg_type, ccr_topics.graph_name(topic), qos)
         self.topics = {t: self.topics[t] for t in self.pubs}
         if not self.pubs:
             raise ParameterError("topics", f"nothing to replay from {self.params.input} "
@@ -84,7 +86,7 @@ class PlayerNode(Node):
         self.clock_pub = None
         if self.params.publish_clock:
             self.clock_pub = self.create_publisher(
-                ClockMsg, CLOCK_TOPIC, QoSProfile(depth=10,
+                ClockMsg, ccr_topics.CLOCK, QoSProfile(depth=10,
                                                   reliability=ReliabilityPolicy.RELIABLE))
         self.get_logger().info(
             f"replaying {self.params.input}: {self.summary.message_count} messages, "

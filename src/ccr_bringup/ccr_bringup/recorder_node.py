@@ -1,7 +1,7 @@
 """``ccr_recorder``: records ROS 2 topics raw (serialized CDR) into an MCAP bag.
 
 Subscribes, with ``raw=True`` (the bytes are never deserialized), every topic whose name
-matches a ``topics`` glob and no ``exclude`` glob (default: every /ccr/* topic, /clock and
+matches a ``topics`` glob and no ``exclude`` glob (default: ccr/* of its namespace, /clock,
 /diagnostics); it looks for new topics every ``discovery_period`` s, so nodes started later
 are recorded too. QoS per topic: reliable while all publishers are reliable, else best effort
 (recording.py says why). Each message's log time is its receive time on the node's clock
@@ -42,6 +42,7 @@ from .recording import (
     TopicFilter,
     choose_qos,
     policy_word,
+    resolve_patterns,
 )
 from .rosutil import import_message_type
 
@@ -65,13 +66,16 @@ class RecorderNode(Node):
         super().__init__(NODE_NAME)
         self.params: RecorderParams = ccr_node.declare(self, SCHEMA, RecorderParams.from_mapping)
         p = self.params
-        self.filter = TopicFilter(p.topics, p.exclude)
+        def patterns(given: tuple[str, ...]) -> tuple[str, ...]:
+            return resolve_patterns(given, self.get_namespace(), self.resolve_topic_name)
+        self.filter = TopicFilter(patterns(p.topics), patterns(p.exclude))
         self.path = p.output_path()
         self.writer = bag.BagWriter(self.path, compression=p.compression,
                                     chunk_size=p.chunk_size, flush_period=p.flush_period,
                                     flush_messages=p.flush_messages)
         self.writer.metadata("ccr_recorder", {
-            "topics": ",".join(p.topics), "exclude": ",".join(p.exclude),
+            "topics": ",".join(self.filter.include), "exclude": ",".join(self.filter.exclude),
+            "namespace": self.get_namespace(),
             "log_time": "ros_time" if self._sim_time() else "system_time",
             "started_unix_ns": time.time_ns()})
         self.recorded: dict[str, _Recorded] = {}
@@ -88,7 +92,7 @@ class RecorderNode(Node):
         self.discover()
         self.get_logger().info(
             f"recording to {self.path} (compression {self.writer.compression}): "
-            f"topics {list(p.topics)} exclude {list(p.exclude)}")
+            f"topics {list(self.filter.include)} exclude {list(self.filter.exclude)}")
 
     def _sim_time(self) -> bool:
         return bool(self.get_parameter("use_sim_time").value)
@@ -218,7 +222,7 @@ class RecorderNode(Node):
     def publish_diagnostics(self) -> None:
         counts = self.writer.counts()
         st = DiagnosticStatus()
-        st.name = f"{NODE_NAME}: recording"
+        st.name = f"{self.get_fully_qualified_name()}: recording"
         st.hardware_id = str(self.path)
         if self.errors:
             st.level, st.message = DiagnosticStatus.ERROR, f"{self.errors} write errors"

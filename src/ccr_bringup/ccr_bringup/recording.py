@@ -12,12 +12,13 @@ then gets the latched samples), else volatile.
 from __future__ import annotations
 
 import datetime as _dt
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
+from ccr_common import topics as ccr_topics
 from ccr_common.params import Param, ParameterError, Schema
 
 from . import bag
@@ -28,8 +29,9 @@ SCHEMA = Schema(NODE_NAME, [
     Param("output", "string", "",
           "bag file; '' = <bags_dir>/ccr_<UTC yyyymmdd_hhmmss>.mcap"),
     Param("bags_dir", "string", "bags", "folder of the automatic bag names"),
-    Param("topics", "patterns", ("/ccr/*", "/clock", "/diagnostics"),
-          "topics to record: globs over the whole name, a list or comma-separated"),
+    Param("topics", "patterns", ("ccr/*", "/clock", "/diagnostics"),
+          "topics to record: globs, a list or comma-separated; relative ones in the "
+          "recorder's namespace"),
     Param("exclude", "patterns", (), "topics not to record (globs, as topics)"),
     Param("discovery_period", "double", 0.5, "s (wall) between looks for new topics",
           positive=True),
@@ -72,6 +74,21 @@ class RecorderParams:
             return Path(self.output).expanduser()
         now = now or _dt.datetime.now(_dt.UTC)
         return Path(self.bags_dir).expanduser() / f"ccr_{now:%Y%m%d_%H%M%S}.mcap"
+
+
+def resolve_patterns(patterns: Iterable[str], namespace: str,
+                     resolve_name: Callable[[str], str] | None = None) -> tuple[str, ...]:
+    """Topic globs as absolute names: a relative one goes under `namespace` (`ccr/*` in /rig2:
+    `/rig2/ccr/*`), so a namespaced recorder records its own graph; a glob without wildcards
+    goes through `resolve_name` too (the node's, which applies its remaps: /clock remapped to
+    /rig2/clock is recorded as such)."""
+    out = []
+    for pattern in patterns:
+        if resolve_name is not None and not any(c in pattern for c in "*?["):
+            out.append(resolve_name(pattern))
+        else:
+            out.append(ccr_topics.resolve(pattern, namespace))
+    return tuple(out)
 
 
 class TopicFilter:

@@ -15,12 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ccr_common import topics as ccr_topics
 from ccr_common.params import Param, ParameterError, Schema
 
 from . import bag
 
 NODE_NAME = "ccr_player"
-CLOCK_TOPIC = "/clock"
 
 SCHEMA = Schema(NODE_NAME, [
     Param("input", "string", "", "the bag (.mcap); or give it as the first argument"),
@@ -28,7 +28,9 @@ SCHEMA = Schema(NODE_NAME, [
           positive=True),
     Param("start_offset", "double", 0.0, "s of bag time skipped from the first message",
           minimum=0.0),
-    Param("topics", "patterns", (), "globs, a list or comma-separated; '' = every topic"),
+    Param("topics", "patterns", (),
+          "globs, a list or comma-separated; relative ones (ccr/*) match the graph's topics "
+          "of any recorded namespace; '' = every topic"),
     Param("loop", "bool", False, "start over at the end (else exit 0 after the last message)"),
     Param("publish_clock", "bool", False,
           "publish /clock from the log times (the recorded /clock is skipped)"),
@@ -80,12 +82,16 @@ def open_bag(params: PlayerParams) -> tuple[bag.BagReader, bag.BagSummary]:
 
 
 def replay_topics(summary: bag.BagSummary, params: PlayerParams) -> dict[str, str]:
-    """topic -> type of what is replayed (the recorded /clock is left out with publish_clock)."""
+    """topic -> type of what is replayed (the recorded /clock, in whatever namespace it was
+    recorded, is left out with publish_clock)."""
     chosen = {}
+    absolute = bag.topic_filter([p for p in params.topics if p.startswith("/")])
+    # a relative pattern (ccr/*) selects the graph's topics in whatever namespace they were
+    relative = bag.topic_filter([p for p in params.topics if not p.startswith("/")])
     for topic, s in summary.topics.items():
-        if params.topics and not bag.topic_filter(params.topics)(topic):
+        if params.topics and not (absolute(topic) or relative(ccr_topics.graph_name(topic))):
             continue
-        if params.publish_clock and topic == CLOCK_TOPIC:
+        if params.publish_clock and ccr_topics.graph_name(topic) == ccr_topics.CLOCK:
             continue
         chosen[topic] = s.type_name
     return chosen

@@ -183,10 +183,16 @@ def from_bag(path: str | Path, label: str | None = None) -> RunRecord:
     streams: dict[str, list[Any]] = {topics.CONTROLLER_STATE: [], topics.TENDON_COMMAND: [],
                                      topics.PLANT_STATE: []}
     try:
-        for m in BagReader(path).messages(list(streams)):
-            streams[m.topic].append(m.message)
+        reader = BagReader(path)
+        recorded = reader.summary().topics
+        # by relative name: a bag recorded in a namespace (/rig2/ccr/...) reads as one without
+        found = {t: name for name in streams if (t := topics.find_recorded(recorded, name))}
+        for m in reader.messages(list(found)) if found else ():
+            streams[found[m.topic]].append(m.message)
     except BagError as exc:
         raise RunRecordError(str(exc)) from None
+    except ValueError as exc:
+        raise RunRecordError(f"{path}: {exc}") from None
     return from_messages(streams[topics.CONTROLLER_STATE], streams[topics.TENDON_COMMAND],
                          label or path.stem, streams[topics.PLANT_STATE])
 

@@ -1,5 +1,5 @@
 # ccr_player parameters (ccr_bringup/replay.py validates them; unknown names are refused).
-ccr_player:
+/**:  # any namespace (ccr-launch GRAPH namespace:=/NS)
   ros__parameters:
     input: ""                    # the bag (.mcap); or give it as the first argument
     rate: 1.0                    # playback speed factor (> 0): 2.0 plays twice as fast

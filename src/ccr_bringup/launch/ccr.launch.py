@@ -1,39 +1,80 @@
-"""ros2 launch entry for a full ROS 2 install: the same graphs as `ccr-launch`.
+"""ros2 launch entry for a full ROS 2 install: the graphs of `ccr-launch` as launch_ros nodes.
 
     ros2 launch ccr_bringup ccr.launch.py graph:=sim mode:=nominal record:=true
+    ros2 launch ccr_bringup ccr.launch.py graph:=sim_rig namespace:=/rig2
+    ros2 launch ccr_bringup ccr.launch.py --show-args
 
-`graph` names a launch YAML shipped in this folder (sim, sim_rig, hardware) or a path; every
-other argument is passed to that file's `arguments:`. The YAML is the one description of the
-graph; this file only hands its resolved processes to ros2 launch.
+`graph` names a graph shipped in ccr_bringup's graphs/ (sim, sim_rig, hardware) or a graph
+file's path. The graph file is the one description of the nodes, their packages,
+executables, params files, parameters and conditions; launch_file.ros_launch_entities turns
+it into the actions below. The declared arguments are handed to the graph's `arguments:`
+where it declares them; one left empty keeps the graph's default. launch and launch_ros are
+imported only inside the functions, so the file also loads (and is tested) where they are
+not installed.
 """
 
 from __future__ import annotations
 
-import yaml
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
-from launch.substitutions import LaunchConfiguration
+from typing import Any
 
-from ccr_bringup.launch_cli import resolve_launch_file
-from ccr_bringup.launch_file import load_launch
+#: name -> description; "" (the default) = the graph file's own default
+ARGUMENTS: dict[str, str] = {
+    "mode": "controller: adaptive | nominal | baseline | oracle",
+    "scenario": "regulation | tracking",
+    "record": "true: record the graph's topics to MCAP (ccr_recorder)",
+    "namespace": "ROS namespace of every node, e.g. /rig2 (topics and the sim's clock move)",
+    "port": "hardware graph: the servos' serial adapter, e.g. /dev/ttyUSB0",
+    "vicon_host": "hardware graph: the Vicon DataStream server, host:port",
+}
+GRAPH_DEFAULT = "sim"
 
 
-def _processes(context, *_args, **_kwargs):
-    path = resolve_launch_file(LaunchConfiguration("graph").perform(context))
+def graph_overrides(declared: dict[str, Any], given: dict[str, str]) -> dict[str, str]:
+    """What the graph gets of the launch configurations: each of ARGUMENTS given a value (one
+    the graph does not declare is then refused by name, e.g. port:= for the sim), and any
+    other configuration the graph declares (output:=..., seed:=...)."""
+    out = {}
+    for name, value in given.items():
+        if name in ARGUMENTS:
+            if value != "":
+                out[name] = value
+        elif name in declared:
+            out[name] = value
+    return out
+
+
+def _actions(context: Any, *_args: Any, **_kwargs: Any) -> list[Any]:
+    import yaml
+    from launch.actions import ExecuteProcess, Shutdown
+    from launch_ros.actions import Node
+
+    from ccr_bringup.launch_cli import resolve_launch_file
+    from ccr_bringup.launch_file import load_launch, ros_launch_entities
+
+    path = resolve_launch_file(context.launch_configurations.get("graph", GRAPH_DEFAULT))
     declared = (yaml.safe_load(path.read_text()) or {}).get("arguments") or {}
-    overrides = {k: v for k, v in context.launch_configurations.items() if k in declared}
+    overrides = graph_overrides(declared, dict(context.launch_configurations))
     actions = []
-    for node in load_launch(path, overrides).nodes:
-        actions.append(ExecuteProcess(cmd=list(node.argv), name=node.name, output="screen",
-                                      additional_env=dict(node.env),
-                                      sigterm_timeout="5", sigkill_timeout="5",
-                                      on_exit=Shutdown() if node.required else None))
+    for entity in ros_launch_entities(load_launch(path, overrides)):
+        kind = entity.pop("kind")
+        if entity.pop("required"):
+            entity["on_exit"] = Shutdown()
+        if kind == "node":
+            actions.append(Node(**entity))
+        else:
+            actions.append(ExecuteProcess(**entity))
     return actions
 
 
-def generate_launch_description() -> LaunchDescription:
+def generate_launch_description() -> Any:
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+
     return LaunchDescription([
-        DeclareLaunchArgument("graph", default_value="sim",
-                              description="launch YAML of ccr_bringup (sim, sim_rig, hardware)"),
-        OpaqueFunction(function=_processes),
+        DeclareLaunchArgument("graph", default_value=GRAPH_DEFAULT,
+                              description="graph of ccr_bringup (sim, sim_rig, hardware) or a "
+                                          "graph file's path"),
+        *(DeclareLaunchArgument(name, default_value="", description=text)
+          for name, text in ARGUMENTS.items()),
+        OpaqueFunction(function=_actions),
     ])

@@ -8,7 +8,13 @@ from pathlib import Path
 import pytest
 
 from ccr_bringup.bag import BagReader, BagWriter
-from ccr_bringup.recording import QosChoice, RecorderParams, TopicFilter, choose_qos
+from ccr_bringup.recording import (
+    QosChoice,
+    RecorderParams,
+    TopicFilter,
+    choose_qos,
+    resolve_patterns,
+)
 from ccr_bringup.replay import PlayerParams, Replayer, open_bag, replay_topics
 from ccr_common.params import ParameterError
 
@@ -17,13 +23,13 @@ T0 = 5_000_000_000
 
 def test_recorder_parameters_defaults_and_errors_name_the_parameter() -> None:
     p = RecorderParams.from_mapping({})
-    assert p.topics == ("/ccr/*", "/clock", "/diagnostics") and p.exclude == ()
+    assert p.topics == ("ccr/*", "/clock", "/diagnostics") and p.exclude == ()
     when = dt.datetime(2026, 1, 2, 3, 4, 5, tzinfo=dt.UTC)
     assert p.output_path(when) == Path("bags/ccr_20260102_030405.mcap")
     assert RecorderParams.from_mapping({"exclude": "/ccr/vicon/*, /ccr/x"}).exclude == (
         "/ccr/vicon/*", "/ccr/x")
     bad = [({"flush_period": 0.0}, "flush_period"), ({"compression": "gzip"}, "compression"),
-           ({"topics": ["ccr/*"]}, "topics"), ({"topics": ""}, "topics"),
+           ({"topics": ["~/ccr/*"]}, "topics"), ({"topics": ""}, "topics"),
            ({"depth": 2.5}, "depth"), ({"flush_perod": 1.0}, "flush_perod"),
            ({"discovery_period": "fast"}, "discovery_period")]
     for given, name in bad:
@@ -36,6 +42,18 @@ def test_topic_filter_globs_span_namespaces() -> None:
     f = TopicFilter(["/ccr/*", "/clock"], ["/ccr/vicon/*"])
     assert f("/ccr/midpoint") and f("/ccr/a/b/c") and f("/clock")
     assert not f("/ccr/vicon/markers") and not f("/rosout") and not f("/clockwork")
+
+
+def test_relative_patterns_are_the_recorders_namespace_and_names_follow_remaps() -> None:
+    default = RecorderParams.from_mapping({}).topics
+    assert resolve_patterns(default, "/") == ("/ccr/*", "/clock", "/diagnostics")
+    remapped = {"/clock": "/rig2/clock"}
+    got = resolve_patterns(default, "/rig2", lambda n: remapped.get(n, n))
+    assert got == ("/rig2/ccr/*", "/rig2/clock", "/diagnostics")
+    f = TopicFilter(got, resolve_patterns(["ccr/vicon/*"], "/rig2"))
+    assert f("/rig2/ccr/midpoint") and f("/rig2/clock") and f("/diagnostics")
+    assert not f("/ccr/midpoint") and not f("/rig3/ccr/midpoint") and not f("/clock")
+    assert not f("/rig2/ccr/vicon/markers")
 
 
 def test_qos_choice_hears_every_publisher() -> None:
@@ -52,7 +70,7 @@ def test_player_parameters() -> None:
     with pytest.raises(ParameterError, match="input"):
         PlayerParams.from_mapping({})
     for given, name in [({"rate": -1.0}, "rate"), ({"start_offset": -0.5}, "start_offset"),
-                        ({"loop": "yes"}, "loop"), ({"topics": ["x"]}, "topics"),
+                        ({"loop": "yes"}, "loop"), ({"topics": ["~x"]}, "topics"),
                         ({"wait_for_subscribers": -1}, "wait_for_subscribers")]:
         with pytest.raises(ParameterError, match=name):
             PlayerParams.from_mapping({"input": "a.mcap", **given})
@@ -119,6 +137,23 @@ def test_replay_clock_follows_log_time_and_skips_the_recorded_clock(tmp_path: Pa
     for wall, ns in ticks:  # and in between the clock runs with wall time
         assert (ns - T0) * 1e-9 == pytest.approx(wall, abs=1e-6)
     assert res.clock_ticks == len(ticks) >= 20
+
+
+def test_replay_selects_a_namespaced_bags_topics_by_relative_name(tmp_path: Path) -> None:
+    """A bag recorded in /rig2: `ccr/*` selects its graph topics, the recorded /rig2/clock is
+    its clock (left out when the player makes its own), absolute patterns match as recorded."""
+    path = tmp_path / "rig2.mcap"
+    with BagWriter(path) as w:
+        for topic in ("/rig2/ccr/a", "/rig2/ccr/b", "/rig2/clock", "/diagnostics"):
+            w.write(topic, "std_msgs/msg/String", bytes([0, 1, 0, 0, 1, 0, 0, 0, 0]), T0)
+    summary = BagReader(path).summary()
+
+    def chosen(**params) -> set[str]:
+        return set(replay_topics(summary, PlayerParams.from_mapping({"input": "x", **params})))
+    assert chosen(topics="ccr/*") == {"/rig2/ccr/a", "/rig2/ccr/b"}
+    assert chosen(topics="ccr/b, /diagnostics") == {"/rig2/ccr/b", "/diagnostics"}
+    assert chosen(topics="/ccr/*") == set()  # absolute: as recorded
+    assert chosen(publish_clock=True) == {"/rig2/ccr/a", "/rig2/ccr/b", "/diagnostics"}
 
 
 def test_replay_of_nothing_selected(tmp_path: Path) -> None:

@@ -8,7 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ccr_bringup.launch_cli import resolve_launch_file, shipped_launch_dir
+from ccr_bringup.launch_cli import (
+    graph_name,
+    resolve_launch_file,
+    shipped_graph_dir,
+    shipped_graphs,
+)
 from ccr_bringup.launch_file import (
     LaunchFileError,
     flatten_parameters,
@@ -16,6 +21,8 @@ from ccr_bringup.launch_file import (
     parameter_argument,
     parse_assignments,
 )
+
+SHIPPED = ["sim", "sim_rig", "hardware"]
 
 
 def write(tmp_path: Path, data: dict, name: str = "graph.yaml") -> Path:
@@ -106,22 +113,26 @@ def test_assignments_and_unreadable_files(tmp_path: Path) -> None:
         load_launch(tmp_path / "bad.yaml")
 
 
-def test_shipped_launch_files_resolve(tmp_path: Path) -> None:
-    shipped = sorted(p.stem for p in shipped_launch_dir().glob("*.yaml"))
-    assert {"sim", "sim_rig", "hardware"} <= set(shipped)
-    assert resolve_launch_file("sim") == shipped_launch_dir() / "sim.yaml"
+def test_shipped_graphs_resolve(tmp_path: Path) -> None:
+    assert set(SHIPPED) <= set(shipped_graphs())
+    assert resolve_launch_file("sim") == shipped_graph_dir() / "sim.graph.yaml"
+    assert graph_name(resolve_launch_file("sim_rig")) == "sim_rig"
+    # nothing in launch/ but the ROS launch file: no ROS tool takes a graph for launch YAML
+    launch = shipped_graph_dir().parent / "launch"
+    assert (launch / "ccr.launch.py").is_file()
+    assert not [p.name for p in launch.iterdir() if p.suffix in (".yaml", ".yml", ".xml")]
     with pytest.raises(LaunchFileError, match="shipped: "):
         resolve_launch_file("no_such_graph")
     desc = load_launch(resolve_launch_file("sim"), {"mode": "nominal", "record": "false"})
     assert [n.name for n in desc.nodes] == ["sim", "controller"]
-    assert ("/ccr/tendon_command", "ccr_sim") in desc.ready
+    assert ("ccr/tendon_command", "ccr_sim") in desc.ready
     assert "start_paused:=false" in desc.nodes[0].argv
     ctrl = desc.nodes[1].argv
     assert "mode:=nominal" in ctrl and "use_sim_time:=true" in ctrl
     assert Path(ctrl[0]).parent == Path(sys.executable).parent  # the venv's console script
 
 
-@pytest.mark.parametrize("graph", ["sim", "sim_rig", "hardware"])
+@pytest.mark.parametrize("graph", SHIPPED)
 def test_every_shipped_graph_resolves_with_the_recorder(graph: str) -> None:
     """Every executable and parameter file of each shipped graph exists (record on)."""
     desc = load_launch(resolve_launch_file(graph), {"record": "true", "output": "x.mcap"})
@@ -132,6 +143,9 @@ def test_every_shipped_graph_resolves_with_the_recorder(graph: str) -> None:
         argv = list(node.argv)
         files = [argv[i + 1] for i, a in enumerate(argv) if a == "--params-file"]
         assert files and all(Path(f).is_file() for f in files), (graph, node.name, files)
+        for f in files:  # keyed so that they apply in any namespace (a bare node name would not)
+            keys = list(yaml.safe_load(Path(f).read_text()))
+            assert all(k == "/**" or k.startswith("/**/") for k in keys), (f, keys)
     if graph != "hardware":
         assert desc.ready, graph  # ccr-experiment can start it paused and wait for the wiring
 
@@ -148,3 +162,35 @@ def test_the_sim_graph_takes_the_scenario_time_step_from_the_gains(scenario: str
                        {"scenario": scenario, "control_period": "0.004"})
     sim = next(n for n in desc.nodes if n.name == "sim")
     assert "control_period:=0.004" in sim.argv and f"dt:={dt}" in sim.argv
+
+
+@pytest.mark.parametrize("graph", SHIPPED)
+@pytest.mark.parametrize("given", ["", "/rig2", "rig2", "/lab/rig_2/"])
+def test_a_namespace_moves_every_ros_node_and_its_clock(graph: str, given: str) -> None:
+    """namespace:=NS: every ROS node gets -r __ns:=NS and its own clock NS/clock; none does
+    without (the graph as before)."""
+    desc = load_launch(resolve_launch_file(graph), {"record": "true", "namespace": given})
+    want = {"": "/", "/rig2": "/rig2", "rig2": "/rig2", "/lab/rig_2/": "/lab/rig_2"}[given]
+    assert desc.namespace == want
+    for node in desc.nodes:
+        argv = list(node.argv)
+        remaps = [argv[i + 1] for i, a in enumerate(argv) if a == "-r"]
+        assert node.namespace == want
+        if want == "/":
+            assert not any(r.startswith(("__ns:=", "/clock:=")) for r in remaps), remaps
+        else:
+            assert f"__ns:={want}" in remaps and f"/clock:={want}/clock" in remaps, remaps
+            assert node.remaps == (("/clock", f"{want}/clock"),)
+
+
+def test_bare_commands_keep_no_namespace_and_bad_namespaces_are_named(tmp_path: Path) -> None:
+    path = write(tmp_path, {"nodes": [{"name": "tool", "command": ["true"]}]})
+    (tool,) = load_launch(path, {"namespace": "/rig2"}).nodes
+    assert tool.argv == ("true",)  # not assumed to be a ROS node
+    for bad in ("/2rig", "/rig-2", "/a//b x"):
+        with pytest.raises(LaunchFileError, match=r"arguments.namespace'.*expected /name"):
+            load_launch(path, {"namespace": bad})
+    declared = write(tmp_path, {"arguments": {"namespace": "/lab"},
+                                "nodes": [{"name": "n", "command": ["echo", "$(namespace)"]}]},
+                     "declared.yaml")
+    assert load_launch(declared).nodes[0].argv == ("echo", "/lab")  # the file's default

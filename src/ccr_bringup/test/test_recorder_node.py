@@ -29,7 +29,7 @@ def recorder_diag(peer) -> dict[str, str]:
     """Key-values of the recorder's newest /diagnostics status ({} before the first)."""
     for _, msg in reversed(peer.got("/diagnostics")):
         for st in msg.status:
-            if st.name.startswith("ccr_recorder"):
+            if st.name.startswith("/ccr_recorder: "):
                 return {kv.key: kv.value for kv in st.values}
     return {}
 
@@ -216,7 +216,7 @@ def test_use_sim_time_logs_the_clock_time(launch, peer, tmp_path) -> None:
 @pytest.mark.parametrize(("params", "needle"), [
     ({"compression": "gzip"}, "parameter 'compression'"),
     ({"flush_perod": 1.0}, "parameter 'flush_perod': unknown parameter"),
-    ({"topics": "ccr/*"}, "parameter 'topics'"),
+    ({"topics": "~/ccr/*"}, "parameter 'topics'"),
 ])
 def test_bad_parameters_are_refused_naming_them(launch, params, needle) -> None:
     proc = launch("ccr_recorder", params, ready=False)

@@ -138,7 +138,10 @@ def test_ccr_analyze_prints_the_table_and_json(tmp_path: Path) -> None:
     assert main([str(tmp_path / "run.txt")]) == 2
 
 
-def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("namespace", ["", "/rig2", "/lab/ccr"])
+def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path,
+                                                            namespace: str) -> None:
+    """Recorded without a namespace or in one: the topics are found by relative name."""
     from rclpy.serialization import serialize_message
 
     from ccr_bringup.bag import BagWriter
@@ -148,9 +151,9 @@ def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path) -> N
     with BagWriter(tmp_path / "run.mcap") as w:
         for k, (st, c) in enumerate(zip(states, commands, strict=True)):
             t = 1_000_000 * k
-            w.write("/ccr/tendon_command", "ccr_msgs/msg/TendonCommand", serialize_message(c),
-                    t, t)
-            w.write("/ccr/controller_state", "ccr_msgs/msg/ControllerState",
+            w.write(f"{namespace}/ccr/tendon_command", "ccr_msgs/msg/TendonCommand",
+                    serialize_message(c), t, t)
+            w.write(f"{namespace}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
                     serialize_message(st), t + 1, t + 1)
     direct = from_messages(states, commands, "direct")
     run = from_bag(tmp_path / "run.mcap")
@@ -161,6 +164,21 @@ def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path) -> N
     (tmp_path / "torn.mcap").write_bytes((tmp_path / "run.mcap").read_bytes()[:40])
     with pytest.raises(RunRecordError):
         from_bag(tmp_path / "torn.mcap")
+
+
+def test_a_bag_of_two_namespaces_asks_which(tmp_path: Path) -> None:
+    from rclpy.serialization import serialize_message
+
+    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.run_record import from_bag
+
+    states, commands, _ = _messages(3)
+    with BagWriter(tmp_path / "two.mcap") as w:
+        for ns in ("/rig_a", "/rig_b"):
+            w.write(f"{ns}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
+                    serialize_message(states[0]), 1, 1)
+    with pytest.raises(RunRecordError, match=r"two.mcap: .*several namespaces.*/rig_a/ccr/"):
+        from_bag(tmp_path / "two.mcap")
 
 
 def _plant_states(t: np.ndarray, midpoints: np.ndarray) -> list:

@@ -220,9 +220,10 @@ class Param:
         else:
             raise self.fail(f"expected a list of topic patterns, got {value!r}")
         items = [p for p in items if p]
-        for p in items:
-            if not p.startswith("/"):
-                raise self.fail(f"pattern {p!r} must start with '/'")
+        for p in items:  # absolute, or relative to the node's namespace; never private
+            if p.startswith("~"):
+                raise self.fail(f"pattern {p!r}: expected an absolute (/...) or relative "
+                                "(ccr/...) topic pattern")
         return tuple(items)
 
     def to_ros(self, value: Any) -> Any:

@@ -41,7 +41,7 @@ SCHEMA = Schema("n", [
     ("mode", 3, "expected one of ['a', 'b'], got 3"),
     ("flag", "yes", "expected true or false"),
     ("names", "x", "expected a list of strings"),
-    ("topics", ["a/*"], "pattern 'a/*' must start with '/'"),
+    ("topics", ["~/a/*"], "pattern '~/a/*': expected an absolute (/...) or relative"),
     ("bogus", 1, "unknown parameter"),
 ])
 def test_malformed_values_are_refused_naming_the_parameter(name, value, text) -> None:
@@ -53,15 +53,15 @@ def test_malformed_values_are_refused_naming_the_parameter(name, value, text) ->
 
 
 def test_values_are_normalised_and_defaults_filled() -> None:
-    v = SCHEMA.validate({"rate": 50, "count": 4.0, "gamma": 2, "topics": "/x, /y/*",
+    v = SCHEMA.validate({"rate": 50, "count": 4.0, "gamma": 2, "topics": "/x, y/*",
                          "use_sim_time": True, "qos_overrides./a.reliability": "reliable"})
     assert v["rate"] == 50.0 and isinstance(v["rate"], float)
     assert v["count"] == 4 and isinstance(v["count"], int)
-    assert v["gamma"] == [2.0] and v["topics"] == ("/x", "/y/*")
+    assert v["gamma"] == [2.0] and v["topics"] == ("/x", "y/*")
     assert v["pose"] == [0.0, 0.0, 0.0] and v["mode"] == "a"
     assert SCHEMA.validate({})["gamma"] is None
     assert "use_sim_time" not in v and is_ros_own("qos_overrides./a.depth")
-    assert SCHEMA["topics"].to_ros(v["topics"]) == "/x, /y/*"
+    assert SCHEMA["topics"].to_ros(v["topics"]) == "/x, y/*"
 
 
 def test_ros_ranges_and_read_only() -> None:

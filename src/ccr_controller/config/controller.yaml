@@ -4,7 +4,7 @@
 # No gains are set here, so each scenario and state source gets its own defaults (regulation,
 # plant: Lambda diag(9e5, 4.5e4, 2.25e5) = 0.3 x Table II; model: 0.03 x Table II, sampled at
 # 25 Hz). To fix gains for every run, uncomment the block below.
-ccr_controller:
+/**:  # any namespace (ccr-launch GRAPH namespace:=/NS)
   ros__parameters:
     mode: adaptive               # adaptive | nominal | baseline | oracle (true theta; needs true_inertia_scale)
     state_source: model          # model: the rig's scheme (own model, displacements) | plant: sim ground truth

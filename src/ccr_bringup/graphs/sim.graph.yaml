@@ -5,15 +5,15 @@ arguments:
   mode: adaptive            # adaptive | nominal | baseline | oracle
   scenario: regulation      # regulation | tracking
   control_period: $(scenario_dt)   # s, lockstep period: the scenario's dt (ccr_controller/gains.py)
-  record: "false"           # true: record every /ccr/* topic, /clock and /diagnostics to MCAP
+  record: "false"           # true: record every ccr/* topic, /clock and /diagnostics to MCAP
   output: ""                # bag path ("" = the recorder's timestamped default)
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
   inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
   seed: "0"                 # of the sim's marker noise (no effect on this graph's perfect sensing)
 ready:                      # ccr-experiment starts the run once these exist
-  - {topic: /ccr/plant_state, node: ccr_controller}
-  - {topic: /ccr/midpoint, node: ccr_controller}
-  - {topic: /ccr/tendon_command, node: ccr_sim}
+  - {topic: ccr/plant_state, node: ccr_controller}
+  - {topic: ccr/midpoint, node: ccr_controller}
+  - {topic: ccr/tendon_command, node: ccr_sim}
 nodes:
   # first started, last stopped: nothing published by the others is lost
   - name: recorder

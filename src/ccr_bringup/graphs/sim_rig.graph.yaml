@@ -1,7 +1,7 @@
 # The rig's graph with the simulator standing in for the hardware: simulated Vicon markers
 # through the bridge, the controller's own model (the paper's experimental scheme) commanding
 # tendon displacements, the plant paced by the wall clock. Only the processes differ from
-# hardware.yaml; every topic and message is the same.
+# hardware.graph.yaml; every topic and message is the same.
 #   ccr-launch sim_rig mode:=adaptive record:=true
 arguments:
   mode: adaptive
@@ -12,9 +12,9 @@ arguments:
   inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
   seed: "0"                 # of the simulated markers' noise (ccr-experiment --trials varies it)
 ready:                      # ccr-experiment starts the run once these exist
-  - {topic: /ccr/vicon/markers, node: ccr_vicon_bridge}
-  - {topic: /ccr/midpoint, node: ccr_controller}
-  - {topic: /ccr/tendon_command, node: ccr_sim}
+  - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
+  - {topic: ccr/midpoint, node: ccr_controller}
+  - {topic: ccr/tendon_command, node: ccr_sim}
 nodes:
   - name: recorder
     condition: $(record)
