@@ -7,12 +7,14 @@ import pytest
 
 from ccr_common import topics
 
-GRAPH_TOPICS = [topics.MARKERS, topics.MIDPOINT, topics.TIP_POSES, topics.REFERENCE,
-                topics.TENDON_COMMAND, topics.CONTROLLER_STATE, topics.PLANT_STATE,
-                topics.CHAIN_ESTIMATE, topics.MOTOR_STATES]
+GLOBAL = {"CLOCK", "DIAGNOSTICS"}
+#: every topic name the module defines (its upper-case strings but the root), added ones too
+GRAPH_TOPICS = [v for k, v in vars(topics).items()
+                if k.isupper() and isinstance(v, str) and k not in GLOBAL | {"GRAPH_ROOT"}]
 
 
 def test_graph_topics_are_relative_and_the_conventional_ones_global() -> None:
+    assert {topics.MIDPOINT, topics.TENDON_COMMAND, topics.MARKERS} <= set(GRAPH_TOPICS)
     for name in GRAPH_TOPICS:
         assert not name.startswith("/") and name.split("/")[0] == topics.GRAPH_ROOT, name
         assert topics.GRAPH_ROOT not in name.split("/")[1:], name  # graph_name's premise
