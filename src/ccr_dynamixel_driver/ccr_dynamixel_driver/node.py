@@ -1,7 +1,7 @@
 """``ccr_dynamixel_driver_node``: the AX-12A driver as a lifecycle node, a thin TendonDriver shell.
 
-Subscribes /ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
-/ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
+Subscribes ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
+ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
 tendon's sign convention so that S = position * shaft radius; velocity in rad/s; effort =
 present load as a signed fraction of max torque, the AX-12A's only load figure) and
 /diagnostics. One thread (the executor's) runs the callbacks and the transitions, so only it
@@ -90,9 +90,10 @@ def _kv(key: str, value: object) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
 
-def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticStatus:
+def servo_status(s: ServoStatus, report: CycleReport, port: str,
+                 node_name: str = NODE_NAME) -> DiagnosticStatus:
     st = DiagnosticStatus()
-    st.name = f"{NODE_NAME}: {s.tendon} (id {s.servo_id})"
+    st.name = f"{node_name}: {s.tendon} (id {s.servo_id})"
     st.hardware_id = f"dynamixel AX-12A id {s.servo_id} on {port}"
     command_bits = s.last_error & ~p.HARDWARE_ALARM_BITS
     if s.faulted:
@@ -137,9 +138,10 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str) -> DiagnosticSt
     return st
 
 
-def bus_status(report: CycleReport, driver: TendonDriver) -> DiagnosticStatus:
+def bus_status(report: CycleReport, driver: TendonDriver,
+               node_name: str = NODE_NAME) -> DiagnosticStatus:
     st = DiagnosticStatus()
-    st.name = f"{NODE_NAME}: bus"
+    st.name = f"{node_name}: bus"
     st.hardware_id = driver.config.port
     if report.state in (DriverState.IDLE, DriverState.STOPPED):
         st.level = DiagnosticStatus.OK  # not commanding on purpose (inactive, or closed)
@@ -229,8 +231,9 @@ class DriverNode(LifecycleNode):
     def _publish_diagnostics(self, report: CycleReport, force: bool = False,
                              level: bytes | None = None) -> None:
         assert self.driver is not None
-        statuses = [bus_status(report, self.driver)] + [
-            servo_status(s, report, self.config.port) for s in report.servos]
+        me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
+        statuses = [bus_status(report, self.driver, me)] + [
+            servo_status(s, report, self.config.port, me) for s in report.servos]
         if level is not None:
             statuses[0].level = level
         levels = tuple(bytes(st.level) for st in statuses)
