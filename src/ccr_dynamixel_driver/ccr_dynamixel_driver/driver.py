@@ -6,7 +6,9 @@ radius), then goal ticks = zero_ticks + direction * theta / RAD_PER_TICK (0..102
 degrees), rounded and clamped to [min_ticks, max_ticks] (a clamp is flagged).
 
 One cycle: choose targets (the latest command if younger than command_timeout, else hold
-the position read when the command went stale), one SYNC_WRITE of the goals of every servo
+the position read when the command went stale; after torque_off_timeout without a command,
+once there was one, torque goes off on every servo and comes back, at the present positions,
+with the next fresh command), one SYNC_WRITE of the goals of every servo
 that is not in alarm, then one READ per servo of the feedback block (position, speed, load,
 voltage, temperature). A hardware alarm bit (overload, overheating, input voltage) in any
 status packet latches that servo as faulted and it is no longer commanded.
@@ -14,8 +16,12 @@ status packet latches that servo as faulted and it is no longer commanded.
 Serial loss (an I/O exception from the port, or no servo answering for several cycles)
 switches to reconnecting: the port is reopened with exponential backoff through a new
 PortHandler, and commanding resumes only after every ID answers a ping and the start-up
-configuration has been applied again. shutdown() turns torque off on every servo (each one
-attempted) and closes the port. Not thread-safe: one thread drives a TendonDriver.
+configuration has been applied again; a command received before that is not applied (the
+servos hold where they are until the next command arrives), and the goals then move from the
+held positions to the commands over resume_ramp_time (the controller ran on meanwhile, so the
+first command may lie far from where the servos are; a ramp, not a jump). shutdown() turns
+torque off on every servo (each one attempted) and closes the port. Not thread-safe: one thread
+drives a TendonDriver.
 """
 
 from __future__ import annotations
@@ -81,6 +87,13 @@ SCHEMA = Schema(NODE_NAME, [
           maximum=1000.0),
     Param("command_timeout", "double", 0.25, "s; an older command holds position",
           positive=True),
+    Param("torque_off_timeout", "double", 2.0,
+          "s without a fresh command (after a first one) before torque goes off on every "
+          "servo; above command_timeout", positive=True),
+    Param("resume_ramp_time", "double", 1.0,
+          "s over which the goals move from where the servos held to the commands, after a "
+          "reconnect or a torque release (the controller ran on meanwhile: no jump)",
+          minimum=0.0),
     Param("moving_speed", "integer", 300,
           "0.111 rpm units (300: about 3.5 rad/s); 0 = no speed limit", minimum=0,
           maximum=1023),
@@ -117,6 +130,8 @@ class DriverConfig:
     baud_rate: int
     rate: float
     command_timeout: float
+    torque_off_timeout: float
+    resume_ramp_time: float
     moving_speed: int
     torque_limit: int
     return_delay: int
@@ -161,6 +176,9 @@ class DriverConfig:
             if not lo <= zero <= hi:
                 raise ConfigError("zero_ticks", f"servo {ids[k]}: zero_ticks {zero} outside "
                                   f"[{lo}, {hi}]")
+        if not v["torque_off_timeout"] > v["command_timeout"]:
+            raise ConfigError("torque_off_timeout", f"{v['torque_off_timeout']} s must be above "
+                              f"command_timeout {v['command_timeout']} s (hold first)")
         if not 0.0 < v["shaft_diameter"] < 1.0:
             raise ConfigError("shaft_diameter",
                               f"{v['shaft_diameter']} m is not a plausible diameter")
@@ -287,6 +305,12 @@ class TendonDriver:
         self.bus_losses = 0
         self.shutdown_results: dict[int, str] = {}
         self._configured = False  # a register was written: shutdown must torque off
+        self.torque_released = False  # torque off after torque_off_timeout without commands
+        self.torque_releases = 0
+        self._resumed_at = -math.inf  # commands received before this are not applied
+        self._ramp_pending = False  # the next fresh command starts a resume ramp
+        self._ramp_start = -math.inf
+        self._ramp_from: list[int | None] = [None] * len(self.servos)
 
     # --- start-up --------------------------------------------------------------------
     def start(self) -> None:
@@ -453,10 +477,21 @@ class TendonDriver:
 
     def _run_cycle(self, now: float) -> None:
         age = self.command_age(now)
-        fresh = age is not None and age <= self.config.command_timeout
+        # a command that came while the bus was down is not replayed once it is back
+        fresh = (age is not None and age <= self.config.command_timeout
+                 and self._command_time >= self._resumed_at)
+        if self.torque_released:
+            if not fresh:
+                self._read_all(now)
+                return
+            self._rearm()
+        elif age is not None and age > self.config.torque_off_timeout:
+            self._release_torque(age)
+            self._read_all(now)
+            return
         if fresh:
             assert self._command is not None
-            targets: list[int | None] = list(self._command)
+            targets: list[int | None] = self._ramped(list(self._command), now)
             clamped = list(self._command_clamped)
             self.holding = False
         else:
@@ -490,6 +525,23 @@ class TendonDriver:
             for s in self.servos:
                 if s.servo_id in goals:
                     s.goal_ticks = goals[s.servo_id]
+        self._read_all(now)
+
+    def _ramped(self, goals: list[int | None], now: float) -> list[int | None]:
+        """During a resume ramp, the goals part of the way from the held positions."""
+        if self._ramp_pending:
+            self._ramp_pending = False
+            self._ramp_start = now
+            self._ramp_from = [s.goal_ticks for s in self.servos]
+        ramp = self.config.resume_ramp_time
+        if ramp <= 0.0 or now - self._ramp_start >= ramp:
+            return goals
+        alpha = (now - self._ramp_start) / ramp
+        return [g if g is None or h is None else round(h + alpha * (g - h))
+                for g, h in zip(goals, self._ramp_from, strict=True)]
+
+    def _read_all(self, now: float) -> None:
+        """The feedback read of every servo; the bus counts as lost after silent cycles."""
         answered = 0
         for s in self.servos:
             if self._read_feedback(s):
@@ -502,9 +554,45 @@ class TendonDriver:
         else:
             self._silent_cycles = 0
         faulted = [s.tendon for s in self.servos if s.faulted]
-        self.message = ("holding position (no fresh command)" if self.holding else "running")
+        if self.torque_released:
+            self.message = (f"torque off: no command for over "
+                            f"{self.config.torque_off_timeout:g} s")
+        else:
+            self.message = ("holding position (no fresh command)" if self.holding
+                            else "running")
         if faulted:
             self.message += f"; not commanding {faulted} (servo alarm)"
+
+    def _release_torque(self, age: float) -> None:
+        """No command for torque_off_timeout: the controller is gone; let go of the arms."""
+        for s in self.servos:  # a servo in alarm too: limp is its safe state
+            self._write(s, p.ADDR_TORQUE_ENABLE, 0, 1)
+        self.torque_released = True
+        self.torque_releases += 1
+        self.log(f"command is {age:.3f} s old (torque_off_timeout "
+                 f"{self.config.torque_off_timeout} s): torque off on every servo")
+
+    def _write(self, s: ServoStatus, address: int, value: int, size: int) -> None:
+        """A running-time register write, retried like the start-up ones (a lost status
+        packet is no reason to leave a servo as it was)."""
+        _, reply = self._attempt(lambda: (None, self.bus.write(s.servo_id, address, value,
+                                                               size)))
+        if reply.ok:
+            self._note_error(s, reply.error)
+
+    def _rearm(self) -> None:
+        """A fresh command after a torque release: goal = where each servo is, torque on."""
+        for s in self.servos:
+            if s.faulted or s.present_ticks is None:
+                continue
+            k = s.index
+            hold = min(max(s.present_ticks, self.config.min_ticks[k]), self.config.max_ticks[k])
+            self._write(s, p.ADDR_GOAL_POSITION, hold, 2)
+            self._write(s, p.ADDR_TORQUE_ENABLE, 1, 1)
+            s.goal_ticks = hold
+        self.torque_released = False
+        self._ramp_pending = True
+        self.log("fresh command: torque on again at the present positions")
 
     def _read_feedback(self, s: ServoStatus) -> bool:
         reply = self.bus.read(s.servo_id, p.FEEDBACK_ADDR, p.FEEDBACK_LEN)
@@ -564,6 +652,9 @@ class TendonDriver:
             else:
                 self._configure()
                 self.state = DriverState.RUNNING
+                self.torque_released = False  # _configure turned torque on
+                self._resumed_at = self.clock()
+                self._ramp_pending = True
                 self.reconnects += 1
                 self.message = "running (reconnected)"
                 self.log(f"bus {self.config.port} back; every id answered; resuming")

@@ -14,6 +14,8 @@
     shaft_diameter: 0.01        # m; placeholder until measured on the rig (not in the paper)
     rate: 25.0                  # Hz, the paper's actuation rate
     command_timeout: 0.25       # s; an older command holds position
+    torque_off_timeout: 2.0     # s; no command this long (after a first one): torque off
+    resume_ramp_time: 1.0       # s; after a reconnect or torque release, goals ramp to the commands
     moving_speed: 300           # 0.111 rpm units (about 3.5 rad/s); 0 = no speed limit
     torque_limit: 512           # 0.1 % units of max torque
     return_delay: 0             # 2 us units

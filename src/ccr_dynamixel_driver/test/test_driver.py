@@ -252,10 +252,21 @@ def test_reconnect_after_disconnect_waits_for_every_id(emulator: EmulatorProcess
     cycle_until(driver, lambda: driver.state is DriverState.RUNNING, timeout=3.0)
     assert driver.reconnects == 1 and driver.bus.opens >= 2
     assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    held = goals(emulator)[0]  # the goal torque came back with: where servo 1 was
     driver.set_command([0.002, 0.0, 0.0], NAMES)
     driver.cycle()
-    assert goals(emulator)[0] == 512 + 78
+    assert goals(emulator)[0] == held  # the resume ramp starts where the servo held
     assert emulator.get_stats().get("sync_writes", 0) > syncs
+    seen = []
+
+    def ramped() -> bool:
+        driver.set_command([0.002, 0.0, 0.0], NAMES)  # fresh commands meanwhile
+        seen.append(goals(emulator)[0])
+        return seen[-1] == 512 + 78
+
+    cycle_until(driver, ramped, timeout=driver.config.resume_ramp_time + 2.0)
+    steps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
+    assert min(steps) >= 0 and len(set(seen)) > 3  # through the way there, not one jump
 
 
 def test_silent_bus_counts_as_lost_and_recovers(emulator: EmulatorProcess,
