@@ -11,6 +11,7 @@ PACKAGE = "ccr_dynamixel_driver"
 CONSOLE_SCRIPTS: list[str] = [
     "ccr_dynamixel_driver_node = ccr_dynamixel_driver.node:main",
     "ccr_dynamixel_emulator = ccr_dynamixel_driver.emulator_cli:main",
+    "ccr_dynamixel_emulator_node = ccr_dynamixel_driver.emulator_node:main",
 ]
 
 setup(

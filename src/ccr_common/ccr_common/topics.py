@@ -15,6 +15,9 @@ CONTROLLER_STATE = "/ccr/controller_state"
 PLANT_STATE = "/ccr/plant_state"
 CHAIN_ESTIMATE = "/ccr/chain_estimate"
 MOTOR_STATES = "/ccr/motor_states"
+#: the emulated servos' shaft angles and goals (ccr_dynamixel_emulator_node, rehearsal graph)
+SERVO_STATES = "/ccr/servo_states"
+SERVO_GOALS = "/ccr/servo_goals"
 DIAGNOSTICS = "/diagnostics"
 
 #: keep-last depth of sensor streams (markers, midpoint): late samples are worthless

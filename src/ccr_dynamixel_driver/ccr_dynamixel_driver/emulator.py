@@ -447,6 +447,26 @@ class AxBusEmulator:
         with self.lock:
             return list(self.instruction_log)
 
+    def snapshot(self) -> dict[int, dict[str, float | int]]:
+        """Plain data of every servo, dynamics brought up to date: the continuous shaft
+        position and velocity (ticks, ticks/s), the registers a test or a plant reads, the
+        alarm bits and the instruction counts."""
+        now = time.monotonic()
+        out: dict[int, dict[str, float | int]] = {}
+        with self.lock:
+            for i, s in self.servos.items():
+                s.advance(now)
+                out[i] = {"position": s.position, "velocity": s.velocity,
+                          "load": 1.0 if s.overload else s.load_fraction,
+                          "goal_position": s.get(p.ADDR_GOAL_POSITION),
+                          "present_position": s.get(p.ADDR_PRESENT_POSITION),
+                          "torque_enable": s.get(p.ADDR_TORQUE_ENABLE),
+                          "torque_limit": s.get(p.ADDR_TORQUE_LIMIT),
+                          "alarms": s.hardware_alarms(),
+                          "goal_writes": s.counters.goal_writes,
+                          "pings": s.counters.instructions[p.INST_PING]}
+        return out
+
     def set_fault_rates(self, drop: float | None = None, corrupt: float | None = None) -> None:
         """Random faults: probability per status packet of dropping / corrupting it."""
         with self.lock:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import multiprocessing.connection as mpc
+import signal
 from collections.abc import Iterable
 from typing import Any, Self
 
@@ -23,6 +24,11 @@ _CALL_TIMEOUT = 10.0
 
 def _child(conn: mpc.Connection, kwargs: dict[str, Any]) -> None:
     from ccr_dynamixel_driver.emulator import AxBusEmulator
+
+    # a stop signal to the process group is the parent's to handle: it closes this child
+    # once it is done with it (and EOF on the pipe ends the child if the parent dies)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
 
     emu = AxBusEmulator(**kwargs)
     emu.start()
@@ -164,6 +170,9 @@ class EmulatorProcess:
 
     def counters(self, servo_id: int) -> dict[str, Any]:
         return dict(self._call("counters", servo_id))
+
+    def snapshot(self) -> dict[int, dict[str, float | int]]:
+        return dict(self._call("snapshot"))
 
     def instructions(self) -> list[tuple[int, int]]:
         return [tuple(x) for x in self._call("instructions")]
