@@ -15,7 +15,8 @@ No ROS here. Geometry (docs/hardware.md):
 - Everything is published in the Vicon frame: ``p_vicon = T_vw p_world`` with ``T_vw`` the pose
   of the world frame in the Vicon frame (``world_to_vicon``).
 
-Measurement model, per frame and per marker, independently: with probability
+Measurement model, per frame and per marker, independently (``set_occlusion`` changes the
+probability, and occludes chosen markers in every frame, while running): with probability
 ``occlusion_probability`` the marker is occluded (position reported as (0, 0, 0), flag set, the
 Vicon convention); otherwise its true position plus isotropic Gaussian noise of standard
 deviation ``noise_mm`` millimetres per axis. One seeded generator draws, per frame, first all
@@ -90,7 +91,22 @@ class MarkerModel:
         self._sigma = 1e-3 * config.noise_mm
         self._p_occ = p
         self._rng = np.random.default_rng(config.seed)
+        self._blackout = np.zeros(len(names), dtype=bool)
         self._next_frame = int(config.frame_number_start)
+
+    def set_occlusion(self, probability: float, always: Sequence[str] = ()) -> None:
+        """Change the occlusion model while running (fault rehearsals): the per-marker
+        probability, and markers occluded in every frame (the draws stay as they were, so the
+        stream of a seed changes only where these act)."""
+        if not np.isfinite(probability) or not 0.0 <= probability <= 1.0:
+            raise MarkerConfigError(f"marker_occlusion_probability: expected in [0, 1], got "
+                                    f"{probability}")
+        unknown = sorted(set(always) - set(self.names))
+        if unknown:
+            raise MarkerConfigError(f"occluded_markers: unknown markers {unknown} (markers: "
+                                    f"{list(self.names)})")
+        self._p_occ = float(probability)
+        self._blackout = np.array([n in set(always) for n in self.names], dtype=bool)
 
     def true_positions(self, tip_poses: Sequence[np.ndarray]) -> np.ndarray:
         """Noise-free positions (n, 3) in the Vicon frame; tip_poses indexed by body index."""
@@ -110,6 +126,7 @@ class MarkerModel:
         n = len(pos)
         noise = self._rng.standard_normal((n, 3))
         occluded = self._rng.random(n) < self._p_occ
+        occluded |= self._blackout
         pos += self._sigma * noise
         pos[occluded] = 0.0
         number = self._next_frame

@@ -36,11 +36,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
-from ccr_common.params import is_ros_own
+from ccr_common.params import ParameterError, is_ros_own
 from ccr_common.runner import run_node
 from ccr_model.config import SystemConfigError
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
@@ -56,6 +57,7 @@ from .simulation import (
     RtfMeter,
     SimParams,
     Simulation,
+    occluded_names,
 )
 
 WORLD_FRAME = "world"
@@ -140,8 +142,20 @@ class SimNode(Node):
                                                   qos.sensor_publisher())
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.reliable())
-        self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
-                                 qos.reliable())
+        self._coupling = None
+        if p.actuation_source == "servo_states":
+            # the rehearsal: the servo shafts wind the tendons, the controller's commands reach
+            # the plant only through the driver and the servos
+            self._coupling = p.servo_coupling
+            if len(self._coupling.joints) != self.sim.actuator.m:
+                raise ParameterError("servo_joints", f"{len(self._coupling.joints)} joints for "
+                                     f"{self.sim.actuator.m} actuated pairs "
+                                     f"{list(self.sim.actuator.names)}")
+            self.create_subscription(JointState, topics.SERVO_STATES, self._on_servo_states,
+                                     qos.sensor_subscriber())
+        else:
+            self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
+                                     qos.reliable())
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, PAUSE_SERVICE, self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -311,6 +325,20 @@ class SimNode(Node):
             self._diag_due = False
             self._publish_diagnostics()
 
+    def _on_servo_states(self, msg: JointState) -> None:
+        """servo_states source (realtime only): the servos' angles as displacement commands."""
+        assert self._coupling is not None
+        try:
+            values = self._coupling.displacements(list(msg.name), list(msg.position))
+        except CommandError as exc:
+            self._rejected(exc)
+        else:
+            self.accepted += 1
+            self._mailbox.append(("displacement", values))
+        if self._diag_due:
+            self._diag_due = False
+            self._publish_diagnostics()
+
     def _lockstep_command(self, msg: TendonCommand) -> None:
         with self._cond:
             verdict = self._gate.offer(ns_of(msg.header.stamp))
@@ -334,19 +362,22 @@ class SimNode(Node):
             values = parse_command(mode, self.sim.actuator.names, list(msg.names),
                                    list(msg.tension), list(msg.displacement))
         except CommandError as exc:
-            self.rejected += 1
-            self.last_rejection = str(exc)
-            now = time.monotonic()
-            # every new reason is logged; a repeated one at most once a second
-            if self.last_rejection != self._logged_reason or now - self._logged_at > 1.0:
-                self._logged_reason, self._logged_at = self.last_rejection, now
-                self.get_logger().error(f"rejected tendon command: {exc}; keeping the "
-                                        "last valid command")
-            if now - self._last_diag > _DIAG_MIN_INTERVAL:
-                self._diag_due = True
+            self._rejected(exc)
             return None
         self.accepted += 1
         return values
+
+    def _rejected(self, exc: CommandError) -> None:
+        self.rejected += 1
+        self.last_rejection = str(exc)
+        now = time.monotonic()
+        # every new reason is logged; a repeated one at most once a second
+        if self.last_rejection != self._logged_reason or now - self._logged_at > 1.0:
+            self._logged_reason, self._logged_at = self.last_rejection, now
+            self.get_logger().error(f"rejected tendon command: {exc}; keeping the "
+                                    "last valid command")
+        if now - self._last_diag > _DIAG_MIN_INTERVAL:
+            self._diag_due = True
 
     def _apply_mailbox(self) -> None:
         """Realtime: hold the newest command handed over by the executor (sim thread, locked)."""
@@ -397,6 +428,7 @@ class SimNode(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
         for prm in params:
             if prm.name == "use_sim_time":
                 if prm.value:
@@ -404,14 +436,33 @@ class SimNode(Node):
                 continue
             if is_ros_own(prm.name) or not SCHEMA[prm.name].dynamic:
                 continue  # rclpy refuses read-only ones (their refusal is counted already)
-            if prm.value not in MODES:
-                return self._refuse_parameter(f"actuation_mode: unknown mode {prm.value!r}, "
-                                              f"expected one of {list(MODES)}")
-        for prm in params:
             if prm.name == "actuation_mode":
+                if prm.value not in MODES:
+                    return self._refuse_parameter(f"actuation_mode: unknown mode "
+                                                  f"{prm.value!r}, expected one of "
+                                                  f"{list(MODES)}")
+                if self._coupling is not None and prm.value != "displacement":
+                    return self._refuse_parameter("actuation_mode: the servo_states source "
+                                                  "needs displacement mode")
+            changes[prm.name] = prm.value
+        if "marker_occlusion_probability" in changes or "occluded_markers" in changes:
+            current = {n: self.get_parameter(n).value
+                       for n in ("marker_occlusion_probability", "occluded_markers")}
+            current.update(changes)
+            try:
                 with self._cond:
-                    self.sim.set_actuation_mode(prm.value)
-                self.get_logger().info(f"actuation mode now {prm.value}")
+                    self.sim.markers.set_occlusion(
+                        float(current["marker_occlusion_probability"]),
+                        occluded_names(str(current["occluded_markers"])))
+            except MarkerConfigError as exc:
+                return self._refuse_parameter(str(exc))
+            self.get_logger().info(
+                f"marker occlusion now p = {current['marker_occlusion_probability']}, always "
+                f"occluded: {current['occluded_markers'] or 'none'}")
+        if "actuation_mode" in changes:
+            with self._cond:
+                self.sim.set_actuation_mode(changes["actuation_mode"])
+            self.get_logger().info(f"actuation mode now {changes['actuation_mode']}")
         return SetParametersResult(successful=True)
 
     def _refuse_parameter(self, reason: str) -> SetParametersResult:

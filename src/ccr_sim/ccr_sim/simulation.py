@@ -60,8 +60,11 @@ from .actuation import (
     Actuator,
 )
 from .markers import MarkerConfig, MarkerFrame, MarkerModel
+from .servo_coupling import ServoCoupling
 
 TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
+#: what sets the tendons: the controller's commands, or the servos' shafts (servo_coupling.py)
+ACTUATION_SOURCES: tuple[str, ...] = ("command", "servo_states")
 #: equilibrium: rest point of the true plant (inertia_scale x nominal); nominal_equilibrium:
 #: ccr_model's zero-tension equilibrium (nominal gravity), the start of ccr-simulate
 START_STATES: tuple[str, ...] = ("equilibrium", "nominal_equilibrium")
@@ -91,6 +94,18 @@ SCHEMA = Schema(NODE_NAME, [
           positive=True),
     Param("tendon_damping", "double", DEFAULT_DAMPING, "N s/m, displacement mode",
           minimum=0.0),
+    Param("actuation_source", "string", "command",
+          "command: /ccr/tendon_command | servo_states: the servos' shaft angles on "
+          "/ccr/servo_states (servo_coupling.py; displacement mode)", choices=ACTUATION_SOURCES),
+    Param("servo_joints", "string_array", ["id_1", "id_2", "id_3"],
+          "servo_states: the servo joint winding each actuated pair, in the plant's order"),
+    Param("servo_directions", "integer_array", [1, 1, 1],
+          "servo_states: +1: a rising angle pulls the pair's '+' tendon in", minimum=-1,
+          maximum=1),
+    Param("servo_zero_angles", "double_array", [0.0, 0.0, 0.0],
+          "servo_states: rad, shaft angle at zero tendon displacement"),
+    Param("servo_shaft_diameter", "double", 0.01, "servo_states: m, of the tendon shafts",
+          positive=True),
     # --- timing
     Param("timing_mode", "string", "realtime",
           "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
@@ -109,7 +124,10 @@ SCHEMA = Schema(NODE_NAME, [
     # --- simulated Vicon
     Param("marker_noise_mm", "double", 0.5, "mm, standard deviation per axis", minimum=0.0),
     Param("marker_occlusion_probability", "double", 0.01, "per marker and frame",
-          minimum=0.0, maximum=1.0),
+          minimum=0.0, maximum=1.0, dynamic=True),
+    Param("occluded_markers", "string", "",
+          "comma-separated marker names occluded in every frame ('' = none; fault rehearsals)",
+          dynamic=True),
     Param("seed", "integer", 0, "of the marker noise and occlusion generator", minimum=0),
     Param("world_to_vicon", "double_array", [0.0] * 6,
           "pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)", size=6),
@@ -143,6 +161,11 @@ class SimParams:
     tension_bound: float
     tendon_stiffness: float
     tendon_damping: float
+    actuation_source: str
+    servo_joints: tuple[str, ...]
+    servo_directions: tuple[int, ...]
+    servo_zero_angles: tuple[float, ...]
+    servo_shaft_diameter: float
     timing_mode: str
     start_paused: bool
     real_time_factor: float
@@ -154,6 +177,7 @@ class SimParams:
     clock_rate: float
     marker_noise_mm: float
     marker_occlusion_probability: float
+    occluded_markers: str
     seed: int
     world_to_vicon: tuple[float, ...]
     marker_set_file: str
@@ -164,6 +188,11 @@ class SimParams:
     max_lag: float
     max_chunk: float
     lockstep_resend_period: float
+
+    @property
+    def servo_coupling(self) -> ServoCoupling:
+        return ServoCoupling(self.servo_joints, self.servo_directions, self.servo_zero_angles,
+                             self.servo_shaft_diameter)
 
     @property
     def dt_ns(self) -> int:
@@ -197,7 +226,32 @@ class SimParams:
         except ValueError as exc:  # the marker set's own error names its file and key
             raise ParameterError("marker_set_file", str(exc)) from None
         d["world_to_vicon"] = tuple(d["world_to_vicon"])
+        unknown = sorted(set(occluded_names(d["occluded_markers"])) - set(marker_set.names))
+        if unknown:
+            raise ParameterError("occluded_markers", f"unknown markers {unknown} (markers: "
+                                 f"{list(marker_set.names)})")
+        for key in ("servo_joints", "servo_directions", "servo_zero_angles"):
+            d[key] = tuple(d[key])
+        if d["actuation_source"] == "servo_states":
+            if d["actuation_mode"] != "displacement":
+                raise ParameterError("actuation_source", "servo_states winds the tendons by "
+                                     "the servos' angles: needs actuation_mode displacement, "
+                                     f"got {d['actuation_mode']!r}")
+            if d["timing_mode"] != "realtime":
+                raise ParameterError("actuation_source", "servo_states: the servos run on "
+                                     "the wall clock, needs timing_mode realtime")
+        try:
+            ServoCoupling(d["servo_joints"], d["servo_directions"], d["servo_zero_angles"],
+                          d["servo_shaft_diameter"])
+        except ValueError as exc:
+            key = str(exc).partition(":")[0]
+            raise ParameterError(key, str(exc).partition(": ")[2]) from None
         return cls(marker_set=marker_set, **d)
+
+
+def occluded_names(text: str) -> tuple[str, ...]:
+    """The marker names of an ``occluded_markers`` value."""
+    return tuple(n.strip() for n in text.split(",") if n.strip())
 
 
 def default_param_file() -> Path:
@@ -310,6 +364,8 @@ class Simulation:
             seed=params.seed,
             frame_number_start=params.frame_number_start,
         ), index)
+        self.markers.set_occlusion(params.marker_occlusion_probability,
+                                   occluded_names(params.occluded_markers))
         self.k = 0
         self.q = self.q_start.copy()
         self.qd = np.zeros(ch.n)

@@ -15,6 +15,11 @@
     tension_bound: 20.0          # N, |u| is clipped to this in both modes (Table I)
     tendon_stiffness: 3.0e+6     # N/m, displacement mode: u = k (S_cmd - S) - c Sdot
     tendon_damping: 4000.0       # N s/m
+    actuation_source: command    # command: /ccr/tendon_command | servo_states: the servo shafts on /ccr/servo_states (servo_coupling.py)
+    servo_joints: [id_1, id_2, id_3]     # servo_states: the servo joint winding each actuated pair
+    servo_directions: [1, 1, 1]          # servo_states: +1: a rising angle pulls the "+" tendon in
+    servo_zero_angles: [0.0, 0.0, 0.0]   # servo_states: rad, shaft angle at zero displacement
+    servo_shaft_diameter: 0.01           # servo_states: m
     # --- timing ------------------------------------------------------------------------
     timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
     start_paused: false          # true: wait for ~/pause false (e.g. until every node is up)
@@ -33,7 +38,8 @@
     marker_rate: 25.0            # Hz, as the rig's Vicon
     # --- simulated Vicon (ccr_sim/markers.py documents the model) -----------------------
     marker_noise_mm: 0.5         # mm, standard deviation per axis
-    marker_occlusion_probability: 0.01  # per marker and frame
+    marker_occlusion_probability: 0.01  # per marker and frame (may change while running)
+    occluded_markers: ""         # comma-separated marker names occluded in every frame ("" = none; may change while running)
     seed: 0                      # of the marker noise and occlusion generator
     frame_number_start: 0
     world_to_vicon: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)
