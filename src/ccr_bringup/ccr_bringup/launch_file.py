@@ -15,6 +15,7 @@ reads the same YAML) on a full ROS 2 install. The form:
         parameters: {timing_mode: lockstep}                 # -p overrides, nested keys flatten
         required: true          # its exit ends the launch
         condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
+        wait_for: /tmp/ttyDXL   # started once this path exists (e.g. a port another node makes)
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
@@ -47,7 +48,7 @@ from ccr_model.yaml_keys import KeyReader
 
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
-              "required", "condition", "ros_name", "env"}
+              "required", "condition", "ros_name", "env", "wait_for"}
 _TRUE = {"true", "1", "yes", "on"}
 _FALSE = {"false", "0", "no", "off", ""}
 
@@ -64,6 +65,8 @@ class NodeSpec:
     argv: tuple[str, ...]
     required: bool = False
     env: Mapping[str, str] = field(default_factory=dict)
+    #: a path that must exist before the process starts ("" = none)
+    wait_for: str = ""
 
 
 @dataclass(frozen=True)
@@ -218,9 +221,12 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     env = raw.get("env", {})
     if not isinstance(env, dict):
         raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
+    wait_for = raw.get("wait_for", "")
+    if not isinstance(wait_for, str):
+        raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
     return NodeSpec(name, tuple(argv), _truth(raw.get("required", False), reader,
                                               f"{key}.required"),
-                    {str(k): str(v) for k, v in env.items()})
+                    {str(k): str(v) for k, v in env.items()}, wait_for)
 
 
 def scenario_dt(scenario: str) -> float:

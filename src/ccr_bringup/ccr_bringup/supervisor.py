@@ -21,6 +21,9 @@ from typing import TextIO
 
 from ccr_bringup.launch_file import NodeSpec
 
+#: s a node with `wait_for` waits for its path before it is started regardless
+WAIT_FOR_TIMEOUT = 30.0
+
 
 @dataclass
 class Outcome:
@@ -67,6 +70,8 @@ class Supervisor:
     def start(self) -> None:
         width = max(len(n.name) for n in self.nodes)
         for spec in self.nodes:
+            if spec.wait_for and not self._wait_for_path(spec):
+                return
             env = {**self.env, "PYTHONUNBUFFERED": "1", **spec.env}
             proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
@@ -77,6 +82,24 @@ class Supervisor:
             t.start()
             self._threads.append(t)
             self.log("launch", f"started {spec.name} (pid {proc.pid}): {command_line(spec.argv)}")
+
+    def _wait_for_path(self, spec: NodeSpec) -> bool:
+        """Wait until spec.wait_for exists (bounded); False when the launch must end instead
+        (a stop was asked, or a required process already exited)."""
+        deadline = time.monotonic() + WAIT_FOR_TIMEOUT
+        required = {n.name for n in self.nodes if n.required}
+        while not os.path.exists(spec.wait_for):
+            dead = [n for n, p in self.procs.items() if n in required and p.poll() is not None]
+            if dead or self._stop.is_set():
+                self.log("launch", f"not starting {spec.name}: "
+                         + (f"required process {dead[0]} exited" if dead else self._reason))
+                return False
+            if time.monotonic() >= deadline:
+                self.log("launch", f"{spec.wait_for} still missing after {WAIT_FOR_TIMEOUT:g} "
+                         f"s; starting {spec.name} anyway")
+                return True
+            time.sleep(0.05)
+        return True
 
     def request_stop(self, reason: str) -> None:
         if not self._stop.is_set():

@@ -1,0 +1,90 @@
+# The rig's graph (hardware.yaml) before a servo moves: the same bridge, controller and driver
+# with the same parameters, and two substitutions only. The Vicon source is the simulator's
+# marker stream; the serial port is ccr_dynamixel_emulator_node's pseudo-terminal. The
+# emulated servos' shaft angles (/ccr/servo_states) wind the simulated tendons, so the loop is
+# markers -> bridge -> controller (model, 25 Hz) -> driver -> Protocol 1.0 over the pty ->
+# emulated servos -> tendon displacements -> plant, the plant paced by the wall clock.
+#   ccr-launch rehearsal record:=true
+#   ccr-experiment --graph rehearsal --scenario regulation --controller adaptive --duration 30
+arguments:
+  mode: adaptive
+  scenario: regulation
+  port: /tmp/ccr_rehearsal_ttyDXL   # the emulator's port symlink, the driver's `port`
+  record: "true"
+  output: ""
+  start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
+  inertia_scale: "0.7"      # plant inertia / nominal (the simulated rig)
+  seed: "0"                 # of the simulated markers' noise
+  plant_dt: "0.001"         # s, the simulated plant's step (semi-implicit)
+  # the parameter files of the nodes: a lab checks its rig's new ones by passing them here
+  sim_params: package://ccr_sim/config/sim.yaml
+  emulator_params: package://ccr_dynamixel_driver/config/emulator.yaml
+  bridge_params: package://ccr_vicon_bridge/config/bridge.yaml
+  controller_params: package://ccr_controller/config/controller.yaml
+  driver_params: package://ccr_dynamixel_driver/config/driver.yaml
+ready:                      # ccr-experiment starts the run once these exist
+  - {topic: /ccr/vicon/markers, node: ccr_vicon_bridge}
+  - {topic: /ccr/midpoint, node: ccr_controller}
+  - {topic: /ccr/tendon_command, node: ccr_dynamixel_driver}
+  - {topic: /ccr/servo_states, node: ccr_sim}
+nodes:
+  - name: recorder
+    condition: $(record)
+    package: ccr_bringup
+    executable: ccr_recorder
+    params_files: [package://ccr_bringup/config/recorder.yaml]
+    parameters: {output: $(output)}
+  # substitution 1: the simulated rig as the Vicon source (and the plant the servos move)
+  - name: sim
+    package: ccr_sim
+    executable: ccr_sim_node
+    params_files: [$(sim_params)]
+    parameters:
+      timing_mode: realtime               # a driver and a serial line run in real time
+      # the plant stands in for the rig: its step is the simulator's own business (the
+      # controller keeps its model step). 1 ms semi-implicit is stable with the tendon modes
+      # (ccr_model/tendon_servo.py) and a third of the paper's 0.35 ms steps, so the plant
+      # keeps up with the wall clock beside five other nodes on two cores
+      dt: $(plant_dt)
+      integrator: semi_implicit
+      actuation_mode: displacement
+      actuation_source: servo_states      # the emulated servo shafts wind the tendons
+      # the rig's mechanics as config/driver.yaml describes them (zero_ticks 512 = angle 0,
+      # directions +1, 10 mm shafts); a lab sets these to its rig as built
+      servo_joints: [id_1, id_2, id_3]
+      servo_directions: [1, 1, 1]
+      servo_zero_angles: [0.0, 0.0, 0.0]
+      servo_shaft_diameter: 0.01
+      publish_midpoint: false             # the midpoint comes from the markers
+      start_paused: $(start_paused)
+      inertia_scale: $(inertia_scale)
+      seed: $(seed)
+      marker_rate: 25.0                   # the rig's Vicon rate
+      clock_rate: 100.0                   # nothing here runs on /clock; the recorder's record
+    required: true
+  # substitution 2: the emulated AX-12A bus behind the port symlink
+  - name: emulator
+    package: ccr_dynamixel_driver
+    executable: ccr_dynamixel_emulator_node
+    params_files: [$(emulator_params)]
+    parameters: {link: $(port)}
+    required: true
+  # from here on hardware.yaml's nodes, as it starts them
+  - name: bridge
+    package: ccr_vicon_bridge
+    executable: ccr_vicon_bridge_node
+    params_files: [$(bridge_params)]
+    required: true
+  - name: controller
+    package: ccr_controller
+    executable: ccr_controller_node
+    params_files: [$(controller_params)]
+    parameters: {state_source: model, mode: $(mode), scenario: $(scenario)}
+    required: true
+  - name: driver
+    package: ccr_dynamixel_driver
+    executable: ccr_dynamixel_driver_node
+    params_files: [$(driver_params)]
+    parameters: {port: $(port)}
+    wait_for: $(port)                     # the emulator's pty is there before the handshake
+    required: true
