@@ -7,9 +7,9 @@ surfaces as an unrelated error, not a clean stop.
 
 Exit status: 0 after a stop or when the node's work is done; 2 for a bad configuration (a
 ParameterError, or one of the node's ``config_errors`` while it is built), with one line
-``<executable>: invalid parameters: parameter '<name>': ...`` (or ``cannot start: ...``) on
-stderr; 1 when the node cannot start its hardware (``StartError``) or fails while running
-(traceback printed).
+``<executable>: invalid parameters: parameter '<name>': ... (in <params file>)`` (or
+``cannot start: ...``) on stderr; 1 when the node cannot start its hardware (``StartError``)
+or fails while running (traceback printed).
 
 A node may define these hooks (all optional), called by the runner in this order:
 
@@ -30,13 +30,15 @@ import sys
 import threading
 import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from .params import ParameterError
+from .params import ParameterError, flatten_parameters
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -69,6 +71,40 @@ def _say(executable: str, text: str) -> None:
     print(f"{executable}: {text}", file=sys.stderr, flush=True)
 
 
+def parameter_source(args: Sequence[str], key: str) -> str:
+    """" (in <file>)" or " (given with -p)" for where the node's ROS arguments set ``key``
+    (the last setting wins, as in rcl); "" when none of them does (a derived check)."""
+    source = ""
+    it = iter(range(len(args)))
+    for i in it:
+        a = args[i]
+        if a == "--params-file" and i + 1 < len(args):
+            path = args[i + 1]
+            if _file_sets(path, key):
+                source = f" (in {path})"
+            next(it, None)
+        elif a == "-p" and i + 1 < len(args):
+            if args[i + 1].partition(":=")[0] == key:
+                source = " (given with -p)"
+            next(it, None)
+    return source
+
+
+def _file_sets(path: str, key: str) -> bool:
+    """Does any node section of the ROS params file at ``path`` set ``key``?"""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return False
+    if not isinstance(data, dict):
+        return False
+    for section in data.values():
+        params = section.get("ros__parameters") if isinstance(section, dict) else None
+        if isinstance(params, dict) and key in flatten_parameters(params):
+            return True
+    return False
+
+
 def run_node(executable: str, make_node: Callable[[], Node],
              argv: Sequence[str] | None = None, *,
              config_errors: tuple[type[BaseException], ...] = (),
@@ -94,7 +130,7 @@ def run_node(executable: str, make_node: Callable[[], Node],
         try:
             node = make_node()
         except ParameterError as exc:
-            _say(executable, f"invalid parameters: {exc}")
+            _say(executable, f"invalid parameters: {exc}{parameter_source(args, exc.key)}")
             return EXIT_CONFIG
         except config_errors as exc:
             _say(executable, f"cannot start: {exc}")

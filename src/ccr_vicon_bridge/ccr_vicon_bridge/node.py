@@ -110,6 +110,12 @@ class BridgeNode(Node):
                                     "differ in length", throttle_duration_sec=1.0)
             return
         pos = np.array([[p.x, p.y, p.z] for p in msg.positions], dtype=float).reshape(-1, 3)
+        seen = ~np.array(msg.occluded, dtype=bool)
+        if not np.all(np.isfinite(pos[seen])):
+            self.refused += 1
+            self.get_logger().error("marker frame refused: a visible marker's position is NaN "
+                                    "or inf", throttle_duration_sec=1.0)
+            return
         stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
         out = self.core.process(list(msg.names), pos, np.array(msg.occluded, dtype=bool), stamp,
                                 int(msg.frame_number))
