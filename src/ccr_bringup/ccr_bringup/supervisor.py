@@ -4,10 +4,14 @@ Each process gets its own process group, so a signal to it reaches its children 
 the launcher's terminal. Stopping goes in the reverse start order (the recorder, started first,
 ends last and so loses nothing): SIGINT, then SIGTERM after `grace`, then SIGKILL. The launch
 ends when a required process exits, when the duration is over, or on SIGINT/SIGTERM.
+Children start with SIGINT ignored and the stop signal is repeated until they exit, so a node
+still importing when the launch ends (another one failed at start) stops cleanly once its
+handler is in place rather than in a KeyboardInterrupt traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
 import signal
@@ -15,7 +19,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -23,6 +27,8 @@ from ccr_bringup.launch_file import NodeSpec
 
 #: s a node with `wait_for` waits for its path before it is started regardless
 WAIT_FOR_TIMEOUT = 30.0
+#: s between repeats of a stop signal (a node still starting takes it once it can)
+SIGNAL_REPEAT = 0.25
 
 
 @dataclass
@@ -41,6 +47,48 @@ class Outcome:
 def command_line(argv: Sequence[str]) -> str:
     """One shell-quoted line (inline scripts keep their newlines as \\n)."""
     return shlex.join(argv).replace("\n", "\\n")
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Children start with SIGINT ignored (an ignored disposition survives exec): a stop that
+    comes while a node is still importing is held off instead of ending it in a
+    KeyboardInterrupt traceback. A node takes SIGINT once it installs its handler (ccr_common's
+    run_node does, before anything is built), and stop_all repeats SIGINT until then."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _signal_until_exit(proc: subprocess.Popen[str], sig: signal.Signals,
+                       wait: float | None) -> bool:
+    """Send sig to proc's group and wait up to `wait` s (None: until it exits); True when
+    proc is still running after that. SIGINT is repeated every SIGNAL_REPEAT s (a child
+    ignores it until its handler is in place, and again once it is done with it); other
+    signals are sent once (a process exiting with its default disposition back would die of
+    a repeat)."""
+    deadline = None if wait is None else time.monotonic() + wait
+    sent = False
+    while True:
+        if not sent or sig == signal.SIGINT:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                return False
+            sent = True
+        step = SIGNAL_REPEAT if deadline is None else min(SIGNAL_REPEAT,
+                                                          deadline - time.monotonic())
+        try:
+            proc.wait(timeout=None if deadline is None else max(step, 0.0))
+            return False
+        except subprocess.TimeoutExpired:
+            if deadline is not None and time.monotonic() >= deadline:
+                return True
 
 
 class Supervisor:
@@ -73,9 +121,10 @@ class Supervisor:
             if spec.wait_for and not self._wait_for_path(spec):
                 return
             env = {**self.env, "PYTHONUNBUFFERED": "1", **spec.env}
-            proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                    start_new_session=True)
+            with _sigint_ignored():
+                proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
+                                        stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                        start_new_session=True)
             self.procs[spec.name] = proc
             t = threading.Thread(target=self._pump, args=(spec.name.ljust(width), proc.stdout),
                                  daemon=True)
@@ -148,16 +197,13 @@ class Supervisor:
             proc = self.procs.get(spec.name)
             if proc is None or proc.poll() is not None:
                 continue
+            t0 = time.monotonic()
             for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, self.grace),
                               (signal.SIGKILL, None)):
-                try:
-                    os.killpg(proc.pid, sig)
-                except ProcessLookupError:
-                    break
-                try:
-                    proc.wait(timeout=wait)
-                    break
-                except subprocess.TimeoutExpired:
-                    self.log("launch", f"{spec.name} still running after {sig.name}")
+                if not _signal_until_exit(proc, sig, wait):
+                    break  # exited (or already gone)
+                self.log("launch", f"{spec.name} still running after {sig.name}")
+            self.log("launch", f"{spec.name} stopped in {time.monotonic() - t0:.2f} s "
+                     f"(code {proc.returncode})")
         for t in self._threads:
             t.join(timeout=2.0)
