@@ -20,6 +20,7 @@ Run: ``ccr_sim_node --ros-args --params-file src/ccr_sim/config/sim.yaml [-p key
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -125,8 +126,7 @@ class SimNode(Node):
         self.ignored = 0
         self.resends = 0
         self.periods = 0
-        self._logged_reason = ""
-        self._logged_at = 0.0
+        self._logged_at: dict[str, float] = {}  # rejection reason -> when last logged
         self._mailbox: deque[tuple[str, Any]] = deque()
         self._diag_due = False
         self._diverged_logged = False
@@ -371,9 +371,11 @@ class SimNode(Node):
         self.rejected += 1
         self.last_rejection = str(exc)
         now = time.monotonic()
-        # every new reason is logged; a repeated one at most once a second
-        if self.last_rejection != self._logged_reason or now - self._logged_at > 1.0:
-            self._logged_reason, self._logged_at = self.last_rejection, now
+        # each reason at most once a second (alternating malformed inputs must not flood)
+        if now - self._logged_at.get(self.last_rejection, -math.inf) > 1.0:
+            if len(self._logged_at) > 100:  # a stream of ever new reasons: forget the old
+                self._logged_at.clear()
+            self._logged_at[self.last_rejection] = now
             self.get_logger().error(f"rejected tendon command: {exc}; keeping the "
                                     "last valid command")
         if now - self._last_diag > _DIAG_MIN_INTERVAL:
