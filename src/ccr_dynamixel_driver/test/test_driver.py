@@ -115,6 +115,34 @@ def test_command_timeout_holds_position(emulator: EmulatorProcess,
     assert not report.holding and goals(emulator)[0] == 700
 
 
+def test_torque_off_after_torque_off_timeout_then_back_with_a_fresh_command(
+        emulator: EmulatorProcess, make_driver: MakeDriver) -> None:
+    drv = make_driver()
+    assert drv.config.torque_off_timeout == 2.0 and drv.config.resume_ramp_time == 1.0
+    drv.set_command([0.001, 0.0, 0.0], NAMES, now=0.0)
+    drv.cycle(now=0.0)
+    assert drv.cycle(now=1.0).holding  # stale: hold first, torque still on
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    report = drv.cycle(now=2.1)
+    assert drv.torque_released and report.message.startswith("torque off")
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
+    syncs = emulator.get_stats().get("sync_writes", 0)
+    drv.cycle(now=2.5)
+    assert emulator.get_stats().get("sync_writes", 0) == syncs  # nothing commanded meanwhile
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=3.0)
+    drv.cycle(now=3.0)
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    held = goals(emulator)  # back on where they are: the ramp starts there
+    present = [emulator.register(i, "present_position") for i in (1, 2, 3)]
+    assert all(abs(g - x) <= 1 for g, x in zip(held, present, strict=True)), (held, present)
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=3.5)
+    drv.cycle(now=3.5)
+    assert held[0] < goals(emulator)[0] < 512 + 78  # half way
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=4.1)
+    drv.cycle(now=4.1)
+    assert goals(emulator)[0] == 512 + 78 and not drv.torque_released
+
+
 def test_no_command_at_start_holds_start_position(emulator: EmulatorProcess,
                                                   driver: TendonDriver) -> None:
     report = driver.cycle()
