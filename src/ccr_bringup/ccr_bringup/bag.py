@@ -482,9 +482,11 @@ def _has_qos(text: str) -> bool:
 
 
 def topic_filter(topics: Iterable[str] | None) -> Callable[[str], bool]:
+    """Whether a recorded topic is wanted: absolute patterns match as given, relative ones
+    (the graph's names, ccr_common.topics) in any namespace (ccr/x: /ccr/x, /rig2/ccr/x)."""
     if topics is None:
         return lambda _t: True
-    pats = list(topics)
+    pats = [p if p.startswith(("/", "*")) else "*/" + p for p in topics]
     return lambda t: any(fnmatchcase(t, p) for p in pats)
 
 

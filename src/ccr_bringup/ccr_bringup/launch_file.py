@@ -19,6 +19,7 @@ full ROS 2 install, which turns the same description into launch_ros Node action
         lifecycle: true         # a lifecycle node (needs ros_name): configured and activated
                                 # through its lifecycle services once started
         condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
+        wait_for: /tmp/ttyDXL   # started once this path exists (e.g. a port another node makes)
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
@@ -58,7 +59,7 @@ from ccr_model.yaml_keys import KeyReader
 
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
-              "required", "condition", "ros_name", "env", "lifecycle"}
+              "required", "condition", "ros_name", "env", "lifecycle", "wait_for"}
 #: the argument every graph takes, declared or not: the ROS namespace of all its nodes
 NAMESPACE_ARGUMENT = "namespace"
 _TRUE = {"true", "1", "yes", "on"}
@@ -90,6 +91,8 @@ class NodeSpec:
     namespace: str = "/"
     #: (from, to) topic remaps
     remaps: tuple[tuple[str, str], ...] = ()
+    #: a path that must exist before the process starts ("" = none)
+    wait_for: str = ""
 
 
 @dataclass(frozen=True)
@@ -268,6 +271,9 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     env = raw.get("env", {})
     if not isinstance(env, dict):
         raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
+    wait_for = raw.get("wait_for", "")
+    if not isinstance(wait_for, str):
+        raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
     lifecycle = None
     if _truth(raw.get("lifecycle", False), reader, f"{key}.lifecycle"):
         if not isinstance(ros_name, str) or not ros_name:
@@ -278,7 +284,8 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
                                               f"{key}.required"),
                     {str(k): str(v) for k, v in env.items()}, lifecycle,
                     package=pkg, executable=exe, params_files=tuple(resolved_files),
-                    parameters=flat, ros_name=ros_name, namespace=node_ns, remaps=remaps)
+                    parameters=flat, ros_name=ros_name, namespace=node_ns, remaps=remaps,
+                    wait_for=wait_for)
 
 
 def scenario_dt(scenario: str) -> float:

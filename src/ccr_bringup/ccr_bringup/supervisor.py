@@ -8,10 +8,15 @@ ends when a required process exits, when the duration is over, or on SIGINT/SIGT
 Lifecycle nodes (NodeSpec.lifecycle) are configured, then activated, through their lifecycle
 services once every process is started (ccr_common.lifecycle_client, in a thread beside the
 supervision); one that does not come up counts as failed and ends the launch.
+
+Children start with SIGINT ignored and the stop signal is repeated until they exit, so a node
+still importing when the launch ends (another one failed at start) stops cleanly once its
+handler is in place rather than in a KeyboardInterrupt traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
 import signal
@@ -19,11 +24,16 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TextIO
 
 from ccr_bringup.launch_file import NodeSpec
+
+#: s a node with `wait_for` waits for its path before it is started regardless
+WAIT_FOR_TIMEOUT = 30.0
+#: s between repeats of a stop signal (a node still starting takes it once it can)
+SIGNAL_REPEAT = 0.25
 
 
 @dataclass
@@ -42,6 +52,48 @@ class Outcome:
 def command_line(argv: Sequence[str]) -> str:
     """One shell-quoted line (inline scripts keep their newlines as \\n)."""
     return shlex.join(argv).replace("\n", "\\n")
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Children start with SIGINT ignored (an ignored disposition survives exec): a stop that
+    comes while a node is still importing is held off instead of ending it in a
+    KeyboardInterrupt traceback. A node takes SIGINT once it installs its handler (ccr_common's
+    run_node does, before anything is built), and stop_all repeats SIGINT until then."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _signal_until_exit(proc: subprocess.Popen[str], sig: signal.Signals,
+                       wait: float | None) -> bool:
+    """Send sig to proc's group and wait up to `wait` s (None: until it exits); True when
+    proc is still running after that. SIGINT is repeated every SIGNAL_REPEAT s (a child
+    ignores it until its handler is in place, and again once it is done with it); other
+    signals are sent once (a process exiting with its default disposition back would die of
+    a repeat)."""
+    deadline = None if wait is None else time.monotonic() + wait
+    sent = False
+    while True:
+        if not sent or sig == signal.SIGINT:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                return False
+            sent = True
+        step = SIGNAL_REPEAT if deadline is None else min(SIGNAL_REPEAT,
+                                                          deadline - time.monotonic())
+        try:
+            proc.wait(timeout=None if deadline is None else max(step, 0.0))
+            return False
+        except subprocess.TimeoutExpired:
+            if deadline is not None and time.monotonic() >= deadline:
+                return True
 
 
 class Supervisor:
@@ -75,10 +127,13 @@ class Supervisor:
     def start(self) -> None:
         width = max(len(n.name) for n in self.nodes)
         for spec in self.nodes:
+            if spec.wait_for and not self._wait_for_path(spec):
+                return
             env = {**self.env, "PYTHONUNBUFFERED": "1", **spec.env}
-            proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                    start_new_session=True)
+            with _sigint_ignored():
+                proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE,
+                                        stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                        start_new_session=True)
             self.procs[spec.name] = proc
             t = threading.Thread(target=self._pump, args=(spec.name.ljust(width), proc.stdout),
                                  daemon=True)
@@ -142,6 +197,24 @@ class Supervisor:
             node.destroy_node()
             rclpy.try_shutdown(context=context)
 
+    def _wait_for_path(self, spec: NodeSpec) -> bool:
+        """Wait until spec.wait_for exists (bounded); False when the launch must end instead
+        (a stop was asked, or a required process already exited)."""
+        deadline = time.monotonic() + WAIT_FOR_TIMEOUT
+        required = {n.name for n in self.nodes if n.required}
+        while not os.path.exists(spec.wait_for):
+            dead = [n for n, p in self.procs.items() if n in required and p.poll() is not None]
+            if dead or self._stop.is_set():
+                self.log("launch", f"not starting {spec.name}: "
+                         + (f"required process {dead[0]} exited" if dead else self._reason))
+                return False
+            if time.monotonic() >= deadline:
+                self.log("launch", f"{spec.wait_for} still missing after {WAIT_FOR_TIMEOUT:g} "
+                         f"s; starting {spec.name} anyway")
+                return True
+            time.sleep(0.05)
+        return True
+
     def request_stop(self, reason: str) -> None:
         if not self._stop.is_set():
             self._reason = reason
@@ -189,16 +262,13 @@ class Supervisor:
             proc = self.procs.get(spec.name)
             if proc is None or proc.poll() is not None:
                 continue
+            t0 = time.monotonic()
             for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, self.grace),
                               (signal.SIGKILL, None)):
-                try:
-                    os.killpg(proc.pid, sig)
-                except ProcessLookupError:
-                    break
-                try:
-                    proc.wait(timeout=wait)
-                    break
-                except subprocess.TimeoutExpired:
-                    self.log("launch", f"{spec.name} still running after {sig.name}")
+                if not _signal_until_exit(proc, sig, wait):
+                    break  # exited (or already gone)
+                self.log("launch", f"{spec.name} still running after {sig.name}")
+            self.log("launch", f"{spec.name} stopped in {time.monotonic() - t0:.2f} s "
+                     f"(code {proc.returncode})")
         for t in self._threads:
             t.join(timeout=2.0)

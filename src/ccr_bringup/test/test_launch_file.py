@@ -22,7 +22,7 @@ from ccr_bringup.launch_file import (
     parse_assignments,
 )
 
-SHIPPED = ["sim", "sim_rig", "hardware"]
+SHIPPED = ["sim", "sim_rig", "hardware", "rehearsal"]
 
 
 def write(tmp_path: Path, data: dict, name: str = "graph.yaml") -> Path:

@@ -115,6 +115,34 @@ def test_command_timeout_holds_position(emulator: EmulatorProcess,
     assert not report.holding and goals(emulator)[0] == 700
 
 
+def test_torque_off_after_torque_off_timeout_then_back_with_a_fresh_command(
+        emulator: EmulatorProcess, make_driver: MakeDriver) -> None:
+    drv = make_driver()
+    assert drv.config.torque_off_timeout == 2.0 and drv.config.resume_ramp_time == 1.0
+    drv.set_command([0.001, 0.0, 0.0], NAMES, now=0.0)
+    drv.cycle(now=0.0)
+    assert drv.cycle(now=1.0).holding  # stale: hold first, torque still on
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    report = drv.cycle(now=2.1)
+    assert drv.torque_released and report.message.startswith("torque off")
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
+    syncs = emulator.get_stats().get("sync_writes", 0)
+    drv.cycle(now=2.5)
+    assert emulator.get_stats().get("sync_writes", 0) == syncs  # nothing commanded meanwhile
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=3.0)
+    drv.cycle(now=3.0)
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    held = goals(emulator)  # back on where they are: the ramp starts there
+    present = [emulator.register(i, "present_position") for i in (1, 2, 3)]
+    assert all(abs(g - x) <= 1 for g, x in zip(held, present, strict=True)), (held, present)
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=3.5)
+    drv.cycle(now=3.5)
+    assert held[0] < goals(emulator)[0] < 512 + 78  # half way
+    drv.set_command([0.002, 0.0, 0.0], NAMES, now=4.1)
+    drv.cycle(now=4.1)
+    assert goals(emulator)[0] == 512 + 78 and not drv.torque_released
+
+
 def test_no_command_at_start_holds_start_position(emulator: EmulatorProcess,
                                                   driver: TendonDriver) -> None:
     report = driver.cycle()
@@ -252,10 +280,21 @@ def test_reconnect_after_disconnect_waits_for_every_id(emulator: EmulatorProcess
     cycle_until(driver, lambda: driver.state is DriverState.RUNNING, timeout=3.0)
     assert driver.reconnects == 1 and driver.bus.opens >= 2
     assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+    held = goals(emulator)[0]  # the goal torque came back with: where servo 1 was
     driver.set_command([0.002, 0.0, 0.0], NAMES)
     driver.cycle()
-    assert goals(emulator)[0] == 512 + 78
+    assert goals(emulator)[0] == held  # the resume ramp starts where the servo held
     assert emulator.get_stats().get("sync_writes", 0) > syncs
+    seen = []
+
+    def ramped() -> bool:
+        driver.set_command([0.002, 0.0, 0.0], NAMES)  # fresh commands meanwhile
+        seen.append(goals(emulator)[0])
+        return seen[-1] == 512 + 78
+
+    cycle_until(driver, ramped, timeout=driver.config.resume_ramp_time + 2.0)
+    steps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
+    assert min(steps) >= 0 and len(set(seen)) > 3  # through the way there, not one jump
 
 
 def test_silent_bus_counts_as_lost_and_recovers(emulator: EmulatorProcess,
