@@ -92,7 +92,7 @@ class Rehearsal:
     def emulator_servos(self, since: float = -math.inf) -> dict[int, dict[str, str]]:
         """The emulator's latest per-servo registers, by id."""
         out: dict[int, dict[str, str]] = {}
-        for _, st in self.statuses(f"{EMULATOR}: id ", since):
+        for _, st in self.statuses(f"/{EMULATOR}: id ", since):
             out[int(st.name.rsplit(" ", 1)[1])] = values(st)
         return out
 
@@ -123,7 +123,7 @@ class Rehearsal:
     def wait_running(self) -> None:
         """The loop is closed: the driver runs on fresh commands and the controller updates."""
         def running() -> bool:
-            bus = self.latest(f"{DRIVER}: bus", time.monotonic() - 1.0)
+            bus = self.latest(f"/{DRIVER}: bus", time.monotonic() - 1.0)
             return (bus is not None and values(bus).get("state") == "running"
                     and values(bus).get("holding") == "False"
                     and len(self.got(topics.CONTROLLER_STATE, time.monotonic() - 1.0)) > 5)
@@ -171,8 +171,9 @@ class Rehearsal:
     # ------------------------------------------------------------------ the bag
     def bag_stamps(self, topic_list: Iterable[str]) -> dict[str, set[int]]:
         out: dict[str, set[int]] = {t: set() for t in topic_list}
+        recorded_as = {topics.resolve(t): t for t in out}  # the graph runs in the root namespace
         for m in BagReader(self.bag).messages(list(out)):
-            out[m.topic].add(stamp_ns(m.message))
+            out[recorded_as[m.topic]].add(stamp_ns(m.message))
         return out
 
     def bag_marker_frames(self, chosen: Callable[[list[bool]], bool], until: float,

@@ -66,7 +66,7 @@ def _level(st) -> int:
 
 def _driver_bus(g: Rehearsal, since: float) -> dict[str, str] | None:
     """The driver's latest bus status since `since`: its values, plus _level and _message."""
-    st = g.latest(f"{DRIVER}: bus", since)
+    st = g.latest(f"/{DRIVER}: bus", since)
     return None if st is None else {**values(st), "_level": str(_level(st)),
                                     "_message": st.message}
 
@@ -112,12 +112,12 @@ def test_marker_dropouts_then_tip_occlusion_hold_and_recover(graph: Rehearsal) -
     gap = r_next - r_last
     if gap > MIDPOINT_TIMEOUT + 0.3:
         assert any("holding the last command" in st.message for t, st in
-                   g.statuses(f"{CONTROLLER}: control", r_last) if t <= r_next), gap
+                   g.statuses(f"/{CONTROLLER}: control", r_last) if t <= r_next), gap
     print(f"\n[rehearsal] markers: the controller went {gap:.2f} s without a midpoint "
           f"({len(held)} held commands)")
     # both recover
     t_ctl = g.wait(lambda: any(st.message == "running" for _, st in
-                               g.statuses(f"{CONTROLLER}: control", r_next)), 5.0,
+                               g.statuses(f"/{CONTROLLER}: control", r_next)), 5.0,
                    "the controller running again")
     t_ok = g.wait(lambda: _error_mm(g, time.monotonic() - 1.0) < 2.0, 30.0,
                   "the error back under 2 mm")
@@ -182,7 +182,7 @@ def test_overloaded_servo_flagged_and_no_longer_commanded(graph: Rehearsal) -> N
     g.set_parameters(EMULATOR, fault_servo_id=OVERLOADED)
     t_fault = time.monotonic()
     g.call_set_bool(f"/{EMULATOR}/overload", True)
-    name = f"{DRIVER}: u{OVERLOADED} (id {OVERLOADED})"
+    name = f"/{DRIVER}: u{OVERLOADED} (id {OVERLOADED})"
     t_flag = g.wait(lambda: (st := g.latest(name, t_fault)) is not None and _level(st) == 2
                     and "no longer commanded" in st.message, 5.0,
                     "the driver flagging the overloaded servo")
@@ -199,7 +199,7 @@ def test_overloaded_servo_flagged_and_no_longer_commanded(graph: Rehearsal) -> N
     for i in IDS:
         if i != OVERLOADED:  # the policy: the others go on following the commands
             assert w2[i] - w1[i] >= 20, (i, w1[i], w2[i])
-            st = g.latest(f"{DRIVER}: u{i} (id {i})", t2 - 0.5)
+            st = g.latest(f"/{DRIVER}: u{i} (id {i})", t2 - 0.5)
             assert st is not None and _level(st) < 2, st
     bus = _driver_bus(g, t2 - 0.5)
     assert bus is not None and bus["state"] == "running" and bus["holding"] == "False"
@@ -231,7 +231,9 @@ def test_hung_controller_driver_holds_then_torque_off(graph: Rehearsal) -> None:
                   and (b := _driver_bus(g, t_cont)) is not None and b["holding"] == "False",
                   15.0, "torque back on and commands followed")
     # hold and release are the driver's: within a cycle and a diagnostics period of its timeouts
-    assert COMMAND_TIMEOUT <= t_hold - t_fault <= COMMAND_TIMEOUT + 1.0
+    # the command's age counts from the last command before the stop, not from the stop
+    t_last = max(t for t, _ in g.got(topics.TENDON_COMMAND) if t <= t_fault + 0.01)
+    assert COMMAND_TIMEOUT - 0.02 <= t_hold - t_last <= COMMAND_TIMEOUT + 1.0
     assert TORQUE_OFF_TIMEOUT <= t_off - t_fault <= TORQUE_OFF_TIMEOUT + 1.5
     n = g.assert_bag_holds_until(t_fault)
     _report("hung controller", hold=t_hold - t_fault, torque_off=t_off - t_fault,
@@ -272,8 +274,8 @@ def test_malformed_messages_dropped_with_throttled_warning(graph: Rehearsal) -> 
     mark = len(g.launch.output())
     t0 = time.monotonic()
     before = {n: values(st) for n, st in ((n, g.latest(n, t0 - 2.0)) for n in (
-        f"{DRIVER}: bus", f"{SIM}: simulation", f"{BRIDGE}: midpoint",
-        f"{CONTROLLER}: control"))
+        f"/{DRIVER}: bus", f"/{SIM}: simulation", f"/{BRIDGE}: midpoint",
+        f"/{CONTROLLER}: control"))
         if st is not None}
     for _ in range(20):  # 20 of each within about 1 s: a throttled warning, not 20
         for topic, msgs in bad.items():
@@ -292,10 +294,10 @@ def test_malformed_messages_dropped_with_throttled_warning(graph: Rehearsal) -> 
     assert bus is not None and bus["state"] == "running"
     # counted as dropped (keep-last queues of busy nodes and best-effort sensor streams may
     # lose some of a burst before the node sees them: each kind is checked in the log below)
-    for name, key, least in ((f"{DRIVER}: bus", "commands_rejected", 3),
-                             (f"{SIM}: simulation", "commands_rejected", 3),
-                             (f"{BRIDGE}: midpoint", "refused", 2),
-                             (f"{CONTROLLER}: control", "refused_inputs", 1)):
+    for name, key, least in ((f"/{DRIVER}: bus", "commands_rejected", 3),
+                             (f"/{SIM}: simulation", "commands_rejected", 3),
+                             (f"/{BRIDGE}: midpoint", "refused", 2),
+                             (f"/{CONTROLLER}: control", "refused_inputs", 1)):
         now = int(values(g.latest(name, t1))[key])
         assert now - int(before[name][key]) >= least, (name, key, before[name][key], now)
     # said, and throttled: 20 of each within about 1 s give a line or two per throttle (the
@@ -341,7 +343,7 @@ def test_sigint_to_the_launcher_stops_everything_torque_off_bag_complete(
     for topic in (topics.MARKERS, topics.MIDPOINT, topics.TENDON_COMMAND, topics.MOTOR_STATES,
                   topics.SERVO_STATES, topics.SERVO_GOALS, topics.PLANT_STATE,
                   topics.CONTROLLER_STATE, topics.DIAGNOSTICS):
-        assert summary.topics[topic].count > 0, topic
+        assert summary.topics[topics.resolve(topic)].count > 0, topic
     n = g.assert_bag_holds_until(t_fault, timeout=0.0)
     _report("SIGINT", graph_stopped=took, **{f"{n}_stopped": t for n, t in stops.items()})
     print(f"[rehearsal] complete bag holds all {n} checked messages")

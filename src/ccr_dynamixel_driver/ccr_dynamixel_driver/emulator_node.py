@@ -135,7 +135,8 @@ class EmulatorNode(Node):
     def _on_diagnostics(self) -> None:
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        bus = DiagnosticStatus(name=f"{NODE_NAME}: bus", hardware_id=self.emu.port)
+        me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
+        bus = DiagnosticStatus(name=f"{me}: bus", hardware_id=self.emu.port)
         connected = self.emu.is_connected()
         bus.level = DiagnosticStatus.OK if connected else DiagnosticStatus.WARN
         bus.message = "connected" if connected else "disconnected (fault injection)"
@@ -144,7 +145,7 @@ class EmulatorNode(Node):
         arr.status.append(bus)
         for i, v in self.emu.snapshot().items():
             alarms = p.decode_error_bits(int(v["alarms"]))
-            st = DiagnosticStatus(name=f"{NODE_NAME}: id {i}",
+            st = DiagnosticStatus(name=f"{me}: id {i}",
                                   hardware_id=f"emulated AX-12A id {i} on {self.emu.port}")
             st.values = [_kv(k, v[k]) for k in ("torque_enable", "torque_limit",
                                                  "goal_position", "present_position",

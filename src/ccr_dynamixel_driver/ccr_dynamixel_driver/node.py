@@ -345,10 +345,11 @@ class DriverNode(LifecycleNode):
             self.driver = None
 
     def _report_failure(self, driver: TendonDriver, message: str) -> None:
-        st = DiagnosticStatus(name=f"{NODE_NAME}: bus", hardware_id=self.config.port,
+        me = self.get_fully_qualified_name()
+        st = DiagnosticStatus(name=f"{me}: bus", hardware_id=self.config.port,
                               level=DiagnosticStatus.ERROR, message=message)
         statuses = [st] + [
-            DiagnosticStatus(name=f"{NODE_NAME}: {s.tendon} (id {s.servo_id})",
+            DiagnosticStatus(name=f"{me}: {s.tendon} (id {s.servo_id})",
                              hardware_id=f"dynamixel id {s.servo_id} on {self.config.port}",
                              level=DiagnosticStatus.ERROR, message="not configured",
                              values=[_kv("model_number", s.model_number)])

@@ -104,7 +104,7 @@ def test_transitions_switch_torque_in_every_servo(
         def model_reported() -> bool:
             for arr in peer.got("diag"):
                 values = {st.name: {kv.key: kv.value for kv in st.values} for st in arr.status}
-                if all(values.get(f"ccr_dynamixel_driver: u{i} (id {i})", {}).get(
+                if all(values.get(f"/ccr_dynamixel_driver: u{i} (id {i})", {}).get(
                         "model_number") == str(p.AX12A_MODEL_NUMBER) for i in IDS):
                     return True
             return False
@@ -134,7 +134,7 @@ def test_transitions_switch_torque_in_every_servo(
         assert torque(emu) == [0, 0, 0]
         assert not holds_port(node.pid, emu)
         node.wait_for_output("torque off confirmed", 5.0)
-        assert any(st.name == "ccr_dynamixel_driver: bus" and st.level == DiagnosticStatus.ERROR
+        assert any(st.name == "/ccr_dynamixel_driver: bus" and st.level == DiagnosticStatus.ERROR
                    for arr in peer.got("diag") for st in arr.status)
 
         # and back: configure + activate work again; SIGINT runs the shutdown transition
