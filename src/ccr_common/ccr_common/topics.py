@@ -16,6 +16,12 @@ PLANT_STATE = "/ccr/plant_state"
 CHAIN_ESTIMATE = "/ccr/chain_estimate"
 MOTOR_STATES = "/ccr/motor_states"
 DIAGNOSTICS = "/diagnostics"
+#: visualization_msgs/MarkerArray of the chain's shape (ccr_common.shape_markers): the
+#: simulator's true one and the bridge's estimate
+SHAPE = "/ccr/shape"
+SHAPE_ESTIMATE = "/ccr/shape_estimate"
+#: geometry_msgs/PoseArray of the capture system's rigid bodies (capture frame, source order)
+SUBJECT_POSES = "/ccr/vicon/subject_poses"
 
 #: keep-last depth of sensor streams (markers, midpoint): late samples are worthless
 SENSOR_DEPTH = 5

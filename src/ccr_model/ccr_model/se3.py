@@ -252,3 +252,16 @@ def pose(position: np.ndarray | list[float], rotation: np.ndarray) -> np.ndarray
     g[:3, :3] = rotation
     g[:3, 3] = np.asarray(position, dtype=float)
     return g
+
+
+def rotation_of_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Rotation matrix of a quaternion, normalised here; a zero or non-finite one gives NaN."""
+    n = float(np.sqrt(w * w + x * x + y * y + z * z))
+    if not (n > 0.0 and np.isfinite(n)):
+        return np.full((3, 3), np.nan)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
