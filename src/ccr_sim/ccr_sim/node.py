@@ -2,8 +2,11 @@
 
 Publishes /clock (rosgraph_msgs/Clock, the graph's sim time), /ccr/plant_state (ground
 truth), /ccr/vicon/markers (simulated Vicon frames) and, with ``publish_midpoint``, the true
-midpoint on /ccr/midpoint (perfect sensing); /diagnostics once per ``diagnostics_period`` of
-wall time and at once when a command is rejected. Subscribes /ccr/tendon_command.
+midpoint on /ccr/midpoint (perfect sensing), the true shape on /ccr/shape
+(visualization_msgs/MarkerArray of the backbone curves, ccr_common.shape_markers) at
+``shape_rate`` Hz of sim time (in lockstep only with ``shape_in_lockstep``); /diagnostics
+once per ``diagnostics_period`` of wall time and at once when a command is rejected.
+Subscribes /ccr/tendon_command.
 Services: ``~/reset`` (std_srvs/Trigger: back to the zero-tension equilibrium at rest, sim time
 goes on) and ``~/pause`` (std_srvs/SetBool: true pauses, false resumes).
 
@@ -37,11 +40,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray as ShapeMarkers
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.params import is_ros_own
 from ccr_common.runner import run_node
+from ccr_common.shape_markers import shape_markers
+from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
 
@@ -138,6 +144,9 @@ class SimNode(Node):
         if p.publish_midpoint:
             self._mid_pub = self.create_publisher(PointStamped, topics.MIDPOINT,
                                                   qos.sensor_publisher())
+        self._shape_pub = None
+        if p.publishes_shape:
+            self._shape_pub = self.create_publisher(ShapeMarkers, topics.SHAPE, qos.reliable())
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.reliable())
         self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
@@ -160,6 +169,7 @@ class SimNode(Node):
             f"ready: timing_mode={p.timing_mode} actuation_mode={self.sim.actuator.mode} "
             f"dt={self.sim.dt:g} s control_period={p.control_period:g} s "
             f"plant_state_rate={p.plant_state_rate:g} Hz marker_rate={p.marker_rate:g} Hz "
+            f"shape_rate={p.shape_rate if p.publishes_shape else 0:g} Hz "
             f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}"
             + (" (paused: call ~/pause with false to start)" if p.start_paused else ""))
 
@@ -209,6 +219,9 @@ class SimNode(Node):
             msg.occluded = frame.occluded.tolist()
             msg.frame_number = frame.frame_number
             sent.append((self._marker_pub, msg))
+        if self._shape_pub is not None and "shape" in due:
+            sent.append((self._shape_pub, shape_markers(chain_shape(sim.kinematics()), stamp,
+                                                        WORLD_FRAME)))
         for pub, msg in sent:
             pub.publish(msg)
         return sent

@@ -106,6 +106,10 @@ SCHEMA = Schema(NODE_NAME, [
     Param("midpoint_rate", "double", 100.0, "Hz (lockstep: once per control period)",
           positive=True),
     Param("clock_rate", "double", 1000.0, "Hz of sim time, realtime /clock", positive=True),
+    Param("shape_rate", "double", 10.0, "Hz of sim time, backbone curves on /ccr/shape; 0 = off",
+          minimum=0.0),
+    Param("shape_in_lockstep", "bool", False,
+          "lockstep: publish /ccr/shape too (off: a lockstep run is a batch job)"),
     # --- simulated Vicon
     Param("marker_noise_mm", "double", 0.5, "mm, standard deviation per axis", minimum=0.0),
     Param("marker_occlusion_probability", "double", 0.01, "per marker and frame",
@@ -152,6 +156,8 @@ class SimParams:
     publish_midpoint: bool
     midpoint_rate: float
     clock_rate: float
+    shape_rate: float
+    shape_in_lockstep: bool
     marker_noise_mm: float
     marker_occlusion_probability: float
     seed: int
@@ -177,6 +183,12 @@ class SimParams:
     @property
     def system_path(self) -> Path:
         return Path(self.system_file) if self.system_file else default_system_path()
+
+    @property
+    def publishes_shape(self) -> bool:
+        """True when /ccr/shape is published: a rate, and realtime or shape_in_lockstep."""
+        return self.shape_rate > 0.0 and (self.timing_mode != "lockstep"
+                                          or self.shape_in_lockstep)
 
     @property
     def marker_set_path(self) -> Path:
@@ -338,6 +350,8 @@ class Simulation:
     def _make_schedule(self) -> Schedule:
         p = self.params
         streams = [RateStream("markers", self._sps(p.marker_rate))]
+        if p.publishes_shape:
+            streams.append(RateStream("shape", self._sps(p.shape_rate)))
         if p.timing_mode == "lockstep":
             streams.append(RateStream("boundary", float(p.period_steps)))
         else:

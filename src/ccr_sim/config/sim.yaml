@@ -31,6 +31,8 @@
     publish_midpoint: false      # perfect sensing: true midpoint on /ccr/midpoint
     midpoint_rate: 100.0         # Hz (lockstep: once per control period)
     marker_rate: 25.0            # Hz, as the rig's Vicon
+    shape_rate: 10.0             # Hz of sim time, backbone curves on /ccr/shape (visualization_msgs/MarkerArray); 0 = off
+    shape_in_lockstep: false     # lockstep: publish /ccr/shape too (off by default: a lockstep run is a batch job)
     # --- simulated Vicon (ccr_sim/markers.py documents the model) -----------------------
     marker_noise_mm: 0.5         # mm, standard deviation per axis
     marker_occlusion_probability: 0.01  # per marker and frame
