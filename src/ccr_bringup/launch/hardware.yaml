@@ -1,11 +1,16 @@
-# The rig: Vicon DataStream markers -> bridge -> controller (own model, 25 Hz) -> AX-12A
-# driver. The driver turns torque off on every servo when it is stopped.
-#   ccr-launch hardware port:=/dev/ttyUSB0 vicon_host:=192.168.10.1:801 record:=true
+# The rig: motion capture (rigid-body subjects through the motioncapture wheel) -> bridge ->
+# controller (own model, 25 Hz) -> AX-12A driver. The driver turns torque off on every servo
+# when it is stopped. The capture software tracks three subjects (docs/hardware.md): the base
+# plate, whose frame is the world frame, and each arm's tip, whose frame is that arm's tip frame.
+#   ccr-launch hardware port:=/dev/ttyUSB0 vicon_host:=192.168.10.1 record:=true
+#   ccr-launch hardware mocap_type:=optitrack vicon_host:=192.168.10.2
 arguments:
   mode: adaptive
   scenario: regulation
   port: /dev/ttyUSB0        # the servos' serial adapter
-  vicon_host: "localhost:801"  # the Vicon DataStream server, host:port
+  mocap_type: vicon         # vicon | optitrack | qualisys | vrpn | nokov | ... (ccr_vicon_bridge README)
+  vicon_host: "localhost"   # the capture server's host (as the capture system's SDK takes it)
+  subjects: "[base_plate, arm1_tip, arm2_tip]"  # base plate, then each tip in marker-set order
   record: "true"
   output: ""
 nodes:
@@ -19,12 +24,14 @@ nodes:
     package: ccr_vicon_bridge
     executable: ccr_vicon_source_node
     params_files: [package://ccr_vicon_bridge/config/source.yaml]
-    parameters: {backend: datastream, host: $(vicon_host)}
+    parameters: {backend: motioncapture, mocap_type: $(mocap_type), host: $(vicon_host),
+                 subjects: $(subjects)}
     required: true
   - name: bridge
     package: ccr_vicon_bridge
     executable: ccr_vicon_bridge_node
     params_files: [package://ccr_vicon_bridge/config/bridge.yaml]
+    parameters: {input: subject_poses}
     required: true
   - name: controller
     package: ccr_controller

@@ -12,6 +12,10 @@ Per frame (positions in metres in the Vicon frame, occlusion flags, a stamp in s
    task point is output; the ``chain`` estimator also gives the chain state (q, qdot), output
    with it. Its filter restarts on a frame with a held (stale) tip and on the first frame after
    one or after a frame without an estimate. Nothing non-finite is ever output.
+
+``process_poses`` takes a capture system's rigid-body poses instead of markers (the base plate
+and each tip as a subject): the base pose feeds the same world-frame estimator through the
+plate markers' places, each tracked tip pose takes the place of a fit, and 3. is the same.
 """
 
 from __future__ import annotations
@@ -74,7 +78,7 @@ class BridgeCore:
         self.params = params
         self.marker_set = load_marker_set(params.marker_set_path) if marker_set is None \
             else marker_set
-        chain = load_system(params.system_path)
+        chain = self.chain = load_system(params.system_path)
         self.marker_set.check_bodies([b.name for b in chain.bodies])
         _, base, tip = rod_clamps(chain)
         for clamp in (base, tip):
@@ -128,13 +132,44 @@ class BridgeCore:
         if not self.world.ready:
             c.withheld += 1
             return BridgeOutput(stamp, None, None, None, "world frame not latched yet")
-        T_wv = self.world.T_wv
+        fits = []
         row = 0
-        for tpl, st in zip(self.marker_set.tips, self.tips, strict=True):
+        for tpl in self.marker_set.tips:
             k = len(tpl.names)
-            fit = fit_tip(tpl.points, P[row:row + k], vis[row:row + k],
-                          self.params.fit_residual_bound)
+            fits.append(fit_tip(tpl.points, P[row:row + k], vis[row:row + k],
+                                self.params.fit_residual_bound))
             row += k
+        return self._estimate(fits, stamp)
+
+    def process_poses(self, base: np.ndarray | None, tips: list[np.ndarray | None],
+                      stamp: float) -> BridgeOutput:
+        """One frame of rigid-body poses (4, 4) in the capture frame: the base plate's (its
+        frame is the world frame) and one per marked tip in marker-set order (its frame is the
+        body's tip frame); None or non-finite = not tracked in this frame."""
+        c = self.counters
+        c.frames += 1
+        if len(tips) != len(self.tips):
+            raise ValueError(f"expected {len(self.tips)} tip poses "
+                             f"({', '.join(st.body for st in self.tips)}), got {len(tips)}")
+        if base is not None and np.all(np.isfinite(base)):
+            # the plate's markers where the pose puts them: the world-frame estimator averages,
+            # latches and detects moves exactly as it does for measured markers
+            pts = self.marker_set.base_points
+            self.world.update(pts @ base[:3, :3].T + base[:3, 3])
+        if not self.world.ready:
+            c.withheld += 1
+            return BridgeOutput(stamp, None, None, None, "world frame not latched yet")
+        fits = [TipFit("ok", 1, None, np.asarray(g, dtype=float))
+                if g is not None and np.all(np.isfinite(g)) else TipFit("too_few", 0, None, None)
+                for g in tips]
+        return self._estimate(fits, stamp)
+
+    def _estimate(self, fits: list[TipFit], stamp: float) -> BridgeOutput:
+        """Tip poses from this frame's fits (a failed one holds its last pose), then the
+        midpoint estimate."""
+        c = self.counters
+        T_wv = self.world.T_wv
+        for fit, st in zip(fits, self.tips, strict=True):
             st.last_fit = fit
             if fit.ok:
                 st.g_world = T_wv @ fit.g

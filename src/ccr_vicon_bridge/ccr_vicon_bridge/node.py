@@ -1,14 +1,18 @@
-"""``ccr_vicon_bridge_node``: marker frames -> tip poses and rod midpoint (thin shell over core.py).
+"""``ccr_vicon_bridge_node``: capture frames -> tip poses and rod midpoint (thin shell, core.py).
 
-Subscribes ccr_common.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort, so it
-hears either kind of publisher). Publishes, for every frame it can answer, TIP_POSES
-(geometry_msgs/PoseArray, one pose per marked body in marker-set order) and MIDPOINT
-(geometry_msgs/PointStamped), both in ``frame_id`` (world) and stamped with the marker message's
-stamp; with ``estimator: chain`` (the default) also CHAIN_ESTIMATE (ccr_msgs/PlantState: the
-estimated q, qdot, task point, constraint error and model energies; tension empty) with the same
-stamp, whenever a midpoint of that method is published; and DIAGNOSTICS once per
-``diagnostics_period`` of wall time: per tip (visible markers, fit residual, stale flag, age),
-the world frame (state, moves) and the estimator (method, cost).
+Subscribes ccr_common.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort,
+so it hears either kind of publisher), or with ``input: subject_poses`` SUBJECT_POSES
+(geometry_msgs/PoseArray in the capture frame: the base plate's pose, then one per marked tip
+in marker-set order; a pose with a non-finite field is a subject not tracked in that frame).
+Publishes, for every frame it can answer, TIP_POSES (geometry_msgs/PoseArray, one pose per
+marked body in marker-set order) and MIDPOINT (geometry_msgs/PointStamped), both in
+``frame_id`` (world) and stamped with the input message's stamp; with ``estimator: chain``
+(the default) also CHAIN_ESTIMATE (ccr_msgs/PlantState: the estimated q, qdot, task point,
+constraint error and model energies; tension empty) with the same stamp, whenever a midpoint
+of that method is published, and with it, at most ``shape_rate`` times a second of stamp time,
+SHAPE_ESTIMATE (the estimated chain's backbone curves, ccr_common.shape_markers); and
+DIAGNOSTICS once per ``diagnostics_period`` of wall time: per tip (visible markers, fit
+residual, stale flag, age), the world frame (state, moves) and the estimator (method, cost).
 A tip held stale beyond ``stale_timeout`` stops the midpoint (the controller then holds).
 Parameters: config/bridge.yaml (params.py). A bad parameter ends the node with exit status 2 and
 one line naming it.
@@ -21,13 +25,17 @@ import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, Pose, PoseArray, Quaternion
+from geometry_msgs.msg import Point, PointStamped, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from visualization_msgs.msg import MarkerArray as ShapeMarkers
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.poses import matrix_of, pose_msg
 from ccr_common.runner import run_node
+from ccr_common.shape_markers import shape_markers
+from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
 from ccr_model.marker_set import MarkerSetError
 from ccr_msgs.msg import MarkerArray, PlantState
@@ -35,27 +43,6 @@ from ccr_msgs.msg import MarkerArray, PlantState
 from .core import BridgeCore, BridgeOutput
 from .midpoint import ChainStateEstimate, EstimatorConfigError
 from .params import NODE_NAME, SCHEMA, BridgeParams
-
-
-def quaternion_of(R: np.ndarray) -> Quaternion:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's branch choice)."""
-    t = float(np.trace(R))
-    if t > 0.0:
-        s = 2.0 * np.sqrt(t + 1.0)
-        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, \
-            (R[1, 0] - R[0, 1]) / s
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
-        v = np.zeros(3)
-        v[i] = 0.25 * s
-        v[j] = (R[j, i] + R[i, j]) / s
-        v[k] = (R[k, i] + R[i, k]) / s
-        w = (R[k, j] - R[j, k]) / s
-        x, y, z = v
-    n = np.sqrt(w * w + x * x + y * y + z * z)
-    return Quaternion(x=float(x / n), y=float(y / n), z=float(z / n), w=float(w / n))
 
 
 def chain_estimate_msg(state: ChainStateEstimate, midpoint: np.ndarray, stamp,
@@ -90,16 +77,24 @@ class BridgeNode(Node):
         self.pub_chain = (self.create_publisher(PlantState, topics.CHAIN_ESTIMATE,
                                                 qos.sensor_publisher())
                           if p.estimator == "chain" else None)
+        self.pub_shape = (self.create_publisher(ShapeMarkers, topics.SHAPE_ESTIMATE,
+                                                qos.reliable())
+                          if p.estimator == "chain" and p.shape_rate > 0.0 else None)
+        self._next_shape = -float("inf")  # stamp (s) from which the next shape is due
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
-        self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers,
-                                 qos.sensor_subscriber())
+        if p.input == "markers":
+            self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers,
+                                     qos.sensor_subscriber())
+        else:
+            self.create_subscription(PoseArray, topics.SUBJECT_POSES, self._on_poses,
+                                     qos.sensor_subscriber())
         self.create_timer(p.diagnostics_period, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.refused = 0
         self.last_reason = ""
         self.last_stamp = None
         self.get_logger().info(
-            f"ready: estimator={p.estimator} system={p.system_path} "
+            f"ready: input={p.input} estimator={p.estimator} system={p.system_path} "
             f"markers={p.marker_set_path} tips={list(self.core.marker_set.bodies)}")
 
     def _on_markers(self, msg: MarkerArray) -> None:
@@ -115,16 +110,39 @@ class BridgeNode(Node):
                                 int(msg.frame_number))
         self._publish(msg.header.stamp, out)
 
+    def _on_poses(self, msg: PoseArray) -> None:
+        want = 1 + len(self.core.tips)
+        if len(msg.poses) != want:
+            self.refused += 1
+            self.get_logger().error(
+                f"{topics.SUBJECT_POSES}: expected {want} poses (base plate, "
+                f"{', '.join(st.body for st in self.core.tips)}), got {len(msg.poses)}",
+                throttle_duration_sec=1.0)
+            return
+        poses = [matrix_of(p) for p in msg.poses]
+        stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+        out = self.core.process_poses(poses[0], list(poses[1:]), stamp)
+        self._publish(msg.header.stamp, out)
+
+    def _publish_shape(self, stamp, out: BridgeOutput) -> None:
+        t = out.stamp
+        if t < self._next_shape - 1e-9:
+            return
+        # on the rate's grid, so frames between grid points do not slow the rate down; after a
+        # gap (no midpoint for a while) the grid starts again from this frame
+        period = 1.0 / self.params.shape_rate
+        late = t - self._next_shape
+        self._next_shape = self._next_shape + period if late < period else t + period
+        shape = chain_shape(self.core.chain.kinematics(out.chain_state.q))
+        self.pub_shape.publish(shape_markers(shape, stamp, self.params.frame_id, "estimate"))
+
     def _publish(self, stamp, out: BridgeOutput) -> None:
         fid = self.params.frame_id
         if out.tip_poses is not None:
             arr = PoseArray()
             arr.header.stamp = stamp
             arr.header.frame_id = fid
-            for g in out.tip_poses:
-                x, y, z = g[:3, 3].tolist()
-                arr.poses.append(Pose(position=Point(x=x, y=y, z=z),
-                                      orientation=quaternion_of(g[:3, :3])))
+            arr.poses = [pose_msg(g) for g in out.tip_poses]
             self.pub_tips.publish(arr)
         if out.midpoint is not None:
             mid = PointStamped()
@@ -136,6 +154,8 @@ class BridgeNode(Node):
             if self.pub_chain is not None and out.chain_state is not None:
                 self.pub_chain.publish(chain_estimate_msg(out.chain_state, out.midpoint, stamp,
                                                           fid))
+            if self.pub_shape is not None and out.chain_state is not None:
+                self._publish_shape(stamp, out)
         elif out.reason != self.last_reason:
             self.get_logger().warning(f"no midpoint: {out.reason}")
         self.last_reason = out.reason

@@ -21,7 +21,15 @@ NODE_NAME = "ccr_vicon_bridge"
 #: stale stream), or the chord point (~30 mm off on the rig: for ablation, never for control)
 MODEL_FALLBACKS: tuple[str, ...] = ("withhold", "chord")
 
+#: what the bridge listens to: labelled markers (MARKERS) or the capture system's rigid-body
+#: poses (SUBJECT_POSES: the base plate, then one subject per marked tip)
+INPUTS: tuple[str, ...] = ("markers", "subject_poses")
+
 SCHEMA = Schema(NODE_NAME, [
+    Param("input", "string", "markers",
+          "markers: /ccr/vicon/markers, fitted per tip | subject_poses: "
+          "/ccr/vicon/subject_poses (base plate, then each tip in marker-set order)",
+          choices=INPUTS),
     Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
     Param("marker_set_file", "string", "",
           "marker layout; '' = ccr_model's config/ccr_two_arm_markers.yaml"),
@@ -52,6 +60,9 @@ SCHEMA = Schema(NODE_NAME, [
           "s of marker-stamp time a tip may be held before no midpoint is published",
           positive=True),
     Param("frame_id", "string", "world", "frame of /ccr/midpoint and /ccr/tip_poses"),
+    Param("shape_rate", "double", 10.0,
+          "Hz of stamp time, the chain estimator's shape on /ccr/shape_estimate; 0 = off",
+          minimum=0.0),
     Param("diagnostics_period", "double", 1.0, "s of wall time between /diagnostics",
           positive=True),
 ])
@@ -60,6 +71,7 @@ DEFAULTS = SCHEMA.defaults()
 
 @dataclass(frozen=True)
 class BridgeParams:
+    input: str
     system_file: str
     marker_set_file: str
     estimator: str
@@ -73,6 +85,7 @@ class BridgeParams:
     base_move_bound: float
     stale_timeout: float
     frame_id: str
+    shape_rate: float
     diagnostics_period: float
 
     @property

@@ -1,6 +1,10 @@
-"""``ccr_vicon_source_node``: publishes /ccr/vicon/markers from a marker source (sources.py).
+"""``ccr_vicon_source_node``: publishes what a capture source gives (sources.py).
 
-Backends (parameter ``backend``): ``datastream`` (a live Vicon through the optional
+Backends (parameter ``backend``): ``motioncapture`` (rigid-body poses through the
+``motioncapture`` wheel, ``mocap_type`` naming the system: /ccr/vicon/subject_poses,
+geometry_msgs/PoseArray in the capture frame, one pose per entry of ``subjects`` in that order,
+all fields NaN for a subject not tracked in the frame; each new library frame is published at
+the next ``rate`` tick), ``datastream`` (a live Vicon through the optional
 ``pyvicon-datastream`` wrapper; polled at ``rate`` Hz, reconnecting with backoff) and ``csv``
 (replays ``csv_file`` at ``rate`` frames per second; at the end it stops with exit status 0 unless
 ``loop``). Positions go out in metres in the Vicon frame (``frame_id``), stamped with the node's
@@ -16,23 +20,40 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, Pose, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.poses import pose_msg
 from ccr_common.runner import run_node
 from ccr_msgs.msg import MarkerArray
 
 from .source_params import NODE_NAME, SCHEMA, validate
-from .sources import CsvSource, DataStreamSource, MarkerSource, SourceError, to_metres
+from .sources import (
+    CsvSource,
+    DataStreamSource,
+    MarkerSource,
+    MotionCaptureSource,
+    PoseFrame,
+    RawFrame,
+    SourceError,
+    to_metres,
+)
+
+_UNTRACKED = float("nan")
 
 
-def make_source(p: dict[str, Any]) -> MarkerSource:
+def make_source(p: dict[str, Any]) -> MarkerSource | MotionCaptureSource:
     if p["backend"] == "csv":
         return CsvSource(p["csv_file"], loop=p["loop"])
+    if p["backend"] == "motioncapture":
+        return MotionCaptureSource(p["mocap_type"], p["host"], p["subjects"],
+                                   p["mocap_options"], backoff_initial=p["reconnect_initial"],
+                                   backoff_max=p["reconnect_max"])
     return DataStreamSource(p["host"], p["subjects"], backoff_initial=p["reconnect_initial"],
                             backoff_max=p["reconnect_max"])
 
@@ -43,7 +64,10 @@ class SourceNode(Node):
         self.p = ccr_node.declare(self, SCHEMA, validate)
         self.source = make_source(self.p)
         self.source.connect()
-        self.pub = self.create_publisher(MarkerArray, topics.MARKERS, qos.sensor_publisher())
+        self.poses = self.p["backend"] == "motioncapture"
+        self.topic = topics.SUBJECT_POSES if self.poses else topics.MARKERS
+        self.pub = self.create_publisher(PoseArray if self.poses else MarkerArray, self.topic,
+                                         qos.sensor_publisher())
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
         self.published = 0
         self.done = False
@@ -57,18 +81,40 @@ class SourceNode(Node):
 
     def _tick(self) -> None:
         if self.waiting:
-            if (self.count_subscribers(topics.MARKERS) < self.p["wait_for_subscribers"]
+            if (self.count_subscribers(self.topic) < self.p["wait_for_subscribers"]
                     and time.monotonic() < self.wait_until):
                 return
             self.waiting = False
-            self.get_logger().info(f"{self.count_subscribers(topics.MARKERS)} subscriber(s) on "
-                                   f"{topics.MARKERS}: publishing")
+            self.get_logger().info(f"{self.count_subscribers(self.topic)} subscriber(s) on "
+                                   f"{self.topic}: publishing")
         frame = self.source.next_frame()
         if frame is None:
             if isinstance(self.source, CsvSource) and self.source.finished and not self.done:
                 self.done = True
                 self.get_logger().info(f"replay finished after {self.published} frames")
             return
+        if isinstance(frame, PoseFrame):
+            self.pub.publish(self._pose_array(frame))
+        else:
+            self.pub.publish(self._marker_array(frame))
+        self.published += 1
+
+    def _pose_array(self, frame: PoseFrame) -> PoseArray:
+        msg = PoseArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.p["frame_id"]
+        for g in frame.poses:
+            if np.all(np.isfinite(g)):
+                msg.poses.append(pose_msg(g))
+            else:
+                p = Pose()
+                p.position.x = p.position.y = p.position.z = _UNTRACKED
+                p.orientation.x = p.orientation.y = p.orientation.z = _UNTRACKED
+                p.orientation.w = _UNTRACKED
+                msg.poses.append(p)
+        return msg
+
+    def _marker_array(self, frame: RawFrame) -> MarkerArray:
         names, pos, occ, number = to_metres(frame)
         msg = MarkerArray()
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -77,8 +123,7 @@ class SourceNode(Node):
         msg.positions = [Point(x=a, y=b, z=c) for a, b, c in pos.tolist()]
         msg.occluded = occ.tolist()
         msg.frame_number = number
-        self.pub.publish(msg)
-        self.published += 1
+        return msg
 
     def _diagnostics(self) -> None:
         s = DiagnosticStatus(name=f"{NODE_NAME}: {self.p['backend']}", hardware_id="vicon")

@@ -9,15 +9,25 @@ from typing import Any
 from ccr_common.params import Param, ParameterError, Schema
 from ccr_model.paths import package_config_file
 
+from .sources import MOTIONCAPTURE_TYPES
+
 NODE_NAME = "ccr_vicon_source"
-BACKENDS = ("datastream", "csv")
+BACKENDS = ("motioncapture", "datastream", "csv")
 
 SCHEMA = Schema(NODE_NAME, [
     Param("backend", "string", "datastream",
-          "datastream (live Vicon, needs pyvicon-datastream) | csv (replay)", choices=BACKENDS),
-    Param("host", "string", "localhost:801", "DataStream server, host:port"),
+          "motioncapture (rigid-body poses of any capture system) | datastream (Vicon "
+          "markers, needs pyvicon-datastream) | csv (marker replay)", choices=BACKENDS),
+    Param("host", "string", "localhost:801", "capture server (DataStream: host:port)"),
     # [""]: every subject the server streams (a ROS list cannot be empty)
-    Param("subjects", "string_array", [""], "subjects to read; [''] = every subject"),
+    Param("subjects", "string_array", [""],
+          "datastream: subjects to read, [''] = every subject | motioncapture: the base "
+          "plate's subject, then one per tip in marker-set order (required)"),
+    Param("mocap_type", "string", "vicon", "motioncapture: the capture system",
+          choices=MOTIONCAPTURE_TYPES),
+    # [""]: none (a ROS list cannot be empty)
+    Param("mocap_options", "string_array", [""],
+          "motioncapture: extra key=value settings of the library (e.g. mock's rigid_bodies)"),
     Param("csv_file", "string", "", "backend csv: capture file (mm)"),
     Param("loop", "bool", False, "backend csv: start over at the end (else exit 0)"),
     Param("rate", "double", 250.0, "Hz: DataStream polling rate, or CSV frames per second",
@@ -41,6 +51,16 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
         raise ParameterError("csv_file", f"expected a capture file (backend csv), got "
                              f"{d['csv_file']!r}")
     d["subjects"] = [s for s in d["subjects"] if s]
+    options: dict[str, str] = {}
+    for item in (o for o in d["mocap_options"] if o):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError("mocap_options", f"expected key=value items, got {item!r}")
+        options[key.strip()] = value.strip()
+    d["mocap_options"] = options
+    if d["backend"] == "motioncapture" and len(d["subjects"]) < 2:
+        raise ParameterError("subjects", "expected the base plate's subject, then one per tip "
+                             f"(backend motioncapture), got {d['subjects']!r}")
     return d
 
 

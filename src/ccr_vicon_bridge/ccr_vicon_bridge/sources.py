@@ -1,4 +1,5 @@
-"""Marker sources without ROS: the Vicon DataStream SDK (optional) and CSV replay.
+"""Capture sources without ROS: markers from the Vicon DataStream SDK (optional) or a CSV replay,
+and rigid-body poses from any system the ``motioncapture`` wheel speaks to.
 
 A source hands out raw capture frames: labels, positions in millimetres (the Vicon unit,
 docs/hardware.md), occlusion flags and the capture's frame number. ``to_metres`` is the one
@@ -17,6 +18,10 @@ Backends:
   drops the SDK's occluded flag; the SDK reports an occluded marker at (0, 0, 0), so a marker
   reading None or exactly zero is taken as occluded. A lost connection is retried with
   exponential backoff.
+- ``MotionCaptureSource``: rigid-body poses (one per subject) through ``motioncapture``, the
+  Python binding of libmotioncapture (Vicon, OptiTrack, Qualisys, VRPN, NOKOV, ... and a
+  ``mock`` system): ``connect(type, {"hostname": host, ...})``, ``waitForNextFrame()``,
+  ``rigidBodies`` (name -> ``position`` in m, ``rotation`` quaternion w, x, y, z).
 - ``CsvSource``: a recorded capture, one row per frame: ``frame_number`` then
   ``<name>_x, <name>_y, <name>_z`` per marker (mm); an empty or all-zero triple is occluded.
 """
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import csv
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -32,6 +38,8 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+
+from ccr_model import se3
 
 MM = 1e-3
 
@@ -261,3 +269,124 @@ def write_csv(path: str | Path, frames: Sequence[RawFrame]) -> None:
             for p, o in zip(fr.positions_mm, fr.occluded, strict=True):
                 cells += ["", "", ""] if o else [repr(float(v)) for v in p]
             w.writerow(cells)
+
+
+# ---------------------------------------------------------------------------------- rigid bodies
+#: capture systems of the motioncapture wheel (libmotioncapture's ``connect`` types)
+MOTIONCAPTURE_TYPES: tuple[str, ...] = ("vicon", "optitrack", "optitrack_closed_source",
+                                        "qualisys", "vrpn", "nokov", "motionanalysis",
+                                        "fzmotion", "mock")
+
+
+@dataclass(frozen=True)
+class PoseFrame:
+    """One capture frame of rigid bodies: a pose (4, 4) per subject, metres, capture frame;
+    all NaN where a subject is not tracked in this frame."""
+
+    names: tuple[str, ...]
+    poses: np.ndarray  # (n, 4, 4)
+    frame_number: int
+
+
+def pose_frame(subjects: Sequence[str], bodies: dict[str, Any], number: int) -> PoseFrame:
+    """The frame of ``subjects`` from the library's rigid bodies by name (``position`` (3,) m,
+    ``rotation`` with w, x, y, z); a missing one, or one with non-finite numbers, is all NaN."""
+    poses = np.full((len(subjects), 4, 4), np.nan)
+    for i, name in enumerate(subjects):
+        rb = bodies.get(name)
+        if rb is None:
+            continue
+        q = rb.rotation
+        g = np.eye(4)
+        g[:3, :3] = se3.rotation_of_quaternion(float(q.w), float(q.x), float(q.y), float(q.z))
+        g[:3, 3] = np.asarray(rb.position, dtype=float).reshape(3)
+        if np.all(np.isfinite(g)):
+            poses[i] = g
+    return PoseFrame(tuple(subjects), poses, number)
+
+
+def motioncapture_connect() -> Callable[[str, dict[str, str]], Any]:
+    """``motioncapture.connect``, or SourceError saying how to get it."""
+    try:
+        import motioncapture  # imported here: only this backend needs it
+    except ImportError as exc:
+        raise SourceError(
+            "backend 'motioncapture' needs the Python package 'motioncapture' (the binding of "
+            f"libmotioncapture, pinned in requirements.txt), which is not installed ({exc}). "
+            "Install it with 'pip install -r requirements.txt'.") from None
+    return motioncapture.connect
+
+
+class MotionCaptureSource:
+    """Rigid-body poses of the named subjects from a capture system through ``motioncapture``.
+
+    The library's calls block (``connect`` until the server answers, ``waitForNextFrame`` until
+    the next frame), so a reader thread owns the connection and keeps the newest frame;
+    ``next_frame`` hands each frame out once, without waiting. A failed connect or a lost link
+    is retried with exponential backoff. The library reports metres and unit quaternions.
+    """
+
+    def __init__(self, mocap_type: str, host: str, subjects: Sequence[str],
+                 options: dict[str, str] | None = None,
+                 connect_fn: Callable[[str, dict[str, str]], Any] | None = None,
+                 backoff_initial: float = 0.5, backoff_max: float = 5.0) -> None:
+        if mocap_type not in MOTIONCAPTURE_TYPES:
+            raise SourceError(f"mocap_type: expected one of {MOTIONCAPTURE_TYPES}, got "
+                              f"{mocap_type!r}")
+        if not subjects:
+            raise SourceError("subjects: the motioncapture backend needs the subject names "
+                              "(base plate first, then each tip in marker-set order)")
+        self.mocap_type = mocap_type
+        self.subjects = tuple(subjects)
+        self.config = {"hostname": host, **(options or {})}
+        self._connect_fn = connect_fn
+        self.backoff_initial = backoff_initial
+        self.backoff_max = backoff_max
+        self.connected = False
+        self.connects = 0
+        self.failures = 0
+        self.frames = 0
+        self.last_error = ""
+        self._lock = threading.Lock()
+        self._latest: PoseFrame | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def connect(self) -> None:
+        """Start the reader thread (it connects, and reconnects on the backoff schedule)."""
+        if self._connect_fn is None:
+            self._connect_fn = motioncapture_connect()
+        self._thread = threading.Thread(target=self._run, name="motioncapture", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        backoff = self.backoff_initial
+        while not self._stop.is_set():
+            try:
+                mc = self._connect_fn(self.mocap_type, dict(self.config))
+                self.connected = True
+                self.connects += 1
+                backoff = self.backoff_initial
+                while not self._stop.is_set():
+                    mc.waitForNextFrame()
+                    frame = pose_frame(self.subjects, dict(mc.rigidBodies), self.frames)
+                    with self._lock:
+                        self._latest = frame
+                        self.frames += 1
+            except Exception as exc:  # noqa: BLE001 - any library failure means: retry later
+                self.failures += 1
+                self.last_error = f"{type(exc).__name__}: {exc}"
+            self.connected = False
+            self._stop.wait(backoff)
+            backoff = min(2.0 * backoff, self.backoff_max)
+
+    def next_frame(self) -> PoseFrame | None:
+        with self._lock:
+            frame, self._latest = self._latest, None
+        return frame
+
+    def close(self) -> None:
+        # the thread may sit in a blocking library call: it is a daemon and ends with the node
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=0.5)

@@ -2,6 +2,7 @@
 # SI units. The defaults are those of ccr_vicon_bridge/params.py (SCHEMA); a test keeps them equal.
 /**:
   ros__parameters:
+    input: markers               # markers (/ccr/vicon/markers, fitted per tip) | subject_poses (/ccr/vicon/subject_poses: base plate, then each tip in marker-set order)
     system_file: ""              # system YAML; "" = ccr_model's config/ccr_two_arm.yaml
     marker_set_file: ""          # marker layout; "" = ccr_model's config/ccr_two_arm_markers.yaml
     estimator: chain             # chain (the whole chain fitted to both tips; also publishes /ccr/chain_estimate) | model (the rod's statics between the measured clamps) | chord
@@ -15,4 +16,5 @@
     base_move_bound: 0.005       # m, a base marker this far from its latched place (for base_frame_frames frames) = moved
     stale_timeout: 0.2           # s of marker-stamp time a tip may be held before no midpoint is published
     frame_id: world              # frame of /ccr/midpoint and /ccr/tip_poses
+    shape_rate: 10.0             # Hz of stamp time, the chain estimator's shape on /ccr/shape_estimate (visualization_msgs/MarkerArray); 0 = off
     diagnostics_period: 1.0      # s of wall time between /diagnostics messages

@@ -2,9 +2,11 @@
 # The defaults are those of ccr_vicon_bridge/source_params.py (SCHEMA); a test keeps them equal.
 /**:
   ros__parameters:
-    backend: datastream          # datastream (live Vicon, needs pyvicon-datastream) | csv (replay)
-    host: localhost:801          # DataStream server, host:port
-    subjects: [""]               # subjects to read; [""] = every subject the server streams
+    backend: datastream          # motioncapture (rigid-body poses, any capture system) | datastream (Vicon markers, needs pyvicon-datastream) | csv (marker replay)
+    host: localhost:801          # capture server (DataStream: host:port)
+    subjects: [""]               # datastream: subjects to read, [""] = every subject | motioncapture: base plate's subject, then one per tip in marker-set order
+    mocap_type: vicon            # motioncapture: vicon | optitrack | optitrack_closed_source | qualisys | vrpn | nokov | motionanalysis | fzmotion | mock
+    mocap_options: [""]          # motioncapture: extra key=value settings of the library, [""] = none
     csv_file: ""                 # backend csv: capture file (frame_number, name_x, name_y, name_z ... in mm)
     loop: false                  # backend csv: start over at the end (else exit 0)
     rate: 250.0                  # Hz: DataStream polling rate, or CSV replay frames per second

@@ -296,7 +296,7 @@ def test_csv_source_replays_a_capture_into_the_bridge(spawn, tmp_path, peer, mar
 
 
 def test_quaternion_of_round_trips_every_branch() -> None:
-    from ccr_vicon_bridge.node import quaternion_of
+    from ccr_common.poses import quaternion_of
 
     rng = np.random.default_rng(9)
     rotations = [se3.rpy_to_rotation(rng.uniform(-3.2, 3.2, 3)) for _ in range(200)]
