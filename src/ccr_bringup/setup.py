@@ -23,7 +23,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml"))),
+        # parameters, and the viewer layouts (Foxglove .json, RViz .rviz)
+        ("share/" + PACKAGE + "/config",
+         sorted(glob("config/*.yaml") + glob("config/*.json") + glob("config/*.rviz"))),
         ("share/" + PACKAGE + "/launch",
          sorted(glob("launch/*.launch.py") + glob("launch/*.yaml"))),
     ],

@@ -2,6 +2,7 @@
 
     ccr-analyze bags/regulation_adaptive.mcap bags/regulation_nominal.mcap --scenario regulation
     ccr-analyze run_adaptive.npz --skip 2 --figure run.png --json
+    ccr-analyze bags/tracking.mcap --shape-figure shapes.png --snapshots 4
 
 Each RUN is a bag of ccr_recorder (.mcap: /ccr/controller_state and /ccr/tendon_command) or
 a `ccr-simulate --output` file (.npz); both go through the same metrics code as ccr-simulate.
@@ -9,6 +10,9 @@ Rows are named by the run's controller mode (or the file name when two runs shar
 A bag of a simulated graph also has the plant's truth (/ccr/plant_state): the true
 midpoint's errors are printed beside the measured one's. With --true-inertia-scale S (the
 sim's inertia_scale) the estimates are judged against S x the system's nominal parameters.
+With --shape-figure, the first run's bag also gives a figure of the rig's shapes: a few
+snapshots of the backbone curves recorded on /ccr/shape (or --shape-topic, e.g.
+/ccr/shape_estimate of the bridge), with the midpoint and the reference at each.
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ import math
 import sys
 from pathlib import Path
 
-from ccr_bringup.figures import plot_runs
+from ccr_bringup.figures import plot_runs, plot_shapes
 from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
+from ccr_bringup.shape_record import snapshots
+from ccr_common import topics
 from ccr_controller.metrics import PAPER_TABLE_III, finite_or_none, table_iii
 
 
@@ -38,6 +44,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the plant's true inertia over the nominal (the sim's inertia_scale): "
                         "judge the estimates against S x theta_nominal (default: unknown, not "
                         "judged)")
+    p.add_argument("--shape-figure", type=Path, metavar="FIG",
+                   help="write the rig's shapes recorded in the first RUN (a bag) as a figure")
+    p.add_argument("--shape-topic", default=topics.SHAPE, metavar="TOPIC",
+                   help=f"the bag's shape topic (default {topics.SHAPE}: the sim's true shape; "
+                        f"{topics.SHAPE_ESTIMATE}: the bridge's estimate)")
+    p.add_argument("--snapshots", type=int, default=4, metavar="N",
+                   help="instants drawn in the shape figure, spread over the run (default 4)")
     return p
 
 
@@ -56,8 +69,17 @@ def main(argv: list[str] | None = None) -> int:
     if scale is not None and not (scale > 0.0 and math.isfinite(scale)):
         print("ccr-analyze: --true-inertia-scale: expected a positive number", file=sys.stderr)
         return 2
+    if args.snapshots < 1:
+        print("ccr-analyze: --snapshots: expected at least 1", file=sys.stderr)
+        return 2
+    if args.shape_figure is not None and args.runs[0].suffix.lower() != ".mcap":
+        print(f"ccr-analyze: --shape-figure: {args.runs[0]} is not a bag (.mcap); shapes are "
+              "recorded only by a graph run", file=sys.stderr)
+        return 2
     try:
         runs = [load_run(p) for p in args.runs]
+        shapes = (snapshots(args.runs[0], args.snapshots, args.shape_topic)
+                  if args.shape_figure is not None else None)
     except RunRecordError as exc:
         print(f"ccr-analyze: {exc}", file=sys.stderr)
         return 2
@@ -97,6 +119,10 @@ def main(argv: list[str] | None = None) -> int:
             run.label = name
         written = plot_runs(runs, args.figure, title=args.scenario or "")
         print(f"figure: {written}", file=sys.stderr)
+    if shapes is not None:
+        written = plot_shapes(shapes, args.shape_figure, title=f"{names[0]}: shapes on "
+                              f"{args.shape_topic}")
+        print(f"shape figure: {written} ({len(shapes.snapshots)} snapshots)", file=sys.stderr)
     return 0
 
 

@@ -1,5 +1,6 @@
 """Figures of runs in the layout of the paper's Figs. (midpoint vs desired, error norm,
-tensions, parameter estimates; repeated trials in gray with their mean), written with
+tensions, parameter estimates; repeated trials in gray with their mean) and of the rig's
+recorded shapes (backbone curves at a few instants), written with
 matplotlib's file backend (no display needed). Time axes count from each run's origin t0."""
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ccr_bringup.run_record import RunRecord
+from ccr_bringup.shape_record import ShapeRecord
 
 
 def plot_runs(runs: Sequence[RunRecord], path: str | Path, title: str = "") -> Path:
@@ -130,3 +132,52 @@ def plot_trials(trials: Mapping[str, Sequence[RunRecord]], path: str | Path,
     axes[3, 0].set_ylabel("||e|| [mm]")
     axes[0, 0].legend(fontsize=8)
     return _save(fig, path, title, dpi=110)
+
+
+def plot_shapes(record: ShapeRecord, path: str | Path, title: str = "") -> Path:
+    """The rig's backbone curves at a few instants, seen from the side (x-z) and from above
+    (x-y), one shade per instant (light = late), the midpoint as a dot and the reference as a
+    cross of the same shade; a third panel zooms on the midpoint seen along x (y-z) with the
+    whole recorded midpoint path and reference path. Returns the written path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2),
+                             gridspec_kw={"width_ratios": [1.25, 1.25, 1.0]})
+    views = (("side view", 0, 2, "x [mm]", "z [mm]"), ("top view", 0, 1, "x [mm]", "y [mm]"),
+             ("midpoint, seen along x", 1, 2, "y [mm]", "z [mm]"))
+    snaps = record.snapshots
+    t0 = snaps[0].t if snaps else 0.0
+    cmap = plt.get_cmap("viridis")
+    zoom = axes[2]
+    if len(record.references):
+        r = 1e3 * record.references
+        zoom.plot(r[:, 1], r[:, 2], "k--", lw=0.8, label="reference x_d")
+    m = 1e3 * record.midpoints
+    zoom.plot(m[:, 1], m[:, 2], color="0.55", lw=0.8, label="midpoint x")
+    for j, snap in enumerate(snaps):
+        colour = cmap(0.85 * j / max(1, len(snaps) - 1))
+        label = f"t = {snap.t - t0:.2f} s"
+        for ax, (_, a, b, _, _) in zip(axes[:2], views, strict=False):
+            for body in snap.shape.bodies:
+                p = 1e3 * body.points
+                ax.plot(p[:, a], p[:, b], color=colour, lw=1.6, label=label)
+                label = None
+                ax.plot(*(1e3 * body.tip[[a, b], 3]), "s", color=colour, ms=3)
+        for ax, (_, a, b, _, _) in zip(axes, views, strict=True):
+            mid = 1e3 * snap.shape.task_point
+            ax.plot(mid[a], mid[b], "o", color=colour, ms=6, mec="k", mew=0.5)
+            if snap.reference is not None:
+                ref = 1e3 * snap.reference
+                ax.plot(ref[a], ref[b], "x", color=colour, ms=9, mew=2)
+    for ax, (name, _, _, xlabel, ylabel) in zip(axes, views, strict=True):
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, lw=0.3)
+    axes[0].legend(fontsize=7, loc="lower center")
+    zoom.legend(fontsize=7, loc="best")
+    return _save(fig, path, title, dpi=90)
