@@ -38,6 +38,16 @@ def test_curves_run_from_the_model_base_to_the_model_tip(bent) -> None:
         assert arc == pytest.approx(chain.bodies[i].length, rel=2e-3)
 
 
+def test_every_point_is_the_pose_of_the_full_kinematics(bent) -> None:
+    """The pose-only step gives the position BodyKinematics.at gives with its Jacobians."""
+    chain, kin = bent
+    for i, curve in enumerate(chain_shape(kin, samples=17).bodies):
+        L = chain.bodies[i].length
+        for X, p in zip(np.linspace(0.0, L, 17), curve.points, strict=True):
+            np.testing.assert_allclose(p, kin.bodies[i].at(min(X, L)).g[:3, 3], rtol=0,
+                                       atol=1e-14)
+
+
 def _distance_to_polyline(p: np.ndarray, pts: np.ndarray) -> float:
     a, b = pts[:-1], pts[1:]
     ab = b - a
