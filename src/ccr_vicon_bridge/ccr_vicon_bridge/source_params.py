@@ -37,7 +37,7 @@ SCHEMA = Schema(NODE_NAME, [
           "s before the first reconnect attempt; doubles after each failure", positive=True),
     Param("reconnect_max", "double", 5.0, "s, cap of the reconnect backoff", positive=True),
     Param("wait_for_subscribers", "integer", 0,
-          "> 0: publish only once /ccr/vicon/markers has this many subscribers", minimum=0),
+          "> 0: publish only once the output topic has this many subscribers", minimum=0),
     Param("wait_timeout", "double", 10.0, "s (wall clock) of such waiting, then it publishes",
           positive=True),
 ])

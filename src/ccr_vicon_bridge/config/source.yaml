@@ -13,5 +13,5 @@
     frame_id: vicon              # frame of the published positions
     reconnect_initial: 0.5       # s before the first reconnect attempt; doubles after each failure
     reconnect_max: 5.0           # s, cap of the reconnect backoff
-    wait_for_subscribers: 0      # > 0: start publishing once /ccr/vicon/markers has this many subscribers
+    wait_for_subscribers: 0      # > 0: start publishing once the output topic (markers or subject poses) has this many subscribers
     wait_timeout: 10.0           # s of wall time such a wait lasts at most
