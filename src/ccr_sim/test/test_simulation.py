@@ -121,7 +121,8 @@ def test_rate_stream_samples_at_the_first_step_after_each_instant(rate, dt) -> N
 
 def test_simulation_publishes_each_stream_at_its_rate(chain, true_start) -> None:
     sim = make_sim(chain, true_start, dt=1e-3, plant_state_rate=100.0, marker_rate=250.0,
-                   clock_rate=500.0, publish_midpoint=True, midpoint_rate=50.0)
+                   clock_rate=500.0, publish_midpoint=True, midpoint_rate=50.0,
+                   shape_rate=20.0)
     counts: dict[str, int] = {}
     due_at: dict[str, list[int]] = {}
     for name in sim.pop_due():
@@ -133,8 +134,10 @@ def test_simulation_publishes_each_stream_at_its_rate(chain, true_start) -> None
             counts[name] = counts.get(name, 0) + 1
             due_at.setdefault(name, []).append(sim.k)
     assert sim.k == 200 and sim.t_ns == 200_000_000
-    assert counts == {"plant_state": 21, "markers": 51, "clock": 101, "midpoint": 11}
+    assert counts == {"plant_state": 21, "markers": 51, "clock": 101, "midpoint": 11,
+                      "shape": 5}
     assert due_at["plant_state"][:3] == [0, 10, 20]
+    assert due_at["shape"] == [0, 50, 100, 150, 200]
     assert due_at["markers"][:4] == [0, 4, 8, 12]
 
 

@@ -129,6 +129,8 @@ def test_mock_capture_source_to_bridge_to_midpoint(spawn, tmp_path, peer, rest, 
     src = spawn([*console("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
                  "--ros-args", "--params-file", cfg], name="ccr_vicon_source_node-mocap")
     peer.wait_for(lambda: len(peer.got(mid_key)) >= 10, 60, "midpoints from the mock capture")
+    # the test's own subscription to the source is matched on its own schedule
+    peer.wait_for(lambda: len(peer.got(poses_key)) >= 1, 30, "the source's pose arrays")
     arr = peer.got(poses_key)[-1]
     assert arr.header.frame_id == "vicon" and len(arr.poses) == 3
     for m in peer.got(mid_key)[-5:]:
