@@ -137,6 +137,13 @@ class SourceNode(Node):
             s.message = "replay finished" if self.done else "streaming"
         s.values = [KeyValue(key="frames_published", value=str(self.published)),
                     KeyValue(key="connected", value=str(connected))]
+        if isinstance(src, MotionCaptureSource):
+            # frames the library delivered (more than published when it outpaces ``rate``)
+            s.values += [KeyValue(key="mocap_type", value=src.mocap_type),
+                         KeyValue(key="frames_received", value=str(src.frames)),
+                         KeyValue(key="connects", value=str(src.connects)),
+                         KeyValue(key="failures", value=str(src.failures)),
+                         KeyValue(key="last_error", value=src.last_error or "none")]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [s]

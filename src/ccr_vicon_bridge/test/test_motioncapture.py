@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseArray
 from visualization_msgs.msg import MarkerArray as ShapeMarkers
 
@@ -88,6 +89,33 @@ def test_the_mock_yields_every_subject_and_nan_for_an_untracked_one(rest) -> Non
         src.close()
 
 
+def test_a_failed_connect_is_retried_with_backoff(rest) -> None:
+    """The first two connects fail (a server not up yet); the third reaches the mock."""
+    import motioncapture
+
+    calls: list[float] = []
+
+    def connect(kind: str, cfg: dict[str, str]):
+        calls.append(time.monotonic())
+        if len(calls) <= 2:
+            raise RuntimeError("connection refused")
+        return motioncapture.connect(kind, cfg)
+
+    src = MotionCaptureSource("mock", "", SUBJECTS, {"rigid_bodies": mock_bodies(rest.tips)},
+                              connect_fn=connect, backoff_initial=0.1, backoff_max=1.0)
+    src.connect()
+    try:
+        deadline = time.monotonic() + 10.0
+        while src.next_frame() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert src.connected and src.connects == 1 and src.failures == 2
+        assert "connection refused" in src.last_error
+        gaps = np.diff(calls)
+        assert 0.09 < gaps[0] < 0.5 and 0.19 < gaps[1] < 0.8  # 0.1 s, then doubled
+    finally:
+        src.close()
+
+
 def test_a_bad_type_and_missing_subjects_are_refused() -> None:
     with pytest.raises(SourceError, match="mocap_type: expected one of"):
         MotionCaptureSource("kinect", "", SUBJECTS)
@@ -122,6 +150,7 @@ def test_mock_capture_source_to_bridge_to_midpoint(spawn, tmp_path, peer, rest, 
     poses_key = peer.record(PoseArray, topics.SUBJECT_POSES, reliable=False)
     mid_key = peer.record(PointStamped, topics.MIDPOINT, reliable=False)
     shape_key = peer.record(ShapeMarkers, topics.SHAPE_ESTIMATE)
+    diag_key = peer.record(DiagnosticArray, topics.DIAGNOSTICS)
     start_bridge(spawn, tmp_path, name="mocap", input="subject_poses")
     cfg = params_file(tmp_path, "src", backend="motioncapture",
                       mocap_type="mock", host="", subjects=SUBJECTS, rate=100.0,
@@ -138,8 +167,14 @@ def test_mock_capture_source_to_bridge_to_midpoint(spawn, tmp_path, peer, rest, 
         err = np.linalg.norm(np.array([m.point.x, m.point.y, m.point.z]) - rest.midpoint)
         assert err < 1e-5, err  # the mock's single precision: about 1e-7 m per coordinate
     peer.wait_for(lambda: len(peer.got(shape_key)) >= 2, 30, "estimated shapes")
+    peer.wait_for(lambda: any(st.name.startswith("ccr_vicon_source") for m in peer.got(diag_key)
+                              for st in m.status), 30, "the source's diagnostics")
     shape = shape_of(peer.got(shape_key)[-1])
     assert [b.name for b in shape.bodies] == [b.name for b in chain.bodies]
     np.testing.assert_allclose(shape.bodies[0].tip, rest.tips["arm1"], atol=1e-4)
     assert src.returncode is None  # a live source keeps streaming
+    diag = {kv.key: kv.value for m in peer.got(diag_key) for st in m.status
+            if st.name.startswith("ccr_vicon_source") for kv in st.values}
+    assert diag["mocap_type"] == "mock" and int(diag["frames_received"]) > 0
+    assert diag["connects"] == "1" and diag["failures"] == "0"
 
