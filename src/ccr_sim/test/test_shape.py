@@ -63,6 +63,8 @@ def test_shape_comes_at_the_set_rate_in_realtime_and_is_the_plant_state(
 def test_lockstep_publishes_no_shape_by_default(start_sim, ros_peer) -> None:
     proc = start_sim("lockstep_shape", timing_mode="lockstep", dt=1e-3, control_period=0.01)
     assert "shape_rate=0 Hz" in proc.output()
-    time.sleep(1.0)  # discovery
+    # discovery: once the node's plant-state publisher is seen, its others would be too
+    ros_peer.wait_for(lambda: ros_peer.node.count_publishers(topics.PLANT_STATE) == 1, 30,
+                      "the sim's publishers")
+    time.sleep(0.5)
     assert ros_peer.node.count_publishers(topics.SHAPE) == 0
-    assert ros_peer.node.count_publishers(topics.PLANT_STATE) == 1
