@@ -349,8 +349,9 @@ def ros_launch_entities(desc: LaunchDescription) -> list[dict[str, Any]]:
     """The launch's processes as keyword arguments of launch_ros.actions.Node (a ROS node:
     package, executable, name, namespace, parameters = its params files then its overrides,
     remappings) or of launch.actions.ExecuteProcess (a bare command: cmd), each with `kind`
-    ("node" or "process"), `required` and `additional_env`. Pure data, so that it is tested
-    without launch_ros; launch/ccr.launch.py builds the actions from it."""
+    ("node", "lifecycle_node" for a node the launch configures and activates, or "process"),
+    `required` and `additional_env`. Pure data, so that it is tested without launch_ros;
+    launch/ccr.launch.py builds the actions from it."""
     out: list[dict[str, Any]] = []
     for node in desc.nodes:
         common = {"name": node.ros_name if node.package is not None else node.name,
@@ -363,7 +364,8 @@ def ros_launch_entities(desc: LaunchDescription) -> list[dict[str, Any]]:
         if node.parameters:
             parameters.append(dict(node.parameters))
         # no namespace: None, so that an including launch file's PushRosNamespace applies
-        out.append({"kind": "node", "package": node.package, "executable": node.executable,
+        kind = "lifecycle_node" if node.lifecycle else "node"
+        out.append({"kind": kind, "package": node.package, "executable": node.executable,
                     "namespace": None if node.namespace == "/" else node.namespace,
                     "parameters": parameters,
                     "remappings": list(node.remaps), **common})

@@ -24,7 +24,9 @@ ARGUMENTS: dict[str, str] = {
     "record": "true: record the graph's topics to MCAP (ccr_recorder)",
     "namespace": "ROS namespace of every node, e.g. /rig2 (topics and the sim's clock move)",
     "port": "hardware graph: the servos' serial adapter, e.g. /dev/ttyUSB0",
-    "vicon_host": "hardware graph: the Vicon DataStream server, host:port",
+    "vicon_host": "hardware graph: the motion-capture server's host",
+    "mocap_type": "hardware graph: vicon | optitrack | qualisys | vrpn | nokov (motioncapture)",
+    "subjects": "hardware graph: the capture subjects, base plate then each tip",
 }
 GRAPH_DEFAULT = "sim"
 
@@ -61,9 +63,34 @@ def _actions(context: Any, *_args: Any, **_kwargs: Any) -> list[Any]:
             entity["on_exit"] = Shutdown()
         if kind == "node":
             actions.append(Node(**entity))
+        elif kind == "lifecycle_node":
+            actions += _lifecycle_actions(entity)
         else:
             actions.append(ExecuteProcess(**entity))
     return actions
+
+
+def _lifecycle_actions(entity: dict[str, Any]) -> list[Any]:
+    """A lifecycle node (the driver) brought up as ccr-launch does it: configure at start, then
+    activate once it is inactive (torque on only after the servos were checked)."""
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.events import matches_action
+    from launch_ros.actions import LifecycleNode
+    from launch_ros.event_handlers import OnStateTransition
+    from launch_ros.events.lifecycle import ChangeState
+    from lifecycle_msgs.msg import Transition
+
+    if entity.get("namespace") is None:
+        entity["namespace"] = ""  # LifecycleNode needs one; "" = the enclosing namespace
+    node = LifecycleNode(**entity)
+
+    def change(transition: int) -> Any:
+        return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
+                                           transition_id=transition))
+    activate = RegisterEventHandler(OnStateTransition(
+        target_lifecycle_node=node, goal_state="inactive",
+        entities=[change(Transition.TRANSITION_ACTIVATE)]))
+    return [activate, node, change(Transition.TRANSITION_CONFIGURE)]
 
 
 def generate_launch_description() -> Any:

@@ -15,7 +15,8 @@ from ccr_bringup.launch_cli import resolve_launch_file, shipped_graph_dir
 from ccr_bringup.launch_file import LaunchFileError, load_launch, ros_launch_entities
 
 LAUNCH_FILE = shipped_graph_dir().parent / "launch" / "ccr.launch.py"
-DECLARED = {"graph", "mode", "scenario", "record", "namespace", "port", "vicon_host"}
+DECLARED = {"graph", "mode", "scenario", "record", "namespace", "port", "vicon_host",
+            "mocap_type", "subjects"}
 #: keywords of launch_ros.actions.Node (its own and those it hands to ExecuteProcess)
 NODE_KEYWORDS = {"package", "executable", "name", "namespace", "parameters", "remappings",
                  "output", "additional_env"}
@@ -66,7 +67,7 @@ def test_launch_configurations_reach_the_graph_by_name() -> None:
         load_launch(resolve_launch_file("sim"), over)
 
 
-@pytest.mark.parametrize("graph", ["sim", "sim_rig", "hardware"])
+@pytest.mark.parametrize("graph", ["sim", "sim_rig", "hardware", "rehearsal"])
 @pytest.mark.parametrize("namespace", ["", "/rig2"])
 def test_every_graph_translates_to_launch_ros_nodes(graph: str, namespace: str) -> None:
     """Each ROS node of the graph becomes a Node with its package, executable, params files
@@ -75,7 +76,8 @@ def test_every_graph_translates_to_launch_ros_nodes(graph: str, namespace: str) 
     entities = ros_launch_entities(desc)
     assert len(entities) == len(desc.nodes)
     for node, entity in zip(desc.nodes, entities, strict=True):
-        assert entity["kind"] == "node" and entity["required"] == node.required
+        want = "lifecycle_node" if node.lifecycle else "node"  # the driver: configured, activated
+        assert entity["kind"] == want and entity["required"] == node.required
         kwargs = {k: v for k, v in entity.items() if k not in ("kind", "required")}
         assert set(kwargs) <= NODE_KEYWORDS, set(kwargs) - NODE_KEYWORDS
         assert Path(node.argv[0]).name == entity["executable"]
@@ -93,6 +95,8 @@ def test_every_graph_translates_to_launch_ros_nodes(graph: str, namespace: str) 
             assert entity["namespace"] is None and entity["remappings"] == []
     names = [e["package"] for e in entities]
     assert names[0] == "ccr_bringup"  # the recorder first, as ccr-launch starts it
+    if graph in ("hardware", "rehearsal"):
+        assert [e["kind"] for e in entities].count("lifecycle_node") == 1
     if graph == "hardware":
         desc = load_launch(resolve_launch_file(graph), {"port": "/dev/ttyACM3",
                                                         "vicon_host": "10.0.0.2:801"})
