@@ -2,10 +2,12 @@
 
     python -m studies.bench_controller [--calls N] [--duration T]
 
-Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py); the reference
-step is the plain harness path (StepTerms + ProjectedController.update + the KKT solve). Figures
-are medians over N calls after a warm-up, in microseconds; the machine's other load shows up in
-the p90.
+Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py). The same step is
+also timed through the plain harness (StepTerms + ProjectedController.update + the KKT solve),
+once on the compiled backend and once on the plain numpy reference backend (ccr_model's
+backend_reference, what runs without numba); the ratios of the three are printed from the same
+run. Figures are medians over N calls after a warm-up, in microseconds; the machine's other load
+shows up in the p90.
 """
 
 from __future__ import annotations
@@ -74,10 +76,16 @@ def main(argv: list[str] | None = None) -> int:
     _, dS = fast.tendon_terms(pk, q, np.ones(m))
     PB = P @ np.ascontiguousarray(dS.T)
 
-    def reference_step() -> None:
-        terms = StepTerms.at(chain, q, qd)
-        info = ctrl.update(0.0, terms, ref)
-        constrained_accelerations(terms, theta_p, terms.B @ info.u, 0.01)
+    def harness_step(chain_b, ctrl_b) -> Callable[[], None]:
+        def step() -> None:
+            terms = StepTerms.at(chain_b, q, qd)
+            info = ctrl_b.update(0.0, terms, ref)
+            constrained_accelerations(terms, theta_p, terms.B @ info.u, 0.01)
+        return step
+
+    plain = chain.with_backend("reference")
+    ctrl_plain = ProjectedController(plain, gains, "adaptive", theta_true=theta_p,
+                                     adaptation=adaptation)
 
     stages = [
         ("kinematics (3 bodies, 7 points each)", lambda: fast.chain_kinematics(pk, q, qd)),
@@ -90,14 +98,21 @@ def main(argv: list[str] | None = None) -> int:
         ("allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
         ("closed-loop step, compiled (plant + controller)",
          lambda: fused.closed_loop_step(*step_args)),
-        ("closed-loop step, reference path", reference_step),
+        ("closed-loop step, harness on compiled kernels", harness_step(chain, ctrl)),
+        ("closed-loop step, reference path (plain numpy)", harness_step(plain, ctrl_plain)),
     ]
     load = os.getloadavg()[0]
     print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
           f"{args.calls} calls (us)")
+    medians = {}
     for name, fn in stages:
-        med, p90 = _time(fn, args.calls)
+        calls = args.calls if "plain" not in name else max(args.calls // 10, 50)
+        med, p90 = _time(fn, calls)
+        medians[name] = med
         print(f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}")
+    step, harness, plain_step = (medians[n] for n, _ in stages[-3:])
+    print(f"  compiled step: {plain_step / step:.1f}x faster than the reference path (plain "
+          f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels")
     for scenario in ("regulation", "tracking"):
         res = simulate(chain, SimulationConfig(scenario=scenario, mode="adaptive",
                                                adaptation=adaptation,

@@ -221,8 +221,9 @@ def test_hung_controller_driver_holds_then_torque_off(graph: Rehearsal) -> None:
         t_off = g.wait(lambda: len(s := g.emulator_servos(t_fault + TORQUE_OFF_TIMEOUT)) == 3
                        and all(v["torque_enable"] == "0" for v in s.values()), 10.0,
                        "torque off on every servo")
-        bus = _driver_bus(g, t_off - 0.5)
-        assert bus is not None and "torque off" in bus["_message"], bus
+        # the driver reports it on its next diagnostics cycle (the emulator may show it first)
+        g.wait(lambda: (b := _driver_bus(g, t_fault)) is not None
+               and "torque off" in b["_message"], 2.0, "the driver reporting torque off")
     finally:
         os.kill(pid, signal.SIGCONT)
     t_cont = time.monotonic()

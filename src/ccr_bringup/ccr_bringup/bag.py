@@ -486,7 +486,9 @@ def topic_filter(topics: Iterable[str] | None) -> Callable[[str], bool]:
     (the graph's names, ccr_common.topics) in any namespace (ccr/x: /ccr/x, /rig2/ccr/x)."""
     if topics is None:
         return lambda _t: True
-    pats = [p if p.startswith(("/", "*")) else "*/" + p for p in topics]
+    pats = []
+    for p in topics:
+        pats += [p] if p.startswith(("/", "*")) else [p, "*/" + p]
     return lambda t: any(fnmatchcase(t, p) for p in pats)
 
 

@@ -40,7 +40,7 @@ def read_shapes(path: str | Path, topic: str = topics.SHAPE
     try:
         for m in BagReader(path).messages([topic, topics.REFERENCE]):
             msg = m.message
-            if m.topic == topic:
+            if m.topic == topic or topics.graph_name(m.topic) == topic:  # any namespace
                 if not msg.markers:
                     continue
                 try:

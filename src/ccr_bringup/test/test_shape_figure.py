@@ -46,7 +46,7 @@ def bag(tmp_path_factory) -> tuple[Path, list[np.ndarray], list[np.ndarray]]:
             ns = 2_000_000_000 + 100_000_000 * k
             stamp = PointStamped().header.stamp
             stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
-            w.write(topics.SHAPE, "visualization_msgs/msg/MarkerArray",
+            w.write(topics.resolve(topics.SHAPE), "visualization_msgs/msg/MarkerArray",
                     serialize_message(shape_markers(shape, stamp, "world")), ns, ns)
             for j in range(4):
                 t = ns + 25_000_000 * j
@@ -63,7 +63,8 @@ def bag(tmp_path_factory) -> tuple[Path, list[np.ndarray], list[np.ndarray]]:
                         (topics.REFERENCE, "geometry_msgs/msg/PointStamped", ref),
                         (topics.CONTROLLER_STATE, "ccr_msgs/msg/ControllerState", st),
                         (topics.TENDON_COMMAND, "ccr_msgs/msg/TendonCommand", cmd)):
-                    w.write(topic, type_name, serialize_message(msg), t + 1, t + 1)
+                    w.write(topics.resolve(topic), type_name, serialize_message(msg), t + 1,
+                            t + 1)
     return path, mids, tips
 
 
@@ -78,7 +79,7 @@ def test_snapshots_spread_over_the_run_with_the_reference_then(bag) -> None:
         np.testing.assert_allclose(s.reference, [0.3, 0.001 * k, 0.35])
     assert rec.midpoints.shape == (SHAPES, 3) and rec.references.shape == (4 * SHAPES, 3)
     assert len(snapshots(path, 50).snapshots) == SHAPES  # never more than recorded
-    with pytest.raises(RunRecordError, match="no shapes on /ccr/shape_estimate"):
+    with pytest.raises(RunRecordError, match="no shapes on ccr/shape_estimate"):
         snapshots(path, 3, topics.SHAPE_ESTIMATE)
 
 
@@ -94,5 +95,5 @@ def test_ccr_analyze_writes_the_shape_figure(bag, tmp_path) -> None:
     with redirect_stdout(io.StringIO()), redirect_stderr(err):
         assert main([str(path), "--shape-figure", str(tmp_path / "x.png"),
                      "--shape-topic", topics.SHAPE_ESTIMATE]) == 2
-    assert "no shapes on /ccr/shape_estimate" in err.getvalue()
+    assert "no shapes on ccr/shape_estimate" in err.getvalue()
     assert not (tmp_path / "x.png").exists()

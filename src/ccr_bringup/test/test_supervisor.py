@@ -137,7 +137,7 @@ def test_ccr_launch_configures_and_activates_a_lifecycle_driver(spawn, tmp_path:
         text = proc.output()
         assert rc == 0, text[-3000:]
         assert [emu.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
-        assert "configure, then activate (ccr_dynamixel_driver/change_state)" in text
+        assert "configure, then activate (/ccr_dynamixel_driver/change_state)" in text
 
 
 def test_ccr_launch_fails_when_the_driver_cannot_be_configured(spawn, tmp_path: Path) -> None:
@@ -152,7 +152,7 @@ def test_ccr_launch_fails_when_the_driver_cannot_be_configured(spawn, tmp_path: 
         text = proc.output()
         assert rc == 1, text[-3000:]
         assert "servo id 3 (u3) reports model number 18" in text
-        assert "ccr_dynamixel_driver: configure failed" in text
+        assert "/ccr_dynamixel_driver: configure failed" in text
         assert "lifecycle node driver did not come up" in text
         assert all(emu.counters(i)["instructions"].get(p.INST_WRITE, 0) == 0
                    for i in (1, 2, 3))

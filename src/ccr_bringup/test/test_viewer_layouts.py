@@ -13,11 +13,14 @@ from ccr_common import topics
 from ccr_msgs.msg import ControllerState, TendonCommand
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-TYPES = {topics.CONTROLLER_STATE: ControllerState, topics.TENDON_COMMAND: TendonCommand}
 
 
 def _absolute(name: str) -> str:
     return "/" + name.lstrip("/")
+
+
+TYPES = {_absolute(topics.CONTROLLER_STATE): ControllerState,
+         _absolute(topics.TENDON_COMMAND): TendonCommand}
 
 
 KNOWN = {_absolute(v) for k, v in vars(topics).items() if k.isupper() and isinstance(v, str)}

@@ -167,14 +167,14 @@ def test_mock_capture_source_to_bridge_to_midpoint(spawn, tmp_path, peer, rest, 
         err = np.linalg.norm(np.array([m.point.x, m.point.y, m.point.z]) - rest.midpoint)
         assert err < 1e-5, err  # the mock's single precision: about 1e-7 m per coordinate
     peer.wait_for(lambda: len(peer.got(shape_key)) >= 2, 30, "estimated shapes")
-    peer.wait_for(lambda: any(st.name.startswith("ccr_vicon_source") for m in peer.got(diag_key)
+    peer.wait_for(lambda: any(st.name.startswith("/ccr_vicon_source") for m in peer.got(diag_key)
                               for st in m.status), 30, "the source's diagnostics")
     shape = shape_of(peer.got(shape_key)[-1])
     assert [b.name for b in shape.bodies] == [b.name for b in chain.bodies]
     np.testing.assert_allclose(shape.bodies[0].tip, rest.tips["arm1"], atol=1e-4)
     assert src.returncode is None  # a live source keeps streaming
     diag = {kv.key: kv.value for m in peer.got(diag_key) for st in m.status
-            if st.name.startswith("ccr_vicon_source") for kv in st.values}
+            if st.name.startswith("/ccr_vicon_source") for kv in st.values}
     assert diag["mocap_type"] == "mock" and int(diag["frames_received"]) > 0
     assert diag["connects"] == "1" and diag["failures"] == "0"
 
