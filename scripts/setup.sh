@@ -151,12 +151,22 @@ fi
 # means no node spends its first start (about a minute on 2 cores) compiling after "ready".
 mapfile -t py_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' | LC_ALL=C sort)
 kernels_hash="$(hash_files "${py_files[@]}" "$ROOT/scripts/warm_up.py")-$req_hash"
-if ! stamp_ok kernels "$kernels_hash"; then
-  # numba keys each cache entry on its own file only: a kernel that inlines a changed kernel
-  # of another file would load stale code, so a changed tree starts from an empty cache
+# the modules that define kernels: when one changes, the whole cache goes (numba keys an entry
+# on its own file only, so a kernel inlining a changed kernel of another file would load stale
+# code); any other change only re-runs warm_up.py, for call signatures it has not compiled yet
+mapfile -t kernel_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' \
+  -exec grep -l -E '^(from|import) numba' {} + | LC_ALL=C sort)
+cache_hash="$(hash_files "${kernel_files[@]}")-$req_hash"
+warm=0
+stamp_ok kernels "$kernels_hash" || warm=1
+if ! stamp_ok kernel-sources "$cache_hash"; then
   find "$ROOT/src" -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
+  warm=1  # an emptied cache is always refilled here, never by a node after "ready"
+fi
+if [ "$warm" = 1 ]; then
   log "compiling the numba kernels (first time: about two minutes)"
   "$VPY" "$ROOT/scripts/warm_up.py" || die "compiling the kernels failed (scripts/warm_up.py)"
+  stamp_set kernel-sources "$cache_hash"
   stamp_set kernels "$kernels_hash"
 fi
 log "ready ($((SECONDS - t0)) s): $VPY ($pyver)"

@@ -40,6 +40,10 @@ def main() -> int:
         for fused in (True, False):
             simulate(chain, SimulationConfig(duration=0.002, adaptation=adaptation, fused=fused),
                      q0)
+    # the shipped graphs' plants: tension-driven (sim, sim_rig) and tendon-displacement driven
+    # at the rehearsal's 1 ms step (the emulated servos wind the tendons)
+    for plant in ({}, {"actuation_mode": "displacement", "dt": 0.001}):
+        Simulation(SimParams.from_mapping(plant), chain=chain).run(2)
     sim = Simulation(SimParams.from_mapping({}), chain=chain)
     sim.run(2)
     frame = sim.marker_frame()
