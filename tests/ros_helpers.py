@@ -310,6 +310,15 @@ class RosPeer:
         with self.lock:
             return list(self.messages.get(key, []))
 
+    def newest_status(self, prefix: str, key: str = "/diagnostics") -> dict[str, str]:
+        """Key-values of the newest DiagnosticStatus whose name starts with ``prefix`` among
+        the DiagnosticArrays ``key`` recorded ({} before the first)."""
+        for _, msg in reversed(self.got(key)):
+            for st in msg.status:
+                if st.name.startswith(prefix):
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
+
     def clear(self, key: str) -> None:
         with self.lock:
             self.messages[key] = []

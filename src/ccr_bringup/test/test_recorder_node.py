@@ -27,11 +27,7 @@ def start_recorder(launch, tmp_path: Path, **params):
 
 def recorder_diag(peer) -> dict[str, str]:
     """Key-values of the recorder's newest /diagnostics status ({} before the first)."""
-    for _, msg in reversed(peer.got("/diagnostics")):
-        for st in msg.status:
-            if st.name.startswith("/ccr_recorder: "):
-                return {kv.key: kv.value for kv in st.values}
-    return {}
+    return peer.newest_status("/ccr_recorder: ")
 
 
 def wait_counts(peer, counts: dict[str, int], timeout: float = 20.0,

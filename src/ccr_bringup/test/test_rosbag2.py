@@ -356,11 +356,7 @@ def point(i: int) -> PointStamped:
 
 def recorder_counts(peer) -> dict[str, str]:
     """count <topic> of the recorder's newest /diagnostics ({} before the first)."""
-    for _, msg in reversed(peer.got("/diagnostics")):
-        for st in msg.status:
-            if st.name.startswith("/ccr_recorder"):
-                return {kv.key: kv.value for kv in st.values}
-    return {}
+    return peer.newest_status("/ccr_recorder: ")
 
 
 def _recorder_on(peer, topic: str) -> bool:
