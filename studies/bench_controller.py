@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
                                adaptation=adaptation)
     mem = ctrl.memory._replace(has_prev=True)
     step_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, 3.5e-4, 3.5e-4, ref.x, ref.xd,
-                 ref.x, False, chain.task_point.body, tn, 0.01, 0)
+                 ref.x, fused.X_MODEL, chain.task_point.body, tn, 0.01, 0)
     P, _ = kernel.projector(A, 1e-9)
     _, dS = fast.tendon_terms(pk, q, np.ones(m))
     PB = P @ np.ascontiguousarray(dS.T)

@@ -78,7 +78,8 @@ class ControllerCore:
                                               adaptation=params.adaptation)
         self.model: ModelPropagator | None = None
         if params.state_source == "model":
-            self.model = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt)
+            self.model = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt,
+                                         observer=params.observer)
         m = len(ch.actuated)
         self.safe = Command(np.zeros(m), np.zeros(m), np.zeros(m, dtype=bool))
         self.last_command = self.safe

@@ -26,6 +26,10 @@ INTEGRATOR_CODES = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT, "r
 
 #: status codes of a run: 0 ok, then kernel.RANK_LOST, kernel.NON_FINITE (controller), and
 PLANT_NON_FINITE = 3
+#: closed_loop_step's x_source: which midpoint the error e = x_d - x uses
+X_MODEL = 0
+X_MEASURED = 1
+X_OBSERVED = 2
 
 
 def task_node(chain: ClosedChain) -> int | None:
@@ -92,19 +96,26 @@ def _plant_step(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time, in
 
 @njit(cache=True)
 def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d, xd_d,
-                     x_meas, use_meas, task_body, task_node, baumgarte_time, integrator):
+                     x_meas, x_source, task_body, task_node, baumgarte_time, integrator):
     """One step of the loop: the law (kernel.py) at (q, qd), then the plant over h.
 
     kin_prev = (G, J, Jd) of the previous update (for the prediction regressor). dt_ctrl is the
-    time since the previous update (0 at the first). With use_meas the error uses x_meas instead
-    of the model's midpoint (the `model` state source). Returns (q, qd, memory, kinematics,
+    time since the previous update (0 at the first). x_source says which midpoint the error
+    uses: X_MODEL (the model's own), X_MEASURED (x_meas, held: the `model` state source) or
+    X_OBSERVED (the model's plus the offset x_meas: the `model` source with its observer).
+    Returns (q, qd, memory, kinematics,
     status, M at (q, theta_plant), x, e, xd_r, s, tau_p, u_raw, u, saturated, tau, S).
     """
     n = q.shape[0]
     p = mem.theta_hat.shape[0]
     G, J, Jd = fast.chain_kinematics(pk, q, qd)
     x_model, Jt = _task(pk, G, J, task_body, task_node, n)
-    x = x_meas.copy() if use_meas else x_model
+    if x_source == X_MEASURED:
+        x = x_meas.copy()
+    elif x_source == X_OBSERVED:
+        x = x_model + x_meas
+    else:
+        x = x_model
     constraints = fast.constraint_terms(pk, G, J, Jd, qd)
     P, ok = kernel.projector(constraints[0], cfg.projector_rcond)
     S_abs, dS = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
@@ -153,7 +164,7 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
     kin = fast.chain_kinematics(pk, q, qd)
     for k in range(n_steps + 1):
         out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_true, h if k > 0 else 0.0, h,
-                               x_d[k], xd_d[k], x_d[k], False, task_body, task_node,
+                               x_d[k], xd_d[k], x_d[k], X_MODEL, task_body, task_node,
                                baumgarte_time, integrator)
         q_new, qd_new, mem_new, kin, status, M, x, e = out[:8]
         s, u, saturated, S_abs = out[9], out[12], out[13], out[15]
@@ -190,11 +201,12 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
 
 @njit(cache=True)
 def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x_meas,
-                     task_body, task_node, baumgarte_time, integrator, previous):
+                     x_source, task_body, task_node, baumgarte_time, integrator, previous):
     """The `model` state source over one measurement period (ModelPropagator.advance).
 
-    Substep k updates the law at x_d[k] with the measured midpoint held in e and integrates the
-    controller's model (theta_model). Returns the state at the end, the state of
+    Substep k updates the law at x_d[k] with the midpoint of x_source (closed_loop_step: the
+    measured one held, or the model's plus the observer's offset x_meas) in e and integrates
+    the controller's model (theta_model). Returns the state at the end, the state of
     the last update, that update's outputs, the memory, the status and the saturation
     transitions per tendon.
     """
@@ -204,11 +216,11 @@ def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x
     qd_last = qd.copy()
     kin = fast.chain_kinematics(pk, mem.q_prev, mem.qd_prev)
     out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, dt_first, h, x_d[0], xd_d[0],
-                           x_meas, True, task_body, task_node, baumgarte_time, integrator)
+                           x_meas, x_source, task_body, task_node, baumgarte_time, integrator)
     for k in range(x_d.shape[0]):
         if k > 0:
             out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, h, h, x_d[k],
-                                   xd_d[k], x_meas, True, task_body, task_node, baumgarte_time,
+                                   xd_d[k], x_meas, x_source, task_body, task_node, baumgarte_time,
                                    integrator)
         status = out[4]
         if status != 0:

@@ -6,9 +6,14 @@ integrates it forward in substeps with the control law closed on the model's (q,
 measured midpoint held in e; the tendon
 displacements S(q) of the model's configuration at the end of the period are what the servos are
 sent. The model is integrated with the paper's explicit Euler unless told otherwise.
+
+With the observer (rig_observer.py, on by default in the node) the error uses the model's
+midpoint plus a low-passed offset to the measurement instead of the measurement held.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,6 +26,7 @@ from . import kernel
 from .allocation import Allocation
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .reference import Reference
+from .rig_observer import MidpointObserver, RigObserver
 from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
 
@@ -31,7 +37,7 @@ class ModelPropagator:
                  qd0: np.ndarray | None = None, dt: float = 3.5e-4,
                  theta: np.ndarray | None = None, baumgarte_time: float = 0.01,
                  integrator: str = "euler", max_substeps: int = 100000,
-                 fused: bool = True) -> None:
+                 fused: bool = True, observer: RigObserver | None = None) -> None:
         if integrator not in SINGLE_STAGE:
             raise ValueError(f"model integrator must be 'euler' or 'semi_implicit' (of "
                              f"{INTEGRATORS}), got '{integrator}'")
@@ -47,6 +53,7 @@ class ModelPropagator:
         self.baumgarte_time = baumgarte_time
         self.integrator = integrator
         self.max_substeps = max_substeps
+        self.observer = MidpointObserver(observer if observer is not None else RigObserver())
         self.linear_tendons = tendon_force_is_linear(chain)
         # the compiled period of fused.py when the chain allows it (else the reference loop)
         self._fused = fused and compiled.supports(chain)
@@ -59,6 +66,7 @@ class ModelPropagator:
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.chain.n) if qd0 is None else np.array(qd0, dtype=float)
         self._terms: StepTerms | None = None
+        self.observer.reset()
 
     @property
     def terms(self) -> StepTerms:
@@ -86,14 +94,31 @@ class ModelPropagator:
         if n_sub > self.max_substeps:
             raise ValueError(f"period {span} s needs {n_sub} substeps (> {self.max_substeps})")
         h = span / n_sub
+        offset = None
+        if self.observer.config.active:
+            offset = self.observer.update(x_measured, self.terms.task[0], span)
         if self._fused:
-            return self._advance_fused(float(t0), h, n_sub, x_measured, reference)
+            step = self._advance_fused(float(t0), h, n_sub, x_measured, reference, offset)
+        else:
+            step = self._advance_reference(t0, h, n_sub, x_measured, reference, offset)
+        if offset is not None:
+            # what is reported (ControllerState x and error) stays the measurement; the law's
+            # x_model + c is internal
+            x = np.array(x_measured, dtype=float)
+            step = replace(step, x=x, e=step.x_d - x)
+            self.controller.last = step
+        return step
+
+    def _advance_reference(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
+                           reference: Reference, offset: np.ndarray | None) -> ControlStep:
+        """advance() through ProjectedController.update, substep by substep."""
         q_start, qd_start = self.q.copy(), self.qd.copy()
         step: ControlStep | None = None
         for k in range(n_sub):
             t = t0 + k * h
             terms = self.terms
-            step = self.controller.update(t, terms, reference(t), x=x_measured)
+            x = x_measured if offset is None else terms.task[0] + offset
+            step = self.controller.update(t, terms, reference(t), x=x)
             force = terms.tendon_force(step.u, self.linear_tendons)
             if not self.linear_tendons:
                 self.controller.record_applied(force)
@@ -101,14 +126,14 @@ class ModelPropagator:
             q_new, qd_new = fast.step_state(SINGLE_STAGE[self.integrator], self.q, self.qd, qdd,
                                             h)
             if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(qd_new))):
-                self.reset(q_start, qd_start)
+                self.q, self.qd, self._terms = q_start, qd_start, None
                 raise ControllerFaultError(f"the controller's model diverged at t = {t:.6f} s")
             self.q, self.qd, self._terms = q_new, qd_new, None
         assert step is not None
         return step
 
     def _advance_fused(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
-                       reference: Reference) -> ControlStep:
+                       reference: Reference, offset: np.ndarray | None) -> ControlStep:
         """advance() through fused.run_model_period; the controller's memory is written back."""
         ctrl = self.controller
         samples = [reference(t0 + k * h) for k in range(n_sub)]
@@ -120,7 +145,8 @@ class ModelPropagator:
         previous = ctrl.allocator.previous.copy()
         q, qd, q_last, qd_last, out, memory, status, events, previous = compiled.run_model_period(
             self._pk, ctrl.config, ctrl.memory, self.q, self.qd, self.theta, dt_first, h, x_d,
-            xd_d, np.asarray(x_measured, dtype=float), *self._task, self.baumgarte_time,
+            xd_d, *((np.asarray(x_measured, dtype=float), compiled.X_MEASURED) if offset is None
+                    else (offset, compiled.X_OBSERVED)), *self._task, self.baumgarte_time,
             compiled.INTEGRATOR_CODES[self.integrator], previous)
         if status == kernel.RANK_LOST:
             raise ConstraintRankError(f"constraint Jacobian A of the controller's model lost row "

@@ -27,6 +27,7 @@ from .gains import SCENARIO_DEFAULTS, GainError, Gains, default_gains, gain_matr
 from .kernel import ADAPTATION_LAWS
 from .law import MODES
 from .reference import REFERENCE_FRAMES
+from .rig_observer import RigObserver
 
 NODE_NAME = "ccr_controller"
 STATE_SOURCES = ("plant", "model")
@@ -60,6 +61,10 @@ SCHEMA = Schema(NODE_NAME, [
           "composite law: theta_hat kept within [low, high] x nominal", size=2),
     Param("adaptation.filter_time", "double", COMPOSITE.filter_time,
           "s, composite law: low-pass of the prediction-error regression", minimum=0.0),
+    Param("observer.time_constant", "double", 1.0,
+          "s, model source: e uses the model's midpoint plus the measured offset low-passed "
+          "with this time constant; 0 = the measured midpoint held (the paper's scheme)",
+          minimum=0.0),
     Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
     Param("model_dt", "double", None,
           "s, model substep (state_source model); unset: the scenario's dt", positive=True),
@@ -115,6 +120,12 @@ class ControllerParameters:
         v = self.values
         return Adaptation(law=v["adaptation.law"], band=tuple(v["adaptation.band"]),
                           kappa=v["adaptation.kappa"], filter_time=v["adaptation.filter_time"])
+
+    @property
+    def observer(self) -> RigObserver:
+        """The model source's observer settings (rig_observer.py)."""
+        v = self.values
+        return RigObserver(time_constant=v["observer.time_constant"])
 
     def gains(self, n: int, n_theta: int) -> Gains:
         """The gains at the model's sizes; ParameterError names the gain parameter."""

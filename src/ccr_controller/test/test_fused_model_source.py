@@ -7,6 +7,7 @@ from ccr_controller.gains import default_gains
 from ccr_controller.law import ProjectedController
 from ccr_controller.model_source import ModelPropagator
 from ccr_controller.reference import scenario_reference
+from ccr_controller.rig_observer import MidpointObserver, ObserverConfigError, RigObserver
 from ccr_model.config import default_system_path, load_system
 from ccr_model.statics import solve_equilibrium
 
@@ -17,10 +18,10 @@ def rig():
     return chain, solve_equilibrium(chain).q
 
 
-def _run(chain, q0, mode, fused, periods=3):
+def _run(chain, q0, mode, fused, periods=3, observer=None):
     gains = default_gains("tracking", "model").gains(chain.n, chain.n_theta)
     ctrl = ProjectedController(chain, gains, mode, theta_true=0.7 * chain.theta_nominal)
-    prop = ModelPropagator(chain, ctrl, q0, dt=4e-4, fused=fused)
+    prop = ModelPropagator(chain, ctrl, q0, dt=4e-4, fused=fused, observer=observer)
     assert prop._fused == fused
     x0 = chain.task(chain.kinematics(q0))[0]
     ref = scenario_reference("tracking", "equilibrium", x0)
@@ -31,11 +32,13 @@ def _run(chain, q0, mode, fused, periods=3):
     return prop, ctrl, steps
 
 
+@pytest.mark.parametrize("observed", [False, True], ids=["held", "observer"])
 @pytest.mark.parametrize("mode", ["adaptive", "nominal", "baseline"])
-def test_compiled_model_periods_equal_the_reference(rig, mode) -> None:
+def test_compiled_model_periods_equal_the_reference(rig, mode, observed) -> None:
     chain, q0 = rig
-    pa, ca, sa = _run(chain, q0, mode, True)
-    pb, cb, sb = _run(chain, q0, mode, False)
+    observer = RigObserver(0.5) if observed else None
+    pa, ca, sa = _run(chain, q0, mode, True, observer=observer)
+    pb, cb, sb = _run(chain, q0, mode, False, observer=observer)
     assert np.max(np.abs(pa.q - pb.q)) < 1e-10 * np.max(np.abs(pb.q))
     np.testing.assert_allclose(pa.displacement, pb.displacement, rtol=0, atol=1e-12)
     for a, b in zip(sa, sb, strict=True):
@@ -43,7 +46,56 @@ def test_compiled_model_periods_equal_the_reference(rig, mode) -> None:
         np.testing.assert_allclose(a.u, b.u, rtol=1e-8, atol=1e-9)
         np.testing.assert_array_equal(a.saturated, b.saturated)
         np.testing.assert_allclose(a.theta_hat, b.theta_hat, rtol=1e-9, atol=0)
-        np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-15)
+        # observed: e holds the model's midpoint of each path (rounding differs by ~1e-16 m)
+        np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-13 if observed else 1e-15)
         np.testing.assert_allclose(a.V, b.V, rtol=1e-7)
     assert ca.saturation_events == cb.saturation_events
     np.testing.assert_allclose(ca.memory.qd_r, cb.memory.qd_r, rtol=1e-7, atol=1e-12)
+
+
+def test_the_observer_puts_the_model_midpoint_plus_the_offset_in_e(rig) -> None:
+    """With the observer, c follows x_meas - x_model(period start) through the low-pass and the
+    law's error is x_d - (x_model + c), so the commands differ from the held scheme's; what is
+    reported (x, e) stays the measurement."""
+    chain, q0 = rig
+    tau = 0.5
+    gains = default_gains("tracking", "model").gains(chain.n, chain.n_theta)
+    ctrl = ProjectedController(chain, gains, "nominal")
+    prop = ModelPropagator(chain, ctrl, q0, dt=4e-4, observer=RigObserver(tau))
+    x0 = chain.task(chain.kinematics(q0))[0]
+    ref = scenario_reference("tracking", "equilibrium", x0)
+    held = ModelPropagator(chain, ProjectedController(chain, gains, "nominal"), q0, dt=4e-4)
+    c = None
+    for k in range(4):
+        x_meas = x0 + np.array([0.0, 1e-3, -2e-3]) * (k + 1)
+        d = x_meas - prop.terms.task[0]
+        c = d if c is None else c + (1.0 - np.exp(-0.04 / tau)) * (d - c)
+        step = prop.advance(0.04 * k, 0.04 * (k + 1), x_meas, ref)
+        held.advance(0.04 * k, 0.04 * (k + 1), x_meas, ref)
+        np.testing.assert_allclose(prop.observer.offset, c, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(step.x, x_meas)
+        np.testing.assert_allclose(step.e, step.x_d - x_meas, rtol=0, atol=1e-15)
+        if k > 0:  # the first sample sets c to the whole discrepancy: x_hat = x_meas then
+            assert np.max(np.abs(prop.displacement - held.displacement)) > 1e-7
+    assert ctrl.last is step
+    prop.reset(q0)
+    assert prop.observer.offset is None
+
+
+def test_the_observer_attenuates_white_noise_as_stated() -> None:
+    """Var(c) -> sigma^2 a / (2 - a), a = 1 - exp(-T / tau): ~ sigma^2 T / (2 tau)."""
+    obs = MidpointObserver(RigObserver(1.0))
+    rng = np.random.default_rng(3)
+    sigma = 1e-3
+    cs = np.array([obs.update(sigma * rng.standard_normal(3), np.zeros(3), 0.04)
+                   for _ in range(40000)])[1000:]
+    a = 1.0 - np.exp(-0.04)
+    assert np.std(cs) == pytest.approx(sigma * np.sqrt(a / (2 - a)), rel=0.05)
+    assert np.std(cs) < 0.15 * sigma
+
+
+def test_observer_settings_are_checked() -> None:
+    assert not RigObserver(0.0).active
+    with pytest.raises(ObserverConfigError, match="observer.time_constant"):
+        RigObserver(-1.0)
+

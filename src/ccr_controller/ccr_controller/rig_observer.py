@@ -1,0 +1,64 @@
+"""The `model` state source's midpoint observer (the rig's case: docs/adaptive_control.md).
+
+On the rig only the midpoint is measured, at 25 Hz and with marker noise, and the servos hold
+the tendon displacements the controller's model commands. Held over a period, as in the paper's
+scheme, each noisy sample drives the law at its full gains, and the noise reaches the servos.
+With the observer the law's error uses
+
+    x_hat = x_model + c,   c_k = c_k-1 + (1 - exp(-T / tau_c)) (x_meas,k - x_model,k - c_k-1):
+
+the model's own midpoint, noise-free and at every substep, plus an offset c that follows the
+measured discrepancy through a first-order low-pass of time constant tau_c. Below
+1 / (2 pi tau_c) x_hat is the measurement, so a model that differs from the plant leaves no
+steady error (the integral action of the paper's scheme is kept); above it, x_hat is the model.
+White noise of standard deviation sigma at period T reaches c with sigma sqrt(T / (2 tau_c)):
+0.14 sigma for T = 0.04 s and tau_c = 1 s. tau_c = 0 is the paper's scheme.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class ObserverConfigError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class RigObserver:
+    """tau_c [s]; 0: off (the measured midpoint held over the period, the paper's scheme)."""
+
+    time_constant: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.time_constant) and self.time_constant >= 0.0):
+            raise ObserverConfigError(f"observer.time_constant: expected >= 0 s, got "
+                                      f"{self.time_constant}")
+
+    @property
+    def active(self) -> bool:
+        return self.time_constant > 0.0
+
+
+class MidpointObserver:
+    """The offset c between the measured midpoint and the model's."""
+
+    def __init__(self, config: RigObserver) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.offset: np.ndarray | None = None
+
+    def update(self, x_measured: np.ndarray, x_model: np.ndarray, period: float) -> np.ndarray:
+        """c after one sample taken `period` s after the last; the first sets c to the whole
+        discrepancy (x_hat starts at the measurement, as the paper's scheme does)."""
+        d = np.asarray(x_measured, dtype=float) - np.asarray(x_model, dtype=float)
+        if self.offset is None:
+            self.offset = d.copy()
+        else:
+            gain = 1.0 - np.exp(-float(period) / self.config.time_constant)
+            self.offset = self.offset + gain * (d - self.offset)
+        return self.offset.copy()
