@@ -136,9 +136,7 @@ class ModelPropagator:
                        reference: Reference, offset: np.ndarray | None) -> ControlStep:
         """advance() through fused.run_model_period; the controller's memory is written back."""
         ctrl = self.controller
-        samples = [reference(t0 + k * h) for k in range(n_sub)]
-        x_d = np.array([smp.x for smp in samples])
-        xd_d = np.array([smp.xd for smp in samples])
+        x_d, xd_d = reference.positions_and_velocities(t0 + h * np.arange(n_sub))
         dt_first = (t0 - ctrl.t_prev) if ctrl.t_prev is not None else 0.0
         if dt_first < 0.0:
             raise ValueError(f"update time went backwards ({t0} after {ctrl.t_prev})")
@@ -169,7 +167,7 @@ class ModelPropagator:
         ctrl.allocator.previous = previous
         ctrl.allocator.events_per_tendon += events
         self.q, self.qd, self._terms = q, qd, None
-        step = ControlStep(t=t_last, x=x, x_d=samples[-1].x, e=e, xd_r=xd_r, qd_r=memory.qd_r,
+        step = ControlStep(t=t_last, x=x, x_d=x_d[-1].copy(), e=e, xd_r=xd_r, qd_r=memory.qd_r,
                            qdd_r=memory.qdd_r, s=s, tau_p=tau_p, tau=tau,
                            allocation=Allocation(u_raw, u, saturated),
                            theta_hat=memory.theta_hat.copy(), theta_rate=memory.theta_rate,

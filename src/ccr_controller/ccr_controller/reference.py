@@ -84,6 +84,13 @@ class Reference:
     def __call__(self, t: float) -> ReferenceSample:
         return self.sample(float(t))
 
+    def positions_and_velocities(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x_d and xdot_d at every time of ts, (len(ts), 3) each: the model source samples
+        every substep of a period at once (one call instead of one per substep)."""
+        samples = [self.sample(float(t)) for t in ts]
+        return (np.array([smp.x for smp in samples]).reshape(-1, 3),
+                np.array([smp.xd for smp in samples]).reshape(-1, 3))
+
 
 class ConstantReference(Reference):
     """x_d = const, zero derivatives (regulation)."""
@@ -95,6 +102,10 @@ class ConstantReference(Reference):
 
     def sample(self, t: float) -> ReferenceSample:
         return ReferenceSample(self.position.copy(), np.zeros(3), np.zeros(3))
+
+    def positions_and_velocities(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = len(ts)
+        return np.tile(self.position, (k, 1)), np.zeros((k, 3))
 
 
 @dataclass(frozen=True)
@@ -126,6 +137,17 @@ class SumOfSinesReference(Reference):
                 xd[i] += term.amplitude * term.omega * np.cos(arg)
                 xdd[i] -= term.amplitude * term.omega**2 * np.sin(arg)
         return ReferenceSample(x, xd, xdd)
+
+    def positions_and_velocities(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(ts, dtype=float)
+        x = np.tile(self.offsets, (t.shape[0], 1))
+        xd = np.zeros_like(x)
+        for i, axis_terms in enumerate(self.terms):
+            for term in axis_terms:
+                arg = term.omega * t + term.phase
+                x[:, i] += term.amplitude * np.sin(arg)
+                xd[:, i] += term.amplitude * term.omega * np.cos(arg)
+        return x, xd
 
 
 class WaypointReference(Reference):
@@ -186,6 +208,10 @@ class ShiftedReference(Reference):
     def sample(self, t: float) -> ReferenceSample:
         b = self.base.sample(t)
         return ReferenceSample(b.x + self.offset, b.xd, b.xdd)
+
+    def positions_and_velocities(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, xd = self.base.positions_and_velocities(ts)
+        return x + self.offset, xd
 
 
 # ---------------------------------------------------------------------------- the paper's scenarios

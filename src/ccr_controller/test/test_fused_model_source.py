@@ -99,3 +99,13 @@ def test_observer_settings_are_checked() -> None:
     with pytest.raises(ObserverConfigError, match="observer.time_constant"):
         RigObserver(-1.0)
 
+
+@pytest.mark.parametrize("scenario", ["regulation", "tracking"])
+def test_a_period_of_reference_samples_equals_the_samples_one_by_one(scenario) -> None:
+    ref = scenario_reference(scenario, "equilibrium", np.array([0.3, 0.01, 0.32]))
+    ts = 1.234 + 3.5e-4 * np.arange(114)
+    X, XD = ref.positions_and_velocities(ts)
+    for k, t in enumerate(ts):
+        smp = ref(t)
+        np.testing.assert_allclose(X[k], smp.x, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(XD[k], smp.xd, rtol=1e-14, atol=1e-17)
