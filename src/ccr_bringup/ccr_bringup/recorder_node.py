@@ -305,7 +305,9 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(bag.BagError, ValueError))
+    # its raw two-argument callbacks (data, message info) fail in rclpy's EventsExecutor
+    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(bag.BagError, ValueError),
+                    executor="single")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,11 @@ own handlers would shut the context down under a running callback (a publish or 
 then raises) and a KeyboardInterrupt raised inside a compiled model period or a scipy solve
 surfaces as an unrelated error, not a clean stop.
 
+The executor: rclpy's SingleThreadedExecutor, or its EventsExecutor where the environment
+says ``CCR_EXECUTOR=events`` (a graph file sets it per node, e.g. the lockstep graph's sim and
+controller, where it halves the per-period cost); a node may insist on one (``executor=``).
+An unknown name is a configuration error (exit status 2).
+
 Exit status: 0 after a stop or when the node's work is done; 2 for a bad configuration (a
 ParameterError, or one of the node's ``config_errors`` while it is built), with one line
 ``<executable>: invalid parameters: parameter '<name>': ... (in <params file>)`` (or
@@ -25,16 +30,18 @@ A node may define these hooks (all optional), called by the runner in this order
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -45,6 +52,33 @@ EXIT_FAILURE = 1
 EXIT_CONFIG = 2
 
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: environment variable naming the executor of every node run by run_node
+EXECUTOR_ENV = "CCR_EXECUTOR"
+#: single: rclpy's SingleThreadedExecutor; events: rclpy.experimental.EventsExecutor
+EXECUTORS = ("single", "events")
+DEFAULT_EXECUTOR = "single"
+
+
+def executor_kind(environ: Mapping[str, str] | None = None) -> str:
+    """The executor CCR_EXECUTOR names (default DEFAULT_EXECUTOR); ValueError naming the
+    variable for anything else."""
+    env = os.environ if environ is None else environ
+    kind = env.get(EXECUTOR_ENV, "").strip() or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV}={kind!r}: expected one of {list(EXECUTORS)}")
+    return kind
+
+
+def make_executor(kind: str | None = None, context: Context | None = None) -> Executor:
+    """A new executor of ``kind`` (default: executor_kind()) on ``context`` (default: rclpy's
+    default context)."""
+    kind = executor_kind() if kind is None else kind
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 class StartError(RuntimeError):
@@ -108,19 +142,25 @@ def _file_sets(path: str, key: str) -> bool:
 def run_node(executable: str, make_node: Callable[[], Node],
              argv: Sequence[str] | None = None, *,
              config_errors: tuple[type[BaseException], ...] = (),
-             spin_period: float = 0.1) -> int:
+             spin_period: float = 0.1, executor: str | None = None) -> int:
     """Run the node ``make_node()`` builds until a stop; returns the exit status.
 
     ``argv``: the arguments after the program name (default: sys.argv's). ``config_errors``:
     the node's own exception types (besides ParameterError) that mean a bad configuration
-    while it is built (a malformed system file, a missing bag): exit status 2.
+    while it is built (a malformed system file, a missing bag): exit status 2. ``executor``:
+    a kind of EXECUTORS this node always runs on, whatever CCR_EXECUTOR says.
     """
     args = list(sys.argv) if argv is None else [executable, *argv]
+    try:
+        kind = executor_kind() if executor is None else executor_kind({EXECUTOR_ENV: executor})
+    except ValueError as exc:
+        _say(executable, f"cannot start: {exc}")
+        return EXIT_CONFIG
     stop = StopFlag()
     previous = {s: signal.signal(s, stop) for s in _STOP_SIGNALS}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
-    executor: SingleThreadedExecutor | None = None
+    spinner: Executor | None = None
     code = EXIT_OK
 
     def ok() -> bool:
@@ -137,16 +177,16 @@ def run_node(executable: str, make_node: Callable[[], Node],
             return EXIT_CONFIG
         if not stop.is_set() and hasattr(node, "on_start"):
             node.on_start()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        spinner = make_executor(kind)
+        spinner.add_node(node)
         if hasattr(node, "run"):
-            code = _run_body(node, executor, ok)
+            code = _run_body(node, spinner, ok)
         else:
             finished = getattr(node, "finished", None)
             while ok() and not (finished is not None and finished()):
-                executor.spin_once(timeout_sec=spin_period)
+                spinner.spin_once(timeout_sec=spin_period)
         if hasattr(node, "on_stop") and rclpy.ok():
-            node.on_stop(executor)
+            node.on_stop(spinner)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartError as exc:
@@ -164,9 +204,9 @@ def run_node(executable: str, make_node: Callable[[], Node],
             except Exception:  # noqa: BLE001 - still shut ROS down
                 traceback.print_exc()
                 code = code or EXIT_FAILURE
-        if executor is not None:
+        if spinner is not None:
             with contextlib.suppress(Exception):
-                executor.shutdown(timeout_sec=1.0)
+                spinner.shutdown(timeout_sec=1.0)
         if node is not None:
             with contextlib.suppress(Exception):
                 node.destroy_node()
@@ -176,7 +216,7 @@ def run_node(executable: str, make_node: Callable[[], Node],
     return code
 
 
-def _run_body(node: Node, executor: SingleThreadedExecutor, ok: Callable[[], bool]) -> int:
+def _run_body(node: Node, executor: Executor, ok: Callable[[], bool]) -> int:
     """node.run(ok) in this thread while the executor spins in another."""
     done = threading.Event()
 
