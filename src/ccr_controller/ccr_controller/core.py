@@ -5,7 +5,9 @@
   model's S(q) and whose tensions are the law's last output.
 - ``plant`` state source (simulation): every plant state (q, qdot) is one control update, with
   the latest midpoint in e. With sync_midpoint, a plant state waits for the midpoint of the same
-  time stamp (the simulator publishes both per step), at most sync_timeout seconds of wall time.
+  time stamp (the simulator publishes both per step), at most sync_timeout seconds of wall time;
+  with midpoint_from_state the plant state brings its own (true) midpoint and nothing waits.
+  The update is one compiled call (plant_update.py) where the chain allows it.
 
 Non-finite inputs are refused (the caller logs them; the stale-midpoint watchdog covers a lasting
 loss). A non-finite result latches a fault: the command becomes zero tension with the last finite
@@ -26,6 +28,7 @@ from ccr_model.chain import ClosedChain, ConstraintRankError
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .model_source import ModelPropagator
 from .params import ControllerParameters
+from .plant_update import CompiledPlantUpdate, supported
 from .reference import Reference, load_reference, scenario_reference
 from .terms import StepTerms
 
@@ -77,8 +80,11 @@ class ControllerCore:
                                               displacement_reference=self.S_rest,
                                               adaptation=params.adaptation)
         self.model: ModelPropagator | None = None
+        self.compiled: CompiledPlantUpdate | None = None
         if params.state_source == "model":
             self.model = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt)
+        elif supported(ch):
+            self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)
         self.safe = Command(np.zeros(m), np.zeros(m), np.zeros(m, dtype=bool))
         self.last_command = self.safe
@@ -98,6 +104,8 @@ class ControllerCore:
         self.controller.reset()
         if self.model is not None:
             self.model.reset(self.q_rest)
+        if self.compiled is not None:
+            self.compiled.reset()
         self.t0: float | None = None
         self.t_model: float | None = None
         self.midpoint: np.ndarray | None = None
@@ -113,7 +121,11 @@ class ControllerCore:
         live sample, which would otherwise wait for them while the plant moves on."""
         self.on_midpoint(0.0, self.rest_midpoint)
         if self.model is None:
-            self.on_plant_state(0.0, self.q_rest, np.zeros(self.chain.n))
+            # two updates: the second one's arguments (the memory and kinematics of a
+            # previous update) are what every later call passes to the compiled update
+            for t in (0.0, 1e-3):
+                self.on_plant_state(t, self.q_rest, np.zeros(self.chain.n),
+                                    midpoint=self.rest_midpoint)
         self.reset()
 
     def reference_time(self, t: float) -> float:
@@ -151,13 +163,20 @@ class ControllerCore:
             return self._plant_update()
         return None
 
-    def on_plant_state(self, t: float, q: np.ndarray, qd: np.ndarray, wall: float = 0.0
-                       ) -> Output | None:
-        """A plant state (plant source only); computes now or waits for its midpoint."""
+    def on_plant_state(self, t: float, q: np.ndarray, qd: np.ndarray, wall: float = 0.0,
+                       midpoint: np.ndarray | None = None) -> Output | None:
+        """A plant state (plant source only); computes now or waits for its midpoint.
+
+        ``midpoint``: the state's own midpoint [m] (midpoint_from_state), used as the
+        midpoint sample of the same stamp."""
         n = self.chain.n
         q = self._check("q", q, n)
         qd = self._check("qdot", qd, n)
+        if midpoint is not None:
+            midpoint = self._check("midpoint", midpoint, 3)
         self._restart_if_rewound(float(t))
+        if midpoint is not None:
+            self.midpoint, self.midpoint_t = midpoint, float(t)
         self.pending = (float(t), q, qd, float(wall))
         if self.fault is not None or self.model is not None:
             return None
@@ -182,8 +201,11 @@ class ControllerCore:
         self.pending = None
         tr = self.reference_time(t)
         try:
-            terms = StepTerms.at(self.chain, q, qd)
-            step = self.controller.update(tr, terms, self.reference(tr), x=self.midpoint)
+            if self.compiled is not None:
+                step = self.compiled.update(tr, q, qd, self.reference(tr), self.midpoint)
+            else:
+                terms = StepTerms.at(self.chain, q, qd)
+                step = self.controller.update(tr, terms, self.reference(tr), x=self.midpoint)
         except _FAULTS as exc:
             return self._latch(f"{type(exc).__name__}: {exc}")
         return self._emit(t, step, step.S)

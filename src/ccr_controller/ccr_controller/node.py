@@ -1,7 +1,8 @@
 """ccr_controller_node: the midpoint controller as a ROS 2 node (a thin shell over ControllerCore).
 
 Subscribes ccr_common.topics.MIDPOINT (geometry_msgs/PointStamped, best effort: it hears either
-kind of publisher) and, with state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable).
+kind of publisher) and, with state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable);
+with midpoint_from_state the plant state's own midpoint replaces MIDPOINT (not subscribed).
 Publishes TENDON_COMMAND (ccr_msgs/TendonCommand), CONTROLLER_STATE (ccr_msgs/ControllerState),
 REFERENCE (geometry_msgs/PointStamped) for every control update, stamped with the input's stamp,
 and DIAGNOSTICS. Parameters: config/controller.yaml (params.py says what each one means).
@@ -21,13 +22,14 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, Vector3
+from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.fields import float_array
 from ccr_common.runner import run_node
 from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
 
@@ -37,6 +39,12 @@ from .params import NODE_NAME, SCHEMA, ControllerParameters, validate
 
 def _stamp_seconds(stamp) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def _set_xyz(field, v: np.ndarray) -> None:
+    """Point / Vector3 field from a 3-vector."""
+    x, y, z = np.asarray(v, dtype=float).tolist()
+    field.x, field.y, field.z = x, y, z
 
 
 def _to_stamp(msg_stamp, t: float) -> None:
@@ -59,8 +67,12 @@ class ControllerNode(Node):
                                                qos.reliable())
         self.pub_ref = self.create_publisher(PointStamped, topics.REFERENCE, qos.reliable())
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
-        self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint,
-                                 qos.sensor_subscriber())
+        self._make_messages()
+        self.midpoint_from_state = (p.state_source == "plant"
+                                    and bool(p.values["midpoint_from_state"]))
+        if not self.midpoint_from_state:
+            self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint,
+                                     qos.sensor_subscriber())
         if p.state_source == "plant":
             self.create_subscription(PlantState, topics.PLANT_STATE, self._on_plant_state,
                                      qos.reliable())
@@ -95,12 +107,18 @@ class ControllerNode(Node):
         self._publish(out)
 
     def _on_plant_state(self, msg: PlantState) -> None:
+        wall = time.monotonic()
+        mid = None
+        if self.midpoint_from_state:
+            mid = np.array([msg.midpoint.x, msg.midpoint.y, msg.midpoint.z])
         try:
             out = self.core.on_plant_state(self._time_of(msg.header), np.array(msg.q),
-                                           np.array(msg.qdot), time.monotonic())
+                                           np.array(msg.qdot), wall, midpoint=mid)
         except InputError as exc:
             self._refuse(exc)
             return
+        if mid is not None:
+            self.last_midpoint_wall = wall
         self._publish(out)
 
     def _refuse(self, exc: Exception) -> None:
@@ -117,14 +135,23 @@ class ControllerNode(Node):
         return response
 
     # ------------------------------------------------------------------ outputs
+    def _make_messages(self) -> None:
+        """One message of each kind, refilled per update (a publish copies it out at once):
+        in lockstep an update comes every 0.35 ms of sim time, and building messages from
+        scratch was a measurable share of it."""
+        self._cmd = TendonCommand(names=list(self.core.names))
+        self._cmd.header.frame_id = self.frame_id
+        self._state = ControllerState(mode=self.params.mode)
+        self._state.header.frame_id = self.frame_id
+        self._ref = PointStamped()
+        self._ref.header.frame_id = self.frame_id
+
     def _command_msg(self, t: float) -> TendonCommand:
         c = self.core.last_command
-        msg = TendonCommand()
+        msg = self._cmd
         _to_stamp(msg.header.stamp, t)
-        msg.header.frame_id = self.frame_id
-        msg.names = list(self.core.names)
-        msg.tension = [float(v) for v in c.tension]
-        msg.displacement = [float(v) for v in c.displacement]
+        msg.tension = float_array(c.tension)
+        msg.displacement = float_array(c.displacement)
         msg.saturated = [bool(v) for v in c.saturated]
         return msg
 
@@ -138,23 +165,21 @@ class ControllerNode(Node):
         self.last_command_t = out.t
         self.pub_cmd.publish(self._command_msg(out.t))
         s = out.step
-        st = ControllerState()
+        st = self._state
         _to_stamp(st.header.stamp, out.t)
-        st.header.frame_id = self.frame_id
-        st.mode = self.params.mode
-        st.x = Point(x=float(s.x[0]), y=float(s.x[1]), z=float(s.x[2]))
-        st.x_desired = Point(x=float(s.x_d[0]), y=float(s.x_d[1]), z=float(s.x_d[2]))
-        st.error = Vector3(x=float(s.e[0]), y=float(s.e[1]), z=float(s.e[2]))
+        _set_xyz(st.x, s.x)
+        _set_xyz(st.x_desired, s.x_d)
+        _set_xyz(st.error, s.e)
         st.error_norm = float(np.linalg.norm(s.e))
-        st.s = [float(v) for v in s.s]
-        st.theta_hat = [float(v) for v in s.theta_hat]
-        st.tau = [float(v) for v in s.tau_p]
+        st.s = float_array(s.s)
+        st.theta_hat = float_array(s.theta_hat)
+        st.tau = float_array(s.tau_p)
         st.lyapunov = float(s.V)
         st.saturation_events = int(s.saturation_events)
         self.pub_state.publish(st)
-        ref = PointStamped()
-        ref.header = st.header
-        ref.point = st.x_desired
+        ref = self._ref
+        ref.header.stamp = st.header.stamp
+        _set_xyz(ref.point, s.x_d)
         self.pub_ref.publish(ref)
 
     def _on_fault(self) -> None:

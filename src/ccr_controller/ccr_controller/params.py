@@ -75,6 +75,9 @@ SCHEMA = Schema(NODE_NAME, [
           "plant source: pair each plant state with the midpoint of its stamp"),
     Param("sync_timeout", "double", 0.05, "s (wall clock) to wait for that midpoint",
           minimum=0.0),
+    Param("midpoint_from_state", "bool", False,
+          "plant source: the plant state's own midpoint (perfect sensing) instead of the "
+          "midpoint topic"),
     Param("true_inertia_scale", "double", 0.0,
           "> 0 (simulation): V computed with theta = scale x nominal", minimum=0.0),
     Param("frame_id", "string", "world", "frame of the published messages"),

@@ -29,5 +29,6 @@
     watchdog_rate: 10.0          # Hz: diagnostics, held commands while stale
     sync_midpoint: true          # plant source: pair each plant state with the midpoint of its stamp
     sync_timeout: 0.05           # s (wall clock) to wait for that midpoint
+    midpoint_from_state: false   # plant source: the plant state's own midpoint (perfect sensing) instead of the midpoint topic
     true_inertia_scale: 0.0      # > 0 (simulation): V computed with theta = scale x nominal
     frame_id: world
