@@ -10,13 +10,15 @@ Subscribes /ccr/tendon_command.
 Services: ``~/reset`` (std_srvs/Trigger: back to the zero-tension equilibrium at rest, sim time
 goes on) and ``~/pause`` (std_srvs/SetBool: true pauses, false resumes).
 
-Threads: the executor (main thread) runs the callbacks; one simulation thread steps the plant
-and publishes. Realtime: a command is validated in its callback and handed over through a
+Threads. Realtime: the executor (main thread) runs the callbacks; one simulation thread steps
+the plant and publishes. A command is validated in its callback and handed over through a
 mailbox; the simulation thread applies the newest one at its next output event (within ~1 ms
 of sim time with the default clock_rate), so commands never wait for the simulation lock.
-Lockstep: the callback takes the lock and wakes the waiting simulation thread. Services take the
-lock, which the simulation thread holds for at most ``max_chunk`` sim seconds at a time. The GIL
-switch interval is lowered to 1 ms so a busy simulation thread cannot delay callbacks by 5 ms.
+Services take the lock, which the simulation thread holds for at most ``max_chunk`` sim seconds
+at a time. The GIL switch interval is lowered to 1 ms so a busy simulation thread cannot delay
+callbacks by 5 ms. Lockstep: no simulation thread; the callback of the matching command runs the
+period and publishes the next boundary itself (one thread hand-over less per period), and a
+steady timer re-sends a boundary that waits.
 The simulator's own clock is wall time; it never follows /clock (it is /clock).
 Run: ``ccr_sim_node --ros-args --params-file src/ccr_sim/config/sim.yaml [-p key:=value]``.
 """
@@ -46,6 +48,7 @@ from visualization_msgs.msg import MarkerArray as ShapeMarkers
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.fields import float_array
 from ccr_common.params import ParameterError, is_ros_own
 from ccr_common.runner import run_node
 from ccr_common.shape_markers import shape_markers
@@ -94,14 +97,14 @@ def plant_state_msg(snap: PlantSnapshot) -> PlantState:
     msg = PlantState()
     msg.header.stamp = stamp_of(snap.stamp_ns)
     msg.header.frame_id = WORLD_FRAME
-    msg.q = snap.q.tolist()
-    msg.qdot = snap.qd.tolist()
+    msg.q = float_array(snap.q)
+    msg.qdot = float_array(snap.qd)
     x, y, z = snap.midpoint.tolist()
     msg.midpoint = Point(x=x, y=y, z=z)
     msg.constraint_error = snap.constraint_error
     msg.kinetic_energy = float(snap.kinetic_energy)
     msg.potential_energy = float(snap.potential_energy)
-    msg.tension = snap.tension.tolist()
+    msg.tension = float_array(snap.tension)
     return msg
 
 
@@ -174,10 +177,13 @@ class SimNode(Node):
     # ------------------------------------------------------------------ lifecycle (run_node)
     def on_start(self) -> None:
         mid0 = self.sim.midpoint().round(5)  # before the simulation thread owns the state
-        loop = self._lockstep_loop if self._lockstep else self._realtime_loop
-        self._thread = threading.Thread(target=self._run_guarded, args=(loop,),
-                                        name="ccr_sim", daemon=True)
-        self._thread.start()
+        if self._lockstep:
+            self._start_lockstep()
+        else:
+            self._thread = threading.Thread(target=self._run_guarded,
+                                            args=(self._realtime_loop,), name="ccr_sim",
+                                            daemon=True)
+            self._thread.start()
         p = self.params
         self.get_logger().info(
             f"ready: timing_mode={p.timing_mode} actuation_mode={self.sim.actuator.mode} "
@@ -211,9 +217,12 @@ class SimNode(Node):
         sim = self.sim
         stamp = stamp_of(sim.t_ns)
         sent: list[tuple[Any, Any]] = []
-        clock = ClockMsg()
-        clock.clock = stamp
-        sent.append((self._clock_pub, clock))
+        # realtime: /clock with every output (each is due on the clock's grid or between its
+        # ticks); lockstep: only on its own rate, the stamps carry the time
+        if "clock" in due or not self._lockstep:
+            clock = ClockMsg()
+            clock.clock = stamp
+            sent.append((self._clock_pub, clock))
         if "plant_state" in due or "boundary" in due:
             sent.append((self._state_pub, plant_state_msg(sim.snapshot())))
         if self._mid_pub is not None and ("midpoint" in due or "boundary" in due):
@@ -246,38 +255,44 @@ class SimNode(Node):
             self.get_logger().error(f"{self.sim.diverged}; simulation halted, call "
                                     f"{self.get_fully_qualified_name()}/reset")
 
-    # ------------------------------------------------------------------ loops
-    def _lockstep_loop(self) -> None:
+    # ------------------------------------------------------------------ lockstep
+    def _start_lockstep(self) -> None:
+        with self._cond:
+            if not self._paused:
+                self._meter.start(time.monotonic(), self.sim.t)
+            self._open_boundary(self._publish_due(self.sim.pop_due()))
+        resend = self.params.lockstep_resend_period
+        self.create_timer(min(0.05, resend / 2.0), self._on_resend_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_resend_timer(self) -> None:
+        """Re-send a boundary that has waited lockstep_resend_period (for late joiners)."""
+        with self._cond:
+            now = time.monotonic()
+            if (self._gate.matched or self._paused or self.sim.diverged
+                    or now - self._boundary_wall <= self.params.lockstep_resend_period):
+                return
+            for pub, msg in self._boundary:
+                pub.publish(msg)
+            self._boundary_wall = now
+            self.resends += 1
+
+    def _run_period(self) -> None:
+        """If the period's command is in and the sim may run: its N steps and the next
+        boundary (caller holds the lock)."""
+        if self._stop.is_set() or not self._ready():
+            return
         sim = self.sim
         steps = self.params.period_steps
-        resend = self.params.lockstep_resend_period
-        with self._cond:
-            self._meter.start(time.monotonic(), sim.t)
-            self._open_boundary(self._publish_due(sim.pop_due()))
-        while not self._stop.is_set():
-            with self._cond:
-                if not self._ready():
-                    self._cond.wait(timeout=0.05)
-                if self._stop.is_set():
-                    return
-                if not self._ready():
-                    now = time.monotonic()
-                    if (not self._paused and not sim.diverged
-                            and now - self._boundary_wall > resend):
-                        for pub, msg in self._boundary:
-                            pub.publish(msg)
-                        self._boundary_wall = now
-                        self.resends += 1
-                    continue
-                target = (sim.k // steps + 1) * steps  # the next boundary on the grid
-                while sim.k < target and not sim.diverged:
-                    sim.advance(target - sim.k)
-                    due = sim.pop_due()
-                    sent = self._publish_due(due)
-                    if "boundary" in due:
-                        self.periods += 1
-                        self._open_boundary(sent)
-                self._check_diverged()
+        target = (sim.k // steps + 1) * steps  # the next boundary on the grid
+        while sim.k < target and not sim.diverged:
+            sim.advance(target - sim.k)
+            due = sim.pop_due()
+            sent = self._publish_due(due)
+            if "boundary" in due:
+                self.periods += 1
+                self._open_boundary(sent)
+        self._check_diverged()
 
     def _ready(self) -> bool:
         return self._gate.matched and not self._paused and not self.sim.diverged
@@ -287,6 +302,7 @@ class SimNode(Node):
         self._boundary_wall = time.monotonic()
         self._gate.open(self.sim.t_ns)
 
+    # ------------------------------------------------------------------ realtime
     def _realtime_loop(self) -> None:
         sim = self.sim
         pacer = self._pacer
@@ -367,7 +383,7 @@ class SimNode(Node):
             if values is not None:
                 self.sim.actuator.hold(values)
             self._gate.accept()
-            self._cond.notify_all()
+            self._run_period()
 
     def _parse(self, msg: TendonCommand, mode: str):
         """The command's values for ``mode``, or None (rejected: logged, counted, diagnosed)."""
@@ -418,6 +434,7 @@ class SimNode(Node):
                 # controller's answer to either message matches. No controller can stall.
                 self._boundary = self._publish_due(frozenset({"boundary"}))
                 self._boundary_wall = time.monotonic()
+                self._run_period()  # a command matched before the reset: the period runs
             self._cond.notify_all()
             t = self.sim.t
         response.success = True
@@ -435,6 +452,7 @@ class SimNode(Node):
                     self._meter.stop(now, self.sim.t)
                 else:
                     self._meter.start(now, self.sim.t)
+                    self._run_period()  # the command came while paused
             self._cond.notify_all()
             t = self.sim.t
         response.success = True

@@ -16,20 +16,20 @@ The node (node.py) is a shell around the classes here:
 - ``Pacer`` and ``RtfMeter``: wall-clock pacing and the real-time factor of realtime mode.
 
 Lockstep (deterministic) mode. The control period Tc is an integer multiple N of dt. At each
-period boundary t_k = k Tc the simulator publishes, in this order, /clock = t_k, the plant
-state, and (with ``publish_midpoint``) the midpoint, all stamped t_k; markers fall due on their
-own rate as in realtime mode. It then waits. The command for period k is the first tendon
-command whose ``header.stamp`` equals t_k exactly (nanoseconds): a controller answers the
-state stamped t_k with a command carrying that same stamp (its sim-time ``now()`` after
-/clock = t_k is the same number). Commands stamped before t_k are stale and ignored; later
-stamps cannot be right and are ignored too; a second command for t_k is ignored (the first
-one wins). A matching command that fails validation still ends the wait, and the period runs
-with the last valid command (so a bad command cannot stall the run). Then N steps run under
-the zero-order hold, and the next boundary is published. Nothing depends on wall time, so a run
-is the same message for message, run to run (a re-publication while waiting, for late joiners,
-repeats the boundary's messages unchanged). Pause holds the run at a boundary. Reset replaces
-the state and re-sends the boundary's messages with the same stamp and the reset state; a
-command already matched for that stamp stays matched.
+period boundary t_k = k Tc the simulator publishes the plant state and (with
+``publish_midpoint``) the midpoint, both stamped t_k; markers and /clock fall due on their own
+rates (``marker_rate``, ``clock_rate``) as in realtime mode. It then waits. The command for
+period k is the first tendon command whose ``header.stamp`` equals t_k exactly (nanoseconds): a
+controller answers the state stamped t_k with a command carrying the state's stamp. Commands
+stamped before t_k are stale and ignored; later stamps cannot be right and are ignored too; a
+second command for t_k is ignored (the first one wins). A matching command that fails validation
+still ends the wait, and the period runs with the last valid command (so a bad command cannot
+stall the run). Then N steps run under the zero-order hold, and the next boundary is published.
+Nothing depends on wall time, so a run is the same message for message, run to run (a
+re-publication while waiting, for late joiners, repeats the boundary's messages unchanged).
+Pause holds the run at a boundary. Reset replaces the state and re-sends the boundary's
+messages with the same stamp and the reset state; a command already matched for that stamp stays
+matched.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ from ccr_model.plant import INTEGRATORS, Plant
 from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
+from . import outputs
 from .actuation import (
     DEFAULT_BOUND,
     DEFAULT_DAMPING,
@@ -120,7 +121,7 @@ SCHEMA = Schema(NODE_NAME, [
     Param("publish_midpoint", "bool", False, "perfect sensing: true midpoint on /ccr/midpoint"),
     Param("midpoint_rate", "double", 100.0, "Hz (lockstep: once per control period)",
           positive=True),
-    Param("clock_rate", "double", 1000.0, "Hz of sim time, realtime /clock", positive=True),
+    Param("clock_rate", "double", 1000.0, "Hz of sim time, /clock", positive=True),
     Param("shape_rate", "double", 10.0, "Hz of sim time, backbone curves on /ccr/shape; 0 = off",
           minimum=0.0),
     Param("shape_in_lockstep", "bool", False,
@@ -385,6 +386,10 @@ class Simulation:
         # one plant step on copies: its compiled kernels load (or compile) now, before the node
         # says "ready", not on the first step while the graph waits for the clock
         self.plant.step(self.q.copy(), self.qd.copy(), np.zeros(len(ch.actuated)), self.dt)
+        self._outputs = None
+        if outputs.supported(ch):
+            self._outputs = (ch.pack(), ch.task_point.body, outputs.task_node(ch))
+            self.snapshot()  # the same for the compiled outputs of every plant state
         self.diverged: str | None = None
         self._state: ChainState | None = None
         self._state_key: tuple[int, int] | None = None
@@ -410,6 +415,9 @@ class Simulation:
             streams.append(RateStream("shape", self._sps(p.shape_rate)))
         if p.timing_mode == "lockstep":
             streams.append(RateStream("boundary", float(p.period_steps)))
+            # /clock is not part of the exchange (the stamps carry the time): only as often
+            # as a clock's users (rclpy time sources, a recorder's log time) need it
+            streams.append(RateStream("clock", self._sps(p.clock_rate)))
         else:
             streams.append(RateStream("plant_state", self._sps(p.plant_state_rate)))
             streams.append(RateStream("clock", self._sps(p.clock_rate)))
@@ -484,7 +492,18 @@ class Simulation:
     def marker_frame(self) -> MarkerFrame:
         return self.markers.frame(self.tip_poses())
 
-    def snapshot(self) -> PlantSnapshot:
+    def snapshot(self, compiled: bool = True) -> PlantSnapshot:
+        """What the plant state message reports, at the current step; ``compiled``: in one
+        compiled call where the chain allows it (outputs.py), else through ChainState."""
+        if compiled and self._outputs is not None:
+            pk, body, node = self._outputs
+            mid, err, kinetic, potential = outputs.plant_outputs(
+                pk, self.q, self.qd, self.plant.theta, body, node)
+            return PlantSnapshot(
+                stamp_ns=self.t_ns, q=self.q.copy(), qd=self.qd.copy(), midpoint=mid,
+                constraint_error=float(err), kinetic_energy=float(kinetic),
+                potential_energy=float(potential),
+                tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float))
         state = self.kinematics()
         theta = self.plant.theta
         e = state.constraints[2] if self.chain.n_c else np.zeros(0)

@@ -25,7 +25,7 @@
     start_paused: false          # true: wait for ~/pause false (e.g. until every node is up)
     real_time_factor: 1.0        # realtime: sim seconds per wall second
     control_period: 0.0035       # s, lockstep period (an integer multiple of dt)
-    clock_rate: 1000.0           # Hz of sim time, realtime /clock (lockstep: every output)
+    clock_rate: 1000.0           # Hz of sim time, /clock (realtime: also with every output)
     overrun_tolerance: 0.005     # s behind schedule that counts as an overrun
     max_lag: 0.25                # s behind schedule before the schedule slips (time lost)
     max_chunk: 0.02              # s of sim time stepped per lock hold, at most

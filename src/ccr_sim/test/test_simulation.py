@@ -144,13 +144,29 @@ def test_simulation_publishes_each_stream_at_its_rate(chain, true_start) -> None
 def test_lockstep_schedule_marks_period_boundaries(chain, true_start) -> None:
     sim = make_sim(chain, true_start, timing_mode="lockstep", dt=1e-3, control_period=0.01,
                    marker_rate=250.0)
-    assert sim.pop_due() == {"boundary", "markers"}
+    assert sim.pop_due() == {"boundary", "markers", "clock"}
     boundaries = []
     while sim.k < 50:
         sim.advance(50 - sim.k)
         if "boundary" in sim.pop_due():
             boundaries.append(sim.k)
     assert boundaries == [10, 20, 30, 40, 50]
+
+
+def test_lockstep_clock_falls_due_on_its_own_rate(chain, true_start) -> None:
+    """/clock is not part of the lockstep exchange: it follows clock_rate, between boundaries
+    too (a period of 3 steps, /clock every 5)."""
+    sim = make_sim(chain, true_start, timing_mode="lockstep", dt=1e-3, control_period=0.003,
+                   clock_rate=200.0, marker_rate=10.0)
+    due_at: dict[str, list[int]] = {"boundary": [], "clock": []}
+    while sim.k <= 15:
+        for name in sim.pop_due() & set(due_at):
+            due_at[name].append(sim.k)
+        if sim.k == 15:
+            break
+        sim.advance(15 - sim.k)
+    assert due_at["boundary"] == [0, 3, 6, 9, 12, 15]
+    assert due_at["clock"] == [0, 5, 10, 15]
 
 
 # ------------------------------------------------------------------ stepping and outputs
