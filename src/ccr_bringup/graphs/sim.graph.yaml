@@ -12,7 +12,6 @@ arguments:
   seed: "0"                 # of the sim's marker noise (no effect on this graph's perfect sensing)
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/plant_state, node: ccr_controller}
-  - {topic: ccr/midpoint, node: ccr_controller}
   - {topic: ccr/tendon_command, node: ccr_sim}
 nodes:
   # first started, last stopped: nothing published by the others is lost
@@ -26,13 +25,19 @@ nodes:
     package: ccr_sim
     executable: ccr_sim_node
     params_files: [package://ccr_sim/config/sim.yaml]
+    env: {CCR_EXECUTOR: events}           # rclpy's EventsExecutor: half the per-period cost
     parameters:
       timing_mode: lockstep
       dt: $(scenario_dt)                  # the scenario's (ccr_controller/gains.py)
       control_period: $(control_period)
       integrator: euler                   # the paper's integrator
       start_state: nominal_equilibrium    # as ccr-simulate
-      publish_midpoint: true              # perfect sensing
+      # perfect sensing: the plant state carries the true midpoint, the controller takes it
+      # from there (midpoint_from_state), so no midpoint topic per period
+      publish_midpoint: false
+      # the stamps carry the time of the exchange; /clock only for the time sources and the
+      # recorder's log time (docs/lockstep.md)
+      clock_rate: 100.0
       start_paused: $(start_paused)
       inertia_scale: $(inertia_scale)
       seed: $(seed)
@@ -41,6 +46,7 @@ nodes:
     package: ccr_controller
     executable: ccr_controller_node
     params_files: [package://ccr_controller/config/controller.yaml]
+    env: {CCR_EXECUTOR: events}
     parameters:
       use_sim_time: true
       state_source: plant
@@ -51,4 +57,5 @@ nodes:
       # costs nothing; the default 0.05 s would, after a stall of the 2 cores, update with the
       # previous midpoint and the run would leave the offline loop's trajectory
       sync_timeout: 5.0
+      midpoint_from_state: true           # the sim's true midpoint, in the plant state
     required: true

@@ -1,0 +1,461 @@
+"""Speed of the lockstep `sim` graph (docs/lockstep.md): where a control period's wall time goes.
+
+    python -m studies.bench_lockstep [--executors single,events] [--seconds S] [--record]
+
+Three measurements, one command, each executor in turn where ROS is involved:
+
+1. compute (no ROS, one process): the work of one period without any messaging: the plant's
+   steps, the boundary's outputs (snapshot and PlantState message), the controller's update on
+   that state (ControllerCore.on_plant_state, plant mode) and its output messages. Medians,
+   and beside them the two stages on their Python ChainState paths (what ran before).
+2. echo (ROS, two processes, no computation): this process publishes a PlantState stamped t_k
+   and waits for a TendonCommand stamped t_k from a child process that copies the stamp, over
+   and over: the round trips per second of the messaging alone, per executor (both ends use
+   the same kind).
+3. graph: the `sim` graph's own nodes (ccr_sim_node in lockstep, ccr_controller_node on the
+   plant state; with --record the recorder too) started from graphs/sim.graph.yaml with the
+   graph's parameters, run for ``--seconds`` of wall time after the sim is unpaused; the
+   real-time factor from the sim's /diagnostics (sim time against this process's wall clock,
+   nothing else subscribed to the per-period topics), and with --record also from the bag as
+   the issue measures it (/clock's sim time against its publish times). The executor of every
+   node is chosen by CCR_EXECUTOR (ccr_common.runner).
+
+The per-period split printed at the end: compute (1.) and messaging (the graph's wall time per
+period minus the compute). Executors: ``single`` (rclpy SingleThreadedExecutor) and ``events``
+(rclpy.experimental.EventsExecutor). ``--json`` prints one JSON object instead of text.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ccr_common.runner import EXECUTORS, make_executor
+
+# FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
+_DOMAIN_IDS = [*range(1, 102), *range(215, 233)]
+SIM_NODE = "ccr_sim"
+
+
+def _median_us(samples: list[float]) -> float:
+    return 1e6 * statistics.median(samples)
+
+
+# ---------------------------------------------------------------------------- 1. compute
+def graph_description(record: bool, output: str = "", mode: str = "adaptive"):
+    """The `sim` graph as ccr-experiment starts it (paused, recorded where asked)."""
+    from ccr_bringup.launch_cli import resolve_launch_file
+    from ccr_bringup.launch_file import load_launch
+
+    return load_launch(resolve_launch_file("sim"), {
+        "mode": mode, "record": "true" if record else "false", "output": output,
+        "start_paused": "true"})
+
+
+def _node_parameters(desc, name: str, node_name: str) -> dict[str, Any]:
+    """The parameters the graph gives one node: its params files, then its -p overrides."""
+    import yaml
+
+    from ccr_common.params import load_param_file
+
+    spec = next(n for n in desc.nodes if n.name == name)
+    values: dict[str, Any] = {}
+    for path in spec.params_files:
+        values.update(load_param_file(path, node_name=node_name))
+    values.update({k: yaml.safe_load(v) if isinstance(v, str) else v
+                   for k, v in spec.parameters.items()})
+    return values
+
+
+def bench_compute(periods: int) -> dict[str, Any]:
+    from ccr_controller.core import ControllerCore
+    from ccr_controller.node import ControllerNode
+    from ccr_controller.params import validate
+    from ccr_sim.node import plant_state_msg
+    from ccr_sim.simulation import SCHEMA as SIM_SCHEMA
+    from ccr_sim.simulation import SimParams, Simulation
+
+    desc = graph_description(record=False)
+    sim_values = {k: v for k, v in _node_parameters(desc, "sim", SIM_NODE).items()
+                  if k in SIM_SCHEMA}
+    ctrl_values = {k: v for k, v in _node_parameters(desc, "controller", "ccr_controller").items()
+                   if k != "use_sim_time"}
+    sim = Simulation(SimParams.from_mapping(sim_values))
+    core = ControllerCore(validate(ctrl_values))
+    core.warm_up()
+    # the reference paths, beside each stage they were replaced in (same states, same run)
+    python_core = ControllerCore(core.params, chain=core.chain, q_rest=core.q_rest)
+    python_core.compiled = None
+    python_core.warm_up()
+    steps = sim.params.period_steps
+    stage: dict[str, list[float]] = {k: [] for k in (
+        "plant_steps", "state_message", "controller_update", "controller_messages")}
+    reference: dict[str, list[float]] = {"state_message": [], "controller_update": []}
+    # the node's message builders, on a stand-in that has what they read
+    builder = ControllerNode.__new__(ControllerNode)
+    builder.core = core
+    builder.params = core.params
+    builder.frame_id = core.params.frame_id
+    builder._make_messages()  # noqa: SLF001
+    clock = time.perf_counter
+    for _ in range(periods):
+        t0 = clock()
+        msg = plant_state_msg(sim.snapshot())
+        t1 = clock()
+        t = sim.t
+        x = np.array([msg.midpoint.x, msg.midpoint.y, msg.midpoint.z])
+        out = core.on_plant_state(t, np.array(msg.q), np.array(msg.qdot), midpoint=x)
+        t2 = clock()
+        python_core.on_plant_state(t, np.array(msg.q), np.array(msg.qdot), midpoint=x)
+        r1 = clock()
+        plant_state_msg(sim.snapshot(compiled=False))
+        r2 = clock()
+        reference["controller_update"].append(r1 - t2)
+        reference["state_message"].append(r2 - r1)
+        stage["controller_update"].append(t2 - t1)
+        t2 = clock()
+        assert out is not None
+        builder._command_msg(out.t)  # noqa: SLF001 - the node's own builder, timed
+        t3 = clock()
+        sim.actuator.hold(out.command.tension)
+        sim.run(steps)
+        t4 = clock()
+        stage["state_message"].append(t1 - t0)
+        stage["controller_messages"].append(t3 - t2)
+        stage["plant_steps"].append(t4 - t3)
+    med = {k: _median_us(v) for k, v in stage.items()}
+    return {"periods": periods, "period_steps": steps, "median_us": med,
+            "total_us": sum(med.values()),
+            "python_path_median_us": {k: _median_us(v) for k, v in reference.items()}}
+
+
+# ---------------------------------------------------------------------------- 2. echo
+def echo_child(kind: str) -> int:
+    """The child of the echo: answers each PlantState with a TendonCommand of its stamp."""
+    import rclpy
+
+    from ccr_common import qos, topics
+    from ccr_msgs.msg import PlantState, TendonCommand
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("ccr_echo", context=ctx)
+    pub = node.create_publisher(TendonCommand, topics.TENDON_COMMAND, qos.reliable())
+    cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
+                        saturated=[False] * 3)
+
+    def on_state(msg: PlantState) -> None:
+        cmd.header.stamp = msg.header.stamp
+        pub.publish(cmd)
+
+    node.create_subscription(PlantState, topics.PLANT_STATE, on_state, qos.reliable())
+    ex = make_executor(kind, ctx)
+    ex.add_node(node)
+    try:
+        while rclpy.ok(context=ctx):
+            ex.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return 0
+
+
+def bench_echo(kind: str, round_trips: int, timeout: float = 60.0) -> dict[str, Any]:
+    import rclpy
+
+    from ccr_common import qos, topics
+    from ccr_msgs.msg import PlantState, TendonCommand
+
+    child = subprocess.Popen([sys.executable, "-m", "studies.bench_lockstep", "--echo-child",
+                              kind], start_new_session=True, env=dict(os.environ))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("ccr_echo_bench", context=ctx)
+    pub = node.create_publisher(PlantState, topics.PLANT_STATE, qos.reliable())
+    state = PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3)
+    got: list[int] = []
+    node.create_subscription(TendonCommand, topics.TENDON_COMMAND,
+                             lambda m: got.append(m.header.stamp.nanosec), qos.reliable())
+    ex = make_executor(kind, ctx)
+    ex.add_node(node)
+    try:
+        deadline = time.monotonic() + timeout
+        while not (node.count_subscribers(topics.PLANT_STATE)
+                   and node.count_publishers(topics.TENDON_COMMAND)):
+            if time.monotonic() > deadline or child.poll() is not None:
+                raise RuntimeError("the echo child did not come up")
+            ex.spin_once(timeout_sec=0.05)
+        time.sleep(0.5)  # both directions matched
+
+        def one(k: int) -> float:
+            t0 = time.perf_counter()
+            state.header.stamp.nanosec = k
+            pub.publish(state)
+            while not got or got[-1] != k:
+                ex.spin_once(timeout_sec=1.0)
+                if time.perf_counter() - t0 > 5.0:
+                    state.header.stamp.nanosec = k  # a lost sample: send it again
+                    pub.publish(state)
+                    t0 = time.perf_counter()
+            return time.perf_counter() - t0
+
+        for k in range(1, 51):  # warm-up
+            one(k)
+        wall0 = time.perf_counter()
+        rtts = [one(k) for k in range(51, 51 + round_trips)]
+        wall = time.perf_counter() - wall0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        _stop(child)
+    return {"round_trips": round_trips, "per_second": round_trips / wall,
+            "median_us": _median_us(rtts), "p90_us": 1e6 * float(np.percentile(rtts, 90))}
+
+
+# ---------------------------------------------------------------------------- 3. graph
+def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int | None:
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=timeout)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=5)
+    return proc.returncode
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc), 0 when it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bag_rtf(path: Path) -> dict[str, Any]:
+    """The bag's real-time factor: sim time on /clock against the messages' publish times
+    (the source's wall clock), from the first /clock past 0 to the last; the same from the
+    plant state's stamps."""
+    from ccr_bringup.bag import BagReader
+
+    out: dict[str, Any] = {}
+    for topic, key in (("/clock", "clock"), ("/ccr/plant_state", "plant_state")):
+        pts = []
+        for m in BagReader(path).messages([topic]):
+            st = m.message.clock if topic == "/clock" else m.message.header.stamp
+            t = st.sec + 1e-9 * st.nanosec
+            if t > 0.0:
+                pts.append((m.publish_time * 1e-9, t))
+        if len(pts) > 1:
+            (w0, s0), (w1, s1) = pts[0], pts[-1]
+            out[key] = {"messages": len(pts), "sim_seconds": s1 - s0,
+                        "wall_seconds": w1 - w0, "rtf": (s1 - s0) / (w1 - w0)}
+    return out
+
+
+def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,
+                ready_timeout: float = 240.0) -> dict[str, Any]:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_srvs.srv import SetBool
+
+    from ccr_common import topics
+
+    bag = tmp / f"lockstep_{kind}.mcap"
+    desc = graph_description(record, str(bag))
+    env = dict(os.environ, CCR_EXECUTOR=kind, PYTHONUNBUFFERED="1")
+    logs = {}
+    procs: dict[str, subprocess.Popen] = {}
+    for spec in desc.nodes:  # in the graph's order: the recorder first
+        logs[spec.name] = open(tmp / f"{spec.name}_{kind}.log", "w+")  # noqa: SIM115
+        procs[spec.name] = subprocess.Popen(list(spec.argv), stdout=logs[spec.name],
+                                            stderr=subprocess.STDOUT, start_new_session=True,
+                                            env={**env, **spec.env})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("ccr_lockstep_bench", context=ctx)
+    diags: list[tuple[float, dict[str, str]]] = []
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.endswith(f"{SIM_NODE}: simulation"):
+                diags.append((time.monotonic(), {kv.key: kv.value for kv in st.values}))
+
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, 50)
+    pause = node.create_client(SetBool, f"{SIM_NODE}/pause")
+    ex = make_executor("single", ctx)
+    ex.add_node(node)
+    result: dict[str, Any] = {"executor": kind, "record": record}
+    try:
+        deadline = time.monotonic() + ready_timeout
+        want_state_subs = 2 if record else 1
+
+        def wired() -> bool:
+            return (node.count_subscribers(topics.PLANT_STATE) >= want_state_subs
+                    and node.count_subscribers(topics.TENDON_COMMAND) >= 1 + record
+                    and node.count_publishers(topics.TENDON_COMMAND) >= 1
+                    and pause.service_is_ready())
+
+        while not wired():
+            dead = [n for n, p in procs.items() if p.poll() is not None]
+            if dead or time.monotonic() > deadline:
+                raise RuntimeError(f"the graph did not come up ({dead or 'timeout'}): "
+                                   + _tail(logs))
+            ex.spin_once(timeout_sec=0.1)
+        time.sleep(1.0)  # the last matches (discovery is per pair)
+        future = pause.call_async(SetBool.Request(data=False))
+        ex.spin_until_future_complete(future, timeout_sec=10.0)
+        started = time.monotonic()
+        cpu0: dict[str, float] = {}
+        while time.monotonic() < started + seconds + 1.0:
+            ex.spin_once(timeout_sec=0.1)
+            if not cpu0 and diags and diags[-1][0] >= started + 1.0:
+                cpu0 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+                k_cpu0 = int(diags[-1][1]["lockstep_periods"])
+        cpu1 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        k_cpu1 = int(diags[-1][1]["lockstep_periods"])
+        window = [(w, float(d["sim_time"]), int(d["lockstep_periods"])) for w, d in diags
+                  if w >= started + 1.0]  # past the first second: no start-up in the window
+        if len(window) < 2:
+            raise RuntimeError("too few diagnostics from the sim: " + _tail(logs))
+        (w0, s0, k0), (w1, s1, k1) = window[0], window[-1]
+        result.update({"wall_seconds": w1 - w0, "sim_seconds": s1 - s0,
+                       "rtf": (s1 - s0) / (w1 - w0), "periods_per_second": (k1 - k0) / (w1 - w0),
+                       "wall_us_per_period": 1e6 * (w1 - w0) / max(1, k1 - k0)})
+        if cpu0 and k_cpu1 > k_cpu0:
+            result["cpu_us_per_period"] = {n: 1e6 * (cpu1[n] - cpu0[n]) / (k_cpu1 - k_cpu0)
+                                           for n in procs}
+        last = diags[-1][1]
+        result["sim_diagnostics"] = {k: last.get(k) for k in (
+            "commands_ignored", "commands_rejected", "lockstep_resends")}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        codes = {}
+        for name in [n.name for n in desc.nodes][::-1]:  # the recorder last
+            codes[name] = _stop(procs[name])
+        for f in logs.values():
+            f.close()
+        result["exit_codes"] = codes
+    if record and bag.exists():
+        result["bag"] = bag_rtf(bag)
+    return result
+
+
+def _tail(logs: dict[str, Any]) -> str:
+    parts = []
+    for name, f in logs.items():
+        f.flush()
+        f.seek(0)
+        parts.append(f"--- {name}:\n{f.read()[-1500:]}")
+    return "\n".join(parts)
+
+
+# ---------------------------------------------------------------------------- main
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m studies.bench_lockstep",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("--executors", default=",".join(EXECUTORS),
+                    help="comma-separated, of: " + ", ".join(EXECUTORS))
+    ap.add_argument("--seconds", type=float, default=8.0, help="graph run per executor, wall s")
+    ap.add_argument("--periods", type=int, default=2000, help="compute: periods timed")
+    ap.add_argument("--round-trips", type=int, default=3000, help="echo: round trips timed")
+    ap.add_argument("--record", action="store_true", help="graph: with the recorder (a bag)")
+    ap.add_argument("--skip", default="", help="comma-separated stages to skip: compute, echo, "
+                    "graph")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="graph and echo runs per executor, alternated")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--echo-child", metavar="EXECUTOR", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.echo_child:
+        return echo_child(args.echo_child)
+    kinds = [k.strip() for k in args.executors.split(",") if k.strip()]
+    bad = sorted(set(kinds) - set(EXECUTORS))
+    if bad:
+        ap.error(f"--executors: unknown {bad}, expected of {list(EXECUTORS)}")
+    skip = {s.strip() for s in args.skip.split(",") if s.strip()}
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.choice(_DOMAIN_IDS)))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    result: dict[str, Any] = {"cpus": os.cpu_count(), "load_average_before": os.getloadavg(),
+                              "ros_domain_id": os.environ["ROS_DOMAIN_ID"]}
+    if "compute" not in skip:
+        result["compute"] = bench_compute(args.periods)
+    if "echo" not in skip:
+        result["echo"] = {k: [] for k in kinds}
+        for _ in range(args.repeat):
+            for k in kinds:
+                result["echo"][k].append(bench_echo(k, args.round_trips))
+    if "graph" not in skip:
+        result["graph"] = {k: [] for k in kinds}
+        with tempfile.TemporaryDirectory(prefix="ccr-lockstep-bench-") as tmp:
+            for _ in range(args.repeat):
+                for k in kinds:
+                    result["graph"][k].append(bench_graph(k, args.seconds, args.record,
+                                                          Path(tmp)))
+    result["load_average_after"] = os.getloadavg()
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    _print(result)
+    return 0
+
+
+def _print(r: dict[str, Any]) -> None:
+    la = r["load_average_before"]
+    print(f"machine: {r['cpus']} CPUs, load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f} before, "
+          f"{r['load_average_after'][0]:.2f} after")
+    compute_us = None
+    if "compute" in r:
+        c = r["compute"]
+        compute_us = c["total_us"]
+        print(f"compute per period (no ROS, {c['period_steps']} plant step(s), median of "
+              f"{c['periods']}): " + ", ".join(f"{k} {v:.0f} us" for k, v in
+                                               c["median_us"].items())
+              + f"; total {compute_us:.0f} us")
+        print("  the same stages on the Python ChainState path (before): " + ", ".join(
+            f"{k} {v:.0f} us ({v / c['median_us'][k]:.1f}x)"
+            for k, v in c["python_path_median_us"].items()))
+    for kind, runs in r.get("echo", {}).items():
+        for e in runs:
+            print(f"echo [{kind}]: {e['per_second']:.0f} round trips/s, median "
+                  f"{e['median_us']:.0f} us, p90 {e['p90_us']:.0f} us")
+    for kind, runs in r.get("graph", {}).items():
+        for g in runs:
+            line = (f"graph [{kind}{', recorded' if g['record'] else ''}]: RTF {g['rtf']:.3f} "
+                    f"({g['periods_per_second']:.0f} periods/s, {g['wall_us_per_period']:.0f} "
+                    f"us per period")
+            if compute_us is not None:
+                line += f" = {compute_us:.0f} compute + "
+                line += f"{g['wall_us_per_period'] - compute_us:.0f} messaging"
+            line += ")"
+            if "cpu_us_per_period" in g:
+                line += "; CPU per period: " + ", ".join(
+                    f"{n} {v:.0f} us" for n, v in g["cpu_us_per_period"].items())
+            line += f"; sim {g['sim_diagnostics']}"
+            if "bag" in g:
+                line += "; bag RTF " + ", ".join(f"{k} {v['rtf']:.3f}" for k, v in
+                                                 g["bag"].items())
+            line += f"; exit codes {g['exit_codes']}"
+            print(line)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
