@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                 if node.lifecycle else "")
             print(f"{node.name}{notes}: {command_line(node.argv)}")
         return 0
-    sup = Supervisor(desc.nodes, grace=args.grace)
+    sup = Supervisor(desc.nodes, grace=args.grace, stop_waves=desc.stop)
     sup.install_signal_handlers()
     sup.start()
     outcome = sup.wait(duration=args.duration)

@@ -25,6 +25,9 @@ full ROS 2 install, which turns the same description into launch_ros Node action
 
     ready:                      # optional: subscriptions that mean "the graph is wired";
       - {topic: ccr/midpoint, node: ccr_controller}   # ccr-experiment waits for them
+    stop:                       # optional: the stop order in waves; each wave's processes
+      - [tool]                  # are signalled together, the next wave once they have all
+      - [ccr_sim]               # exited (default: one at a time, in reverse start order)
 
 `$(NAME)` in any string is replaced by the argument's value, also in another argument's
 default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
@@ -104,6 +107,9 @@ class LaunchDescription:
     ready: tuple[tuple[str, str], ...] = ()
     #: the ROS namespace of every node ("/" = none)
     namespace: str = "/"
+    #: the stop order: waves of process names, each stopped together once the wave before has
+    #: exited (started processes only); () = one at a time in reverse start order
+    stop: tuple[tuple[str, ...], ...] = ()
 
 
 def parse_assignments(items: list[str], source: str = "command line") -> dict[str, str]:
@@ -303,7 +309,8 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         raise LaunchFileError(f"{path}: cannot read the launch file ({exc.strerror})") from None
     except yaml.YAMLError as exc:
         raise LaunchFileError(f"{path}: not valid YAML ({exc})") from None
-    data = reader.mapping(data, "launch file", {"arguments", "nodes", "ready"}, {"nodes"})
+    data = reader.mapping(data, "launch file", {"arguments", "nodes", "ready", "stop"},
+                          {"nodes"})
     declared = data.get("arguments") or {}
     if not isinstance(declared, dict):
         raise reader.fail("arguments", "a mapping of argument names to default values", declared)
@@ -342,7 +349,31 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         if not all(isinstance(item[k], str) and item[k] for k in ("topic", "node")):
             raise reader.fail(f"ready[{i}]", "topic and node names (strings)", item)
         ready.append((item["topic"], item["node"]))
-    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace)
+    declared_names = [r.get("name") for r in raw_nodes if isinstance(r, dict)]
+    stop = _stop_waves(data.get("stop"), declared_names, names, reader)
+    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace, stop)
+
+
+def _stop_waves(raw: Any, declared: list[Any], started: list[str],
+                reader: KeyReader) -> tuple[tuple[str, ...], ...]:
+    """The `stop` waves, checked against every node the file declares (each exactly once,
+    whatever its condition), then cut down to the started ones."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, list) or not all(isinstance(w, list) and w and
+                                            all(isinstance(n, str) for n in w) for w in raw):
+        raise reader.fail("stop", "a list of waves, each a non-empty list of node names", raw)
+    listed = [n for wave in raw for n in wave]
+    for name in listed:
+        if name not in declared:
+            raise reader.fail("stop", f"names of declared nodes (declared: {declared})", name)
+        if listed.count(name) > 1:
+            raise reader.fail("stop", f"each node in one wave only ({name!r} is in several)")
+    missing = [n for n in declared if n not in listed]
+    if missing:
+        raise reader.fail("stop", f"every node in a wave (missing: {missing})")
+    waves = (tuple(n for n in wave if n in started) for wave in raw)
+    return tuple(w for w in waves if w)
 
 
 def ros_launch_entities(desc: LaunchDescription) -> list[dict[str, Any]]:

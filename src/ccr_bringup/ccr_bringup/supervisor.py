@@ -2,8 +2,11 @@
 
 Each process gets its own process group, so a signal to it reaches its children too and never
 the launcher's terminal. Stopping goes in the reverse start order (the recorder, started first,
-ends last and so loses nothing): SIGINT, then SIGTERM after `grace`, then SIGKILL. The launch
-ends when a required process exits, when the duration is over, or on SIGINT/SIGTERM.
+ends last and so loses nothing), or in the launch's stop waves (the processes of a wave at once,
+each wave once the one before has exited: most of a process's stop is its interpreter's
+teardown, which need not wait for another's): SIGINT, then SIGTERM after `grace`, then
+SIGKILL. The launch ends when a required process exits, when the duration is over, or on
+SIGINT/SIGTERM.
 
 Lifecycle nodes (NodeSpec.lifecycle) are configured, then activated, through their lifecycle
 services once every process is started (ccr_common.lifecycle_client, in a thread beside the
@@ -100,8 +103,17 @@ class Supervisor:
     """Starts NodeSpecs as child processes and supervises them until the launch ends."""
 
     def __init__(self, nodes: Sequence[NodeSpec], out: TextIO = sys.stdout,
-                 env: Mapping[str, str] | None = None, grace: float = 5.0) -> None:
+                 env: Mapping[str, str] | None = None, grace: float = 5.0,
+                 stop_waves: Sequence[Sequence[str]] = ()) -> None:
         self.nodes = list(nodes)
+        names = [n.name for n in self.nodes]
+        listed = [n for wave in stop_waves for n in wave]
+        if stop_waves and sorted(listed) != sorted(names):
+            raise ValueError(f"stop waves {[list(w) for w in stop_waves]} do not hold each "
+                             f"process {names} once")
+        #: the stop order: waves of names (default: one at a time, reverse start order)
+        self.stop_waves = ([list(w) for w in stop_waves] if stop_waves
+                           else [[n] for n in reversed(names)])
         self.out = out
         self.env = dict(os.environ if env is None else env)
         self.grace = grace
@@ -258,17 +270,29 @@ class Supervisor:
                        tuple(failed + [n for n in self._lifecycle_failed if n not in failed]))
 
     def stop_all(self) -> None:
-        for spec in reversed(self.nodes):
-            proc = self.procs.get(spec.name)
-            if proc is None or proc.poll() is not None:
+        for wave in self.stop_waves:
+            running = [n for n in wave
+                       if (p := self.procs.get(n)) is not None and p.poll() is None]
+            if len(running) == 1:
+                self._stop_one(running[0])
                 continue
-            t0 = time.monotonic()
-            for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, self.grace),
-                              (signal.SIGKILL, None)):
-                if not _signal_until_exit(proc, sig, wait):
-                    break  # exited (or already gone)
-                self.log("launch", f"{spec.name} still running after {sig.name}")
-            self.log("launch", f"{spec.name} stopped in {time.monotonic() - t0:.2f} s "
-                     f"(code {proc.returncode})")
+            stoppers = [threading.Thread(target=self._stop_one, args=(n,), daemon=True)
+                        for n in running]
+            for t in stoppers:
+                t.start()
+            for t in stoppers:
+                t.join()
         for t in self._threads:
             t.join(timeout=2.0)
+
+    def _stop_one(self, name: str) -> None:
+        """SIGINT, SIGTERM after `grace`, SIGKILL after another, until the process exits."""
+        proc = self.procs[name]
+        t0 = time.monotonic()
+        for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, self.grace),
+                          (signal.SIGKILL, None)):
+            if not _signal_until_exit(proc, sig, wait):
+                break  # exited (or already gone)
+            self.log("launch", f"{name} still running after {sig.name}")
+        self.log("launch", f"{name} stopped in {time.monotonic() - t0:.2f} s "
+                 f"(code {proc.returncode})")

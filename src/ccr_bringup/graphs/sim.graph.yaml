@@ -14,6 +14,9 @@ ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/plant_state, node: ccr_controller}
   - {topic: ccr/midpoint, node: ccr_controller}
   - {topic: ccr/tendon_command, node: ccr_sim}
+stop:                       # the graph at once, the recorder last (it hears everything)
+  - [controller, sim]
+  - [recorder]
 nodes:
   # first started, last stopped: nothing published by the others is lost
   - name: recorder

@@ -15,6 +15,9 @@ ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: ccr/midpoint, node: ccr_controller}
   - {topic: ccr/tendon_command, node: ccr_sim}
+stop:                       # the graph at once (nothing here needs another to stop), the
+  - [controller, bridge, sim]   # recorder last: it hears everything the others published
+  - [recorder]
 nodes:
   - name: recorder
     condition: $(record)
