@@ -16,8 +16,11 @@ Parameters: config/recorder.yaml (recording.py validates them).
 Shutdown: SIGINT or SIGTERM stops taking new work, drains what DDS already delivered, and
 closes the file (summary and index written), exit 0. The file is flushed (chunk closed) at
 least every ``flush_period`` s or ``flush_messages`` messages, so after a crash or SIGKILL the
-prefix up to the last flush stays readable. /diagnostics every ``diagnostics_period`` s: the
-output, the topics and the message counts.
+prefix up to the last flush stays readable. /diagnostics every ``diagnostics_period`` s, and at
+once when a subscription matches or loses a publisher: the output, the topics, the message
+counts and per topic the publishers its subscription has matched (``publishers <topic>``;
+ccr-experiment starts a run once the ones it needs are there: seeing a subscription in the ROS
+graph does not mean it has matched a publisher yet).
 ``output`` ending in ``.mcap`` is one file, anything else a rosbag2 bag folder (metadata.yaml
 and ``<name>_0.mcap``). Run: ``ccr_recorder --ros-args --params-file
 src/ccr_bringup/config/recorder.yaml [-p output:=run.mcap]``.
@@ -31,6 +34,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -165,7 +169,7 @@ class RecorderNode(Node):
             holder: list[Any] = []
             sub = self.create_subscription(
                 msg_type, topic, self._callback(topic, type_name, msg_type, holder, held), qos,
-                raw=True)
+                raw=True, event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched))
             holder.append(sub)
             self.recorded[topic] = _Recorded(type_name, choice, sub, held)
             self.skipped.pop(topic, None)
@@ -244,6 +248,10 @@ class RecorderNode(Node):
         on_message.drain = drain  # type: ignore[attr-defined]
         return on_message
 
+    def _on_matched(self, _status: Any) -> None:
+        if not self.stopping:
+            self.publish_diagnostics()
+
     # ------------------------------------------------------------------ periodic
     def _on_flush_timer(self) -> None:
         try:
@@ -274,6 +282,8 @@ class RecorderNode(Node):
             _kv("unflushed", self.writer.unflushed),
             _kv("topics", len(self.recorded)),
             *[_kv(f"count {t}", n) for t, n in sorted(counts.items())],
+            *[_kv(f"publishers {t}", r.sub.get_publisher_count())
+              for t, r in sorted(self.recorded.items())],
             *[_kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
         ]
         arr = DiagnosticArray()
