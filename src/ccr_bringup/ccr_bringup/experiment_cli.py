@@ -21,13 +21,18 @@ but about 15 x slower than real time here).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import multiprocessing
 import os
+import signal
 import sys
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from ccr_bringup.figures import plot_runs, plot_trials
@@ -94,14 +99,18 @@ SIM_PAUSE_SERVICE = "ccr_sim/pause"
 
 class GraphWatch:
     """A background rclpy node that sees the graph: the stamps of the controller's first and
-    latest updates, whether the graph is wired, and the sim's pause service; in `namespace`
-    (with the graph's clock remap, so it resolves every name as the graph's nodes do)."""
+    latest updates, whether the graph is wired (its subscriptions seen in the ROS graph and the
+    recorder's matched to their publishers, from the recorder's /diagnostics), and the sim's
+    pause service; in `namespace` (with the graph's clock remap, so it resolves every name as
+    the graph's nodes do)."""
 
     def __init__(self, namespace: str = "/") -> None:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from std_srvs.srv import SetBool
 
+        from ccr_common import qos
         from ccr_msgs.msg import ControllerState
 
         self._rclpy = rclpy
@@ -115,8 +124,13 @@ class GraphWatch:
         self.namespace = self._node.get_namespace()
         self.first_update: float | None = None
         self.last_update = -1.0
-        self._node.create_subscription(ControllerState, topics.CONTROLLER_STATE, self._on_state,
-                                       topics.COMMAND_DEPTH)
+        #: the recorder's newest status values, by its output (each run has its own bag)
+        self.recorder_values: dict[str, dict[str, str]] = {}
+        self._recorder_status = f"{self.namespace.rstrip('/')}/{RECORDER_NODE}: recording"
+        self._states = self._node.create_subscription(ControllerState, topics.CONTROLLER_STATE,
+                                                      self._on_state, topics.COMMAND_DEPTH)
+        self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                       qos.reliable())
         self._pause = self._node.create_client(SetBool, SIM_PAUSE_SERVICE)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
@@ -129,26 +143,49 @@ class GraphWatch:
             self.first_update = t
         self.last_update = max(self.last_update, t)
 
+    def _on_diagnostics(self, msg) -> None:
+        for st in msg.status:
+            if st.name == self._recorder_status:
+                self.recorder_values[st.hardware_id] = {kv.key: kv.value for kv in st.values}
+
     def elapsed(self) -> float:
         """Sim time the controller has run: the stamps of its first and latest updates (its
         reference starts at the first; counted by updates, so a stalled controller or a
         sim that ran ahead does not count)."""
         return -1.0 if self.first_update is None else self.last_update - self.first_update
 
-    def missing(self, ready: tuple[tuple[str, str], ...]) -> list[str]:
+    def missing(self, ready: tuple[tuple[str, str], ...], bag: Path | None = None) -> list[str]:
         """What is not wired yet: the launch file's (topic, node) subscriptions, the recorder
         on every published topic of RECORDED and always on the two that make a sample (the
         controller's states and commands: a publisher this node has not discovered yet must
-        not let the run start unrecorded), and this node on the controller's states."""
+        not let the run start unrecorded), and this node on the controller's states. A
+        subscription in the ROS graph may not have matched its publishers yet (the first
+        samples were lost so): with `bag` (the recorder's output), the recorder's status must
+        also show each of those subscriptions matched to every publisher this node sees, and
+        this node's own subscription must have matched the controller."""
         node = self._node
         name = node.resolve_topic_name  # relative names in this namespace, remaps applied
-        want = list(ready) + [(t, RECORDER_NODE) for t in RECORDED
-                              if t in SAMPLE_TOPICS or node.count_publishers(name(t)) > 0]
+        recorded = [t for t in RECORDED
+                    if t in SAMPLE_TOPICS or node.count_publishers(name(t)) > 0]
+        want = list(ready) + [(t, RECORDER_NODE) for t in recorded]
         out = [f"{n} on {name(t)}" for t, n in want
                if not any(i.node_name == n and i.node_namespace == self.namespace
                           for i in node.get_subscriptions_info_by_topic(name(t)))]
         out += [f"a publisher of {name(t)}" for t in SAMPLE_TOPICS
                 if node.count_publishers(name(t)) == 0]
+        if bag is not None:
+            values = self.recorder_values.get(str(bag))
+            if values is None:
+                out.append(f"the status of {RECORDER_NODE} recording {bag}")
+            else:
+                for t in recorded:
+                    have = int(values.get(f"publishers {name(t)}", "0"))
+                    need = max(node.count_publishers(name(t)), 1)
+                    if have < need:
+                        out.append(f"{RECORDER_NODE} matched to {need} publisher(s) of "
+                                   f"{name(t)} ({have} so far)")
+            if self._states.get_publisher_count() == 0:
+                out.append(f"this node matched to the publisher of {name(topics.CONTROLLER_STATE)}")
         if not self._pause.service_is_ready():
             out.append(f"the service {self._pause.srv_name}")
         return out
@@ -167,6 +204,7 @@ class GraphWatch:
     def reset(self) -> None:
         self.first_update = None
         self.last_update = -1.0
+        self.recorder_values.clear()
 
     def close(self) -> None:
         self._rclpy.shutdown(context=self._context)
@@ -177,14 +215,17 @@ class RunGate:
     """The supervisor's stop test of one run: wait for the wiring (then settle, then start the
     sim), then for `duration` s of control."""
 
-    SETTLE = 2.0  # s after the wiring is seen, for the last subscriptions to match
+    #: s after the wiring is seen: the publishers' side of the matches the recorder reports
+    #: (DDS matches each pair from both ends; this node sees only the recorder's end)
+    SETTLE = 0.25
 
     def __init__(self, watch: GraphWatch, ready: tuple[tuple[str, str], ...],
                  duration: float, progress: RunProgress | None = None,
-                 active: Callable[[], bool] = lambda: True) -> None:
+                 active: Callable[[], bool] = lambda: True, bag: Path | None = None) -> None:
         self.watch, self.ready, self.duration = watch, ready, duration
         self.progress = progress
         self.active = active  # true once the graph's lifecycle nodes are active
+        self.bag = bag  # the recorder's output: wait for its subscriptions to match
         self.wired_at: float | None = None
         self.started = False
         self.waiting_for: list[str] = []
@@ -193,7 +234,7 @@ class RunGate:
         if not self.started:
             now = time.monotonic()
             if self.wired_at is None:
-                self.waiting_for = self.watch.missing(self.ready)
+                self.waiting_for = self.watch.missing(self.ready, self.bag)
                 if not self.active():
                     self.waiting_for.append("lifecycle nodes active")
                 if not self.waiting_for:
@@ -220,16 +261,20 @@ class _Discard:
 
 def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: float,
             watch: GraphWatch, quiet: bool, progress: str = "never",
-            label: str | None = None) -> tuple[bool, str]:
+            label: str | None = None) -> tuple[bool, str, float | None]:
     """One graph run; True when it ran `duration` s of sim time from the controller's first
-    update (its reference time 0) and stopped cleanly. The sim starts paused and runs once
-    the graph is wired, so the recorder has every topic from the first sample on."""
+    update (its reference time 0) and stopped cleanly; the note; the stamp of the first
+    update this node saw (the bag must hold it). The sim starts paused and runs once the graph
+    is wired, so the recorder has every topic from the first sample on."""
     mode = arguments["mode"]
     desc = load_launch(graph, arguments)
-    sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0)
+    sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0,
+                     stop_waves=desc.stop)
     watch.reset()
     bar = RunProgress(duration, label or mode, mode=progress)
-    gate = RunGate(watch, desc.ready, duration, bar, sup.lifecycle_ready.is_set)
+    records = any(n.executable == RECORDER_NODE for n in desc.nodes)
+    gate = RunGate(watch, desc.ready, duration, bar, sup.lifecycle_ready.is_set,
+                   bag=Path(arguments["output"]) if records else None)
     sup.install_signal_handlers()
     sup.start()
     started = time.monotonic()
@@ -245,7 +290,17 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
             f"exit codes {outcome.returncodes}")
     if not gate.started:
         note += f"; never wired, waiting for: {', '.join(gate.waiting_for)}"
-    return reached and outcome.ok, note
+    return reached and outcome.ok, note, watch.first_update
+
+
+def missed_start(bag_t0: float, first_update: float | None) -> str:
+    """Why the bag lacks the run's first controller update ("" when it has it; bag_t0: the
+    stamp of its first): the recorder must have matched the controller before the sim
+    started."""
+    if first_update is None or bag_t0 <= first_update + 1e-6:
+        return ""
+    return (f"the bag starts at the update of sim time {bag_t0:.4f} s, the controller's first "
+            f"was at {first_update:.4f} s: the recorder missed the first updates")
 
 
 def launch_arguments(mode: str, scenario: str, bag: Path, inertia_scale: float | None = None,
@@ -301,6 +356,62 @@ def bag_path(out: Path, scenario: str, mode: str, trial: int, trials: int) -> Pa
                   f"{scenario}_{mode}_{trial}.mcap")
 
 
+def _idle_priority() -> None:
+    """The analysis worker's initializer: lowest CPU priority (it uses what the graph leaves
+    over, so a run in real time is not slowed by the analysis of the one before), then the
+    modules its jobs need (matplotlib's import is most of a figure's time). A Ctrl-C at the
+    terminal stops the graph, not the analysis."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.nice(19)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+
+    import ccr_bringup.report  # noqa: F401
+    import ccr_bringup.run_record  # noqa: F401
+
+
+def _normal_priority() -> None:
+    """Back to the default priority once the runs are over (where the system allows that)."""
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, 0)
+
+
+def _read_run(bag: Path, label: str, duration: float) -> tuple[RunRecord, float]:
+    """The run in the bag, cut to its first `duration` s (the graph runs on while it is being
+    stopped), and the stamp of the bag's first controller update."""
+    run = load_run(bag, label=label)
+    return run.window(run.t0, run.t0 + duration), run.t0
+
+
+def analysis_worker() -> ProcessPoolExecutor:
+    """One worker process at idle priority that reads each bag as soon as its run is over,
+    while the next run goes on (spawned: forking a process whose DDS threads run is unsafe)."""
+    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_idle_priority)
+
+
+def submit(worker: ProcessPoolExecutor, fn: Callable[..., object], *args: object,
+           **kwargs: object) -> Future:
+    """worker.submit, or a job that failed as a dead worker's would (job_result redoes it)."""
+    try:
+        return worker.submit(fn, *args, **kwargs)
+    except BrokenProcessPool as exc:
+        job: Future = Future()
+        job.set_exception(exc)
+        return job
+
+
+def job_result(job: Future, again: Callable[..., object], *args: object,
+               **kwargs: object) -> object:
+    """The job's result; `again(*args, **kwargs)` in this process when the worker died."""
+    try:
+        return job.result()
+    except BrokenProcessPool:
+        return again(*args, **kwargs)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not (args.duration > 0 and math.isfinite(args.duration)):
@@ -326,7 +437,8 @@ def main(argv: list[str] | None = None) -> int:
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2
-    truth = true_parameters(scale)
+    worker = analysis_worker()
+    truth_job = submit(worker, true_parameters, scale)
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"ccr-experiment: graph {graph_name(graph)}, namespace {desc.namespace}, scenario "
           f"{args.scenario}, {args.duration:g} s per run, {args.trials} trial(s), inertia scale "
@@ -335,7 +447,8 @@ def main(argv: list[str] | None = None) -> int:
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}", flush=True)
     watch = GraphWatch(desc.namespace)
     notes: dict[str, str] = {}
-    planned: list[tuple[str, int, int | None, Path]] = []
+    planned: list[tuple[str, int, int | None, Path, float | None,
+                        Future[tuple[RunRecord, float]]]] = []
     failed: list[str] = []
     try:
         for mode in modes:
@@ -345,28 +458,37 @@ def main(argv: list[str] | None = None) -> int:
                 arguments = launch_arguments(mode, args.scenario, bag, scale, seed,
                                              args.namespace)
                 tag = mode if len(seeds) == 1 else f"{mode} trial {trial} (seed {seed})"
-                ok, note = run_one(graph, arguments, args.duration, timeout, watch, args.quiet,
-                                   args.progress, f"{args.scenario} {tag}")
+                ok, note, first_update = run_one(graph, arguments, args.duration, timeout,
+                                                 watch, args.quiet, args.progress,
+                                                 f"{args.scenario} {tag}")
                 print(f"ccr-experiment: {tag}: {note}", flush=True)
-                planned.append((mode, trial, seed, bag))
+                label = mode if len(seeds) == 1 else f"{mode}_{trial}"
+                planned.append((mode, trial, seed, bag, first_update,
+                                submit(worker, _read_run, bag, label, args.duration)))
                 if not ok:
                     failed.append(tag)
                     notes.setdefault(mode, "")
                     notes[mode] += f"run incomplete ({tag}): {note} "
     finally:
         watch.close()
+        submit(worker, _normal_priority)
+    truth = job_result(truth_job, true_parameters, scale)
     runs: dict[str, list[RunRecord]] = {}
     metrics: dict[str, list[dict]] = {}
     entries: dict[str, list[dict]] = {}
-    for mode, trial, seed, bag in planned:
+    for mode, trial, seed, bag, first_update, job in planned:
+        label = mode if len(seeds) == 1 else f"{mode}_{trial}"
         try:
-            run = load_run(bag, label=mode if len(seeds) == 1 else f"{mode}_{trial}")
+            run, bag_t0 = job_result(job, _read_run, bag, label, args.duration)
         except RunRecordError as exc:
             print(f"ccr-experiment: {mode}: {exc}", file=sys.stderr)
             failed.append(f"{mode} trial {trial}")
             continue
-        # the graph runs on while it is being stopped: the study is the first `duration` s
-        run = run.window(run.t0, run.t0 + args.duration)
+        missed = missed_start(bag_t0, first_update)
+        if missed:
+            print(f"ccr-experiment: {mode}: {bag}: {missed}", file=sys.stderr)
+            failed.append(f"{mode} trial {trial}")
+            notes[mode] = notes.get(mode, "") + f"incomplete bag: {missed} "
         judged = truth is not None and run.theta_hat.shape[1:] == truth.shape
         if truth is not None and not judged:
             notes[mode] = (notes.get(mode, "") + f"estimates not judged: {run.theta_hat.shape[1]} "
@@ -376,17 +498,26 @@ def main(argv: list[str] | None = None) -> int:
         metrics.setdefault(mode, []).append(m)
         entries.setdefault(mode, []).append({"bag": str(bag), "seed": seed,
                                              **finite_or_none(m)})
-    if metrics:
-        report = write_report(args, graph_name(graph), scale, runs, metrics, entries, notes)
-        print()
-        print(report)
+    def render(plot: Callable[..., Path], *args: object, **kwargs: object) -> Path:
+        return job_result(submit(worker, plot, *args, **kwargs), plot, *args, **kwargs)
+
+    try:
+        if metrics:
+            report = write_report(args, graph_name(graph), scale, runs, metrics, entries, notes,
+                                  render)
+            print()
+            print(report)
+    finally:
+        worker.shutdown(wait=False, cancel_futures=True)
     return 1 if failed else 0
 
 
 def write_report(args: argparse.Namespace, graph: str, scale: float | None,
                  runs: dict[str, list[RunRecord]], metrics: dict[str, list[dict]],
-                 entries: dict[str, list[dict]], notes: dict[str, str]) -> str:
-    """The tables (also to <scenario>.txt), <scenario>.json and the figures; the text."""
+                 entries: dict[str, list[dict]], notes: dict[str, str],
+                 render: Callable[..., Path] = lambda plot, *a, **k: plot(*a, **k)) -> str:
+    """The tables (also to <scenario>.txt), <scenario>.json and the figures (each drawn by
+    render(plot, ...): the analysis worker's); the text."""
     scenario, out = args.scenario, args.out
     first = {mode: ms[0] for mode, ms in metrics.items()}
     several = args.trials > 1
@@ -409,12 +540,12 @@ def write_report(args: argparse.Namespace, graph: str, scale: float | None,
     summary["_study"] = {"graph": graph, "scenario": scenario, "duration_s": args.duration,
                          "trials": args.trials, "inertia_scale": scale}
     (out / f"{scenario}.json").write_text(json.dumps(summary, indent=2))
-    figures = [plot_runs([rs[0] for rs in runs.values()], out / f"{scenario}.png",
-                         title=f"{scenario} ({graph} graph)")]
+    figures = [render(plot_runs, [rs[0] for rs in runs.values()], out / f"{scenario}.png",
+                      title=f"{scenario} ({graph} graph)")]
     if several:
-        figures.append(plot_trials(runs, out / f"{scenario}_trials.png",
-                                   title=f"{scenario} ({graph} graph), {args.trials} trials: "
-                                         "gray each, black the mean"))
+        figures.append(render(plot_trials, runs, out / f"{scenario}_trials.png",
+                              title=f"{scenario} ({graph} graph), {args.trials} trials: "
+                                    "gray each, black the mean"))
     text = "\n".join(parts)
     (out / f"{scenario}.txt").write_text(text + "\n")
     written = ["bags", f"{scenario}.txt", f"{scenario}.json", *(f.name for f in figures)]

@@ -185,7 +185,7 @@ def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
     class Watch:
         started = 0
 
-        def missing(self, ready: tuple) -> list[str]:
+        def missing(self, ready: tuple, bag: object = None) -> list[str]:
             return []
 
         def start_sim(self) -> None:
