@@ -200,3 +200,59 @@ def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
     active[0] = True
     assert not gate() and gate.wired_at is not None
     assert not gate() and watch.started == 1
+
+
+def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> None:
+    """A subscription in the ROS graph is not yet matched to its publishers: with the bag
+    given, the wiring also wants the recorder's status (of that bag) to show the matches."""
+    from ccr_bringup.experiment_cli import GraphWatch, RunGate
+
+    bag = tmp_path / "run.mcap"
+    watch = GraphWatch("/")
+    try:
+        assert f"the status of ccr_recorder recording {bag}" in watch.missing((), bag)
+        assert not any("ccr_recorder recording" in m for m in watch.missing(()))
+        watch.recorder_values[str(tmp_path / "other.mcap")] = {}  # another run's recorder
+        assert f"the status of ccr_recorder recording {bag}" in watch.missing((), bag)
+        watch.recorder_values[str(bag)] = {"publishers /ccr/controller_state": "1",
+                                           "publishers /ccr/tendon_command": "0"}
+        missing = watch.missing((), bag)
+        assert ("ccr_recorder matched to 1 publisher(s) of /ccr/tendon_command (0 so far)"
+                in missing), missing
+        assert not any("matched to 1 publisher(s) of /ccr/controller_state" in m
+                       for m in missing), missing
+        assert "this node matched to the publisher of /ccr/controller_state" in missing
+        watch.reset()  # the next run waits for its own recorder's status
+        assert f"the status of ccr_recorder recording {bag}" in watch.missing((), bag)
+    finally:
+        watch.close()
+
+    class Watch:
+        def __init__(self) -> None:
+            self.asked: list[object] = []
+
+        def missing(self, ready: tuple, bag: object = None) -> list[str]:
+            self.asked.append(bag)
+            return []
+
+    stub = Watch()
+    RunGate(stub, (), 1.0, bag=bag)()  # type: ignore[arg-type]
+    assert stub.asked == [bag]
+
+
+def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> None:
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from ccr_bringup.experiment_cli import job_result, missed_start
+
+    assert missed_start(0.36, 0.36) == "" and missed_start(0.36, None) == ""
+    assert missed_start(0.30, 0.36) == ""  # this node missed one the recorder has
+    assert "the recorder missed the first updates" in missed_start(0.40, 0.36)
+    dead: Future = Future()
+    dead.set_exception(BrokenProcessPool("gone"))
+    assert job_result(dead, lambda a, b=0: a + b, 1, b=2) == 3
+    failed: Future = Future()
+    failed.set_exception(ValueError("bad bag"))
+    with pytest.raises(ValueError, match="bad bag"):
+        job_result(failed, lambda: None)

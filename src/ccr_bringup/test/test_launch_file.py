@@ -93,6 +93,14 @@ def test_parameter_argument_is_yaml_rclpy_can_read() -> None:
      "nodes.n.condition': expected true or false"),
     ({"nodes": [{"name": "n", "command": ["x"]}], "ready": [{"topic": "/a"}]}, {},
      "ready[0].node': expected this key (missing)"),
+    ({"nodes": [{"name": "n", "command": ["x"]}], "stop": ["n"]}, {},
+     "stop': expected a list of waves, each a non-empty list of node names"),
+    ({"nodes": [{"name": "n", "command": ["x"]}], "stop": [["n"], ["m"]]}, {},
+     "stop': expected names of declared nodes"),
+    ({"nodes": [{"name": "n", "command": ["x"]}], "stop": [["n"], ["n"]]}, {},
+     "stop': expected each node in one wave only"),
+    ({"nodes": [{"name": "n", "command": ["x"]}, {"name": "m", "command": ["x"]}],
+      "stop": [["n"]]}, {}, "stop': expected every node in a wave (missing: ['m'])"),
 ])
 def test_bad_launch_files_name_the_key(tmp_path: Path, data: dict, overrides: dict,
                                        needle: str) -> None:
@@ -218,3 +226,19 @@ def test_bare_commands_keep_no_namespace_and_bad_namespaces_are_named(tmp_path: 
                                 "nodes": [{"name": "n", "command": ["echo", "$(namespace)"]}]},
                      "declared.yaml")
     assert load_launch(declared).nodes[0].argv == ("echo", "/lab")  # the file's default
+
+
+def test_stop_waves_keep_their_order_and_only_the_started_nodes(tmp_path: Path) -> None:
+    path = write(tmp_path, {"arguments": {"record": "false"},
+                            "nodes": [{"name": "rec", "command": ["x"], "condition": "$(record)"},
+                                      {"name": "a", "command": ["x"]},
+                                      {"name": "b", "command": ["x"]}],
+                            "stop": [["b", "a"], ["rec"]]})
+    assert load_launch(path).stop == (("b", "a"),)
+    assert load_launch(path, {"record": "true"}).stop == (("b", "a"), ("rec",))
+    del_stop = write(tmp_path, {"nodes": [{"name": "a", "command": ["x"]}]}, "plain.yaml")
+    assert load_launch(del_stop).stop == ()  # the supervisor's default order
+    # the simulated graphs stop all their nodes at once, the recorder after them
+    rig = load_launch(resolve_launch_file("sim_rig"), {"record": "true"})
+    assert rig.stop == (("controller", "bridge", "sim"), ("recorder",))
+    assert load_launch(resolve_launch_file("rehearsal")).stop == ()  # driver before emulator

@@ -84,6 +84,10 @@ def test_sigint_finishes_a_file_with_every_message(launch, peer, tmp_path) -> No
         late.publish(s)
         time.sleep(0.004)
     wait_counts(peer, {"/ccr/midpoint": n, "/ccr/tendon_command": n, "/ccr/plant_state": m})
+    # each subscription's matched publishers (ccr-experiment starts a run on them)
+    diag = recorder_diag(peer)
+    assert [diag.get(f"publishers {t}") for t in
+            ("/ccr/midpoint", "/ccr/tendon_command", "/ccr/plant_state")] == ["1", "1", "1"], diag
     proc.send_signal_group(signal.SIGINT)
     assert proc.wait(timeout=15.0) == 0, proc.output()
     assert "closed " in proc.output()
@@ -218,3 +222,19 @@ def test_bad_parameters_are_refused_naming_them(launch, params, needle) -> None:
     proc = launch("ccr_recorder", params, ready=False)
     assert proc.wait(timeout=READY_TIMEOUT) == 2
     assert needle in proc.output()
+
+
+def test_a_match_is_on_diagnostics_at_once(launch, peer, tmp_path) -> None:
+    """The recorder's status comes when a subscription matches a publisher, not only once per
+    diagnostics_period: ccr-experiment starts a run on it."""
+    peer.record(DiagnosticArray, "/diagnostics")
+    proc, _ = start_recorder(launch, tmp_path, diagnostics_period=120.0)
+    diag_sub = next(s for s in peer.node.subscriptions if s.topic_name == "/diagnostics")
+    peer.wait_for(lambda: diag_sub.get_publisher_count() >= 1, 20.0,
+                  "this node's /diagnostics to match the recorder's")
+    pub = peer.publisher(PointStamped, "/ccr/midpoint")
+    wait_matched(peer, [pub])
+    peer.wait_for(lambda: recorder_diag(peer).get("publishers /ccr/midpoint") == "1", 10.0,
+                  f"a status with the match (last: {recorder_diag(peer)})")
+    proc.send_signal_group(signal.SIGINT)
+    assert proc.wait(timeout=15.0) == 0, proc.output()

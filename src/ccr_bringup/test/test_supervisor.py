@@ -4,10 +4,13 @@ and once with the real simulated graph."""
 from __future__ import annotations
 
 import io
+import re
 import signal
 import sys
 import time
 from pathlib import Path
+
+import pytest
 
 from ccr_bringup.launch_file import NodeSpec
 from ccr_bringup.supervisor import Supervisor
@@ -59,6 +62,56 @@ def test_required_exit_stops_the_rest_in_reverse_order() -> None:
     # reverse start order: the first started (the recorder's place) is stopped last
     assert text.index("[second] second got SIGINT") < text.index("[first ] first got SIGINT")
     assert "[short ] bye" in text  # output prefixed with the aligned name
+
+
+# a stand-in whose stop takes a while (an interpreter's teardown); as run_node, it ignores the
+# supervisor's repeats of SIGINT once it is stopping
+SLOW_STOP = """
+import signal, sys, time
+def stop(*_):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    print('{name} got SIGINT at %.3f' % time.monotonic(), flush=True)
+    time.sleep(1.0)
+    print('{name} exits at %.3f' % time.monotonic(), flush=True)
+    sys.exit(0)
+signal.signal(signal.SIGINT, stop)
+print('{name} up', flush=True)
+while True: time.sleep(0.01)
+"""
+
+
+def stamp(text: str, what: str) -> float:
+    """The time in the process's own line "<what> <t>" (not in the quoted command)."""
+    match = re.search(rf"{what} (\d+\.\d+)", text)
+    assert match, (what, text)
+    return float(match.group(1))
+
+
+def test_stop_waves_signal_a_wave_together_and_the_next_once_it_has_exited() -> None:
+    out = io.StringIO()
+    nodes = [NodeSpec(n, (PY, "-c", SLOW_STOP.format(name=n))) for n in ("rec", "a", "b")]
+    sup = Supervisor(nodes, out=out, grace=5.0, stop_waves=[["b", "a"], ["rec"]])
+    sup.start()
+    for n in ("rec", "a", "b"):
+        wait_for(f"] {n} up", out)
+    t0 = time.monotonic()
+    sup.request_stop("test")
+    outcome = sup.wait()
+    took = time.monotonic() - t0
+    text = out.getvalue()
+    assert outcome.ok and outcome.returncodes == {"rec": 0, "a": 0, "b": 0}, text
+    # a and b stopped together (each takes 1 s), rec only once both had exited
+    assert abs(stamp(text, "a got SIGINT at") - stamp(text, "b got SIGINT at")) < 0.5, text
+    assert stamp(text, "rec got SIGINT at") >= max(stamp(text, "a exits at"),
+                                                   stamp(text, "b exits at")), text
+    assert took < 2.9, (took, text)  # two waves of 1 s, not three stops in a row
+
+
+def test_stop_waves_must_hold_each_process_once() -> None:
+    with pytest.raises(ValueError, match="do not hold each process"):
+        Supervisor([polite("a"), polite("b")], stop_waves=[["a"]])
+    with pytest.raises(ValueError, match="do not hold each process"):
+        Supervisor([polite("a")], stop_waves=[["a"], ["a"]])
 
 
 def test_a_process_ignoring_sigint_and_sigterm_is_killed_after_the_grace() -> None:
