@@ -10,6 +10,16 @@ says ``CCR_EXECUTOR=events`` (a graph file sets it per node, e.g. the lockstep g
 controller, where it halves the per-period cost); a node may insist on one (``executor=``).
 An unknown name is a configuration error (exit status 2).
 
+A stop is still answered within ``STOP_GRACE`` s when the main thread is busy: while the node
+is being built (numba compiling its kernels, a minute and more on a cold cache, inside which a
+Python handler runs late and a flag is read only afterwards) or, for a node with nothing to
+finish (no ``on_stop``/``on_close``), inside a long callback, a watcher thread ends the process
+with status 0 once the grace has passed. It learns of the signal from the interpreter's
+wake-up fd, written by the C-level handler at once, so it does not wait for the Python handler.
+numba's cache survives this: it writes each entry to a temporary file renamed into place, and
+an index entry whose data never arrived reads as a miss, so the next start compiles the rest.
+A node with clean-up hooks (hardware, a bag file) is never cut short once built.
+
 Exit status: 0 after a stop or when the node's work is done; 2 for a bad configuration (a
 ParameterError, or one of the node's ``config_errors`` while it is built), with one line
 ``<executable>: invalid parameters: parameter '<name>': ... (in <params file>)`` (or
@@ -80,6 +90,10 @@ def make_executor(kind: str | None = None, context: Context | None = None) -> Ex
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
 
+#: s a stop may take to end the loop by itself before a node that cannot finish cleanly yet
+#: (being built, or in a long callback with nothing to clean up) is ended at once
+STOP_GRACE = 0.5
+
 
 class StartError(RuntimeError):
     """The node's hardware refused to start (no port, wrong device): exit status 1."""
@@ -99,6 +113,45 @@ class StopFlag:
 
     def is_set(self) -> bool:
         return self.event.is_set()
+
+
+class _StopWatch:
+    """Ends the process ``grace`` s after a stop signal unless the runner reached its clean-up
+    or ``may_exit`` is false (a built node with clean-up hooks)."""
+
+    def __init__(self, executable: str, grace: float) -> None:
+        self.executable = executable
+        self.grace = grace
+        self.may_exit = True
+        self.closing = threading.Event()
+        self._read, self._write = os.pipe()
+        os.set_blocking(self._write, False)  # the C handler must never block on it
+        self._previous_fd = signal.set_wakeup_fd(self._write, warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._watch, name="ccr_stop_watch", daemon=True)
+        self._thread.start()
+
+    def _watch(self) -> None:
+        try:
+            while True:
+                data = os.read(self._read, 64)  # blocks without the GIL
+                if not data:  # close(): the write end is gone
+                    return
+                if any(b in _STOP_SIGNALS for b in data):
+                    break
+            if self.closing.wait(self.grace) or not self.may_exit:
+                return
+            # os.write, not print: the main thread may hold sys.stderr's lock
+            os.write(2, f"{self.executable}: stop signal not honoured within {self.grace:g} s "
+                        "(the node is still starting or in a callback); exiting now\n".encode())
+            os._exit(EXIT_OK)
+        finally:
+            os.close(self._read)
+
+    def close(self) -> None:
+        self.closing.set()
+        signal.set_wakeup_fd(self._previous_fd)
+        os.close(self._write)
+        self._thread.join(timeout=1.0)
 
 
 def _say(executable: str, text: str) -> None:
@@ -158,6 +211,7 @@ def run_node(executable: str, make_node: Callable[[], Node],
         return EXIT_CONFIG
     stop = StopFlag()
     previous = {s: signal.signal(s, stop) for s in _STOP_SIGNALS}
+    watch = _StopWatch(executable, STOP_GRACE)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
     spinner: Executor | None = None
@@ -175,6 +229,8 @@ def run_node(executable: str, make_node: Callable[[], Node],
         except config_errors as exc:
             _say(executable, f"cannot start: {exc}")
             return EXIT_CONFIG
+        # built: a node that holds something to release (hardware, a file) must run its hooks
+        watch.may_exit = not (hasattr(node, "on_stop") or hasattr(node, "on_close"))
         if not stop.is_set() and hasattr(node, "on_start"):
             node.on_start()
         spinner = make_executor(kind)
@@ -196,6 +252,7 @@ def run_node(executable: str, make_node: Callable[[], Node],
         traceback.print_exc()
         code = EXIT_FAILURE
     finally:
+        watch.closing.set()
         for s in _STOP_SIGNALS:  # a second signal must not interrupt the clean-up
             signal.signal(s, signal.SIG_IGN)
         if node is not None and hasattr(node, "on_close"):
@@ -211,6 +268,7 @@ def run_node(executable: str, make_node: Callable[[], Node],
             with contextlib.suppress(Exception):
                 node.destroy_node()
         rclpy.try_shutdown()
+        watch.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return code
