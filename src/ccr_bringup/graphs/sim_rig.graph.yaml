@@ -11,6 +11,12 @@ arguments:
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
   inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
   seed: "0"                 # of the simulated markers' noise (ccr-experiment --trials varies it)
+  # the plant's step: the tendons are driven by displacements that change at 25 Hz, so 1 ms
+  # semi-implicit keeps the midpoint within 0.1 mm of the scenario's 3.5e-4 s step at about a
+  # third of the sim's CPU (tests/test_sim_rig_plant_step.py). The step before:
+  # plant_dt:='$(scenario_dt)'; with the paper's integrator too: plant_integrator:=euler
+  plant_dt: "0.001"
+  plant_integrator: semi_implicit
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: ccr/midpoint, node: ccr_controller}
@@ -28,7 +34,8 @@ nodes:
     params_files: [package://ccr_sim/config/sim.yaml]
     parameters:
       timing_mode: realtime
-      dt: $(scenario_dt)                  # the scenario's (ccr_controller/gains.py)
+      dt: $(plant_dt)
+      integrator: $(plant_integrator)
       actuation_mode: displacement        # position-controlled tendons, as the servos
       publish_midpoint: false             # the midpoint comes from the markers
       start_paused: $(start_paused)
