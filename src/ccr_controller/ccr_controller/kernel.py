@@ -123,7 +123,7 @@ def _spd_solve(N, b, max_cond):
         return np.zeros(b.shape[0]), False
     rhs = np.empty((b.shape[0], 1))
     rhs[:, 0] = b
-    return fast.cholesky_solve_factored(L, rhs)[:, 0], True
+    return np.ascontiguousarray(fast.cholesky_solve_factored(L, rhs)[:, 0]), True
 
 
 @njit(cache=True)
