@@ -762,6 +762,14 @@ def cholesky_factor(M):
 
     An envelope (skyline) factorization: L[i, k] = 0 left of the first nonzero of row i of M.
     """
+    L, _, ok = _cholesky_envelope(M)
+    return L, ok
+
+
+@njit(cache=True)
+def _cholesky_envelope(M):
+    """cholesky_factor's L and ok, with the envelope it used: for a positive definite M it is L's
+    own (row i's first entry is M's divided by a pivot, never zero), so a solve can reuse it."""
     n = M.shape[0]
     L = np.zeros((n, n))
     start = _envelope(M)
@@ -770,25 +778,29 @@ def cholesky_factor(M):
         for k in range(start[j], j):
             s -= L[j, k] * L[j, k]
         if not s > 0.0:
-            return L, False
+            return L, start, False
         L[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
-            k0 = max(start[i], start[j])
             if start[i] > j:
                 continue
             s = M[i, j]
-            for k in range(k0, j):
+            for k in range(max(start[i], start[j]), j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
-    return L, True
+    return L, start, True
 
 
 @njit(cache=True)
 def cholesky_solve_factored(L, B):
     """(L L^T)^-1 B by forward and back substitution (over L's envelope)."""
+    return _solve_envelope(L, _envelope(L), B)
+
+
+@njit(cache=True)
+def _solve_envelope(L, start, B):
+    """cholesky_solve_factored over a known envelope ``start`` of L."""
     n = L.shape[0]
     m = B.shape[1]
-    start = _envelope(L)
     X = np.empty((n, m))
     for c in range(m):
         for i in range(n):
@@ -808,10 +820,10 @@ def cholesky_solve_factored(L, B):
 @njit(cache=True)
 def cholesky_solve(M, B):
     """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
-    L, ok = cholesky_factor(M)
+    L, start, ok = _cholesky_envelope(M)
     if not ok:
         raise np.linalg.LinAlgError("matrix is not positive definite")
-    return cholesky_solve_factored(L, B)
+    return _solve_envelope(L, start, B)
 
 
 @njit(cache=True)
