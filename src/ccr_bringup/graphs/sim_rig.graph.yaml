@@ -11,6 +11,13 @@ arguments:
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
   inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
   seed: "0"                 # of the simulated markers' noise (ccr-experiment --trials varies it)
+  # the plant's step: the tendons are driven by displacements that change at 25 Hz, so
+  # plant_dt:=0.001 (semi-implicit) keeps the midpoint within 0.1 mm of the scenario's 3.5e-4 s
+  # step at about a third of the sim's CPU (tests/test_sim_rig_plant_step.py). Not the default
+  # yet: with the plant at real time the controller's 25 Hz update misses midpoints on a
+  # 2-core machine (docs/speed.md). The paper's integrator: plant_integrator:=euler
+  plant_dt: $(scenario_dt)
+  plant_integrator: semi_implicit
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: ccr/midpoint, node: ccr_controller}
@@ -31,7 +38,8 @@ nodes:
     params_files: [package://ccr_sim/config/sim.yaml]
     parameters:
       timing_mode: realtime
-      dt: $(scenario_dt)                  # the scenario's (ccr_controller/gains.py)
+      dt: $(plant_dt)
+      integrator: $(plant_integrator)
       actuation_mode: displacement        # position-controlled tendons, as the servos
       publish_midpoint: false             # the midpoint comes from the markers
       start_paused: $(start_paused)
