@@ -7,7 +7,7 @@ measured midpoint held in e; the tendon
 displacements S(q) of the model's configuration at the end of the period are what the servos are
 sent. The model is integrated with the paper's explicit Euler unless told otherwise.
 
-With the observer (rig_observer.py, on by default in the node) the error uses the model's
+With the observer (rig_observer.py; the node's observer.time_constant) the error uses the model's
 midpoint plus a low-passed offset to the measurement instead of the measurement held.
 """
 

@@ -61,7 +61,7 @@ SCHEMA = Schema(NODE_NAME, [
           "composite law: theta_hat kept within [low, high] x nominal", size=2),
     Param("adaptation.filter_time", "double", COMPOSITE.filter_time,
           "s, composite law: low-pass of the prediction-error regression", minimum=0.0),
-    Param("observer.time_constant", "double", 1.0,
+    Param("observer.time_constant", "double", 0.0,
           "s, model source: e uses the model's midpoint plus the measured offset low-passed "
           "with this time constant; 0 = the measured midpoint held (the paper's scheme)",
           minimum=0.0),

@@ -22,7 +22,7 @@
       band: [0.2, 5.0]           # composite: theta_hat within [low, high] x nominal
       filter_time: 0.0           # s, composite: low-pass of the prediction-error regression
     observer:                    # state_source model (ccr_controller/rig_observer.py)
-      time_constant: 1.0         # s: e uses the model's midpoint + the measured offset low-passed with it; 0 = measured midpoint held (the paper's)
+      time_constant: 0.0         # s: e uses the model's midpoint + the measured offset low-passed with it; 0 = measured midpoint held (the paper's)
     tension_bound: 20.0          # N, per tendon pair
     # model_dt: 3.5e-4           # s, model substep (state_source: model); unset: the scenario's dt (ccr_controller/gains.py)
     measurement_period: 0.04     # s, midpoint period the model integrates per sample (25 Hz rig)
