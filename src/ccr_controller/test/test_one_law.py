@@ -83,7 +83,9 @@ def test_compiled_loop_equals_the_reference(geometry, integrator, mode, adaptati
     assert a.steps == b.steps == 50
     assert np.max(np.abs(b.e)) > 1e-4  # the run moves: not a trivial comparison
     np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-10 * np.max(np.abs(b.e)))
-    np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=0)
+    # atol: a coordinate that is exactly 0 at the start (the arm-and-rod geometry's y) comes out
+    # as ~1e-17 m on one path, which no relative tolerance admits
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-15)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * max(1.0, np.max(np.abs(b.u))))
     np.testing.assert_array_equal(a.saturated, b.saturated)
     # the estimate as a vector, sample by sample. The two paths sum M, C qd and F_g in
