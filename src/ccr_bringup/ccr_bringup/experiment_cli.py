@@ -218,6 +218,10 @@ class RunGate:
     #: s after the wiring is seen: the publishers' side of the matches the recorder reports
     #: (DDS matches each pair from both ends; this node sees only the recorder's end)
     SETTLE = 0.25
+    #: s of wall time the graph runs on once `duration` is reached, before it is stopped: the
+    #: recorder gets the messages still on their way to it (the controller stops with it, and a
+    #: bag that ended a few updates short of `duration` was seen)
+    DRAIN = 0.5
 
     def __init__(self, watch: GraphWatch, ready: tuple[tuple[str, str], ...],
                  duration: float, progress: RunProgress | None = None,
@@ -227,6 +231,7 @@ class RunGate:
         self.active = active  # true once the graph's lifecycle nodes are active
         self.bag = bag  # the recorder's output: wait for its subscriptions to match
         self.wired_at: float | None = None
+        self.reached_at: float | None = None
         self.started = False
         self.waiting_for: list[str] = []
 
@@ -247,8 +252,12 @@ class RunGate:
             return False
         elapsed = self.watch.elapsed()
         if self.progress is not None:
-            self.progress.update(elapsed, "running")
-        return elapsed >= self.duration
+            self.progress.update(min(elapsed, self.duration), "running")
+        if elapsed < self.duration:
+            return False
+        if self.reached_at is None:
+            self.reached_at = time.monotonic()
+        return time.monotonic() - self.reached_at >= self.DRAIN
 
 
 class _Discard:

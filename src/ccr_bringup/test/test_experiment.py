@@ -259,3 +259,28 @@ def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> N
     failed.set_exception(ValueError("bad bag"))
     with pytest.raises(ValueError, match="bad bag"):
         job_result(failed, lambda: None)
+
+
+def test_a_run_is_stopped_only_after_the_drain_time_past_its_duration() -> None:
+    """Reaching `duration` does not stop the graph at once: the recorder gets DRAIN s more."""
+    import time
+
+    from ccr_bringup.experiment_cli import RunGate
+
+    class Watch:
+        t = 0.0
+
+        def elapsed(self) -> float:
+            return self.t
+
+    watch = Watch()
+    gate = RunGate(watch, (), 1.0)  # type: ignore[arg-type]
+    gate.started = True
+    gate.DRAIN = 0.2
+    assert not gate()
+    watch.t = 1.0
+    start = time.monotonic()
+    assert not gate()  # reached: the drain begins
+    while not gate():
+        assert time.monotonic() - start < 2.0
+    assert time.monotonic() - start >= 0.2
