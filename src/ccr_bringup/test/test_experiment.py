@@ -86,10 +86,7 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
     for key in ("rmse_mm", "tv_e", "tv_s"):
         assert got[key] == pytest.approx(want[key], rel=0.02), (key, got[key], want[key])
     assert got["saturation_events"] == want["saturation_events"]
-    # the error falls by ~0.03 mm per sample at 0.3 s, so one sample at the window's end moves
-    # the final error that much (a clean-clone CI run gave 0.337 against 0.311 with RMSE, TV and
-    # saturation events within their bounds)
-    assert got["final_error_mm"] == pytest.approx(want["final_error_mm"], abs=0.05)
+    assert got["final_error_mm"] == pytest.approx(want["final_error_mm"], abs=0.02)
 
 
 def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
