@@ -48,11 +48,11 @@ from ccr_model.chain import ClosedChain
 from ccr_model.config import default_system_path, load_system
 from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
 from ccr_model.paths import package_config_file
-from ccr_model.plant import INTEGRATORS, Plant
+from ccr_model.plant import INTEGRATORS, SINGLE_STAGE, Plant
 from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
-from . import outputs
+from . import outputs, plant_run
 from .actuation import (
     DEFAULT_BOUND,
     DEFAULT_DAMPING,
@@ -386,6 +386,10 @@ class Simulation:
         # one plant step on copies: its compiled kernels load (or compile) now, before the node
         # says "ready", not on the first step while the graph waits for the clock
         self.plant.step(self.q.copy(), self.qd.copy(), np.zeros(len(ch.actuated)), self.dt)
+        self._packed = ch.pack() if plant_run.supported(ch, params.integrator) else None
+        if self._packed is not None:
+            for servo in (False, True):  # both modes' compiled runs, on copies
+                self._run_compiled(self.q.copy(), self.qd.copy(), 1, servo)
         self._outputs = None
         if outputs.supported(ch):
             self._outputs = (ch.pack(), ch.task_point.body, outputs.task_node(ch))
@@ -445,7 +449,9 @@ class Simulation:
         act = self.actuator
         try:
             with np.errstate(all="ignore"):
-                if act.per_step:
+                if self._packed is not None:
+                    q, qd = self._run_compiled(q, qd, n, act.per_step)
+                elif act.per_step:
                     for _ in range(n):
                         q, qd = step(q, qd, act.tensions(q, qd), dt)
                 else:
@@ -462,6 +468,19 @@ class Simulation:
         self.k += n
         self._version += 1
         return n
+
+    def _run_compiled(self, q: np.ndarray, qd: np.ndarray, n: int, servo: bool
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """run()'s loop in one compiled call (plant_run.py); the same steps as the Python one."""
+        act, plant = self.actuator, self.plant
+        m = act.m
+        u_held = np.zeros(m) if servo else np.asarray(act.tensions(q, qd), dtype=float)
+        q, qd, _ = plant_run.run_steps(
+            self._packed, q, qd, plant.theta, plant.baumgarte_time,
+            SINGLE_STAGE[plant.integrator], self.dt, n, servo, u_held,
+            np.asarray(act.displacement_cmd, dtype=float), act.S_rest, act.stiffness,
+            act.damping, act.bound)
+        return q, qd
 
     def reset(self) -> None:
         """Back to the zero-tension equilibrium at rest; time and frame numbers go on."""

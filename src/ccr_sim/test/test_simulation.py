@@ -213,6 +213,7 @@ class _BlowUp:
 def test_divergence_halts_on_the_last_finite_state(chain, true_start) -> None:
     sim = make_sim(chain, true_start, dt=1e-3)
     sim.plant = _BlowUp(good_steps=5)
+    sim._packed = None  # the stand-in plant steps through the Python loop
     assert sim.run(5) == 5
     q_good = sim.q.copy()
     assert sim.run(5) == 0
