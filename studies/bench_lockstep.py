@@ -250,24 +250,13 @@ def cpu_seconds(pid: int) -> float:
 
 
 def bag_rtf(path: Path) -> dict[str, Any]:
-    """The bag's real-time factor: sim time on /clock against the messages' publish times
-    (the source's wall clock), from the first /clock past 0 to the last; the same from the
-    plant state's stamps."""
-    from ccr_bringup.bag import BagReader
+    """The bag's real-time factor (ccr_bringup.bag_timing: sim time on /clock against its
+    publish times), from the first /clock past 0 (a paused sim publishes 0) to the last."""
+    from ccr_bringup.bag_timing import run_timing
 
-    out: dict[str, Any] = {}
-    for topic, key in (("/clock", "clock"), ("/ccr/plant_state", "plant_state")):
-        pts = []
-        for m in BagReader(path).messages([topic]):
-            st = m.message.clock if topic == "/clock" else m.message.header.stamp
-            t = st.sec + 1e-9 * st.nanosec
-            if t > 0.0:
-                pts.append((m.publish_time * 1e-9, t))
-        if len(pts) > 1:
-            (w0, s0), (w1, s1) = pts[0], pts[-1]
-            out[key] = {"messages": len(pts), "sim_seconds": s1 - s0,
-                        "wall_seconds": w1 - w0, "rtf": (s1 - s0) / (w1 - w0)}
-    return out
+    t = run_timing(path, 1e-9)
+    return {"clock": {"messages": t.clock_messages, "sim_seconds": t.sim_seconds,
+                      "wall_seconds": t.wall_seconds, "rtf": t.real_time_factor}}
 
 
 def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,

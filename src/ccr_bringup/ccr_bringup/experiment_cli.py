@@ -15,7 +15,7 @@ mean ± std beside the paper's experimental rows; the tables, a JSON summary and
 to the output folder. The default graph `sim_rig` is the rig's (simulated markers through
 the bridge, the controller's own model, displacement commands, real time); `sim` is the
 paper's simulation over topics (lockstep, one control update per 0.35 ms plant step: exact
-but about 15 x slower than real time here).
+but far slower than real time: docs/speed.md).
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
+from ccr_bringup.bag import BagError
+from ccr_bringup.bag_timing import RunTiming, run_timing
 from ccr_bringup.figures import plot_runs, plot_trials
 from ccr_bringup.launch_cli import graph_name, resolve_launch_file
 from ccr_bringup.launch_file import (
@@ -387,11 +389,17 @@ def _normal_priority() -> None:
         os.setpriority(os.PRIO_PROCESS, 0, 0)
 
 
-def _read_run(bag: Path, label: str, duration: float) -> tuple[RunRecord, float]:
+def _read_run(bag: Path, label: str, duration: float
+              ) -> tuple[RunRecord, float, RunTiming | str]:
     """The run in the bag, cut to its first `duration` s (the graph runs on while it is being
-    stopped), and the stamp of the bag's first controller update."""
+    stopped), the stamp of the bag's first controller update, and how the graph kept time in
+    that window (bag_timing.py; a sentence saying why not where the bag cannot tell)."""
     run = load_run(bag, label=label)
-    return run.window(run.t0, run.t0 + duration), run.t0
+    try:
+        timing: RunTiming | str = run_timing(bag, run.t0, run.t0 + duration)
+    except (BagError, ValueError) as exc:
+        timing = f"timing unknown: {exc}"
+    return run.window(run.t0, run.t0 + duration), run.t0, timing
 
 
 def analysis_worker() -> ProcessPoolExecutor:
@@ -488,11 +496,13 @@ def main(argv: list[str] | None = None) -> int:
     for mode, trial, seed, bag, first_update, job in planned:
         label = mode if len(seeds) == 1 else f"{mode}_{trial}"
         try:
-            run, bag_t0 = job_result(job, _read_run, bag, label, args.duration)
+            run, bag_t0, timing = job_result(job, _read_run, bag, label, args.duration)
         except RunRecordError as exc:
             print(f"ccr-experiment: {mode}: {exc}", file=sys.stderr)
             failed.append(f"{mode} trial {trial}")
             continue
+        tag = mode if len(seeds) == 1 else f"{mode} trial {trial}"
+        print(f"ccr-experiment: {tag}: {timing if isinstance(timing, str) else timing.format()}")
         missed = missed_start(bag_t0, first_update)
         if missed:
             print(f"ccr-experiment: {mode}: {bag}: {missed}", file=sys.stderr)
@@ -505,8 +515,9 @@ def main(argv: list[str] | None = None) -> int:
         m = run.metrics(theta_true=truth if judged else None)
         runs.setdefault(mode, []).append(run)
         metrics.setdefault(mode, []).append(m)
-        entries.setdefault(mode, []).append({"bag": str(bag), "seed": seed,
-                                             **finite_or_none(m)})
+        entries.setdefault(mode, []).append({
+            "bag": str(bag), "seed": seed, **finite_or_none(m),
+            "timing": timing if isinstance(timing, str) else finite_or_none(timing.summary())})
     def render(plot: Callable[..., Path], *args: object, **kwargs: object) -> Path:
         return job_result(submit(worker, plot, *args, **kwargs), plot, *args, **kwargs)
 
@@ -517,7 +528,9 @@ def main(argv: list[str] | None = None) -> int:
             print()
             print(report)
     finally:
-        worker.shutdown(wait=False, cancel_futures=True)
+        # waited for: every job is done here, and a pool left to the interpreter's exit
+        # hook writes to its closed wake-up pipe (OSError: Bad file descriptor)
+        worker.shutdown(wait=True, cancel_futures=True)
     return 1 if failed else 0
 
 

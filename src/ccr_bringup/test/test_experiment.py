@@ -30,6 +30,12 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     assert all(math.isfinite(summary[k]) for k in ("rmse_mm", "tv_e", "tv_s", "final_error_mm"))
     assert summary["final_error_mm"] < 10.0  # from ~18 mm; marker noise leaves ~1 mm
     assert (out / "regulation.png").stat().st_size > 10_000
+    # how the graph kept time, from the bag: a realtime graph runs at 1 (a loaded machine
+    # slips below it, never far above), /clock at 100 Hz, each midpoint answered at most once
+    timing = summary["timing"]
+    assert 0.5 < timing["real_time_factor"] < 1.02, timing
+    assert timing["clock_messages"] > 300 and 0.0 < timing["midpoints_answered"] <= 1.0, timing
+    assert "adaptive: real-time factor" in text, text
     bag = BagReader(out / "regulation_adaptive.mcap").summary()
     assert bag.complete
     counts = {t: s.count for t, s in bag.topics.items()}

@@ -1,0 +1,80 @@
+"""A graph run's timing from its bag (bag_timing.py): /clock against publish times, updates per
+midpoint, on bags written through BagWriter and read back through the real MCAP reader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import serialize_message
+
+from ccr_bringup.bag import BagWriter
+from ccr_bringup.bag_timing import run_timing
+
+WALL0 = 1_700_000_000_000_000_000  # ns, the publishers' wall clock at the bag's start
+
+
+def _stamp(msg, ns: int) -> None:
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+def _write(path: Path, rtf: float, seconds: float, answered_every: int,
+           namespace: str = "") -> None:
+    """A bag of a graph whose sim time runs at rtf x the wall clock: /clock at 100 Hz, midpoints
+    at 25 Hz, a controller update for all but every answered_every-th midpoint."""
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+
+    from ccr_msgs.msg import ControllerState
+
+    with BagWriter(path) as w:
+        for k in range(round(seconds * 100) + 1):
+            sim_ns = 10_000_000 * k
+            wall = WALL0 + round(sim_ns / rtf)
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(sim_ns, 1_000_000_000)
+            w.write("/clock", "rosgraph_msgs/msg/Clock", serialize_message(c), wall + 50, wall)
+            if k % 4:
+                continue
+            m = PointStamped()
+            _stamp(m, sim_ns)
+            w.write(f"{namespace}/ccr/midpoint", "geometry_msgs/msg/PointStamped",
+                    serialize_message(m), wall + 100, wall + 90)
+            if answered_every and (k // 4) % answered_every == answered_every - 1:
+                continue
+            s = ControllerState()
+            _stamp(s, sim_ns)
+            w.write(f"{namespace}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
+                    serialize_message(s), wall + 200, wall + 190)
+
+
+@pytest.mark.parametrize("rtf", [1.0, 0.25])
+def test_the_real_time_factor_is_sim_time_over_publish_time(tmp_path: Path, rtf: float) -> None:
+    bag = tmp_path / "run.mcap"
+    _write(bag, rtf, 4.0, answered_every=0)
+    timing = run_timing(bag, 1.0, 3.0)
+    assert timing.clock_messages == 201
+    assert timing.sim_seconds == pytest.approx(2.0, abs=1e-9)
+    assert timing.wall_seconds == pytest.approx(2.0 / rtf, rel=1e-9)
+    assert timing.real_time_factor == pytest.approx(rtf, rel=1e-6)
+    assert (timing.midpoints, timing.updates, timing.midpoints_answered) == (51, 51, 1.0)
+    assert "real-time factor" in timing.format()
+
+
+def test_unanswered_midpoints_count_in_a_namespaced_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "rig2.mcap"
+    _write(bag, 1.0, 4.0, answered_every=5, namespace="/rig2")
+    timing = run_timing(bag)
+    assert timing.midpoints == 101
+    assert timing.updates == 101 - 20
+    assert timing.midpoints_answered == pytest.approx(81 / 101)
+    summary = timing.summary()
+    assert summary["real_time_factor"] == pytest.approx(1.0)
+    assert summary["midpoints_answered"] == pytest.approx(81 / 101)
+
+
+def test_a_window_without_clock_messages_is_an_error_naming_the_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "short.mcap"
+    _write(bag, 1.0, 1.0, answered_every=0)
+    with pytest.raises(ValueError, match=r"short\.mcap.*/clock"):
+        run_timing(bag, 5.0, 6.0)
