@@ -260,9 +260,7 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
     fused.run_closed_loop(*args, np.zeros((2, 3)), np.zeros((2, 3)), *fixed,
                           *(np.empty_like(o) for o in outputs))
     wall0 = time.perf_counter()
-    samples = [ref(k * dt) for k in range(n_steps + 1)]
-    x_d = np.array([smp.x for smp in samples])
-    xd_d = np.array([smp.xd for smp in samples])
+    x_d, xd_d = ref.positions_and_velocities(dt * np.arange(n_steps + 1))
     failure: str | None = None
     try:
         k_done, r, events, status = fused.run_closed_loop(*args, x_d, xd_d, *fixed, *outputs)
