@@ -11,11 +11,12 @@ arguments:
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
   inertia_scale: "0.7"      # plant inertia / nominal (sim; controller: V and the oracle)
   seed: "0"                 # of the simulated markers' noise (ccr-experiment --trials varies it)
-  # the plant's step: the tendons are driven by displacements that change at 25 Hz, so
-  # plant_dt:=0.001 (semi-implicit) keeps the midpoint within 0.1 mm of the scenario's 3.5e-4 s
-  # step at about a third of the sim's CPU (tests/test_sim_rig_plant_step.py). Not the default
-  # yet: with the plant at real time the controller's 25 Hz update misses midpoints on a
-  # 2-core machine (docs/speed.md). The paper's integrator: plant_integrator:=euler
+  # the plant's step: the scenario's 3.5e-4 s keeps real time on a 2-core machine (the servo
+  # tension is compiled into the plant's run, ccr_sim/plant_run.py; docs/speed.md). For a slower
+  # machine: the tendons are driven by displacements that change at 25 Hz, so plant_dt:=0.001
+  # (semi-implicit) keeps the midpoint within 0.1 mm of the 3.5e-4 s step at about a third of
+  # the sim's CPU (tests/test_sim_rig_plant_step.py). The paper's integrator:
+  # plant_integrator:=euler
   plant_dt: $(scenario_dt)
   plant_integrator: semi_implicit
 ready:                      # ccr-experiment starts the run once these exist
