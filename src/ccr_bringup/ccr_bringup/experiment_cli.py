@@ -367,13 +367,18 @@ def bag_path(out: Path, scenario: str, mode: str, trial: int, trials: int) -> Pa
                   f"{scenario}_{mode}_{trial}.mcap")
 
 
-def _idle_priority() -> None:
-    """The analysis worker's initializer: lowest CPU priority (it uses what the graph leaves
-    over, so a run in real time is not slowed by the analysis of the one before), then the
-    modules its jobs need (matplotlib's import is most of a figure's time). A Ctrl-C at the
-    terminal stops the graph, not the analysis."""
+#: the analysis worker's nice value: below the graph's processes (a run in real time is not
+#: slowed much by the analysis of the one before), not at the bottom: at nice 19 beside two
+#: busy processes it got about 1.5 % of a core, and the study waited 100 s for its last bags
+WORKER_NICE = 5
+
+
+def _low_priority() -> None:
+    """The analysis worker's initializer: a lower CPU priority (WORKER_NICE), then the modules
+    its jobs need (matplotlib's import is most of a figure's time). A Ctrl-C at the terminal
+    stops the graph, not the analysis."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.nice(19)
+    os.nice(WORKER_NICE)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -403,10 +408,10 @@ def _read_run(bag: Path, label: str, duration: float
 
 
 def analysis_worker() -> ProcessPoolExecutor:
-    """One worker process at idle priority that reads each bag as soon as its run is over,
+    """One worker process at a lower priority that reads each bag as soon as its run is over,
     while the next run goes on (spawned: forking a process whose DDS threads run is unsafe)."""
     return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_idle_priority)
+                               initializer=_low_priority)
 
 
 def submit(worker: ProcessPoolExecutor, fn: Callable[..., object], *args: object,

@@ -10,7 +10,13 @@ first message, or at the next discovery), and its messages wait until then (as i
 a channel's QoS are those of the publishers known when it is written). Each channel carries
 the topic's type hash (``topic_type_hash``); the file ends with rosbag2's metadata record.
 Each message's log time is its receive time on the node's clock (ROS time: sim time with
-``use_sim_time``, else system time); its publish time is the DDS source timestamp.
+``use_sim_time``, at the take; else system time, DDS's reception timestamp); its publish time
+is the DDS source timestamp.
+With ``take_period`` > 0 the subscriptions belong to a second node that no executor waits on,
+and a timer takes every topic's queue each ``take_period`` s instead of the executor waking
+once per message (in rclpy each wake-up costs far more than writing the message: in the
+lockstep graph, thousands of messages a second, the recorder needed the most CPU of all the
+processes). Publisher matches are then seen at the takes.
 Parameters: config/recorder.yaml (recording.py validates them).
 
 Shutdown: SIGINT or SIGTERM stops taking new work, drains what DDS already delivered, and
@@ -103,6 +109,14 @@ class RecorderNode(Node):
         self.skipped: dict[str, str] = {}  # topic -> why it is not recorded
         self.errors = 0
         self.stopping = False
+        self._matched: dict[str, int] = {}
+        # take mode: the subscriptions on a node nobody spins (own name, so a __node remap of
+        # the recorder cannot give two nodes one name)
+        self._taker: Node | None = None
+        if p.take_period > 0.0:
+            self._taker = Node(f"{self.get_name()}_taker", namespace=self.get_namespace(),
+                               context=self.context, use_global_arguments=False,
+                               start_parameter_services=False)
         self._diag_pub = self.create_publisher(
             DiagnosticArray, ccr_topics.DIAGNOSTICS,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -110,6 +124,8 @@ class RecorderNode(Node):
         self.create_timer(p.discovery_period, self.discover, clock=steady)
         self.create_timer(min(p.flush_period / 2.0, 0.25), self._on_flush_timer, clock=steady)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
+        if self._taker is not None:
+            self.create_timer(p.take_period, self.take_all, clock=steady)
         self.discover()
         self.get_logger().info(
             f"recording to {self.path} (compression {self.writer.compression}): "
@@ -148,7 +164,7 @@ class RecorderNode(Node):
                     have.sub.callback.drain(10 * self.params.depth)
                 except (bag.BagError, OSError):
                     self.errors += 1
-                self.destroy_subscription(have.sub)
+                (self._taker or self).destroy_subscription(have.sub)
                 self.get_logger().info(f"{topic}: publishers changed QoS, re-subscribing "
                                        f"{'reliable' if choice.reliable else 'best effort'}")
             held = have.held if have is not None else [False]
@@ -167,9 +183,13 @@ class RecorderNode(Node):
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
                             else DurabilityPolicy.VOLATILE))
             holder: list[Any] = []
-            sub = self.create_subscription(
-                msg_type, topic, self._callback(topic, type_name, msg_type, holder, held), qos,
-                raw=True, event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched))
+            callback = self._callback(topic, type_name, msg_type, holder, held)
+            if self._taker is not None:
+                sub = self._taker.create_subscription(msg_type, topic, callback, qos, raw=True)
+            else:
+                sub = self.create_subscription(
+                    msg_type, topic, callback, qos, raw=True,
+                    event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched))
             holder.append(sub)
             self.recorded[topic] = _Recorded(type_name, choice, sub, held)
             self.skipped.pop(topic, None)
@@ -212,8 +232,8 @@ class RecorderNode(Node):
         # directly (the same value as the ROS clock then, at a fraction of its cost).
         now_ns = (lambda: clock.now().nanoseconds) if sim_time else time.time_ns
 
-        def write(data: bytes, info: dict[str, Any]) -> None:
-            log_time = now_ns()
+        def write(data: bytes, info: dict[str, Any], log_time: int | None = None) -> None:
+            log_time = now_ns() if log_time is None else log_time
             if held[0]:  # a message means a publisher: its QoS are known now, usually
                 infos = self.get_publishers_info_by_topic(topic)
                 if infos:
@@ -222,15 +242,22 @@ class RecorderNode(Node):
                          int(info.get("source_timestamp", log_time)),
                          int(info.get("publication_sequence_number", 0) or 0))
 
-        def drain(limit: int) -> None:
-            """Take (and write) up to ``limit`` messages already queued on this topic."""
+        def take(limit: int) -> list[tuple[bytes, dict[str, Any]]]:
+            """Up to ``limit`` messages already queued on this topic, with their infos."""
             handle = holder[0].handle if holder else None
+            taken_all = []
             for _ in range(limit if handle is not None else 0):
                 with handle:
                     taken = handle.take_message(msg_type, True)
                 if taken is None:
-                    return
-                write(taken[0], taken[1])
+                    break
+                taken_all.append(taken)
+            return taken_all
+
+        def drain(limit: int) -> None:
+            """Take (and write) up to ``limit`` messages already queued on this topic."""
+            for data, info in take(limit):
+                write(data, info)
 
         def on_message(data: bytes, info: dict[str, Any]) -> None:
             try:
@@ -246,11 +273,45 @@ class RecorderNode(Node):
                                         throttle_duration_sec=5.0)
 
         on_message.drain = drain  # type: ignore[attr-defined]
+        on_message.take = take  # type: ignore[attr-defined]
+        on_message.write = write  # type: ignore[attr-defined]
         return on_message
 
     def _on_matched(self, _status: Any) -> None:
         if not self.stopping:
             self.publish_diagnostics()
+
+    def take_all(self) -> None:
+        """Take mode: write what every topic's queue holds; diagnostics at once when a
+        subscription's publishers changed (what the matched event says in callback mode)."""
+        if self._taker is None:  # closed
+            return
+        changed = False
+        batch: list[tuple[int, int, Any, bytes, dict[str, Any]]] = []
+        for topic, rec in list(self.recorded.items()):
+            callback = rec.sub.callback
+            for data, info in callback.take(self.params.depth):
+                batch.append((int(info.get("received_timestamp", 0) or 0), len(batch),
+                              callback.write, data, info))
+            n = rec.sub.get_publisher_count()
+            changed |= self._matched.get(topic) != n
+            self._matched[topic] = n
+        # in the order DDS received them, logged at that time (system time) or at this take
+        # (sim time: the clock's latest /clock), so log times rise through the file
+        batch.sort(key=lambda item: item[:2])
+        sim_time = self._sim_time()
+        now = self.get_clock().now().nanoseconds if sim_time else time.time_ns()
+        try:
+            for received, _, write, data, info in batch:
+                write(data, info, now if sim_time or received <= 0 else min(received, now))
+        except bag.BagError:
+            self.errors += 1
+        except OSError as exc:
+            self.errors += 1
+            self.get_logger().error(f"writing {self.path} failed: {exc}",
+                                    throttle_duration_sec=5.0)
+        if changed:
+            self._on_matched(None)
 
     # ------------------------------------------------------------------ periodic
     def _on_flush_timer(self) -> None:
@@ -300,6 +361,8 @@ class RecorderNode(Node):
         self.stopping = True
         deadline = time.monotonic() + _DRAIN_S
         while time.monotonic() < deadline:
+            if self._taker is not None:
+                self.take_all()
             executor.spin_once(timeout_sec=0.02)
         self.close()
 
@@ -309,6 +372,9 @@ class RecorderNode(Node):
     def close(self) -> None:
         self.stopping = True
         self.writer.close()
+        if self._taker is not None:
+            self._taker.destroy_node()
+            self._taker = None
         summary = ", ".join(f"{t}: {n}" for t, n in sorted(self.writer.counts().items()))
         self.get_logger().info(f"closed {self.path}: {self.writer.message_count} messages "
                                f"({summary or 'none'})")

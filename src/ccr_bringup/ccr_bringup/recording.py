@@ -45,6 +45,11 @@ SCHEMA = Schema(NODE_NAME, [
     Param("depth", "integer", 10000, "subscription history depth per topic", minimum=1),
     Param("diagnostics_period", "double", 1.0, "s (wall) between /diagnostics",
           positive=True),
+    # an executor wake-up per message costs far more than the write; at thousands of messages
+    # a second (the lockstep graph) taking every queue on a timer is the cheaper way
+    Param("take_period", "double", 0.0,
+          "s (wall) between takes of every topic's queue; 0: one callback per message",
+          minimum=0.0),
 ])
 
 
@@ -61,6 +66,7 @@ class RecorderParams:
     chunk_size: int
     depth: int
     diagnostics_period: float
+    take_period: float
 
     @classmethod
     def from_mapping(cls, given: Mapping[str, Any]) -> RecorderParams:

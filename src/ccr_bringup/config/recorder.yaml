@@ -16,4 +16,5 @@
     chunk_size: 4194304          # bytes; chunks are also closed at every flush
     depth: 10000                 # subscription history depth per topic (buffer while starved)
     diagnostics_period: 1.0      # s (wall) between /diagnostics
+    take_period: 0.0             # s (wall): > 0 takes every queue on a timer (high rates)
     use_sim_time: false          # true: log time = /clock time (the sim's), else system time

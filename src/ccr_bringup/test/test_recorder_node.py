@@ -60,9 +60,15 @@ def command(i: int) -> TendonCommand:
     return c
 
 
-def test_sigint_finishes_a_file_with_every_message(launch, peer, tmp_path) -> None:
+#: the two ways of taking messages: a callback per message, and every queue on a timer
+TAKE_MODES = pytest.mark.parametrize("take_period", [0.0, 0.01], ids=["callbacks", "timer"])
+
+
+@TAKE_MODES
+def test_sigint_finishes_a_file_with_every_message(launch, peer, tmp_path,
+                                                    take_period) -> None:
     peer.record(DiagnosticArray, "/diagnostics")
-    proc, path = start_recorder(launch, tmp_path)
+    proc, path = start_recorder(launch, tmp_path, take_period=take_period)
     reliable = peer.publisher(PointStamped, "/ccr/midpoint", reliable=True)
     best_effort = peer.publisher(TendonCommand, "/ccr/tendon_command", reliable=False)
     other = peer.publisher(String, "/elsewhere/chatter")
@@ -182,10 +188,11 @@ def test_a_best_effort_publisher_joining_a_reliable_topic_is_heard(launch, peer,
     assert "re-subscribing best effort" in proc.output()
 
 
-def test_use_sim_time_logs_the_clock_time(launch, peer, tmp_path) -> None:
+@TAKE_MODES
+def test_use_sim_time_logs_the_clock_time(launch, peer, tmp_path, take_period) -> None:
     peer.record(DiagnosticArray, "/diagnostics")
     proc, path = start_recorder(launch, tmp_path, topics="/ccr/midpoint,/clock",
-                                use_sim_time=True)
+                                use_sim_time=True, take_period=take_period)
     clock = peer.publisher(Clock, "/clock")
     pub = peer.publisher(PointStamped, "/ccr/midpoint")
     wait_matched(peer, [clock, pub])
@@ -224,11 +231,13 @@ def test_bad_parameters_are_refused_naming_them(launch, params, needle) -> None:
     assert needle in proc.output()
 
 
-def test_a_match_is_on_diagnostics_at_once(launch, peer, tmp_path) -> None:
+@TAKE_MODES
+def test_a_match_is_on_diagnostics_at_once(launch, peer, tmp_path, take_period) -> None:
     """The recorder's status comes when a subscription matches a publisher, not only once per
     diagnostics_period: ccr-experiment starts a run on it."""
     peer.record(DiagnosticArray, "/diagnostics")
-    proc, _ = start_recorder(launch, tmp_path, diagnostics_period=120.0)
+    proc, _ = start_recorder(launch, tmp_path, diagnostics_period=120.0,
+                             take_period=take_period)
     diag_sub = next(s for s in peer.node.subscriptions if s.topic_name == "/diagnostics")
     peer.wait_for(lambda: diag_sub.get_publisher_count() >= 1, 20.0,
                   "this node's /diagnostics to match the recorder's")
