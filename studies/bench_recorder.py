@@ -49,7 +49,18 @@ def bench_writer(count: int, tmp: Path) -> dict[str, float]:
             "file_bytes": path.stat().st_size}
 
 
-def bench_end_to_end(rates: list[int], seconds: float, tmp: Path) -> list[dict[str, float]]:
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc), 0 when it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_end_to_end(rates: list[int], seconds: float, tmp: Path, take_period: float = 0.0
+                     ) -> tuple[list[dict[str, float]], float]:
+    """The stages' rows, and the recorder's CPU seconds over all of them."""
     import rclpy
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -63,12 +74,14 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path) -> list[dict[s
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.recorder_node"]
     log = open(tmp / "recorder.log", "w")  # noqa: SIM115 - closed below
     rec = subprocess.Popen([*cmd, "--ros-args", "-p", f"output:={out}",
-                            "-p", "topics:=[/bench/*]", "-p", "discovery_period:=0.2"],
+                            "-p", "topics:=[/bench/*]", "-p", "discovery_period:=0.2",
+                            "-p", f"take_period:={take_period}"],
                            env=env, stdout=log, stderr=subprocess.STDOUT,
                            start_new_session=True)
     sent: dict[str, tuple[int, int, float]] = {}
     rclpy.init()
     node = rclpy.create_node("ccr_bench_publisher")
+    cpu0 = cpu = 0.0
     try:
         for rate in rates:
             topic = f"/bench/rate_{rate}"
@@ -81,6 +94,8 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path) -> list[dict[s
                                        f"{tmp / 'recorder.log'}")
                 time.sleep(0.02)
             time.sleep(0.2)
+            if not cpu0:
+                cpu0 = _cpu_seconds(rec.pid)
             n = int(rate * seconds)
             msg = PointStamped()
             t0 = time.monotonic()
@@ -98,6 +113,7 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path) -> list[dict[s
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
             sent[topic] = (rate, n, achieved)
             time.sleep(0.5)
+        cpu = _cpu_seconds(rec.pid) - cpu0
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -116,7 +132,7 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path) -> list[dict[s
         recv_rate = (len(times) - 1) / ((times[-1] - times[0]) * 1e-9) if len(times) > 1 else 0
         rows.append({"rate": rate, "sent": n, "publish_rate": achieved, "recorded": count,
                      "receive_rate": recv_rate, "lost": n - count})
-    return rows
+    return rows, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rates", default="500,1000,2000,4000,8000",
                     help="publish rates (Hz) of the end-to-end stages, comma-separated")
     ap.add_argument("--seconds", type=float, default=3.0, help="length of each stage")
+    ap.add_argument("--take-period", type=float, default=0.0,
+                    help="the recorder's take_period (s; 0: a callback per message)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="ccr-bench-recorder-") as d:
         tmp = Path(d)
@@ -133,8 +151,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{w['rate']:,.0f} messages/s ({w['messages']} in {w['seconds']:.2f} s), "
               f"file {w['file_bytes'] / 1e6:.2f} MB for "
               f"{w['messages'] * w['bytes'] / 1e6:.2f} MB of CDR")
-        rows = bench_end_to_end([int(r) for r in args.rates.split(",")], args.seconds, tmp)
-    print("ccr_recorder end to end (own process, reliable PointStamped, one topic per stage):")
+        rows, cpu = bench_end_to_end([int(r) for r in args.rates.split(",")], args.seconds,
+                                     tmp, args.take_period)
+    print(f"ccr_recorder end to end (own process, reliable PointStamped, one topic per stage, "
+          f"take_period {args.take_period:g} s):")
     print(f"{'target Hz':>10} {'published Hz':>13} {'sent':>7} {'recorded':>9} {'lost':>6} "
           f"{'received Hz':>12}")
     for r in rows:
@@ -143,6 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     lossless = [r["publish_rate"] for r in rows if r["lost"] == 0]
     best = max(lossless) if lossless else 0.0
     print(f"sustained (highest lossless stage): {best:,.0f} messages/s")
+    total = sum(r["recorded"] for r in rows)
+    print(f"the recorder's CPU over the stages: {cpu:.2f} s, {1e6 * cpu / max(total, 1):.0f} us "
+          f"per recorded message (the pauses between stages included)")
     return 0
 
 
