@@ -53,8 +53,8 @@ pytest:
 # the speed of each part, the gain study, then the side-by-side with PyElastica, whose
 # extras go into the same venv (a few minutes: PyElastica steps below 1 us).
 # `make bench STUDIES=gain_stability` runs a subset.
-STUDIES ?= bench_controller bench_sim bench_driver bench_recorder gain_stability bench_elastica \
-	adaptive_study
+STUDIES ?= bench_controller bench_sim bench_lockstep bench_model_source bench_driver bench_recorder \
+	gain_stability bench_elastica adaptive_study
 
 .PHONY: bench
 bench: setup

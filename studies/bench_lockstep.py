@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from ccr_common.runner import EXECUTORS, make_executor
+from studies.process_cpu import cpu_seconds
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
 _DOMAIN_IDS = [*range(1, 102), *range(215, 233)]
@@ -238,15 +239,6 @@ def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int | None:
                 pass
             proc.wait(timeout=5)
     return proc.returncode
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (Linux /proc), 0 when it is gone."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def bag_rtf(path: Path) -> dict[str, Any]:

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from ccr_bringup.bag import BagReader, BagWriter
+from studies.process_cpu import cpu_seconds
 
 
 def bench_writer(count: int, tmp: Path) -> dict[str, float]:
@@ -47,15 +48,6 @@ def bench_writer(count: int, tmp: Path) -> dict[str, float]:
     dt = time.perf_counter() - t0
     return {"messages": count, "seconds": dt, "rate": count / dt, "bytes": len(data),
             "file_bytes": path.stat().st_size}
-
-
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (Linux /proc), 0 when it is gone."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def bench_end_to_end(rates: list[int], seconds: float, tmp: Path, take_period: float = 0.0
@@ -95,7 +87,7 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path, take_period: f
                 time.sleep(0.02)
             time.sleep(0.2)
             if not cpu0:
-                cpu0 = _cpu_seconds(rec.pid)
+                cpu0 = cpu_seconds(rec.pid)
             n = int(rate * seconds)
             msg = PointStamped()
             t0 = time.monotonic()
@@ -113,7 +105,7 @@ def bench_end_to_end(rates: list[int], seconds: float, tmp: Path, take_period: f
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
             sent[topic] = (rate, n, achieved)
             time.sleep(0.5)
-        cpu = _cpu_seconds(rec.pid) - cpu0
+        cpu = cpu_seconds(rec.pid) - cpu0
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

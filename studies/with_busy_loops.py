@@ -19,21 +19,14 @@ import sys
 import time
 from multiprocessing.synchronize import Event
 
+from studies.process_cpu import cpu_seconds
+
 
 def _spin(stop: Event) -> None:
     n = 0
     while not stop.is_set():
         for _ in range(100_000):
             n += 1
-
-
-def _cpu_seconds(pid: int) -> float:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            fields = fh.read().rpartition(")")[2].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,13 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     for proc in loops:
         proc.start()
     time.sleep(1.0)  # the loops are spinning before the command starts
-    cpu0 = sum(_cpu_seconds(proc.pid) for proc in loops)
+    cpu0 = sum(cpu_seconds(proc.pid) for proc in loops)
     t0 = time.perf_counter()
     try:
         rc = subprocess.call(command)
     finally:
         wall = time.perf_counter() - t0
-        cpu = sum(_cpu_seconds(proc.pid) for proc in loops) - cpu0
+        cpu = sum(cpu_seconds(proc.pid) for proc in loops) - cpu0
         stop.set()
         for proc in loops:
             proc.join(timeout=5.0)
