@@ -286,6 +286,10 @@ class RecorderNode(Node):
         subscription's publishers changed (what the matched event says in callback mode)."""
         if self._taker is None:  # closed
             return
+        # read before the takes: whatever DDS received before it is in this take, so a log
+        # time of at most `now` keeps the log times rising from one take to the next
+        sim_time = self._sim_time()
+        now = self.get_clock().now().nanoseconds if sim_time else time.time_ns()
         changed = False
         batch: list[tuple[int, int, Any, bytes, dict[str, Any]]] = []
         for topic, rec in list(self.recorded.items()):
@@ -296,11 +300,9 @@ class RecorderNode(Node):
             n = rec.sub.get_publisher_count()
             changed |= self._matched.get(topic) != n
             self._matched[topic] = n
-        # in the order DDS received them, logged at that time (system time) or at this take
-        # (sim time: the clock's latest /clock), so log times rise through the file
+        # in the order DDS received them, logged at that time (system time; a message received
+        # during the take at `now`) or at the take (sim time: the clock's latest /clock)
         batch.sort(key=lambda item: item[:2])
-        sim_time = self._sim_time()
-        now = self.get_clock().now().nanoseconds if sim_time else time.time_ns()
         try:
             for received, _, write, data, info in batch:
                 write(data, info, now if sim_time or received <= 0 else min(received, now))
