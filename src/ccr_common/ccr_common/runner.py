@@ -131,25 +131,30 @@ class _StopWatch:
         self._thread.start()
 
     def _watch(self) -> None:
+        # the read end stays open until close() has taken the wakeup fd back: a signal written
+        # to a pipe without a reader fails in the C handler (BrokenPipeError, printed)
         try:
+            stopping = False
             while True:
                 data = os.read(self._read, 64)  # blocks without the GIL
                 if not data:  # close(): the write end is gone
                     return
-                if any(b in _STOP_SIGNALS for b in data):
-                    break
-            if self.closing.wait(self.grace) or not self.may_exit:
-                return
-            # os.write, not print: the main thread may hold sys.stderr's lock
-            os.write(2, f"{self.executable}: stop signal not honoured within {self.grace:g} s "
-                        "(the node is still starting or in a callback); exiting now\n".encode())
-            os._exit(EXIT_OK)
+                if stopping or not any(b in _STOP_SIGNALS for b in data):
+                    continue
+                stopping = True
+                if self.closing.wait(self.grace) or not self.may_exit:
+                    continue  # the runner's own clean-up ends the process
+                # os.write, not print: the main thread may hold sys.stderr's lock
+                os.write(2, f"{self.executable}: stop signal not honoured within "
+                            f"{self.grace:g} s (the node is still starting or in a callback); "
+                            "exiting now\n".encode())
+                os._exit(EXIT_OK)
         finally:
             os.close(self._read)
 
     def close(self) -> None:
+        signal.set_wakeup_fd(self._previous_fd)  # first: no signal is written here any more
         self.closing.set()
-        signal.set_wakeup_fd(self._previous_fd)
         os.close(self._write)
         self._thread.join(timeout=1.0)
 

@@ -44,7 +44,20 @@ _NODE = textwrap.dedent("""
         def on_close(self, signum):
             print(f"on_close {signum}", flush=True)
 
-    sys.exit(run_node("busy", Holding if case == "hooks" else Busy, []))
+    class SlowStop(Node):  # a clean-up longer than the grace (a recorder draining DDS)
+        def __init__(self):
+            super().__init__("ccr_test_slow_stop")
+            print("built", flush=True)
+
+        def on_stop(self, executor):
+            print("stopping", flush=True)
+            time.sleep(1.5)
+
+        def on_close(self, signum):
+            print(f"on_close {signum}", flush=True)
+
+    node = {"hooks": Holding, "slow_stop": SlowStop}.get(case, Busy)
+    sys.exit(run_node("busy", node, []))
 """)
 
 
@@ -79,3 +92,19 @@ def test_a_node_with_clean_up_hooks_is_not_cut_short(spawn) -> None:
     time.sleep(STOP_GRACE + 1.0)
     assert proc.returncode is None, proc.output()
     proc.kill()
+
+
+def test_a_second_signal_during_a_long_clean_up_is_quietly_taken(spawn) -> None:
+    """A stop signal that comes while the clean-up runs past the grace (the launcher's second
+    SIGINT, a SIGTERM) finds the watch's pipe still open: no BrokenPipeError printed."""
+    proc = _start(spawn, "slow_stop")
+    proc.wait_for_output("built", timeout=60.0)
+    time.sleep(0.3)
+    proc.popen.send_signal(signal.SIGINT)
+    proc.wait_for_output("stopping", timeout=10.0)
+    time.sleep(STOP_GRACE + 0.4)  # past the grace, inside on_stop
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10.0) == 0, proc.output()
+    out = proc.output()
+    assert "on_close" in out and "exiting now" not in out, out
+    assert "Traceback" not in out and "BrokenPipeError" not in out, out
