@@ -45,6 +45,7 @@ from ccr_bringup.launch_file import (
     load_launch,
     namespace_remaps,
 )
+from ccr_bringup.recording import NODE_NAME, TAKER_SUFFIX
 from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
@@ -92,7 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
 #: topics whose recording a run cannot do without (the recorder must be on them first)
 RECORDED = (topics.MARKERS, topics.MIDPOINT, topics.TENDON_COMMAND, topics.CONTROLLER_STATE,
             topics.PLANT_STATE, topics.CLOCK)
-RECORDER_NODE = "ccr_recorder"
+RECORDER_NODE = NODE_NAME
+#: the nodes whose subscriptions are the recorder's (its take mode subscribes on a second one)
+RECORDER_SUBSCRIBERS = (RECORDER_NODE, RECORDER_NODE + TAKER_SUFFIX)
 #: a run's samples are the controller's state and command of one stamp (run_record.py)
 SAMPLE_TOPICS = (topics.CONTROLLER_STATE, topics.TENDON_COMMAND)
 #: relative: the sim of this graph's namespace
@@ -169,9 +172,9 @@ class GraphWatch:
         name = node.resolve_topic_name  # relative names in this namespace, remaps applied
         recorded = [t for t in RECORDED
                     if t in SAMPLE_TOPICS or node.count_publishers(name(t)) > 0]
-        want = list(ready) + [(t, RECORDER_NODE) for t in recorded]
-        out = [f"{n} on {name(t)}" for t, n in want
-               if not any(i.node_name == n and i.node_namespace == self.namespace
+        want = [(t, (n,)) for t, n in ready] + [(t, RECORDER_SUBSCRIBERS) for t in recorded]
+        out = [f"{ns[0]} on {name(t)}" for t, ns in want
+               if not any(i.node_name in ns and i.node_namespace == self.namespace
                           for i in node.get_subscriptions_info_by_topic(name(t)))]
         out += [f"a publisher of {name(t)}" for t in SAMPLE_TOPICS
                 if node.count_publishers(name(t)) == 0]

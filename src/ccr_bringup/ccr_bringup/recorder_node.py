@@ -53,6 +53,7 @@ from . import bag, msgdefs
 from .recording import (
     NODE_NAME,
     SCHEMA,
+    TAKER_SUFFIX,
     QosChoice,
     RecorderParams,
     TopicFilter,
@@ -114,7 +115,7 @@ class RecorderNode(Node):
         # the recorder cannot give two nodes one name)
         self._taker: Node | None = None
         if p.take_period > 0.0:
-            self._taker = Node(f"{self.get_name()}_taker", namespace=self.get_namespace(),
+            self._taker = Node(self.get_name() + TAKER_SUFFIX, namespace=self.get_namespace(),
                                context=self.context, use_global_arguments=False,
                                start_parameter_services=False)
         self._diag_pub = self.create_publisher(

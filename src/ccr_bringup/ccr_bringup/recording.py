@@ -24,6 +24,8 @@ from ccr_common.params import Param, ParameterError, Schema
 from . import bag
 
 NODE_NAME = "ccr_recorder"
+#: with take_period > 0 the subscriptions belong to the recorder's second node, named so
+TAKER_SUFFIX = "_taker"
 
 SCHEMA = Schema(NODE_NAME, [
     Param("output", "string", "",
