@@ -472,8 +472,8 @@ def main(argv: list[str] | None = None) -> int:
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}", flush=True)
     watch = GraphWatch(desc.namespace)
     notes: dict[str, str] = {}
-    planned: list[tuple[str, int, int | None, Path, float | None,
-                        Future[tuple[RunRecord, float]]]] = []
+    planned: list[tuple[str, int, int | None, Path, float | None, str, str,
+                        Future[tuple[RunRecord, float, RunTiming | str]]]] = []
     failed: list[str] = []
     try:
         for mode in modes:
@@ -488,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
                                                  f"{args.scenario} {tag}")
                 print(f"ccr-experiment: {tag}: {note}", flush=True)
                 label = mode if len(seeds) == 1 else f"{mode}_{trial}"
-                planned.append((mode, trial, seed, bag, first_update,
+                planned.append((mode, trial, seed, bag, first_update, tag, label,
                                 submit(worker, _read_run, bag, label, args.duration)))
                 if not ok:
                     failed.append(tag)
@@ -501,15 +501,13 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[RunRecord]] = {}
     metrics: dict[str, list[dict]] = {}
     entries: dict[str, list[dict]] = {}
-    for mode, trial, seed, bag, first_update, job in planned:
-        label = mode if len(seeds) == 1 else f"{mode}_{trial}"
+    for mode, trial, seed, bag, first_update, tag, label, job in planned:
         try:
             run, bag_t0, timing = job_result(job, _read_run, bag, label, args.duration)
         except RunRecordError as exc:
             print(f"ccr-experiment: {mode}: {exc}", file=sys.stderr)
             failed.append(f"{mode} trial {trial}")
             continue
-        tag = mode if len(seeds) == 1 else f"{mode} trial {trial}"
         print(f"ccr-experiment: {tag}: {timing if isinstance(timing, str) else timing.format()}")
         missed = missed_start(bag_t0, first_update)
         if missed:

@@ -39,7 +39,7 @@ def run_steps(pk, q, qd, theta, baumgarte_time, integrator, dt, n, servo, u_held
               S_rest, stiffness, damping, bound):
     """n plant steps from (q, qd); tensions u_held, or (servo) the servo law at every step.
 
-    Returns (q, qd, finite): on the first non-finite state the run stops and finite is False.
+    Returns (q, qd); the run stops at the first non-finite state (the caller checks it).
     """
     u = u_held
     for _ in range(n):
@@ -48,5 +48,5 @@ def run_steps(pk, q, qd, theta, baumgarte_time, integrator, dt, n, servo, u_held
         qdd = fast.plant_accelerations(pk, q, qd, theta, u, baumgarte_time)[0]
         q, qd = fast.step_state(integrator, q, qd, qdd, dt)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return q, qd, False
-    return q, qd, True
+            break
+    return q, qd

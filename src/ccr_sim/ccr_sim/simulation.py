@@ -387,9 +387,8 @@ class Simulation:
         # says "ready", not on the first step while the graph waits for the clock
         self.plant.step(self.q.copy(), self.qd.copy(), np.zeros(len(ch.actuated)), self.dt)
         self._packed = ch.pack() if plant_run.supported(ch, params.integrator) else None
-        if self._packed is not None:
-            for servo in (False, True):  # both modes' compiled runs, on copies
-                self._run_compiled(self.q.copy(), self.qd.copy(), 1, servo)
+        if self._packed is not None:  # the compiled run too (one signature for both modes)
+            self._run_compiled(self.q.copy(), self.qd.copy(), 1, self.actuator.per_step)
         self._outputs = None
         if outputs.supported(ch):
             self._outputs = (ch.pack(), ch.task_point.body, outputs.task_node(ch))
@@ -475,7 +474,7 @@ class Simulation:
         act, plant = self.actuator, self.plant
         m = act.m
         u_held = np.zeros(m) if servo else np.asarray(act.tensions(q, qd), dtype=float)
-        q, qd, _ = plant_run.run_steps(
+        q, qd = plant_run.run_steps(
             self._packed, q, qd, plant.theta, plant.baumgarte_time,
             SINGLE_STAGE[plant.integrator], self.dt, n, servo, u_held,
             np.asarray(act.displacement_cmd, dtype=float), act.S_rest, act.stiffness,
