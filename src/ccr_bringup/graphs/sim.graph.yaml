@@ -23,9 +23,9 @@ nodes:
     package: ccr_bringup
     executable: ccr_recorder
     params_files: [package://ccr_bringup/config/recorder.yaml]
-    # four messages per 0.35 ms period: taken 100 times a second instead of one executor
-    # wake-up each (docs/bags.md)
-    parameters: {use_sim_time: true, output: $(output), take_period: 0.01}
+    # a callback per message (take_period 0): with the timer's takes one lockstep run in
+    # about five lost the controller's first update (docs/bags.md)
+    parameters: {use_sim_time: true, output: $(output)}
   - name: sim
     package: ccr_sim
     executable: ccr_sim_node
