@@ -1,6 +1,7 @@
 """Speed of the lockstep `sim` graph (docs/lockstep.md): where a control period's wall time goes.
 
-    python -m studies.bench_lockstep [--executors single,events] [--seconds S] [--record]
+    python -m studies.bench_lockstep [--executors single,events] [--layouts composed,separate]
+                                     [--seconds S] [--record] [--repeat N]
 
 Three measurements, one command, each executor in turn where ROS is involved:
 
@@ -18,7 +19,9 @@ Three measurements, one command, each executor in turn where ROS is involved:
    real-time factor from the sim's /diagnostics (sim time against this process's wall clock,
    nothing else subscribed to the per-period topics), and with --record also from the bag as
    the issue measures it (/clock's sim time against its publish times). The executor of every
-   node is chosen by CCR_EXECUTOR (ccr_common.runner).
+   node is the run's kind (CCR_EXECUTOR, ccr_common.runner; the recorder keeps its own). Each
+   layout in turn: ``composed``, the graph file's (the sim and the controller in one
+   ccr_container process), and ``separate``, each node in a process of its own.
 
 The per-period split printed at the end: compute (1.) and messaging (the graph's wall time per
 period minus the compute). Executors: ``single`` (rclpy SingleThreadedExecutor) and ``events``
@@ -42,12 +45,15 @@ from typing import Any
 
 import numpy as np
 
-from ccr_common.runner import EXECUTORS, make_executor
+from ccr_common.runner import EXECUTOR_ENV, EXECUTORS, make_executor
 from studies.process_cpu import cpu_seconds
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
 _DOMAIN_IDS = [*range(1, 102), *range(215, 233)]
 SIM_NODE = "ccr_sim"
+#: composed: the graph file's containers (the sim and the controller in one process);
+#: separate: every node in a process of its own (the graph before ccr_container)
+LAYOUTS = ("composed", "separate")
 
 
 def _median_us(samples: list[float]) -> float:
@@ -71,7 +77,7 @@ def _node_parameters(desc, name: str, node_name: str) -> dict[str, Any]:
 
     from ccr_common.params import load_param_file
 
-    spec = next(n for n in desc.nodes if n.name == name)
+    spec = desc.spec(name)
     values: dict[str, Any] = {}
     for path in spec.params_files:
         values.update(load_param_file(path, node_name=node_name))
@@ -251,7 +257,7 @@ def bag_rtf(path: Path) -> dict[str, Any]:
                       "wall_seconds": t.wall_seconds, "rtf": t.real_time_factor}}
 
 
-def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,
+def bench_graph(kind: str, seconds: float, record: bool, tmp: Path, layout: str = "composed",
                 ready_timeout: float = 240.0) -> dict[str, Any]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -259,16 +265,19 @@ def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,
 
     from ccr_common import topics
 
-    bag = tmp / f"lockstep_{kind}.mcap"
+    bag = tmp / f"lockstep_{kind}_{layout}.mcap"
     desc = graph_description(record, str(bag))
-    env = dict(os.environ, CCR_EXECUTOR=kind, PYTHONUNBUFFERED="1")
+    specs = list(desc.nodes)
+    if layout == "separate":  # each node of a container in a process of its own
+        specs = [m for n in specs for m in (n.members or (n,))]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
     logs = {}
     procs: dict[str, subprocess.Popen] = {}
-    for spec in desc.nodes:  # in the graph's order: the recorder first
-        logs[spec.name] = open(tmp / f"{spec.name}_{kind}.log", "w+")  # noqa: SIM115
+    for spec in specs:  # in the graph's order: the recorder first
+        logs[spec.name] = open(tmp / f"{spec.name}_{kind}_{layout}.log", "w+")  # noqa: SIM115
         procs[spec.name] = subprocess.Popen(list(spec.argv), stdout=logs[spec.name],
                                             stderr=subprocess.STDOUT, start_new_session=True,
-                                            env={**env, **spec.env})
+                                            env={**env, **spec.env, EXECUTOR_ENV: kind})
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("ccr_lockstep_bench", context=ctx)
@@ -283,7 +292,7 @@ def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,
     pause = node.create_client(SetBool, f"{SIM_NODE}/pause")
     ex = make_executor("single", ctx)
     ex.add_node(node)
-    result: dict[str, Any] = {"executor": kind, "record": record}
+    result: dict[str, Any] = {"executor": kind, "record": record, "layout": layout}
     try:
         deadline = time.monotonic() + ready_timeout
         want_state_subs = 2 if record else 1
@@ -330,7 +339,7 @@ def bench_graph(kind: str, seconds: float, record: bool, tmp: Path,
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         codes = {}
-        for name in [n.name for n in desc.nodes][::-1]:  # the recorder last
+        for name in [n.name for n in specs][::-1]:  # the recorder last
             codes[name] = _stop(procs[name])
         for f in logs.values():
             f.close()
@@ -361,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--record", action="store_true", help="graph: with the recorder (a bag)")
     ap.add_argument("--skip", default="", help="comma-separated stages to skip: compute, echo, "
                     "graph")
+    ap.add_argument("--layouts", default=",".join(LAYOUTS),
+                    help="graph: comma-separated, of: composed (the graph file's containers), "
+                         "separate (every node in a process of its own)")
     ap.add_argument("--repeat", type=int, default=1,
                     help="graph and echo runs per executor, alternated")
     ap.add_argument("--json", action="store_true")
@@ -372,6 +384,10 @@ def main(argv: list[str] | None = None) -> int:
     bad = sorted(set(kinds) - set(EXECUTORS))
     if bad:
         ap.error(f"--executors: unknown {bad}, expected of {list(EXECUTORS)}")
+    layouts = [k.strip() for k in args.layouts.split(",") if k.strip()]
+    if sorted(set(layouts) - set(LAYOUTS)):
+        ap.error(f"--layouts: unknown {sorted(set(layouts) - set(LAYOUTS))}, "
+                 f"expected of {list(LAYOUTS)}")
     skip = {s.strip() for s in args.skip.split(",") if s.strip()}
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.choice(_DOMAIN_IDS)))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -385,12 +401,13 @@ def main(argv: list[str] | None = None) -> int:
             for k in kinds:
                 result["echo"][k].append(bench_echo(k, args.round_trips))
     if "graph" not in skip:
-        result["graph"] = {k: [] for k in kinds}
+        result["graph"] = {f"{k}, {lay}": [] for k in kinds for lay in layouts}
         with tempfile.TemporaryDirectory(prefix="ccr-lockstep-bench-") as tmp:
             for _ in range(args.repeat):
                 for k in kinds:
-                    result["graph"][k].append(bench_graph(k, args.seconds, args.record,
-                                                          Path(tmp)))
+                    for lay in layouts:
+                        result["graph"][f"{k}, {lay}"].append(bench_graph(
+                            k, args.seconds, args.record, Path(tmp), lay))
     result["load_average_after"] = os.getloadavg()
     if args.json:
         print(json.dumps(result, indent=2))

@@ -11,6 +11,7 @@ PACKAGE = "ccr_bringup"
 CONSOLE_SCRIPTS: list[str] = [
     "ccr_recorder = ccr_bringup.recorder_node:main",
     "ccr_player = ccr_bringup.player_node:main",
+    "ccr_container = ccr_bringup.container:main",
     "ccr-launch = ccr_bringup.launch_cli:main",
     "ccr-analyze = ccr_bringup.analyze_cli:main",
     "ccr-experiment = ccr_bringup.experiment_cli:main",

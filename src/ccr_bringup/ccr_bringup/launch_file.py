@@ -20,6 +20,7 @@ full ROS 2 install, which turns the same description into launch_ros Node action
                                 # through its lifecycle services once started
         condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
         wait_for: /tmp/ttyDXL   # started once this path exists (e.g. a port another node makes)
+        container: loop         # run in one process with the other nodes of container `loop`
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
@@ -28,6 +29,13 @@ full ROS 2 install, which turns the same description into launch_ros Node action
     stop:                       # optional: the stop order in waves; each wave's processes
       - [tool]                  # are signalled together, the next wave once they have all
       - [ccr_sim]               # exited (default: one at a time, in reverse start order)
+
+Nodes with the same `container: NAME` run in one process named NAME (`ccr_container`, started
+where its first node is; each node keeps its own parameters, remaps and ROS name): for nodes
+that exchange a message every step, where the hop between processes costs more than the
+step. A container's nodes must be ROS nodes (package + executable) whose module can be
+composed (ccr_bringup.container), not lifecycle nodes and without `wait_for`; they share one
+environment and, in `stop`, one wave; the process is required when one of them is.
 
 `$(NAME)` in any string is replaced by the argument's value, also in another argument's
 default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
@@ -62,7 +70,9 @@ from ccr_model.yaml_keys import KeyReader
 
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
-              "required", "condition", "ros_name", "env", "lifecycle", "wait_for"}
+              "required", "condition", "ros_name", "env", "lifecycle", "wait_for", "container"}
+#: the executable that runs a `container`'s nodes in one process (ccr_bringup.container)
+CONTAINER_PACKAGE, CONTAINER_EXECUTABLE = "ccr_bringup", "ccr_container"
 #: the argument every graph takes, declared or not: the ROS namespace of all its nodes
 NAMESPACE_ARGUMENT = "namespace"
 _TRUE = {"true", "1", "yes", "on"}
@@ -96,6 +106,10 @@ class NodeSpec:
     remaps: tuple[tuple[str, str], ...] = ()
     #: a path that must exist before the process starts ("" = none)
     wait_for: str = ""
+    #: a member: the container process it runs in ("" = its own process)
+    container: str = ""
+    #: a container process: its nodes, in start order (each as if it ran alone)
+    members: tuple[NodeSpec, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -110,6 +124,14 @@ class LaunchDescription:
     #: the stop order: waves of process names, each stopped together once the wave before has
     #: exited (started processes only); () = one at a time in reverse start order
     stop: tuple[tuple[str, ...], ...] = ()
+
+    def spec(self, name: str) -> NodeSpec:
+        """The node or process called ``name``, also a container's member; KeyError if none."""
+        for n in self.nodes:
+            for candidate in (n, *n.members):
+                if candidate.name == name:
+                    return candidate
+        raise KeyError(f"{self.source}: no node {name!r}")
 
 
 def parse_assignments(items: list[str], source: str = "command line") -> dict[str, str]:
@@ -280,6 +302,13 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     wait_for = raw.get("wait_for", "")
     if not isinstance(wait_for, str):
         raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
+    container = raw.get("container", "")
+    if container:
+        if not isinstance(container, str) or not re.fullmatch(r"[A-Za-z_]\w*", container):
+            raise reader.fail(f"{key}.container", "a container name (an identifier)", container)
+        if exe is None or "lifecycle" in raw or wait_for:
+            raise reader.fail(f"{key}.container", "a ROS node (package + executable), neither "
+                                                  "a lifecycle node nor one with wait_for")
     lifecycle = None
     if _truth(raw.get("lifecycle", False), reader, f"{key}.lifecycle"):
         if not isinstance(ros_name, str) or not ros_name:
@@ -291,7 +320,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
                     {str(k): str(v) for k, v in env.items()}, lifecycle,
                     package=pkg, executable=exe, params_files=tuple(resolved_files),
                     parameters=flat, ros_name=ros_name, namespace=node_ns, remaps=remaps,
-                    wait_for=wait_for)
+                    wait_for=wait_for, container=container)
 
 
 def scenario_dt(scenario: str) -> float:
@@ -351,7 +380,54 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         ready.append((item["topic"], item["node"]))
     declared_names = [r.get("name") for r in raw_nodes if isinstance(r, dict)]
     stop = _stop_waves(data.get("stop"), declared_names, names, reader)
+    nodes, stop = _compose(nodes, stop, declared_names, reader)
     return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace, stop)
+
+
+def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared: list[Any],
+             reader: KeyReader) -> tuple[list[NodeSpec], tuple[tuple[str, ...], ...]]:
+    """Each container's members replaced by one process (at its first member's place), and
+    the stop waves by that process's name."""
+    groups: dict[str, list[NodeSpec]] = {}
+    for n in nodes:
+        if n.container:
+            groups.setdefault(n.container, []).append(n)
+    if not groups:
+        return nodes, stop
+    path = find_executable(CONTAINER_PACKAGE, CONTAINER_EXECUTABLE)
+    if path is None:
+        raise reader.fail("nodes", f"an installed {CONTAINER_EXECUTABLE} of {CONTAINER_PACKAGE} "
+                                   "for the graph's containers (make setup, or colcon build)")
+    processes: dict[str, NodeSpec] = {}
+    for name, members in groups.items():
+        key = f"nodes.{members[0].name}.container"
+        if name in declared:
+            raise reader.fail(key, f"a name no node has ({name!r} is a node's)", name)
+        env: dict[str, str] = {}
+        argv = [path]
+        for m in members:
+            for var, value in m.env.items():
+                if env.setdefault(var, value) != value:
+                    raise reader.fail(f"nodes.{m.name}.env", f"the same {var} for every node "
+                                                             f"of container {name!r}", value)
+            argv += ["--node", str(m.executable), *m.argv[1:]]
+        waves = {i for i, w in enumerate(stop) for m in members if m.name in w}
+        if len(waves) > 1:
+            raise reader.fail("stop", f"the nodes of container {name!r} in one wave "
+                                      f"({[m.name for m in members]})")
+        processes[name] = NodeSpec(name, tuple(argv), any(m.required for m in members), env,
+                                   package=CONTAINER_PACKAGE, executable=CONTAINER_EXECUTABLE,
+                                   namespace=members[0].namespace, remaps=members[0].remaps,
+                                   members=tuple(members))
+    out: list[NodeSpec] = []
+    for n in nodes:
+        if not n.container:
+            out.append(n)
+        elif processes[n.container] not in out:
+            out.append(processes[n.container])
+    member_of = {m.name: m.container for m in nodes if m.container}
+    composed = tuple(tuple(dict.fromkeys(member_of.get(n, n) for n in wave)) for wave in stop)
+    return out, composed
 
 
 def _stop_waves(raw: Any, declared: list[Any], started: list[str],
@@ -379,16 +455,18 @@ def _stop_waves(raw: Any, declared: list[Any], started: list[str],
 def ros_launch_entities(desc: LaunchDescription) -> list[dict[str, Any]]:
     """The launch's processes as keyword arguments of launch_ros.actions.Node (a ROS node:
     package, executable, name, namespace, parameters = its params files then its overrides,
-    remappings) or of launch.actions.ExecuteProcess (a bare command: cmd), each with `kind`
-    ("node", "lifecycle_node" for a node the launch configures and activates, or "process"),
+    remappings) or of launch.actions.ExecuteProcess (a bare command or a container: cmd), each
+    with `kind` ("node", "lifecycle_node" for a node the launch configures and activates, or
+    "process"),
     `required` and `additional_env`. Pure data, so that it is tested without launch_ros;
     launch/ccr.launch.py builds the actions from it."""
     out: list[dict[str, Any]] = []
     for node in desc.nodes:
-        common = {"name": node.ros_name if node.package is not None else node.name,
+        process = node.package is None or bool(node.members)  # a command or a container
+        common = {"name": node.name if process else node.ros_name,
                   "output": "screen", "additional_env": dict(node.env),
                   "required": node.required}
-        if node.package is None:
+        if process:
             out.append({"kind": "process", "cmd": list(node.argv), **common})
             continue
         parameters: list[Any] = list(node.params_files)

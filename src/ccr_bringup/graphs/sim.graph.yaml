@@ -26,9 +26,12 @@ nodes:
     # a callback per message (take_period 0): with the timer's takes one lockstep run in
     # about five lost the controller's first update (docs/bags.md)
     parameters: {use_sim_time: true, output: $(output)}
+  # the sim and the controller take turns every step: one process (ccr_container) saves the
+  # hop between processes, a third of the period (docs/lockstep.md)
   - name: sim
     package: ccr_sim
     executable: ccr_sim_node
+    container: loop
     params_files: [package://ccr_sim/config/sim.yaml]
     env: {CCR_EXECUTOR: events}           # rclpy's EventsExecutor: half the per-period cost
     parameters:
@@ -50,6 +53,7 @@ nodes:
   - name: controller
     package: ccr_controller
     executable: ccr_controller_node
+    container: loop
     params_files: [package://ccr_controller/config/controller.yaml]
     env: {CCR_EXECUTOR: events}
     parameters:

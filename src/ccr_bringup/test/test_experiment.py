@@ -134,8 +134,9 @@ def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
     argv = {n.name: n.argv for n in load_launch(resolve_launch_file("sim_rig"), args).nodes}
     assert "inertia_scale:=0.6" in argv["sim"] and "seed:=11" in argv["sim"]
     assert "true_inertia_scale:=0.6" in argv["controller"]
-    argv = {n.name: n.argv for n in load_launch(resolve_launch_file("sim"), args).nodes}
-    assert "inertia_scale:=0.6" in argv["sim"] and "true_inertia_scale:=0.6" in argv["controller"]
+    desc = load_launch(resolve_launch_file("sim"), args)
+    assert "inertia_scale:=0.6" in desc.spec("sim").argv
+    assert "true_inertia_scale:=0.6" in desc.spec("controller").argv
     # bad flags end before anything starts
     assert main(["--trials", "0", "--out", str(tmp_path / "x")]) == 2
     assert main(["--graph", "hardware", "--inertia-scale", "0.7",

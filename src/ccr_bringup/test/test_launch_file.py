@@ -132,12 +132,17 @@ def test_shipped_graphs_resolve(tmp_path: Path) -> None:
     with pytest.raises(LaunchFileError, match="shipped: "):
         resolve_launch_file("no_such_graph")
     desc = load_launch(resolve_launch_file("sim"), {"mode": "nominal", "record": "false"})
-    assert [n.name for n in desc.nodes] == ["sim", "controller"]
+    # the sim and the controller in one process (ccr_container), each with its own arguments
+    assert [n.name for n in desc.nodes] == ["loop"]
+    assert [m.name for m in desc.nodes[0].members] == ["sim", "controller"]
     assert ("ccr/tendon_command", "ccr_sim") in desc.ready
-    assert "start_paused:=false" in desc.nodes[0].argv
-    ctrl = desc.nodes[1].argv
+    assert "start_paused:=false" in desc.spec("sim").argv
+    ctrl = desc.spec("controller").argv
     assert "mode:=nominal" in ctrl and "use_sim_time:=true" in ctrl
     assert Path(ctrl[0]).parent == Path(sys.executable).parent  # the venv's console script
+    loop = desc.nodes[0].argv
+    assert Path(loop[0]).name == "ccr_container" and loop.count("--node") == 2
+    assert loop[loop.index("--node", 2) + 1:] == ("ccr_controller_node", *ctrl[1:])
 
 
 @pytest.mark.parametrize("graph", SHIPPED)
@@ -163,12 +168,12 @@ def test_the_sim_graph_takes_the_scenario_time_step_from_the_gains(scenario: str
     """The lockstep period and the plant step are the scenario's (ccr_controller.gains), not a
     second copy in the launch file; an explicit control_period still wins."""
     desc = load_launch(resolve_launch_file("sim"), {"scenario": scenario})
-    sim = next(n for n in desc.nodes if n.name == "sim")
+    sim = desc.spec("sim")
     assert f"dt:={dt}" in sim.argv and f"control_period:={dt}" in sim.argv
     assert desc.arguments["scenario_dt"] == dt
     desc = load_launch(resolve_launch_file("sim"),
                        {"scenario": scenario, "control_period": "0.004"})
-    sim = next(n for n in desc.nodes if n.name == "sim")
+    sim = desc.spec("sim")
     assert "control_period:=0.004" in sim.argv and f"dt:={dt}" in sim.argv
 
 
@@ -242,3 +247,60 @@ def test_stop_waves_keep_their_order_and_only_the_started_nodes(tmp_path: Path) 
     rig = load_launch(resolve_launch_file("sim_rig"), {"record": "true"})
     assert rig.stop == (("controller", "bridge", "sim"), ("recorder",))
     assert load_launch(resolve_launch_file("rehearsal")).stop == ()  # driver before emulator
+
+
+def _composed_graph(tmp_path: Path, **changes) -> Path:
+    sim = {"name": "sim", "package": "ccr_sim", "executable": "ccr_sim_node",
+           "container": "loop", "parameters": {"timing_mode": "lockstep"},
+           "env": {"CCR_EXECUTOR": "events"}}
+    ctrl = {"name": "controller", "package": "ccr_controller",
+            "executable": "ccr_controller_node", "container": "loop", "required": True,
+            "parameters": {"mode": "nominal"}, "env": {"CCR_EXECUTOR": "events"}}
+    tool = {"name": "tool", "command": ["true"]}
+    data = {"nodes": [tool, sim, ctrl], "stop": [["controller", "sim"], ["tool"]]}
+    for key, value in changes.items():
+        node, _, field = key.partition("__")
+        target = {"sim": sim, "controller": ctrl, "tool": tool}.get(node)
+        if target is None:
+            data[key] = value
+        elif value is None:
+            target.pop(field)
+        else:
+            target[field] = value
+    return write(tmp_path, data)
+
+
+def test_a_container_runs_its_nodes_in_one_process(tmp_path: Path) -> None:
+    desc = load_launch(_composed_graph(tmp_path), {"namespace": "/rig2"})
+    assert [n.name for n in desc.nodes] == ["tool", "loop"]
+    loop = desc.nodes[1]
+    assert [m.name for m in loop.members] == ["sim", "controller"]
+    assert loop.required and loop.env == {"CCR_EXECUTOR": "events"}  # one member required
+    sim, ctrl = loop.members
+    assert loop.argv == (loop.argv[0], "--node", "ccr_sim_node", *sim.argv[1:],
+                         "--node", "ccr_controller_node", *ctrl.argv[1:])
+    assert Path(loop.argv[0]).name == "ccr_container" and Path(loop.argv[0]).is_file()
+    assert "__ns:=/rig2" in sim.argv and "mode:=nominal" in ctrl.argv
+    assert "mode:=nominal" not in sim.argv  # each member keeps its own arguments
+    assert desc.stop == (("loop",), ("tool",))
+    assert desc.spec("controller") is ctrl and desc.spec("loop") is loop
+    with pytest.raises(KeyError, match="no node 'nope'"):
+        desc.spec("nope")
+    # a condition leaves the container with the members that remain
+    one = load_launch(_composed_graph(tmp_path, controller__condition="false"))
+    assert [m.name for m in one.nodes[1].members] == ["sim"] and not one.nodes[1].required
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"tool__container": "loop"}, r"nodes.tool.container'.*a ROS node"),
+    ({"sim__lifecycle": True, "sim__ros_name": "ccr_sim"}, r"nodes.sim.container'.*lifecycle"),
+    ({"sim__wait_for": "/tmp/x"}, r"nodes.sim.container'.*wait_for"),
+    ({"sim__container": "two words"}, r"nodes.sim.container'.*an identifier"),
+    ({"sim__container": "tool", "controller__container": "tool"}, r"a name no node has"),
+    ({"controller__env": {"CCR_EXECUTOR": "single"}},
+     r"nodes.controller.env'.*the same CCR_EXECUTOR for every node of container 'loop'"),
+    ({"stop": [["controller"], ["sim"], ["tool"]]}, r"the nodes of container 'loop' in one wave"),
+])
+def test_a_malformed_container_is_named(tmp_path: Path, changes: dict, message: str) -> None:
+    with pytest.raises(LaunchFileError, match=message):
+        load_launch(_composed_graph(tmp_path, **changes))

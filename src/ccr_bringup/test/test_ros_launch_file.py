@@ -76,6 +76,10 @@ def test_every_graph_translates_to_launch_ros_nodes(graph: str, namespace: str) 
     entities = ros_launch_entities(desc)
     assert len(entities) == len(desc.nodes)
     for node, entity in zip(desc.nodes, entities, strict=True):
+        if node.members:  # a container (the sim graph's loop): its own command line
+            assert entity["kind"] == "process" and entity["cmd"] == list(node.argv)
+            assert entity["name"] == node.name and entity["required"] == node.required
+            continue
         want = "lifecycle_node" if node.lifecycle else "node"  # the driver: configured, activated
         assert entity["kind"] == want and entity["required"] == node.required
         kwargs = {k: v for k, v in entity.items() if k not in ("kind", "required")}
@@ -93,7 +97,7 @@ def test_every_graph_translates_to_launch_ros_nodes(graph: str, namespace: str) 
             assert entity["remappings"] == [("/clock", "/rig2/clock")]
         else:
             assert entity["namespace"] is None and entity["remappings"] == []
-    names = [e["package"] for e in entities]
+    names = [e.get("package") for e in entities]
     assert names[0] == "ccr_bringup"  # the recorder first, as ccr-launch starts it
     if graph in ("hardware", "rehearsal"):
         assert [e["kind"] for e in entities].count("lifecycle_node") == 1

@@ -139,19 +139,20 @@ def test_a_failing_process_is_reported() -> None:
 
 
 def test_ccr_launch_runs_the_simulated_graph_and_stops_it_cleanly(spawn) -> None:
-    """`ccr-launch sim`: the sim and the controller come up, run, and end with code 0 on
-    SIGINT (the launcher forwards it to each process group)."""
+    """`ccr-launch sim`: the sim and the controller (one process, the graph's container
+    `loop`) come up, run, and end with code 0 on SIGINT (the launcher forwards it to each
+    process group)."""
     exe = Path(sys.executable).parent / "ccr-launch"
     cmd = [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
     proc = spawn([*cmd, "sim", "--grace", "10"], name="ccr-launch")
-    proc.wait_for_output(r"\[controller\] .*ccr_controller_node ready", timeout=180)
-    proc.wait_for_output(r"\[sim *\] .*ready: timing_mode=lockstep", timeout=30)
+    proc.wait_for_output(r"\[loop *\] .*ccr_controller_node ready", timeout=180)
+    proc.wait_for_output(r"\[loop *\] .*ready: timing_mode=lockstep", timeout=30)
     time.sleep(2.0)  # let a few hundred lockstep periods run
     proc.send_signal_group(signal.SIGINT)
     rc = proc.wait(timeout=60)
     text = proc.output()
     assert rc == 0, text[-3000:]
-    assert "exit codes: sim=0, controller=0" in text, text[-3000:]
+    assert "exit codes: loop=0" in text, text[-3000:]
     assert "Traceback" not in text, text[-3000:]
 
 

@@ -40,12 +40,14 @@ A node may define these hooks (all optional), called by the runner in this order
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import signal
 import sys
 import threading
 import traceback
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
@@ -197,6 +199,36 @@ def _file_sets(path: str, key: str) -> bool:
     return False
 
 
+@dataclass(frozen=True)
+class NodeProgram:
+    """How one executable builds and runs its node: its ``main()`` and ``ccr_container`` (which
+    runs several nodes in one process) both start it from here.
+
+    ``make_node`` takes rclpy's Node keyword options (the container gives each node its own
+    ``cli_args``); ``config_errors`` and ``executor`` as in run_node.
+    """
+
+    executable: str
+    make_node: Callable[..., Node]
+    config_errors: tuple[type[BaseException], ...] = ()
+    executor: str | None = None
+
+    def main(self, argv: Sequence[str] | None = None) -> int:
+        """The executable's main(): run_node with this program's settings."""
+        return run_node(self.executable, self.make_node, argv,
+                        config_errors=self.config_errors, executor=self.executor)
+
+
+@dataclass(frozen=True)
+class _Member:
+    """One node of a process: who it is in messages, how it is built, its ROS arguments."""
+
+    label: str
+    make: Callable[[], Node]
+    config_errors: tuple[type[BaseException], ...]
+    args: Sequence[str]
+
+
 def run_node(executable: str, make_node: Callable[[], Node],
              argv: Sequence[str] | None = None, *,
              config_errors: tuple[type[BaseException], ...] = (),
@@ -209,6 +241,35 @@ def run_node(executable: str, make_node: Callable[[], Node],
     a kind of EXECUTORS this node always runs on, whatever CCR_EXECUTOR says.
     """
     args = list(sys.argv) if argv is None else [executable, *argv]
+    return _run(executable, args, [_Member(executable, make_node, config_errors, args)],
+                executor, spin_period)
+
+
+def run_composed(executable: str, programs: Sequence[tuple[NodeProgram, Sequence[str]]],
+                 *, spin_period: float = 0.1) -> int:
+    """Run several nodes in this process on one executor until a stop (``ccr_container``).
+
+    Each program's node gets only its own ROS arguments (``--ros-args ...``: params files,
+    ``-p``, remaps), not the process's, so each is configured as if it ran alone; they are
+    built, started and stopped in the given order and closed in the reverse one. Exit status
+    as run_node's; a bad configuration of any node ends them all (status 2, the message names
+    that node's executable).
+    """
+    fixed = sorted({p.executor for p, _ in programs if p.executor is not None})
+    if len(fixed) > 1:
+        _say(executable, f"cannot start: the nodes insist on different executors {fixed}")
+        return EXIT_CONFIG
+    members = [_Member(p.executable,
+                       functools.partial(p.make_node, cli_args=list(args),
+                                         use_global_arguments=False),
+                       p.config_errors, [p.executable, *args])
+               for p, args in programs]
+    return _run(executable, [executable], members, fixed[0] if fixed else None, spin_period)
+
+
+def _run(executable: str, init_args: list[str], members: Sequence[_Member],
+         executor: str | None, spin_period: float) -> int:
+    """The body of run_node and run_composed: ``members``' nodes on one executor."""
     try:
         kind = executor_kind() if executor is None else executor_kind({EXECUTOR_ENV: executor})
     except ValueError as exc:
@@ -217,8 +278,8 @@ def run_node(executable: str, make_node: Callable[[], Node],
     stop = StopFlag()
     previous = {s: signal.signal(s, stop) for s in _STOP_SIGNALS}
     watch = _StopWatch(executable, STOP_GRACE)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: Node | None = None
+    rclpy.init(args=init_args, signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[Node] = []
     spinner: Executor | None = None
     code = EXIT_OK
 
@@ -226,28 +287,39 @@ def run_node(executable: str, make_node: Callable[[], Node],
         return not stop.is_set() and rclpy.ok()
 
     try:
-        try:
-            node = make_node()
-        except ParameterError as exc:
-            _say(executable, f"invalid parameters: {exc}{parameter_source(args, exc.key)}")
-            return EXIT_CONFIG
-        except config_errors as exc:
-            _say(executable, f"cannot start: {exc}")
-            return EXIT_CONFIG
+        for m in members:
+            if stop.is_set():
+                break
+            try:
+                nodes.append(m.make())
+            except ParameterError as exc:
+                _say(m.label, f"invalid parameters: {exc}{parameter_source(m.args, exc.key)}")
+                return EXIT_CONFIG
+            except m.config_errors as exc:
+                _say(m.label, f"cannot start: {exc}")
+                return EXIT_CONFIG
         # built: a node that holds something to release (hardware, a file) must run its hooks
-        watch.may_exit = not (hasattr(node, "on_stop") or hasattr(node, "on_close"))
-        if not stop.is_set() and hasattr(node, "on_start"):
-            node.on_start()
+        watch.may_exit = not any(hasattr(n, "on_stop") or hasattr(n, "on_close") for n in nodes)
+        bodies = [n for n in nodes if hasattr(n, "run")]
+        if len(bodies) > 1:
+            _say(executable, "cannot start: more than one node has a blocking run() body")
+            return EXIT_CONFIG
+        if not stop.is_set():
+            for n in nodes:
+                if hasattr(n, "on_start"):
+                    n.on_start()
         spinner = make_executor(kind)
-        spinner.add_node(node)
-        if hasattr(node, "run"):
-            code = _run_body(node, spinner, ok)
+        for n in nodes:
+            spinner.add_node(n)
+        if bodies:
+            code = _run_body(bodies[0], spinner, ok)
         else:
-            finished = getattr(node, "finished", None)
-            while ok() and not (finished is not None and finished()):
+            finished = [f for n in nodes if (f := getattr(n, "finished", None)) is not None]
+            while ok() and not any(f() for f in finished):
                 spinner.spin_once(timeout_sec=spin_period)
-        if hasattr(node, "on_stop") and rclpy.ok():
-            node.on_stop(spinner)
+        for n in nodes:
+            if hasattr(n, "on_stop") and rclpy.ok():
+                n.on_stop(spinner)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartError as exc:
@@ -260,18 +332,19 @@ def run_node(executable: str, make_node: Callable[[], Node],
         watch.closing.set()
         for s in _STOP_SIGNALS:  # a second signal must not interrupt the clean-up
             signal.signal(s, signal.SIG_IGN)
-        if node is not None and hasattr(node, "on_close"):
-            try:
-                node.on_close(stop.signum)
-            except Exception:  # noqa: BLE001 - still shut ROS down
-                traceback.print_exc()
-                code = code or EXIT_FAILURE
+        for n in reversed(nodes):
+            if hasattr(n, "on_close"):
+                try:
+                    n.on_close(stop.signum)
+                except Exception:  # noqa: BLE001 - still close the others and shut ROS down
+                    traceback.print_exc()
+                    code = code or EXIT_FAILURE
         if spinner is not None:
             with contextlib.suppress(Exception):
                 spinner.shutdown(timeout_sec=1.0)
-        if node is not None:
+        for n in reversed(nodes):
             with contextlib.suppress(Exception):
-                node.destroy_node()
+                n.destroy_node()
         rclpy.try_shutdown()
         watch.close()
         for s, handler in previous.items():

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -30,7 +31,7 @@ from std_srvs.srv import Trigger
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.fields import float_array
-from ccr_common.runner import run_node
+from ccr_common.runner import NodeProgram
 from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
 
 from .core import ControllerCore, InputError, Output
@@ -54,8 +55,9 @@ def _to_stamp(msg_stamp, t: float) -> None:
 
 
 class ControllerNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy Node options (ccr_container gives each node its own cli_args)."""
+        super().__init__(NODE_NAME, **options)
         self.params: ControllerParameters = ccr_node.declare(self, SCHEMA, validate)
         p = self.params
         self.core = ControllerCore(p)
@@ -238,12 +240,15 @@ class ControllerNode(Node):
         self.pub_diag.publish(arr)
 
 
+# the model warms up (compiles) inside the constructor, before 'ready'; the stop flag keeps a
+# signal from raising inside a compiled model period (numba calls back into Python there, and
+# the interrupt surfaced as a SystemError)
+#: the executable (main) and a ccr_container's way to run this node
+PROGRAM = NodeProgram("ccr_controller_node", ControllerNode, config_errors=(OSError, ValueError))
+
+
 def main(argv: list[str] | None = None) -> int:
-    # the model warms up (compiles) inside the constructor, before 'ready'; the stop flag
-    # keeps a signal from raising inside a compiled model period (numba calls back into
-    # Python there, and the interrupt surfaced as a SystemError)
-    return run_node("ccr_controller_node", ControllerNode, argv,
-                    config_errors=(OSError, ValueError))
+    return PROGRAM.main(argv)
 
 
 if __name__ == "__main__":

@@ -50,7 +50,7 @@ from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.fields import float_array
 from ccr_common.params import ParameterError, is_ros_own
-from ccr_common.runner import run_node
+from ccr_common.runner import NodeProgram
 from ccr_common.shape_markers import shape_markers
 from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
@@ -109,8 +109,9 @@ def plant_state_msg(snap: PlantSnapshot) -> PlantState:
 
 
 class SimNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy Node options (ccr_container gives each node its own cli_args)."""
+        super().__init__(NODE_NAME, **options)
         self.param_rejections = 0
         self.last_rejection = ""
         self.params: SimParams = ccr_node.declare(self, SCHEMA, SimParams.from_mapping,
@@ -180,6 +181,9 @@ class SimNode(Node):
         if self._lockstep:
             self._start_lockstep()
         else:
+            # the simulation thread paces itself to the ms: it must not wait Python's default
+            # 5 ms for the GIL while the executor's thread runs (lockstep has no such thread)
+            sys.setswitchinterval(0.001)
             self._thread = threading.Thread(target=self._run_guarded,
                                             args=(self._realtime_loop,), name="ccr_sim",
                                             daemon=True)
@@ -561,11 +565,14 @@ class SimNode(Node):
         self._diag_pub.publish(arr)
 
 
+#: the executable (main) and a ccr_container's way to run this node
+PROGRAM = NodeProgram("ccr_sim_node", SimNode,
+                      config_errors=(MarkerConfigError, SystemConfigError, ValueError,
+                                     FileNotFoundError))
+
+
 def main(argv: list[str] | None = None) -> int:
-    sys.setswitchinterval(0.001)
-    return run_node("ccr_sim_node", SimNode, argv,
-                    config_errors=(MarkerConfigError, SystemConfigError, ValueError,
-                                   FileNotFoundError))
+    return PROGRAM.main(argv)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,84 @@
+"""ccr_container: its command line, what it refuses, and the lockstep pair run in it.
+
+The sim graph's own run through the container (equal to the offline loop) is
+test_experiment's lockstep test; here the container's own contract.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+from ccr_bringup.container import (
+    ContainerArgumentError,
+    main,
+    node_program,
+    split_segments,
+)
+from ccr_bringup.launch_file import CONTAINER_EXECUTABLE, CONTAINER_PACKAGE, find_executable
+from ccr_common.runner import NodeProgram
+
+
+def test_the_command_line_splits_into_one_segment_per_node() -> None:
+    argv = ["--node", "ccr_sim_node", "--ros-args", "-p", "dt:=0.001",
+            "--node", "ccr_controller_node"]
+    assert split_segments(argv) == [("ccr_sim_node", ["--ros-args", "-p", "dt:=0.001"]),
+                                    ("ccr_controller_node", [])]
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    ([], "expected '--node EXECUTABLE"),
+    (["ccr_sim_node"], "expected '--node EXECUTABLE"),
+    (["--node"], "at argument 1 is not followed by an executable"),
+    (["--node", "--ros-args"], "not followed by an executable"),
+    (["--node", "ccr_sim_node", "-p", "x:=1"], "ccr_sim_node: expected '--ros-args"),
+    (["--node", "ccr_sim_node", "--node", "ccr_sim_node"], "given twice"),
+])
+def test_a_malformed_command_line_is_named(argv: list[str], message: str) -> None:
+    with pytest.raises(ContainerArgumentError, match=message):
+        split_segments(argv)
+
+
+def test_composable_nodes_are_found_by_their_executable() -> None:
+    sim = node_program("ccr_sim_node")
+    assert isinstance(sim, NodeProgram) and sim.executable == "ccr_sim_node"
+    assert node_program("ccr_controller_node").executable == "ccr_controller_node"
+    with pytest.raises(ContainerArgumentError, match="'no_such_node' is not an installed"):
+        node_program("no_such_node")
+    # an executable whose module defines no PROGRAM (the player takes a bag argument)
+    with pytest.raises(ContainerArgumentError, match="'ccr_player' cannot be composed"):
+        node_program("ccr_player")
+
+
+def test_bad_arguments_exit_2_before_anything_starts(capsys) -> None:
+    assert main(["--node", "no_such_node"]) == 2
+    assert "ccr_container: cannot start: 'no_such_node'" in capsys.readouterr().err
+
+
+def _pair(spawn, *sim_args: str):
+    exe = find_executable(CONTAINER_PACKAGE, CONTAINER_EXECUTABLE)
+    assert exe, "ccr_container is not installed (make setup)"
+    cmd = [exe, "--node", "ccr_sim_node", "--ros-args", "-p", "timing_mode:=lockstep",
+           "-p", "start_paused:=true", *sim_args,
+           "--node", "ccr_controller_node", "--ros-args", "-p", "state_source:=plant",
+           "-p", "midpoint_from_state:=true"]
+    return spawn(cmd, name="ccr_container", extra_env={"CCR_EXECUTOR": "events"})
+
+
+def test_a_bad_parameter_of_one_node_exits_2_naming_it(spawn) -> None:
+    proc = _pair(spawn, "-p", "dt:=-0.001")
+    assert proc.wait(timeout=120.0) == 2, proc.output()
+    assert "ccr_sim_node: invalid parameters: parameter 'dt'" in proc.output()
+
+
+def test_the_lockstep_pair_answers_sigint_within_the_bound(spawn) -> None:
+    proc = _pair(spawn)
+    proc.wait_for_output(r"ready: timing_mode=lockstep", timeout=180.0)
+    proc.wait_for_output(r"ccr_controller.*ready", timeout=180.0)
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10.0) == 0, proc.output()
+    assert time.monotonic() - t0 < 1.5, proc.output()
