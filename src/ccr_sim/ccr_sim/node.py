@@ -131,6 +131,7 @@ class SimNode(Node):
         self._meter = RtfMeter()
         self._boundary: list[tuple[Any, Any]] = []  # lockstep: messages of the last boundary
         self._boundary_wall = 0.0
+        self._first_boundary_due = False  # lockstep, started paused: t = 0 not sent yet
         self.accepted = 0
         self.rejected = 0
         self.ignored = 0
@@ -262,9 +263,13 @@ class SimNode(Node):
     # ------------------------------------------------------------------ lockstep
     def _start_lockstep(self) -> None:
         with self._cond:
+            # started paused: the first boundary (t = 0) goes out at ~/pause false. Sent now,
+            # it would be answered now, before whoever unpauses has seen the graph wired (a
+            # recorder not yet matched to the controller lost the run's first update)
+            self._first_boundary_due = self._paused
             if not self._paused:
                 self._meter.start(time.monotonic(), self.sim.t)
-            self._open_boundary(self._publish_due(self.sim.pop_due()))
+                self._open_boundary(self._publish_due(self.sim.pop_due()))
         resend = self.params.lockstep_resend_period
         self.create_timer(min(0.05, resend / 2.0), self._on_resend_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -431,7 +436,7 @@ class SimNode(Node):
         with self._cond:
             self.sim.reset()
             self._diverged_logged = False
-            if self._lockstep:
+            if self._lockstep and not self._first_boundary_due:
                 # Re-send the period start with the reset state, same stamp. The gate is left
                 # as it is: a command already matched for this stamp stays matched (and the
                 # period runs from the reset state with zero tension), otherwise the
@@ -456,6 +461,9 @@ class SimNode(Node):
                     self._meter.stop(now, self.sim.t)
                 else:
                     self._meter.start(now, self.sim.t)
+                    if self._first_boundary_due:
+                        self._first_boundary_due = False
+                        self._open_boundary(self._publish_due(self.sim.pop_due()))
                     self._run_period()  # the command came while paused
             self._cond.notify_all()
             t = self.sim.t

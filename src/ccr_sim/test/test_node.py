@@ -188,6 +188,24 @@ def test_pause_resume_and_reset_in_lockstep(start_sim, ros_peer) -> None:
     responder.wait_states(ros_peer, len(responder.distinct()) + 3, timeout=20)  # and runs on
 
 
+def test_lockstep_started_paused_sends_nothing_before_the_start(start_sim, ros_peer) -> None:
+    """start_paused in lockstep: the first boundary (t = 0) is published at ~/pause false, not
+    at start-up, so a node that unpauses once the graph is wired (ccr-experiment, after the
+    recorder matched every publisher) has the run's first exchange recorded; a reset before
+    the start sends nothing either."""
+    responder = Responder(ros_peer, constant([1.0, 0.0, 0.0]))
+    ros_peer.record(Clock, topics.CLOCK, key="clock")
+    start_sim("first_boundary", **LOCKSTEP, start_paused=True)
+    time.sleep(1.5)  # well past a resend period
+    assert ros_peer.call(Trigger, "/ccr_sim/reset", Trigger.Request()).success
+    time.sleep(0.3)
+    assert responder.distinct() == [] and ros_peer.got("clock") == []
+    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
+    states = responder.wait_states(ros_peer, 5, timeout=30)
+    assert [ns(m) for m in states[:5]] == [k * 10_000_000 for k in range(5)]
+    assert list(states[1].tension) == [1.0, 0.0, 0.0]  # the answer to t = 0 was taken
+
+
 def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -> None:
     """Realtime: /clock follows the wall clock, stops while paused, no catch-up after; commands
     apply within a few periods of plant state and bad ones are rejected there too."""
