@@ -12,7 +12,8 @@ Three measurements, one command, each executor in turn where ROS is involved:
 2. echo (ROS, two processes, no computation): this process publishes a PlantState stamped t_k
    and waits for a TendonCommand stamped t_k from a child process that copies the stamp, over
    and over: the round trips per second of the messaging alone, per executor (both ends use
-   the same kind).
+   the same kind); then the same with both ends as two nodes of this process on one executor
+   (the layout of ccr_container).
 3. graph: the `sim` graph's own nodes (ccr_sim_node in lockstep, ccr_controller_node on the
    plant state; with --record the recorder too) started from graphs/sim.graph.yaml with the
    graph's parameters, run for ``--seconds`` of wall time after the sim is unpaused; the
@@ -232,6 +233,61 @@ def bench_echo(kind: str, round_trips: int, timeout: float = 60.0) -> dict[str, 
             "median_us": _median_us(rtts), "p90_us": 1e6 * float(np.percentile(rtts, 90))}
 
 
+def bench_echo_in_process(kind: str, round_trips: int) -> dict[str, Any]:
+    """The echo with both ends as two nodes of this process on one executor (ccr_container's
+    layout): each message reaches the other node without leaving the process."""
+    import rclpy
+
+    from ccr_common import qos, topics
+    from ccr_msgs.msg import PlantState, TendonCommand
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    sim = rclpy.create_node("ccr_echo_sim", context=ctx)
+    ctrl = rclpy.create_node("ccr_echo_controller", context=ctx)
+    state_pub = sim.create_publisher(PlantState, topics.PLANT_STATE, qos.reliable())
+    cmd_pub = ctrl.create_publisher(TendonCommand, topics.TENDON_COMMAND, qos.reliable())
+    state = PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3)
+    cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
+                        saturated=[False] * 3)
+    done = [0]
+
+    def on_state(msg: PlantState) -> None:
+        cmd.header.stamp = msg.header.stamp
+        cmd_pub.publish(cmd)
+
+    def on_command(msg: TendonCommand) -> None:
+        done[0] = msg.header.stamp.nanosec
+        if done[0] < total:
+            state.header.stamp.nanosec = done[0] + 1
+            state_pub.publish(state)
+
+    ctrl.create_subscription(PlantState, topics.PLANT_STATE, on_state, qos.reliable())
+    sim.create_subscription(TendonCommand, topics.TENDON_COMMAND, on_command, qos.reliable())
+    ex = make_executor(kind, ctx)
+    ex.add_node(sim)
+    ex.add_node(ctrl)
+    total = 50  # warm-up first
+    try:
+        for start in (1, 51):
+            total = start - 1 + (50 if start == 1 else round_trips)
+            wall0, cpu0 = time.perf_counter(), time.process_time()
+            state.header.stamp.nanosec = start
+            state_pub.publish(state)
+            deadline = time.monotonic() + 60.0
+            while done[0] < total and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.5)
+            if done[0] < total:
+                raise RuntimeError(f"in-process echo stalled at {done[0]} of {total}")
+            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown(context=ctx)
+    return {"round_trips": round_trips, "per_second": round_trips / wall,
+            "us_per_round_trip": 1e6 * wall / round_trips,
+            "cpu_us_per_round_trip": 1e6 * cpu / round_trips}
+
+
 # ---------------------------------------------------------------------------- 3. graph
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int | None:
     if proc.poll() is None:
@@ -397,9 +453,11 @@ def main(argv: list[str] | None = None) -> int:
         result["compute"] = bench_compute(args.periods)
     if "echo" not in skip:
         result["echo"] = {k: [] for k in kinds}
+        result["echo_in_process"] = {k: [] for k in kinds}
         for _ in range(args.repeat):
             for k in kinds:
                 result["echo"][k].append(bench_echo(k, args.round_trips))
+                result["echo_in_process"][k].append(bench_echo_in_process(k, args.round_trips))
     if "graph" not in skip:
         result["graph"] = {f"{k}, {lay}": [] for k in kinds for lay in layouts}
         with tempfile.TemporaryDirectory(prefix="ccr-lockstep-bench-") as tmp:
@@ -435,6 +493,11 @@ def _print(r: dict[str, Any]) -> None:
         for e in runs:
             print(f"echo [{kind}]: {e['per_second']:.0f} round trips/s, median "
                   f"{e['median_us']:.0f} us, p90 {e['p90_us']:.0f} us")
+    for kind, runs in r.get("echo_in_process", {}).items():
+        for e in runs:
+            print(f"echo in one process [{kind}]: {e['per_second']:.0f} round trips/s, "
+                  f"{e['us_per_round_trip']:.0f} us each ({e['cpu_us_per_round_trip']:.0f} us "
+                  "of CPU)")
     for kind, runs in r.get("graph", {}).items():
         for g in runs:
             line = (f"graph [{kind}{', recorded' if g['record'] else ''}]: RTF {g['rtf']:.3f} "
