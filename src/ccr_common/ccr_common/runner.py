@@ -1,5 +1,9 @@
 """``run_node``: the one ``main()`` of every CCR node (signals, executor, stop flag, exit codes).
 
+``run_composed`` does the same for several nodes in one process (``ccr_container``): each node
+is built with only its own ROS arguments, all spin on one executor, and what follows holds for
+each of them (hooks in order, the clean-up of every node built).
+
 SIGINT and SIGTERM only set a stop flag; the loop ends after the callback in progress. rclpy's
 own handlers would shut the context down under a running callback (a publish or the wait set
 then raises) and a KeyboardInterrupt raised inside a compiled model period or a scipy solve
@@ -298,8 +302,10 @@ def _run(executable: str, init_args: list[str], members: Sequence[_Member],
             except m.config_errors as exc:
                 _say(m.label, f"cannot start: {exc}")
                 return EXIT_CONFIG
-        # built: a node that holds something to release (hardware, a file) must run its hooks
-        watch.may_exit = not any(hasattr(n, "on_stop") or hasattr(n, "on_close") for n in nodes)
+            # built: a node that holds something to release (hardware, a file) must run its
+            # hooks, also while the next node of a container is still being built
+            if hasattr(nodes[-1], "on_stop") or hasattr(nodes[-1], "on_close"):
+                watch.may_exit = False
         bodies = [n for n in nodes if hasattr(n, "run")]
         if len(bodies) > 1:
             _say(executable, "cannot start: more than one node has a blocking run() body")

@@ -11,8 +11,10 @@ import sys
 import textwrap
 import time
 
+from ccr_common.runner import STOP_GRACE
+
 _CHILD = textwrap.dedent("""
-    import sys
+    import sys, time
     from rclpy.node import Node
     from ccr_common.params import ParameterError
     from ccr_common.runner import NodeProgram, run_composed
@@ -46,10 +48,17 @@ _CHILD = textwrap.dedent("""
         def finished(self):
             return self.ticks >= 5
 
+    def building(**o):  # a long compile while node_a, which has clean-up hooks, is built
+        print("building node_b", flush=True)
+        time.sleep(60)
+        return Named("node_b", **o)
+
     a = NodeProgram("exe_a", lambda **o: Named("node_a", **o))
     b = NodeProgram("exe_b", lambda **o: (Done if case == "finish" else Named)("node_b", **o))
     args_a = ["--ros-args", "-p", "rate:=2.5", "-r", "__ns:=/rig"]
     args_b = ["--ros-args", "-p", "rate:=-1.0" if case == "bad" else "rate:=7.0"]
+    if case == "building":
+        b = NodeProgram("exe_b", building)
     if case == "executors":
         b = NodeProgram("exe_b", b.make_node, executor="single")
         a = NodeProgram("exe_a", a.make_node, executor="events")
@@ -97,3 +106,15 @@ def test_nodes_that_insist_on_different_executors_are_refused(spawn) -> None:
     proc = _start(spawn, "executors")
     assert proc.wait(timeout=60.0) == 2, proc.output()
     assert "different executors ['events', 'single']" in proc.output()
+
+
+def test_a_built_node_with_hooks_is_not_cut_short_while_the_next_one_builds(spawn) -> None:
+    """The stop watch ends a process that is still being built, but not once a node with
+    clean-up hooks (torque off, a bag) exists: it waits for the build, then closes it."""
+    proc = _start(spawn, "building")
+    proc.wait_for_output("building node_b", timeout=60.0)
+    time.sleep(0.3)
+    proc.popen.send_signal(signal.SIGINT)
+    time.sleep(STOP_GRACE + 1.0)
+    assert proc.returncode is None and "exiting now" not in proc.output(), proc.output()
+    proc.kill()
