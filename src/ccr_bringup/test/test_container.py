@@ -44,7 +44,9 @@ def test_a_malformed_command_line_is_named(argv: list[str], message: str) -> Non
 def test_composable_nodes_are_found_by_their_executable() -> None:
     sim = node_program("ccr_sim_node")
     assert isinstance(sim, NodeProgram) and sim.executable == "ccr_sim_node"
-    assert node_program("ccr_controller_node").executable == "ccr_controller_node"
+    for exe in ("ccr_controller_node", "ccr_vicon_bridge_node", "ccr_vicon_source_node",
+                "ccr_dynamixel_emulator_node"):
+        assert node_program(exe).executable == exe
     with pytest.raises(ContainerArgumentError, match="'no_such_node' is not an installed"):
         node_program("no_such_node")
     # an executable whose module defines no PROGRAM (the player takes a bag argument)
@@ -82,3 +84,18 @@ def test_the_lockstep_pair_answers_sigint_within_the_bound(spawn) -> None:
     proc.popen.send_signal(signal.SIGINT)
     assert proc.wait(timeout=10.0) == 0, proc.output()
     assert time.monotonic() - t0 < 1.5, proc.output()
+
+
+def test_the_simulated_rig_sim_and_bridge_run_composed(spawn) -> None:
+    """Realtime sim and midpoint bridge in one process: each comes up with its own parameters
+    and both stop on SIGINT with status 0."""
+    exe = find_executable(CONTAINER_PACKAGE, CONTAINER_EXECUTABLE)
+    assert exe, "ccr_container is not installed (make setup)"
+    cmd = [exe, "--node", "ccr_sim_node", "--ros-args", "-p", "marker_rate:=25.0",
+           "--node", "ccr_vicon_bridge_node", "--ros-args", "-p", "input:=markers"]
+    proc = spawn(cmd, name="ccr_container-rig", extra_env={"CCR_EXECUTOR": "single"})
+    proc.wait_for_output(r"\[ccr_sim\]: ready: timing_mode=realtime", timeout=180.0)
+    proc.wait_for_output(r"\[ccr_vicon_bridge\]: ready: input=markers", timeout=180.0)
+    time.sleep(1.0)
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10.0) == 0, proc.output()

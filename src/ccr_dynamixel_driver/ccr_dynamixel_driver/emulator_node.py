@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -37,7 +38,7 @@ from std_srvs.srv import SetBool, Trigger
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.params import Param, ParameterError, Schema
-from ccr_common.runner import run_node
+from ccr_common.runner import NodeProgram
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.emulator import DEFAULT_TIME_CONSTANT
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess
@@ -80,8 +81,9 @@ def _kv(key: str, value: object) -> KeyValue:
 
 
 class EmulatorNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy Node options (ccr_container gives each node its own cli_args)."""
+        super().__init__(NODE_NAME, **options)
         v = ccr_node.declare(self, SCHEMA)
         ids = list(v["ids"])
         if not ids or len(set(ids)) != len(ids):
@@ -178,9 +180,12 @@ class EmulatorNode(Node):
         return res
 
 
+#: the executable (main) and a ccr_container's way to run this node
+PROGRAM = NodeProgram("ccr_dynamixel_emulator_node", EmulatorNode, config_errors=(OSError,))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("ccr_dynamixel_emulator_node", EmulatorNode, argv,
-                    config_errors=(OSError,))
+    return PROGRAM.main(argv)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ Run: ``ccr_vicon_bridge_node --ros-args --params-file src/ccr_vicon_bridge/confi
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -33,7 +34,7 @@ from visualization_msgs.msg import MarkerArray as ShapeMarkers
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.poses import matrix_of, pose_msg
-from ccr_common.runner import run_node
+from ccr_common.runner import NodeProgram
 from ccr_common.shape_markers import shape_markers
 from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
@@ -66,8 +67,9 @@ def _kv(key: str, value: object) -> KeyValue:
 
 
 class BridgeNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy Node options (ccr_container gives each node its own cli_args)."""
+        super().__init__(NODE_NAME, **options)
         self.params: BridgeParams = ccr_node.declare(self, SCHEMA, BridgeParams.from_mapping)
         self.core = BridgeCore(self.params)
         p = self.params
@@ -238,12 +240,16 @@ class BridgeNode(Node):
         self.pub_diag.publish(arr)
 
 
+#: the executable (main) and a ccr_container's way to run this node
+PROGRAM = NodeProgram("ccr_vicon_bridge_node", BridgeNode,
+                      config_errors=(MarkerSetError, SystemConfigError, EstimatorConfigError,
+                                     ValueError, FileNotFoundError))
+
+
 def main(argv: list[str] | None = None) -> int:
     # a stop never raises inside a midpoint solve (run_node's stop flag): an interrupt in the
     # middle of scipy's least squares used to end the node with exit 1
-    return run_node("ccr_vicon_bridge_node", BridgeNode, argv,
-                    config_errors=(MarkerSetError, SystemConfigError, EstimatorConfigError,
-                                   ValueError, FileNotFoundError))
+    return PROGRAM.main(argv)
 
 
 if __name__ == "__main__":

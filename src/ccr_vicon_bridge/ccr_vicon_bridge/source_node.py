@@ -29,7 +29,7 @@ from rclpy.node import Node
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
 from ccr_common.poses import pose_msg
-from ccr_common.runner import run_node
+from ccr_common.runner import NodeProgram
 from ccr_msgs.msg import MarkerArray
 
 from .source_params import NODE_NAME, SCHEMA, validate
@@ -59,8 +59,9 @@ def make_source(p: dict[str, Any]) -> MarkerSource | MotionCaptureSource:
 
 
 class SourceNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy Node options (ccr_container gives each node its own cli_args)."""
+        super().__init__(NODE_NAME, **options)
         self.p = ccr_node.declare(self, SCHEMA, validate)
         self.source = make_source(self.p)
         self.source.connect()
@@ -160,8 +161,12 @@ class SourceNode(Node):
         self.source.close()
 
 
+#: the executable (main) and a ccr_container's way to run this node
+PROGRAM = NodeProgram("ccr_vicon_source_node", SourceNode, config_errors=(SourceError,))
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run_node("ccr_vicon_source_node", SourceNode, argv, config_errors=(SourceError,))
+    return PROGRAM.main(argv)
 
 
 if __name__ == "__main__":
