@@ -250,36 +250,42 @@ def bench_echo_in_process(kind: str, round_trips: int) -> dict[str, Any]:
     state = PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3)
     cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
                         saturated=[False] * 3)
-    done = [0]
+    done = 0  # stamp of the last command back
+    last = 0  # stamp of the last state to send
 
     def on_state(msg: PlantState) -> None:
         cmd.header.stamp = msg.header.stamp
         cmd_pub.publish(cmd)
 
     def on_command(msg: TendonCommand) -> None:
-        done[0] = msg.header.stamp.nanosec
-        if done[0] < total:
-            state.header.stamp.nanosec = done[0] + 1
+        nonlocal done
+        done = msg.header.stamp.nanosec
+        if done < last:
+            state.header.stamp.nanosec = done + 1
             state_pub.publish(state)
+
+    def run(first: int, final: int) -> tuple[float, float]:
+        """Round trips stamped first..final, one after the other: (wall s, CPU s)."""
+        nonlocal last
+        last = final
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        state.header.stamp.nanosec = first
+        state_pub.publish(state)
+        deadline = time.monotonic() + 60.0
+        while done < final and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.5)
+        if done < final:
+            raise RuntimeError(f"in-process echo stalled at {done} of {final}")
+        return time.perf_counter() - wall0, time.process_time() - cpu0
 
     ctrl.create_subscription(PlantState, topics.PLANT_STATE, on_state, qos.reliable())
     sim.create_subscription(TendonCommand, topics.TENDON_COMMAND, on_command, qos.reliable())
     ex = make_executor(kind, ctx)
     ex.add_node(sim)
     ex.add_node(ctrl)
-    total = 50  # warm-up first
     try:
-        for start in (1, 51):
-            total = start - 1 + (50 if start == 1 else round_trips)
-            wall0, cpu0 = time.perf_counter(), time.process_time()
-            state.header.stamp.nanosec = start
-            state_pub.publish(state)
-            deadline = time.monotonic() + 60.0
-            while done[0] < total and time.monotonic() < deadline:
-                ex.spin_once(timeout_sec=0.5)
-            if done[0] < total:
-                raise RuntimeError(f"in-process echo stalled at {done[0]} of {total}")
-            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        run(1, 50)  # warm-up
+        wall, cpu = run(51, 50 + round_trips)
     finally:
         ex.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown(context=ctx)

@@ -41,17 +41,18 @@ def split_segments(argv: Sequence[str]) -> list[tuple[str, list[str]]]:
         raise ContainerArgumentError(f"expected '{NODE_FLAG} EXECUTABLE [--ros-args ...]' "
                                      f"for each node, got {list(argv)[:3]}")
     segments: list[tuple[str, list[str]]] = []
-    for i, a in enumerate(argv):
-        if a != NODE_FLAG:
-            if segments:
-                segments[-1][1].append(a)
+    i = 0
+    while i < len(argv):
+        if argv[i] != NODE_FLAG:
+            segments[-1][1].append(argv[i])
+            i += 1
             continue
         if i + 1 >= len(argv) or argv[i + 1].startswith("-"):
             raise ContainerArgumentError(f"'{NODE_FLAG}' at argument {i + 1} is not followed "
                                          "by an executable name")
         segments.append((argv[i + 1], []))
+        i += 2
     for exe, args in segments:
-        del args[:1]  # the executable's name, taken above
         if args and args[0] != "--ros-args":
             raise ContainerArgumentError(f"{exe}: expected '--ros-args ...' after the "
                                          f"executable, got {args[0]!r}")

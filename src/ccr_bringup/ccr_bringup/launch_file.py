@@ -69,6 +69,8 @@ from ccr_model.paths import package_share_file
 from ccr_model.yaml_keys import KeyReader
 
 _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
+#: node, ROS and container names
+_IDENTIFIER = re.compile(r"[A-Za-z_]\w*")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
               "required", "condition", "ros_name", "env", "lifecycle", "wait_for", "container"}
 #: the executable that runs a `container`'s nodes in one process (ccr_bringup.container)
@@ -238,7 +240,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     raw = reader.mapping(raw, key, _NODE_KEYS, {"name"})
     raw = _substitute(raw, args, reader, key)
     name = raw["name"]
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_]\w*", name):
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
         raise reader.fail(f"{key}.name", "an identifier", name)
     key = f"nodes.{name}"
     if "condition" in raw and not _truth(raw["condition"], reader, f"{key}.condition"):
@@ -283,7 +285,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         ros += ["-p", parameter_argument(pname, value)]
     ros_name = raw.get("ros_name")
     if ros_name is not None:
-        if not isinstance(ros_name, str) or not re.fullmatch(r"[A-Za-z_]\w*", ros_name):
+        if not isinstance(ros_name, str) or not _IDENTIFIER.fullmatch(ros_name):
             raise reader.fail(f"{key}.ros_name", "a ROS node name (letters, digits, _)",
                               ros_name)
         ros += ["-r", f"__node:={ros_name}"]
@@ -304,7 +306,7 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
     container = raw.get("container", "")
     if container:
-        if not isinstance(container, str) or not re.fullmatch(r"[A-Za-z_]\w*", container):
+        if not isinstance(container, str) or not _IDENTIFIER.fullmatch(container):
             raise reader.fail(f"{key}.container", "a container name (an identifier)", container)
         if exe is None or "lifecycle" in raw or wait_for:
             raise reader.fail(f"{key}.container", "a ROS node (package + executable), neither "
@@ -423,7 +425,7 @@ def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared:
     for n in nodes:
         if not n.container:
             out.append(n)
-        elif processes[n.container] not in out:
+        elif n is groups[n.container][0]:  # the container starts where its first node is
             out.append(processes[n.container])
     member_of = {m.name: m.container for m in nodes if m.container}
     composed = tuple(tuple(dict.fromkeys(member_of.get(n, n) for n in wave)) for wave in stop)
