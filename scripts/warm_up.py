@@ -6,42 +6,70 @@ compiled offline loop, the simulator and the bridge with the chain estimator. Af
 first start loads kernels from the cache (about a second) instead of compiling them (about a
 minute on a 2-core machine), so no node pays for it after saying "ready". Run by
 scripts/setup.sh; safe to run again (a warm cache makes it quick).
+
+Compiling is single-threaded, so the parts below compile in one process each, as many at a
+time as there are cores; then one process runs every part again. That pass finds every
+kernel in the cache (it only loads them), unless two parts raced to save the same kernel's
+index entry and one was lost: then it compiles that one, so the cache is complete either way.
+``--part NAME`` runs one part alone.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import subprocess
+import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 
-def main() -> int:
-    t0 = time.perf_counter()
-    from ccr_controller.adaptation import COMPOSITE, PAPER
-    from ccr_controller.core import ControllerCore
-    from ccr_controller.params import validate
-    from ccr_controller.simulation import SimulationConfig, simulate
+def _rig():
     from ccr_model.config import default_system_path, load_system
     from ccr_model.statics import solve_equilibrium
-    from ccr_sim.simulation import SimParams, Simulation
-    from ccr_vicon_bridge.core import BridgeCore
-    from ccr_vicon_bridge.params import BridgeParams
 
     chain = load_system(default_system_path())
-    q0 = solve_equilibrium(chain).q
-    # as the shipped graphs run it: with the true inertia known (V, the oracle) and without
+    return chain, solve_equilibrium(chain).q
+
+
+def controllers() -> None:
+    """The controller node's paths, as the shipped graphs run it: with the true inertia known
+    (V, the oracle) and without, on both state sources."""
+    from ccr_controller.core import ControllerCore
+    from ccr_controller.params import validate
+
+    chain, q0 = _rig()
     for source in ("model", "plant"):
         for scale in (0.0, 0.7):
             for mode in ("adaptive", "oracle") if scale else ("adaptive",):
                 params = validate({"state_source": source, "mode": mode,
                                    "true_inertia_scale": scale})
                 ControllerCore(params, chain=chain, q_rest=q0).warm_up()
+
+
+def offline_loop() -> None:
+    """ccr-simulate's loops: compiled and reference, both adaptation laws."""
+    from ccr_controller.adaptation import COMPOSITE, PAPER
+    from ccr_controller.simulation import SimulationConfig, simulate
+
+    chain, q0 = _rig()
     for adaptation in (COMPOSITE, PAPER):
         for fused in (True, False):
             simulate(chain, SimulationConfig(duration=0.002, adaptation=adaptation, fused=fused),
                      q0)
-    # the shipped graphs' plants: tension-driven (sim, sim_rig) and tendon-displacement driven
-    # at the rehearsal's 1 ms step (the emulated servos wind the tendons)
+
+
+def plants_and_bridge() -> None:
+    """The shipped graphs' plants, tension-driven (sim, sim_rig) and tendon-displacement driven
+    at the rehearsal's 1 ms step (the emulated servos wind the tendons), and the bridge's chain
+    estimator on the sim's markers."""
+    from ccr_sim.simulation import SimParams, Simulation
+    from ccr_vicon_bridge.core import BridgeCore
+    from ccr_vicon_bridge.params import BridgeParams
+
+    chain, _ = _rig()
     for plant in ({}, {"actuation_mode": "displacement", "dt": 0.001}):
         Simulation(SimParams.from_mapping(plant), chain=chain).run(2)
     sim = Simulation(SimParams.from_mapping({}), chain=chain)
@@ -51,7 +79,55 @@ def main() -> int:
     for k in range(2):
         bridge.process(frame.names, frame.positions, np.asarray(frame.occluded, dtype=bool),
                        0.04 * k, frame.frame_number + k)
-    print(f"[setup]   numba kernels compiled or loaded ({time.perf_counter() - t0:.0f} s)")
+
+
+#: the parts, longest first (so the pool starts them first)
+PARTS: dict[str, Callable[[], None]] = {
+    "controllers": controllers,
+    "offline_loop": offline_loop,
+    "plants_and_bridge": plants_and_bridge,
+}
+
+
+def _compile_in_parallel(workers: int) -> int:
+    """Each part in its own process, at most ``workers`` at a time; 0 when all succeeded."""
+    pending = list(PARTS)
+    running: dict[str, subprocess.Popen] = {}
+    failed: list[str] = []
+    while pending or running:
+        while pending and len(running) < workers:
+            name = pending.pop(0)
+            running[name] = subprocess.Popen([sys.executable, __file__, "--part", name])
+        time.sleep(0.1)
+        for name, proc in list(running.items()):
+            if proc.poll() is not None:
+                if proc.returncode != 0:
+                    failed.append(name)
+                del running[name]
+    if failed:
+        print(f"[setup] error: scripts/warm_up.py --part {' / '.join(failed)} failed",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--part", choices=tuple(PARTS), help="run this part only, in this process")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="parts compiled at once (default: one per core)")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    if args.part is not None:
+        PARTS[args.part]()
+        return 0
+    if args.workers > 1 and _compile_in_parallel(args.workers) != 0:
+        return 1
+    t1 = time.perf_counter()
+    for part in PARTS.values():
+        part()
+    print(f"[setup]   numba kernels compiled or loaded ({t1 - t0:.0f} s, then every part "
+          f"from the cache in {time.perf_counter() - t1:.0f} s)")
     return 0
 
 
