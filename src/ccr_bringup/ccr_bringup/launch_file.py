@@ -304,15 +304,16 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     wait_for = raw.get("wait_for", "")
     if not isinstance(wait_for, str):
         raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
+    is_lifecycle = _truth(raw.get("lifecycle", False), reader, f"{key}.lifecycle")
     container = raw.get("container", "")
     if container:
         if not isinstance(container, str) or not _IDENTIFIER.fullmatch(container):
             raise reader.fail(f"{key}.container", "a container name (an identifier)", container)
-        if exe is None or "lifecycle" in raw or wait_for:
+        if exe is None or is_lifecycle or wait_for:
             raise reader.fail(f"{key}.container", "a ROS node (package + executable), neither "
                                                   "a lifecycle node nor one with wait_for")
     lifecycle = None
-    if _truth(raw.get("lifecycle", False), reader, f"{key}.lifecycle"):
+    if is_lifecycle:
         if not isinstance(ros_name, str) or not ros_name:
             raise reader.fail(f"{key}.ros_name", "the node's ROS name, which a lifecycle node "
                                                  "needs (its services are named after it)")

@@ -289,6 +289,11 @@ def test_a_container_runs_its_nodes_in_one_process(tmp_path: Path) -> None:
     # a condition leaves the container with the members that remain
     one = load_launch(_composed_graph(tmp_path, controller__condition="false"))
     assert [m.name for m in one.nodes[1].members] == ["sim"] and not one.nodes[1].required
+    # lifecycle written out as false is a plain node, which a container takes
+    for value in (False, "no"):
+        plain = load_launch(_composed_graph(tmp_path, sim__lifecycle=value))
+        assert [m.name for m in plain.nodes[1].members] == ["sim", "controller"]
+        assert plain.nodes[1].members[0].lifecycle is None
 
 
 @pytest.mark.parametrize(("changes", "message"), [
