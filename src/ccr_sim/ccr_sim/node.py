@@ -266,13 +266,21 @@ class SimNode(Node):
             # started paused: the first boundary (t = 0) goes out at ~/pause false. Sent now,
             # it would be answered now, before whoever unpauses has seen the graph wired (a
             # recorder not yet matched to the controller lost the run's first update)
-            self._first_boundary_due = self._paused
+            self._first_boundary_due = True
             if not self._paused:
-                self._meter.start(time.monotonic(), self.sim.t)
-                self._open_boundary(self._publish_due(self.sim.pop_due()))
+                self._resume_lockstep()
         resend = self.params.lockstep_resend_period
         self.create_timer(min(0.05, resend / 2.0), self._on_resend_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _resume_lockstep(self) -> None:
+        """Run on (caller holds the lock): the first boundary if it is still due, then the
+        period whose command came while paused."""
+        self._meter.start(time.monotonic(), self.sim.t)
+        if self._first_boundary_due:
+            self._first_boundary_due = False
+            self._open_boundary(self._publish_due(self.sim.pop_due()))
+        self._run_period()
 
     def _on_resend_timer(self) -> None:
         """Re-send a boundary that has waited lockstep_resend_period (for late joiners)."""
@@ -456,15 +464,10 @@ class SimNode(Node):
         with self._cond:
             self._paused = bool(request.data)
             if self._lockstep:
-                now = time.monotonic()
                 if self._paused:
-                    self._meter.stop(now, self.sim.t)
+                    self._meter.stop(time.monotonic(), self.sim.t)
                 else:
-                    self._meter.start(now, self.sim.t)
-                    if self._first_boundary_due:
-                        self._first_boundary_due = False
-                        self._open_boundary(self._publish_due(self.sim.pop_due()))
-                    self._run_period()  # the command came while paused
+                    self._resume_lockstep()
             self._cond.notify_all()
             t = self.sim.t
         response.success = True
