@@ -7,6 +7,12 @@
   graphs, where the controller answers each /ccr/midpoint with one update). Below 1 the
   controller could not keep up with the measurements; None where the bag has no midpoints
   (the lockstep graph's controller closes its loop on the plant state instead).
+- Update lag: for each controller update, the sim time at which it was published (its publish
+  time placed on /clock's sim time against publish time, linearly between /clock messages)
+  minus its stamp, the stamp of the measurement it answers. In the rig's graphs that is the
+  markers' path through the bridge and the controller, in sim time: the plant moves on while
+  it runs, so a loaded machine can keep real time (a factor of 1) and still control later.
+  About 0 in the lockstep graph, whose sim waits for each update.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ccr_common import topics
 
@@ -25,6 +33,10 @@ class RunTiming:
     clock_messages: int
     midpoints: int
     updates: int
+    #: sim-time lag of the controller's updates after their stamps, ms (None without updates)
+    update_lag_median_ms: float | None = None
+    update_lag_p90_ms: float | None = None
+    update_lag_max_ms: float | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -44,6 +56,9 @@ class RunTiming:
                 f"time in {self.wall_seconds:.2f} s from /clock's publish times)")
         if self.midpoints:
             text += f", {self.updates} controller updates for {self.midpoints} midpoints"
+        if self.update_lag_median_ms is not None:
+            text += (f", update lag {self.update_lag_median_ms:.1f} ms of sim time (p90 "
+                     f"{self.update_lag_p90_ms:.1f}, max {self.update_lag_max_ms:.1f})")
         return text
 
 
@@ -63,22 +78,46 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
     state = topics.find_recorded(recorded, topics.CONTROLLER_STATE)
     wanted = [t for t in (clock, midpoint, state) if t]
     first = last = None
-    n_clock = n_mid = n_state = 0
+    n_clock = n_mid = 0
+    ticks: list[tuple[int, float]] = []  # every /clock message: (publish time ns, sim s)
+    updates: list[tuple[int, float]] = []  # updates in the window: (publish time ns, stamp s)
     for m in reader.messages(wanted):
         if m.topic == clock:
             t = _seconds(m.message.clock)
+            ticks.append((m.publish_time, t))
             if t0 <= t <= t1:
                 n_clock += 1
                 point = (m.publish_time * 1e-9, t)
                 first = point if first is None else first
                 last = point
-        elif t0 <= _seconds(m.message.header.stamp) <= t1:
+            continue
+        stamp = _seconds(m.message.header.stamp)
+        if t0 <= stamp <= t1:
             if m.topic == midpoint:
                 n_mid += 1
             else:
-                n_state += 1
+                updates.append((m.publish_time, stamp))
     if first is None or last is None or n_clock < 2:
         raise ValueError(f"{path}: fewer than two {topics.CLOCK} messages between sim time "
                          f"{t0:g} and {t1:g} s")
     return RunTiming(sim_seconds=last[1] - first[1], wall_seconds=last[0] - first[0],
-                     clock_messages=n_clock, midpoints=n_mid, updates=n_state)
+                     clock_messages=n_clock, midpoints=n_mid, updates=len(updates),
+                     **_update_lags(ticks, updates))
+
+
+def _update_lags(ticks: list[tuple[int, float]], updates: list[tuple[int, float]]
+                 ) -> dict[str, float | None]:
+    """Median, p90 and max of the updates' sim-time lags, ms, over the updates published
+    between the first and the last /clock message (outside them the sim time is not known)."""
+    ticks = sorted(ticks)
+    base = ticks[0][0]  # publish times from it: seconds since the epoch lose the microseconds
+    wall = np.array([1e-9 * (ns - base) for ns, _ in ticks])
+    sim = np.array([t for _, t in ticks])
+    lags = [float(np.interp(1e-9 * (ns - base), wall, sim)) - stamp
+            for ns, stamp in updates if ticks[0][0] <= ns <= ticks[-1][0]]
+    if not lags:
+        return {}
+    ms = 1e3 * np.asarray(lags)
+    return {"update_lag_median_ms": float(np.median(ms)),
+            "update_lag_p90_ms": float(np.percentile(ms, 90)),
+            "update_lag_max_ms": float(ms.max())}

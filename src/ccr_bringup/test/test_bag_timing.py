@@ -19,9 +19,10 @@ def _stamp(msg, ns: int) -> None:
 
 
 def _write(path: Path, rtf: float, seconds: float, answered_every: int,
-           namespace: str = "") -> None:
+           namespace: str = "", lag_wall_ns: int = 190) -> None:
     """A bag of a graph whose sim time runs at rtf x the wall clock: /clock at 100 Hz, midpoints
-    at 25 Hz, a controller update for all but every answered_every-th midpoint."""
+    at 25 Hz, a controller update for all but every answered_every-th midpoint, published
+    lag_wall_ns of wall time after the midpoint's instant."""
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
 
@@ -45,7 +46,7 @@ def _write(path: Path, rtf: float, seconds: float, answered_every: int,
             s = ControllerState()
             _stamp(s, sim_ns)
             w.write(f"{namespace}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
-                    serialize_message(s), wall + 200, wall + 190)
+                    serialize_message(s), wall + lag_wall_ns + 10, wall + lag_wall_ns)
 
 
 @pytest.mark.parametrize("rtf", [1.0, 0.25])
@@ -78,3 +79,37 @@ def test_a_window_without_clock_messages_is_an_error_naming_the_bag(tmp_path: Pa
     _write(bag, 1.0, 1.0, answered_every=0)
     with pytest.raises(ValueError, match=r"short\.mcap.*/clock"):
         run_timing(bag, 5.0, 6.0)
+
+
+@pytest.mark.parametrize("rtf", [1.0, 0.25])
+def test_the_update_lag_is_the_sim_time_from_the_stamp_to_the_publish(tmp_path: Path,
+                                                                    rtf: float) -> None:
+    bag = tmp_path / "late.mcap"
+    lag_wall_ns = 24_000_000  # 24 ms of wall time: 24 ms of sim time in real time, 6 at 0.25
+    _write(bag, rtf, 4.0, answered_every=0, lag_wall_ns=lag_wall_ns)
+    timing = run_timing(bag, 1.0, 3.0)
+    expected_ms = 24.0 * rtf
+    assert timing.update_lag_median_ms == pytest.approx(expected_ms, abs=1e-6)
+    assert timing.update_lag_p90_ms == pytest.approx(expected_ms, abs=1e-6)
+    assert timing.update_lag_max_ms == pytest.approx(expected_ms, abs=1e-6)
+    assert f"update lag {expected_ms:.1f} ms of sim time" in timing.format()
+    assert timing.summary()["update_lag_median_ms"] == pytest.approx(expected_ms, abs=1e-6)
+    # no lag to speak of: published with the measurement (a lockstep graph)
+    prompt = tmp_path / "prompt.mcap"
+    _write(prompt, rtf, 4.0, answered_every=0)
+    assert abs(run_timing(prompt, 1.0, 3.0).update_lag_max_ms) < 1e-3
+
+
+def test_a_bag_without_updates_has_no_lag(tmp_path: Path) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    bag = tmp_path / "clock_only.mcap"
+    with BagWriter(bag) as w:
+        for k in range(11):
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(10_000_000 * k, 1_000_000_000)
+            wall = WALL0 + 10_000_000 * k
+            w.write("/clock", "rosgraph_msgs/msg/Clock", serialize_message(c), wall, wall)
+    timing = run_timing(bag)
+    assert timing.updates == 0 and timing.update_lag_median_ms is None
+    assert "update lag" not in timing.format()
