@@ -77,19 +77,12 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
     midpoint = topics.find_recorded(recorded, topics.MIDPOINT)
     state = topics.find_recorded(recorded, topics.CONTROLLER_STATE)
     wanted = [t for t in (clock, midpoint, state) if t]
-    first = last = None
-    n_clock = n_mid = 0
+    n_mid = 0
     ticks: list[tuple[int, float]] = []  # every /clock message: (publish time ns, sim s)
     updates: list[tuple[int, float]] = []  # updates in the window: (publish time ns, stamp s)
     for m in reader.messages(wanted):
         if m.topic == clock:
-            t = _seconds(m.message.clock)
-            ticks.append((m.publish_time, t))
-            if t0 <= t <= t1:
-                n_clock += 1
-                point = (m.publish_time * 1e-9, t)
-                first = point if first is None else first
-                last = point
+            ticks.append((m.publish_time, _seconds(m.message.clock)))
             continue
         stamp = _seconds(m.message.header.stamp)
         if t0 <= stamp <= t1:
@@ -97,11 +90,13 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
                 n_mid += 1
             else:
                 updates.append((m.publish_time, stamp))
-    if first is None or last is None or n_clock < 2:
+    window = [tick for tick in ticks if t0 <= tick[1] <= t1]
+    if len(window) < 2:
         raise ValueError(f"{path}: fewer than two {topics.CLOCK} messages between sim time "
                          f"{t0:g} and {t1:g} s")
-    return RunTiming(sim_seconds=last[1] - first[1], wall_seconds=last[0] - first[0],
-                     clock_messages=n_clock, midpoints=n_mid, updates=len(updates),
+    (wall_a, sim_a), (wall_b, sim_b) = window[0], window[-1]
+    return RunTiming(sim_seconds=sim_b - sim_a, wall_seconds=1e-9 * (wall_b - wall_a),
+                     clock_messages=len(window), midpoints=n_mid, updates=len(updates),
                      **_update_lags(ticks, updates))
 
 
@@ -109,15 +104,18 @@ def _update_lags(ticks: list[tuple[int, float]], updates: list[tuple[int, float]
                  ) -> dict[str, float | None]:
     """Median, p90 and max of the updates' sim-time lags, ms, over the updates published
     between the first and the last /clock message (outside them the sim time is not known)."""
-    ticks = sorted(ticks)
-    base = ticks[0][0]  # publish times from it: seconds since the epoch lose the microseconds
-    wall = np.array([1e-9 * (ns - base) for ns, _ in ticks])
-    sim = np.array([t for _, t in ticks])
-    lags = [float(np.interp(1e-9 * (ns - base), wall, sim)) - stamp
-            for ns, stamp in updates if ticks[0][0] <= ns <= ticks[-1][0]]
-    if not lags:
+    order = sorted(ticks)
+    clock_ns = np.array([ns for ns, _ in order], dtype=np.int64)
+    clock_sim = np.array([t for _, t in order])
+    published = np.array([ns for ns, _ in updates], dtype=np.int64)
+    stamps = np.array([stamp for _, stamp in updates])
+    inside = (clock_ns[0] <= published) & (published <= clock_ns[-1])
+    if not inside.any():
         return {}
-    ms = 1e3 * np.asarray(lags)
+    # times from the first tick: seconds since the epoch lose the microseconds
+    sim_at = np.interp(1e-9 * (published[inside] - clock_ns[0]),
+                       1e-9 * (clock_ns - clock_ns[0]), clock_sim)
+    ms = 1e3 * (sim_at - stamps[inside])
     return {"update_lag_median_ms": float(np.median(ms)),
             "update_lag_p90_ms": float(np.percentile(ms, 90)),
             "update_lag_max_ms": float(ms.max())}

@@ -101,15 +101,8 @@ def test_the_update_lag_is_the_sim_time_from_the_stamp_to_the_publish(tmp_path: 
 
 
 def test_a_bag_without_updates_has_no_lag(tmp_path: Path) -> None:
-    from rosgraph_msgs.msg import Clock
-
-    bag = tmp_path / "clock_only.mcap"
-    with BagWriter(bag) as w:
-        for k in range(11):
-            c = Clock()
-            c.clock.sec, c.clock.nanosec = divmod(10_000_000 * k, 1_000_000_000)
-            wall = WALL0 + 10_000_000 * k
-            w.write("/clock", "rosgraph_msgs/msg/Clock", serialize_message(c), wall, wall)
+    bag = tmp_path / "unanswered.mcap"
+    _write(bag, 1.0, 1.0, answered_every=1)  # every midpoint left unanswered
     timing = run_timing(bag)
     assert timing.updates == 0 and timing.update_lag_median_ms is None
     assert "update lag" not in timing.format()
