@@ -17,15 +17,18 @@ index entry and one was lost: then it compiles that one, so the cache is complet
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import subprocess
 import sys
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 
+@functools.cache  # the in-process pass runs every part: one load and one statics solve
 def _rig():
     from ccr_model.config import default_system_path, load_system
     from ccr_model.statics import solve_equilibrium
@@ -91,19 +94,12 @@ PARTS: dict[str, Callable[[], None]] = {
 
 def _compile_in_parallel(workers: int) -> int:
     """Each part in its own process, at most ``workers`` at a time; 0 when all succeeded."""
-    pending = list(PARTS)
-    running: dict[str, subprocess.Popen] = {}
-    failed: list[str] = []
-    while pending or running:
-        while pending and len(running) < workers:
-            name = pending.pop(0)
-            running[name] = subprocess.Popen([sys.executable, __file__, "--part", name])
-        time.sleep(0.1)
-        for name, proc in list(running.items()):
-            if proc.poll() is not None:
-                if proc.returncode != 0:
-                    failed.append(name)
-                del running[name]
+    def run(name: str) -> int:
+        return subprocess.run([sys.executable, __file__, "--part", name]).returncode
+
+    with ThreadPoolExecutor(workers) as pool:
+        codes = dict(zip(PARTS, pool.map(run, PARTS), strict=True))
+    failed = [name for name, code in codes.items() if code != 0]
     if failed:
         print(f"[setup] error: scripts/warm_up.py --part {' / '.join(failed)} failed",
               file=sys.stderr)
