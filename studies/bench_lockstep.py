@@ -41,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +151,24 @@ def bench_compute(periods: int) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- 2. echo
+def _echo_messages() -> tuple[Any, Any]:
+    """The echo's two messages, sized as the graph's: a PlantState and a TendonCommand."""
+    from ccr_msgs.msg import PlantState, TendonCommand
+
+    return (PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3),
+            TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
+                          saturated=[False] * 3))
+
+
+def _echo_answer(pub: Any, cmd: Any) -> Callable[[Any], None]:
+    """The echoing end's callback: each PlantState answered with cmd stamped as it."""
+    def on_state(msg: Any) -> None:
+        cmd.header.stamp = msg.header.stamp
+        pub.publish(cmd)
+
+    return on_state
+
+
 def echo_child(kind: str) -> int:
     """The child of the echo: answers each PlantState with a TendonCommand of its stamp."""
     import rclpy
@@ -161,14 +180,8 @@ def echo_child(kind: str) -> int:
     rclpy.init(context=ctx)
     node = rclpy.create_node("ccr_echo", context=ctx)
     pub = node.create_publisher(TendonCommand, topics.TENDON_COMMAND, qos.reliable())
-    cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
-                        saturated=[False] * 3)
-
-    def on_state(msg: PlantState) -> None:
-        cmd.header.stamp = msg.header.stamp
-        pub.publish(cmd)
-
-    node.create_subscription(PlantState, topics.PLANT_STATE, on_state, qos.reliable())
+    node.create_subscription(PlantState, topics.PLANT_STATE,
+                             _echo_answer(pub, _echo_messages()[1]), qos.reliable())
     ex = make_executor(kind, ctx)
     ex.add_node(node)
     try:
@@ -193,7 +206,7 @@ def bench_echo(kind: str, round_trips: int, timeout: float = 60.0) -> dict[str, 
     rclpy.init(context=ctx)
     node = rclpy.create_node("ccr_echo_bench", context=ctx)
     pub = node.create_publisher(PlantState, topics.PLANT_STATE, qos.reliable())
-    state = PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3)
+    state = _echo_messages()[0]
     got: list[int] = []
     node.create_subscription(TendonCommand, topics.TENDON_COMMAND,
                              lambda m: got.append(m.header.stamp.nanosec), qos.reliable())
@@ -247,15 +260,9 @@ def bench_echo_in_process(kind: str, round_trips: int) -> dict[str, Any]:
     ctrl = rclpy.create_node("ccr_echo_controller", context=ctx)
     state_pub = sim.create_publisher(PlantState, topics.PLANT_STATE, qos.reliable())
     cmd_pub = ctrl.create_publisher(TendonCommand, topics.TENDON_COMMAND, qos.reliable())
-    state = PlantState(q=[0.1] * 16, qdot=[0.0] * 16, tension=[0.0] * 3)
-    cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[0.0] * 3, displacement=[0.0] * 3,
-                        saturated=[False] * 3)
+    state, cmd = _echo_messages()
     done = 0  # stamp of the last command back
     last = 0  # stamp of the last state to send
-
-    def on_state(msg: PlantState) -> None:
-        cmd.header.stamp = msg.header.stamp
-        cmd_pub.publish(cmd)
 
     def on_command(msg: TendonCommand) -> None:
         nonlocal done
@@ -278,7 +285,8 @@ def bench_echo_in_process(kind: str, round_trips: int) -> dict[str, Any]:
             raise RuntimeError(f"in-process echo stalled at {done} of {final}")
         return time.perf_counter() - wall0, time.process_time() - cpu0
 
-    ctrl.create_subscription(PlantState, topics.PLANT_STATE, on_state, qos.reliable())
+    ctrl.create_subscription(PlantState, topics.PLANT_STATE, _echo_answer(cmd_pub, cmd),
+                             qos.reliable())
     sim.create_subscription(TendonCommand, topics.TENDON_COMMAND, on_command, qos.reliable())
     ex = make_executor(kind, ctx)
     ex.add_node(sim)
