@@ -382,36 +382,80 @@ def _ad_cols(xi, X, out, m):
 
 
 @njit(cache=True)
-def _tangent_cols(Om, Omd, X, m, TX, TdX, want_rate, c, d, Y, P, tmp):
-    """TX = T(Omega) X, and TdX = dT/dt X when want_rate, on the first m columns."""
-    theta = np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2)
-    _coefficients_into(theta, c, d)
-    for i in range(6):
-        for k in range(m):
-            Y[0, i, k] = X[i, k]
-    for j in range(1, 5):
-        _ad_cols(Om, Y[j - 1], Y[j], m)
-    for i in range(6):
-        for k in range(m):
-            TX[i, k] = (X[i, k] + c[0] * Y[1, i, k] + c[1] * Y[2, i, k] + c[2] * Y[3, i, k]
-                        + c[3] * Y[4, i, k])
+def _tangent_blocks(Om, Omd, c, d, want_rate, Tb):
+    """The 3 x 3 blocks of T(Omega) = [[A, 0], [B, A]] into Tb[0], Tb[1], and of dT/dt =
+    [[Ad, 0], [Bd, Ad]] into Tb[2], Tb[3] when want_rate; c, d from _coefficients_into.
+
+    T = I + sum_k c_k ad^k (k = 1..4) in closed form: with w^3 = -|w|^2 w (hats), u = w x v and
+    s = w . v, A = I + (c1 - t2 c3) w^ + (c2 - t2 c4) w^^2 and
+    B = c1 v^ + (c2 - t2 c4) (v w' + w v' - 2 s I) + c3 (u w' - w u' - 3 s w^) - 2 s c4 w^^2.
+    """
+    w0, w1, w2, v0, v1, v2 = Om[0], Om[1], Om[2], Om[3], Om[4], Om[5]
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    s = w0 * v0 + w1 * v1 + w2 * v2
+    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0
+    al = c[0] - t2 * c[2]
+    be = c[1] - t2 * c[3]
+    W = ((0.0, -w2, w1), (w2, 0.0, -w0), (-w1, w0, 0.0))
+    V = ((0.0, -v2, v1), (v2, 0.0, -v0), (-v1, v0, 0.0))
+    w = (w0, w1, w2)
+    v = (v0, v1, v2)
+    u = (u0, u1, u2)
+    A = Tb[0]
+    B = Tb[1]
+    for i in range(3):
+        for j in range(3):
+            dij = 1.0 if i == j else 0.0
+            W2 = w[i] * w[j] - t2 * dij
+            A[i, j] = dij + al * W[i][j] + be * W2
+            K2 = v[i] * w[j] + w[i] * v[j] - 2.0 * s * dij
+            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
+            B[i, j] = c[0] * V[i][j] + be * K2 + c[2] * K3 - 2.0 * s * c[3] * W2
     if not want_rate:
         return
-    wdw = Om[0] * Omd[0] + Om[1] * Omd[1] + Om[2] * Omd[2]
-    # P_k = D(ad^k) X = ad_{Omega_dot} Y_{k-1} + ad_Omega P_{k-1}
-    _ad_cols(Omd, X, P, m)
-    for i in range(6):
-        for k in range(m):
-            TdX[i, k] = (wdw * (d[0] * Y[1, i, k] + d[1] * Y[2, i, k] + d[2] * Y[3, i, k]
-                                + d[3] * Y[4, i, k]) + c[0] * P[i, k])
-    for j in range(2, 5):
-        _ad_cols(Om, P, tmp, m)
-        _ad_cols(Omd, Y[j - 1], P, m)
-        cj = c[j - 1]
-        for i in range(6):
-            for k in range(m):
-                P[i, k] += tmp[i, k]
-                TdX[i, k] += cj * P[i, k]
+    a0, a1, a2, b0, b1, b2 = Omd[0], Omd[1], Omd[2], Omd[3], Omd[4], Omd[5]
+    wdw = w0 * a0 + w1 * a1 + w2 * a2
+    sd = a0 * v0 + a1 * v1 + a2 * v2 + w0 * b0 + w1 * b1 + w2 * b2
+    ud0 = a1 * v2 - a2 * v1 + w1 * b2 - w2 * b1
+    ud1 = a2 * v0 - a0 * v2 + w2 * b0 - w0 * b2
+    ud2 = a0 * v1 - a1 * v0 + w0 * b1 - w1 * b0
+    ald = wdw * (d[0] - 2.0 * c[2] - t2 * d[2])
+    bed = wdw * (d[1] - 2.0 * c[3] - t2 * d[3])
+    c3d = wdw * d[3]
+    Wd = ((0.0, -a2, a1), (a2, 0.0, -a0), (-a1, a0, 0.0))
+    Vd = ((0.0, -b2, b1), (b2, 0.0, -b0), (-b1, b0, 0.0))
+    wd = (a0, a1, a2)
+    vd = (b0, b1, b2)
+    ud = (ud0, ud1, ud2)
+    Ad = Tb[2]
+    Bd = Tb[3]
+    for i in range(3):
+        for j in range(3):
+            dij = 1.0 if i == j else 0.0
+            W2 = w[i] * w[j] - t2 * dij
+            W2d = w[i] * wd[j] + wd[i] * w[j] - 2.0 * wdw * dij
+            Ad[i, j] = ald * W[i][j] + al * Wd[i][j] + bed * W2 + be * W2d
+            K2 = v[i] * w[j] + w[i] * v[j] - 2.0 * s * dij
+            K2d = (vd[i] * w[j] + v[i] * wd[j] + wd[i] * v[j] + w[i] * vd[j]
+                   - 2.0 * sd * dij)
+            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
+            K3d = (ud[i] * w[j] + u[i] * wd[j] - wd[i] * u[j] - w[i] * ud[j]
+                   - 3.0 * sd * W[i][j] - 3.0 * s * Wd[i][j])
+            Bd[i, j] = (wdw * d[0] * V[i][j] + c[0] * Vd[i][j] + bed * K2 + be * K2d
+                        + wdw * d[2] * K3 + c[2] * K3d
+                        - 2.0 * (c3d * s * W2 + c[3] * sd * W2 + c[3] * s * W2d))
+
+
+@njit(cache=True)
+def _tangent_apply(A, B, X, m, out):
+    """out[:, :m] = [[A, 0], [B, A]] X[:, :m] (a tangent operator or its rate, in blocks)."""
+    for k in range(m):
+        a0, a1, a2 = X[0, k], X[1, k], X[2, k]
+        b0, b1, b2 = X[3, k], X[4, k], X[5, k]
+        for i in range(3):
+            out[i, k] = A[i, 0] * a0 + A[i, 1] * a1 + A[i, 2] * a2
+            out[3 + i, k] = (B[i, 0] * a0 + B[i, 1] * a1 + B[i, 2] * a2
+                             + A[i, 0] * b0 + A[i, 1] * b1 + A[i, 2] * b2)
 
 
 @njit(cache=True)
@@ -463,11 +507,10 @@ def _adinv_cols(E, X, out, m):
 @njit(cache=True)
 def _kinematics_buffers(width, nb_max):
     """Scratch arrays of _body_kinematics_into, allocated once per chain evaluation."""
-    return (np.empty(4), np.empty(4), np.empty((5, 6, width)), np.empty((6, width)),
-            np.empty((6, width)), np.empty((4, 4)), np.empty(6), np.empty(6), np.empty(6),
-            np.empty(6), np.empty((6, width)), np.empty((6, width)), np.empty((6, width)),
-            np.empty((6, width)), np.empty((6, width)), np.empty((6, nb_max)),
-            np.empty((6, 6)), np.empty((6, 6)), np.eye(6))
+    return (np.empty(4), np.empty(4), np.empty((4, 3, 3)), np.empty((4, 4)), np.empty(6),
+            np.empty(6), np.empty(6), np.empty(6), np.empty((6, width)), np.empty((6, width)),
+            np.empty((6, width)), np.empty((6, width)), np.empty((6, width)),
+            np.empty((6, nb_max)))
 
 
 @njit(cache=True)
@@ -493,15 +536,15 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
     nodes and nb = len(q) columns are touched; phi_z may be padded past ns columns)."""
     n_base = 6 if free else 0
     nb = q.shape[0]
-    (c, d, Y, P, tmp, E, xi1, xi2, Om, Omd, S, TS, TdS, X2, TX2, adz, T0, Td0,
-     eye) = buffers
+    c, d, Tb, E, xi1, xi2, Om, Omd, S, TS, TdS, X2, TX2, adz = buffers
     q_s = q[n_base:]
     qd_s = qd[n_base:]
     if free:
         for i in range(6):
             Om[i] = q[i]
             Omd[i] = qd[i]
-        _tangent_cols(Om, Omd, eye, 6, T0, Td0, True, c, d, Y, P, tmp)
+        _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
+        _tangent_blocks(Om, Omd, c, d, True, Tb)
         _exp_into(Om, E)
         for i in range(4):
             for j in range(4):
@@ -509,10 +552,16 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
                 for k in range(4):
                     s += base_pose[i, k] * E[k, j]
                 G[0, i, j] = s
-        for i in range(6):
-            for j in range(6):
-                Js[0, i, j] = T0[i, j]
-                Jds[0, i, j] = Td0[i, j]
+        for i in range(3):
+            for j in range(3):
+                Js[0, i, j] = Tb[0, i, j]
+                Js[0, 3 + i, j] = Tb[1, i, j]
+                Js[0, 3 + i, 3 + j] = Tb[0, i, j]
+                Jds[0, i, j] = Tb[2, i, j]
+                Jds[0, 3 + i, j] = Tb[3, i, j]
+                Jds[0, 3 + i, 3 + j] = Tb[2, i, j]
+                Js[0, i, 3 + j] = 0.0
+                Jds[0, i, 3 + j] = 0.0
     else:
         for i in range(4):
             for j in range(4):
@@ -570,8 +619,11 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
                 s1 += S[i, k] * qd_s[k]
             Omd[i] = s1
             X2[i, ns] = s1
-        _tangent_cols(Om, Omd, S, ns, TS, TdS, True, c, d, Y, P, tmp)
-        _tangent_cols(Om, Omd, X2, ns + 1, TX2, P, False, c, d, Y, P, tmp)
+        _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
+        _tangent_blocks(Om, Omd, c, d, True, Tb)
+        _tangent_apply(Tb[0], Tb[1], S, ns, TS)
+        _tangent_apply(Tb[2], Tb[3], S, ns, TdS)
+        _tangent_apply(Tb[0], Tb[1], X2, ns + 1, TX2)
         _exp_into(Om, E)
         Jk = Js[kstep]
         Jdk = Jds[kstep]
