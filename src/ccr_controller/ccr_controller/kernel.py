@@ -100,7 +100,16 @@ def projector(A, rcond):
     piv = np.diag(L)
     if piv.min() <= rcond * piv.max():
         return P, False
-    P -= A.T @ fast.cholesky_solve_factored(L, A)
+    # A^T (A A^T)^-1 A = Z^T Z with Z = L^-1 A: one forward substitution, a symmetric product
+    Z = fast.forward_substitution(L, A)
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for r in range(nc):
+                s += Z[r, i] * Z[r, j]
+            P[i, j] -= s
+            if j != i:
+                P[j, i] -= s
     return P, True
 
 

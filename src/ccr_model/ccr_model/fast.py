@@ -849,8 +849,14 @@ def cholesky_solve_factored(L, B):
 
 
 @njit(cache=True)
-def _solve_envelope(L, start, B):
-    """cholesky_solve_factored over a known envelope ``start`` of L."""
+def forward_substitution(L, B):
+    """L^-1 B for a lower-triangular L (over L's envelope)."""
+    return _forward_envelope(L, _envelope(L), B)
+
+
+@njit(cache=True)
+def _forward_envelope(L, start, B):
+    """L^-1 B by forward substitution over a known envelope ``start`` of L."""
     n = L.shape[0]
     m = B.shape[1]
     X = np.empty((n, m))
@@ -860,12 +866,27 @@ def _solve_envelope(L, start, B):
             for k in range(start[i], i):
                 s -= L[i, k] * X[k, c]
             X[i, c] = s / L[i, i]
-        for i in range(n - 1, -1, -1):
-            s = X[i, c]
-            for k in range(i + 1, n):
-                if start[k] <= i:
-                    s -= L[k, i] * X[k, c]
-            X[i, c] = s / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def _backward_envelope_into(L, start, x):
+    """x <- L^-T x in place by back substitution over a known envelope ``start`` of L."""
+    n = L.shape[0]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            if start[k] <= i:
+                s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _solve_envelope(L, start, B):
+    """cholesky_solve_factored over a known envelope ``start`` of L."""
+    X = _forward_envelope(L, start, B)
+    for c in range(X.shape[1]):
+        _backward_envelope_into(L, start, X[:, c])
     return X
 
 
@@ -883,28 +904,50 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
     """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0.
 
     The one KKT solve of the package (plant.constrained_accelerations calls it): lambda from the
-    Schur complement (A M^-1 A^T) lambda = gamma - A M^-1 f, one Cholesky factor of M serving f
-    and A^T. Without constraints (nc = 0) it is M^-1 f.
+    Schur complement (A M^-1 A^T) lambda = gamma - A M^-1 f. With M = L L^T, y = L^-1 f and
+    Z = L^-1 A^T, the complement is Z^T Z and its right side gamma - Z^T y, so A^T and f need
+    forward substitutions only; qdd = L^-T (y + Z lambda) is the one back substitution.
+    Without constraints (nc = 0) it is M^-1 f.
     """
     T = baumgarte_time
     n = M.shape[0]
     nc = A.shape[0]
-    if nc == 0:
-        rhs0 = np.empty((n, 1))
-        rhs0[:, 0] = f
-        return np.ascontiguousarray(cholesky_solve(M, rhs0)[:, 0]), np.zeros(0)
-    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    L, start, ok = _cholesky_envelope(M)
+    if not ok:
+        raise np.linalg.LinAlgError("matrix is not positive definite")
     rhs = np.empty((n, nc + 1))
     rhs[:, 0] = f
     for i in range(n):
         for r in range(nc):
             rhs[i, r + 1] = A[r, i]
-    sol = cholesky_solve(M, rhs)
-    Minv_f = np.ascontiguousarray(sol[:, 0])
-    Minv_At = np.ascontiguousarray(sol[:, 1:])
+    W = _forward_envelope(L, start, rhs)
+    y = np.ascontiguousarray(W[:, 0])
+    if nc == 0:
+        _backward_envelope_into(L, start, y)
+        return y, np.zeros(0)
+    gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    S = np.empty((nc, nc))
+    r = np.empty(nc)
+    for a in range(nc):
+        s = gamma[a]
+        for i in range(n):
+            s -= W[i, a + 1] * y[i]
+        r[a] = s
+        for b in range(a, nc):
+            s = 0.0
+            for i in range(n):
+                s += W[i, a + 1] * W[i, b + 1]
+            S[a, b] = s
+            S[b, a] = s
     # LU as in plant.constrained_accelerations: the Schur complement is poorly conditioned
-    lam = np.linalg.solve(A @ Minv_At, gamma - A @ Minv_f)
-    return Minv_f + Minv_At @ lam, lam
+    lam = np.linalg.solve(S, r)
+    for i in range(n):
+        s = y[i]
+        for a in range(nc):
+            s += W[i, a + 1] * lam[a]
+        y[i] = s
+    _backward_envelope_into(L, start, y)
+    return y, lam
 
 
 @njit(cache=True)

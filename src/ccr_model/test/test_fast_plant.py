@@ -45,3 +45,29 @@ def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None
     qb, vb = pr.step(q, qd, u, 3.5e-4)
     np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-12)
     np.testing.assert_allclose(va, vb, rtol=0, atol=1e-8 * np.max(np.abs(vb)))
+
+
+@pytest.mark.parametrize("nc", [0, 1, 5])
+def test_kkt_solve_equals_the_dense_saddle_point_system(nc) -> None:
+    """fast.kkt_accelerations (forward substitutions, Schur complement Z^T Z) against the
+    whole system [[M, -A^T], [A, 0]] [qdd; lambda] = [f; gamma] solved densely, with M block
+    diagonal as the chain's is (its envelope skips the zero blocks)."""
+    from ccr_model import fast as kernels
+
+    rng = np.random.default_rng(nc)
+    n, T = 9, 0.02
+    M = np.zeros((n, n))
+    for lo, hi in ((0, 3), (3, 7), (7, 9)):
+        B = rng.normal(size=(hi - lo, hi - lo))
+        M[lo:hi, lo:hi] = B @ B.T + (hi - lo) * np.eye(hi - lo)
+    f, qd = rng.normal(size=n), rng.normal(size=n)
+    A, Adot_qd, e = rng.normal(size=(nc, n)), rng.normal(size=nc), rng.normal(size=nc)
+    qdd, lam = kernels.kkt_accelerations(M, f, A, Adot_qd, e, qd, T)
+    gamma = -Adot_qd - 2.0 / T * (A @ qd) - e / T**2
+    K = np.block([[M, -A.T], [A, np.zeros((nc, nc))]])
+    x = np.linalg.solve(K, np.concatenate([f, gamma]))
+    np.testing.assert_allclose(qdd, x[:n], rtol=0, atol=1e-11 * np.abs(x[:n]).max())
+    np.testing.assert_allclose(lam, x[n:], rtol=0, atol=1e-11 * np.max(np.abs(x[n:]), initial=1.0))
+    assert lam.shape == (nc,)
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        kernels.kkt_accelerations(-M, f, A, Adot_qd, e, qd, T)
