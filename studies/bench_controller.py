@@ -2,11 +2,14 @@
 
     python -m studies.bench_controller [--calls N] [--duration T]
 
-Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py). The same step is
-also timed through the plain harness (StepTerms + ProjectedController.update + the KKT solve),
-once on the compiled backend and once on the plain numpy reference backend (ccr_model's
-backend_reference, what runs without numba); the ratios of the three are printed from the same
-run. Figures are medians over N calls after a warm-up, in microseconds; the machine's other load
+Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py), each timed two
+ways: called from Python (what a node pays per call, the boxing of its arguments and results
+included) and repeated inside one compiled loop ("inside": what the step costs in
+ccr-simulate's run, where nothing crosses into Python). The same step is also timed through
+the plain harness (StepTerms + ProjectedController.update + the KKT solve), once on the
+compiled backend and once on the plain numpy reference backend (ccr_model's
+backend_reference, what runs without numba); the ratios are printed from the same run.
+Figures are medians over N calls after a warm-up, in microseconds; the machine's other load
 shows up in the p90.
 """
 
@@ -18,6 +21,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from ccr_controller import fused, kernel
 from ccr_controller.adaptation import COMPOSITE, PAPER
@@ -40,6 +44,54 @@ def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
         fn()
         samples[i] = time.perf_counter() - t0
     return float(np.median(samples) * 1e6), float(np.percentile(samples, 90) * 1e6)
+
+
+#: the stages _inside repeats, in the order of main's table
+INSIDE = ("kinematics", "inertial", "constraints", "regressor", "tendon", "kkt", "projector",
+          "allocation", "step")
+
+
+@njit
+def _inside(code, reps, pk, cfg, mem, kin, q, qd, theta_p, M, f, A, Adot_qd, e, PB, ref_x,
+            ref_xd, task_body, task_node):
+    """Stage INSIDE[code] repeated reps times in one compiled loop; a checksum of its results
+    keeps the work from being optimized away."""
+    G, J, Jd = kin
+    acc = 0.0
+    ones = np.ones(PB.shape[1])
+    for _ in range(reps):
+        if code == 0:
+            acc += fast.chain_kinematics(pk, q, qd)[2][0, 1, 0, 0]
+        elif code == 1:
+            acc += fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)[1][0]
+        elif code == 2:
+            acc += fast.constraint_terms(pk, G, J, Jd, qd)[1][0]
+        elif code == 3:
+            acc += fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)[0, 0]
+        elif code == 4:
+            acc += fast.tendon_terms(pk, q, ones)[0][0]
+        elif code == 5:
+            acc += fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)[0][0]
+        elif code == 6:
+            acc += kernel.projector(A, 1e-9)[0][0, 0]
+        elif code == 7:
+            acc += kernel.allocate(PB, f, 20.0, 1e-10)[0][0]
+        else:
+            acc += fused.closed_loop_step(pk, cfg, mem, kin, q, qd, theta_p, 3.5e-4, 3.5e-4,
+                                          ref_x, ref_xd, ref_x, fused.X_MODEL, task_body,
+                                          task_node, 0.01, 0)[0][0]
+    return acc
+
+
+def _time_inside(code: int, reps: int, args: tuple) -> float:
+    """Median over 5 repetitions of one compiled loop of reps calls, per call in us."""
+    _inside(code, 2, *args)
+    samples = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        _inside(code, reps, *args)
+        samples.append((time.perf_counter() - t0) / reps)
+    return float(np.median(samples) * 1e6)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,18 +153,27 @@ def main(argv: list[str] | None = None) -> int:
         ("closed-loop step, harness on compiled kernels", harness_step(chain, ctrl)),
         ("closed-loop step, reference path (plain numpy)", harness_step(plain, ctrl_plain)),
     ]
+    inside_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, M, f, A, Adot_qd, e, PB,
+                   ref.x, ref.xd, chain.task_point.body, tn)
     load = os.getloadavg()[0]
     print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
-          f"{args.calls} calls (us)")
+          f"{args.calls} calls (us); 'inside': per call of a compiled loop of them")
     medians = {}
-    for name, fn in stages:
+    inside = {}
+    for i, (name, fn) in enumerate(stages):
         calls = args.calls if "plain" not in name else max(args.calls // 10, 50)
         med, p90 = _time(fn, calls)
         medians[name] = med
-        print(f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}")
+        line = f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}"
+        if i < len(INSIDE):
+            inside[INSIDE[i]] = _time_inside(i, args.calls, inside_args)
+            line += f"   inside {inside[INSIDE[i]]:8.1f}"
+        print(line)
     step, harness, plain_step = (medians[n] for n, _ in stages[-3:])
     print(f"  compiled step: {plain_step / step:.1f}x faster than the reference path (plain "
-          f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels")
+          f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels; "
+          f"inside a compiled loop {inside['step']:.1f} us, "
+          f"{plain_step / inside['step']:.1f}x faster than the reference path")
     for scenario in ("regulation", "tracking"):
         res = simulate(chain, SimulationConfig(scenario=scenario, mode="adaptive",
                                                adaptation=adaptation,
