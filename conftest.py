@@ -6,10 +6,13 @@
   CCR_TEST_ROS_DOMAIN_ID pins the id (for debugging a run with a ROS tool beside it).
 - ``spawn`` starts processes in their own process group and kills every group it
   started when the test ends, pass or fail.
+- A run whose numba kernel sources changed since `make setup` compiled them stops at once
+  (scripts/kernel_sources.py): it would test stale compiled code.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 from collections.abc import Iterator
@@ -24,7 +27,19 @@ from ros_helpers import NodeProcess, group_alive, pick_domain_id, start_process 
 _SAVED_ENV: dict[str, str | None] = {}
 
 
+def _stale_kernel_cache() -> str | None:
+    path = Path(__file__).resolve().parent / "scripts" / "kernel_sources.py"
+    spec = importlib.util.spec_from_file_location("kernel_sources", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.stale_cache_message(Path(sys.prefix))
+
+
 def pytest_configure(config: pytest.Config) -> None:
+    stale = _stale_kernel_cache()
+    if stale is not None:
+        pytest.exit(stale, returncode=pytest.ExitCode.USAGE_ERROR)
     domain = os.environ.get("CCR_TEST_ROS_DOMAIN_ID") or str(pick_domain_id())
     for key, value in (("ROS_DOMAIN_ID", domain), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")):
         _SAVED_ENV.setdefault(key, os.environ.get(key))

@@ -151,12 +151,12 @@ fi
 # means no node spends its first start (about a minute on 2 cores) compiling after "ready".
 mapfile -t py_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' | LC_ALL=C sort)
 kernels_hash="$(hash_files "${py_files[@]}" "$ROOT/scripts/warm_up.py")-$req_hash"
-# the modules that define kernels: when one changes, the whole cache goes (numba keys an entry
-# on its own file only, so a kernel inlining a changed kernel of another file would load stale
-# code); any other change only re-runs warm_up.py, for call signatures it has not compiled yet
-mapfile -t kernel_files < <(find "$ROOT/src" -name '*.py' -not -path '*/test/*' \
-  -exec grep -l -E '^(from|import) numba' {} + | LC_ALL=C sort)
-cache_hash="$(hash_files "${kernel_files[@]}")-$req_hash"
+# the modules that define kernels (scripts/kernel_sources.py): when one changes, the whole
+# cache goes (numba keys an entry on its own file only, so a kernel inlining a changed kernel
+# of another file would load stale code; conftest.py refuses a test run against such a cache);
+# any other change only re-runs warm_up.py, for call signatures it has not compiled yet
+cache_hash="$("$VPY" "$ROOT/scripts/kernel_sources.py" "$ROOT")-$req_hash" \
+  || die "hashing the kernel sources failed (scripts/kernel_sources.py)"
 warm=0
 stamp_ok kernels "$kernels_hash" || warm=1
 if ! stamp_ok kernel-sources "$cache_hash"; then
