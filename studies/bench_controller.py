@@ -4,13 +4,13 @@
 
 Stages are the compiled kernels the fused loop runs (ccr_model.fast, fused.py), each timed two
 ways: called from Python (what a node pays per call, the boxing of its arguments and results
-included) and repeated inside one compiled loop ("inside": what the step costs in
-ccr-simulate's run, where nothing crosses into Python). The same step is also timed through
-the plain harness (StepTerms + ProjectedController.update + the KKT solve), once on the
-compiled backend and once on the plain numpy reference backend (ccr_model's
-backend_reference, what runs without numba); the ratios are printed from the same run.
-Figures are medians over N calls after a warm-up, in microseconds; the machine's other load
-shows up in the p90.
+included) and repeated inside one compiled loop ("inside": what the step costs in ccr-simulate's
+run, where nothing crosses into Python), and where a stage has a plain numpy counterpart
+(ccr_model's reference backend) that too, as a ratio to "inside". The same step is also timed
+through the plain harness (StepTerms + ProjectedController.update + the KKT solve), once on the
+compiled backend and once on the plain numpy reference backend (ccr_model's backend_reference,
+what runs without numba); the ratios are printed from the same run. Figures are medians over N
+calls after a warm-up, in microseconds; the machine's other load shows up in the p90.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from ccr_controller.simulation import SimulationConfig, simulate
 from ccr_controller.terms import StepTerms, constrained_accelerations
 from ccr_model import fast
 from ccr_model.config import default_system_path, load_system
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 
 
@@ -139,6 +140,23 @@ def main(argv: list[str] | None = None) -> int:
     ctrl_plain = ProjectedController(plain, gains, "adaptive", theta_true=theta_p,
                                      adaptation=adaptation)
 
+    # the same stages on the reference backend (ccr_model's plain numpy per-body terms); the
+    # KKT solve, the projector and the allocation are the same compiled kernels on both paths
+    kin_p = plain.kinematics(q, qd)
+
+    def plain_inertial() -> None:
+        state = ChainState(plain, q, qd, bodies=kin_p.bodies)  # fresh: it caches its terms
+        state.mass_matrix(theta_p)
+        state.free_force(theta_p)
+
+    reference_stages = {
+        "kinematics": lambda: plain.kinematics(q, qd),
+        "inertial": plain_inertial,
+        "constraints": lambda: plain.constraints(kin_p),
+        "regressor": lambda: plain.regressor(kin_p, qd, qd),
+        "tendon": lambda: plain.tendon_map(kin_p),
+    }
+
     stages = [
         ("kinematics (3 bodies, 7 points each)", lambda: fast.chain_kinematics(pk, q, qd)),
         ("M, C qd, F_g, K q, D qd", lambda: fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
@@ -157,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
                    ref.x, ref.xd, chain.task_point.body, tn)
     load = os.getloadavg()[0]
     print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
-          f"{args.calls} calls (us); 'inside': per call of a compiled loop of them")
+          f"{args.calls} calls (us); 'inside': per call of a compiled loop of them; "
+          "'reference': the stage on the plain numpy backend, and how many times 'inside'")
     medians = {}
     inside = {}
     for i, (name, fn) in enumerate(stages):
@@ -166,8 +185,12 @@ def main(argv: list[str] | None = None) -> int:
         medians[name] = med
         line = f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}"
         if i < len(INSIDE):
-            inside[INSIDE[i]] = _time_inside(i, args.calls, inside_args)
-            line += f"   inside {inside[INSIDE[i]]:8.1f}"
+            key = INSIDE[i]
+            inside[key] = _time_inside(i, args.calls, inside_args)
+            line += f"   inside {inside[key]:8.1f}"
+            if key in reference_stages:
+                ref_med, _ = _time(reference_stages[key], max(args.calls // 10, 50))
+                line += f"   reference {ref_med:8.1f} ({ref_med / inside[key]:5.1f}x)"
         print(line)
     step, harness, plain_step = (medians[n] for n, _ in stages[-3:])
     print(f"  compiled step: {plain_step / step:.1f}x faster than the reference path (plain "
