@@ -382,65 +382,54 @@ def _ad_cols(xi, X, out, m):
 
 
 @njit(cache=True)
-def _tangent_blocks(Om, Omd, c, d, want_rate, Tb):
+def _hat_rows(x0, x1, x2):
+    """The rows of the 3 x 3 skew matrix of (x0, x1, x2), as a tuple (no allocation)."""
+    return ((0.0, -x2, x1), (x2, 0.0, -x0), (-x1, x0, 0.0))
+
+
+@njit(cache=True)
+def _tangent_blocks(Om, Omd, c, d, Tb):
     """The 3 x 3 blocks of T(Omega) = [[A, 0], [B, A]] into Tb[0], Tb[1], and of dT/dt =
-    [[Ad, 0], [Bd, Ad]] into Tb[2], Tb[3] when want_rate; c, d from _coefficients_into.
+    [[Ad, 0], [Bd, Ad]] into Tb[2], Tb[3]; c, d from _coefficients_into.
 
     T = I + sum_k c_k ad^k (k = 1..4) in closed form: with w^3 = -|w|^2 w (hats), u = w x v and
     s = w . v, A = I + (c1 - t2 c3) w^ + (c2 - t2 c4) w^^2 and
-    B = c1 v^ + (c2 - t2 c4) (v w' + w v' - 2 s I) + c3 (u w' - w u' - 3 s w^) - 2 s c4 w^^2.
+    B = c1 v^ + (c2 - t2 c4) (v w' + w v' - 2 s I) + c3 (u w' - w u' - 3 s w^) - 2 s c4 w^^2;
+    the rates by the product rule, with dc_k/dt = (w . w_dot) d_k.
     """
     w0, w1, w2, v0, v1, v2 = Om[0], Om[1], Om[2], Om[3], Om[4], Om[5]
+    a0, a1, a2, b0, b1, b2 = Omd[0], Omd[1], Omd[2], Omd[3], Omd[4], Omd[5]
     t2 = w0 * w0 + w1 * w1 + w2 * w2
     s = w0 * v0 + w1 * v1 + w2 * v2
-    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0
-    al = c[0] - t2 * c[2]
-    be = c[1] - t2 * c[3]
-    W = ((0.0, -w2, w1), (w2, 0.0, -w0), (-w1, w0, 0.0))
-    V = ((0.0, -v2, v1), (v2, 0.0, -v0), (-v1, v0, 0.0))
-    w = (w0, w1, w2)
-    v = (v0, v1, v2)
-    u = (u0, u1, u2)
-    A = Tb[0]
-    B = Tb[1]
-    for i in range(3):
-        for j in range(3):
-            dij = 1.0 if i == j else 0.0
-            W2 = w[i] * w[j] - t2 * dij
-            A[i, j] = dij + al * W[i][j] + be * W2
-            K2 = v[i] * w[j] + w[i] * v[j] - 2.0 * s * dij
-            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
-            B[i, j] = c[0] * V[i][j] + be * K2 + c[2] * K3 - 2.0 * s * c[3] * W2
-    if not want_rate:
-        return
-    a0, a1, a2, b0, b1, b2 = Omd[0], Omd[1], Omd[2], Omd[3], Omd[4], Omd[5]
     wdw = w0 * a0 + w1 * a1 + w2 * a2
     sd = a0 * v0 + a1 * v1 + a2 * v2 + w0 * b0 + w1 * b1 + w2 * b2
-    ud0 = a1 * v2 - a2 * v1 + w1 * b2 - w2 * b1
-    ud1 = a2 * v0 - a0 * v2 + w2 * b0 - w0 * b2
-    ud2 = a0 * v1 - a1 * v0 + w0 * b1 - w1 * b0
+    # u = w x v and its rate
+    u = (w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0)
+    ud = (a1 * v2 - a2 * v1 + w1 * b2 - w2 * b1, a2 * v0 - a0 * v2 + w2 * b0 - w0 * b2,
+          a0 * v1 - a1 * v0 + w0 * b1 - w1 * b0)
+    al = c[0] - t2 * c[2]
+    be = c[1] - t2 * c[3]
     ald = wdw * (d[0] - 2.0 * c[2] - t2 * d[2])
     bed = wdw * (d[1] - 2.0 * c[3] - t2 * d[3])
     c3d = wdw * d[3]
-    Wd = ((0.0, -a2, a1), (a2, 0.0, -a0), (-a1, a0, 0.0))
-    Vd = ((0.0, -b2, b1), (b2, 0.0, -b0), (-b1, b0, 0.0))
-    wd = (a0, a1, a2)
-    vd = (b0, b1, b2)
-    ud = (ud0, ud1, ud2)
-    Ad = Tb[2]
-    Bd = Tb[3]
+    W, V = _hat_rows(w0, w1, w2), _hat_rows(v0, v1, v2)
+    Wd, Vd = _hat_rows(a0, a1, a2), _hat_rows(b0, b1, b2)
+    w, v, wd, vd = (w0, w1, w2), (v0, v1, v2), (a0, a1, a2), (b0, b1, b2)
+    A, B, Ad, Bd = Tb[0], Tb[1], Tb[2], Tb[3]
     for i in range(3):
         for j in range(3):
             dij = 1.0 if i == j else 0.0
             W2 = w[i] * w[j] - t2 * dij
-            W2d = w[i] * wd[j] + wd[i] * w[j] - 2.0 * wdw * dij
-            Ad[i, j] = ald * W[i][j] + al * Wd[i][j] + bed * W2 + be * W2d
             K2 = v[i] * w[j] + w[i] * v[j] - 2.0 * s * dij
+            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
+            A[i, j] = dij + al * W[i][j] + be * W2
+            B[i, j] = c[0] * V[i][j] + be * K2 + c[2] * K3 - 2.0 * s * c[3] * W2
+            W2d = w[i] * wd[j] + wd[i] * w[j] - 2.0 * wdw * dij
             K2d = (vd[i] * w[j] + v[i] * wd[j] + wd[i] * v[j] + w[i] * vd[j]
                    - 2.0 * sd * dij)
-            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
             K3d = (ud[i] * w[j] + u[i] * wd[j] - wd[i] * u[j] - w[i] * ud[j]
                    - 3.0 * sd * W[i][j] - 3.0 * s * Wd[i][j])
+            Ad[i, j] = ald * W[i][j] + al * Wd[i][j] + bed * W2 + be * W2d
             Bd[i, j] = (wdw * d[0] * V[i][j] + c[0] * Vd[i][j] + bed * K2 + be * K2d
                         + wdw * d[2] * K3 + c[2] * K3d
                         - 2.0 * (c3d * s * W2 + c[3] * sd * W2 + c[3] * s * W2d))
@@ -544,7 +533,7 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
             Om[i] = q[i]
             Omd[i] = qd[i]
         _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
-        _tangent_blocks(Om, Omd, c, d, True, Tb)
+        _tangent_blocks(Om, Omd, c, d, Tb)
         _exp_into(Om, E)
         for i in range(4):
             for j in range(4):
@@ -620,7 +609,7 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
             Omd[i] = s1
             X2[i, ns] = s1
         _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
-        _tangent_blocks(Om, Omd, c, d, True, Tb)
+        _tangent_blocks(Om, Omd, c, d, Tb)
         _tangent_apply(Tb[0], Tb[1], S, ns, TS)
         _tangent_apply(Tb[2], Tb[3], S, ns, TdS)
         _tangent_apply(Tb[0], Tb[1], X2, ns + 1, TX2)

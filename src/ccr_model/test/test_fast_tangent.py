@@ -16,7 +16,7 @@ def _blocks(Omega: np.ndarray, Omega_dot: np.ndarray) -> tuple[np.ndarray, np.nd
     """T and dT/dt assembled from the blocks, applied to the identity by _tangent_apply."""
     c, d, Tb = np.empty(4), np.empty(4), np.empty((4, 3, 3))
     fast._coefficients_into(float(np.linalg.norm(Omega[:3])), c, d)
-    fast._tangent_blocks(Omega, Omega_dot, c, d, True, Tb)
+    fast._tangent_blocks(Omega, Omega_dot, c, d, Tb)
     T, Td = np.empty((6, 6)), np.empty((6, 6))
     fast._tangent_apply(Tb[0], Tb[1], np.eye(6), 6, T)
     fast._tangent_apply(Tb[2], Tb[3], np.eye(6), 6, Td)
