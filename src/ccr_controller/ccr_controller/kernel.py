@@ -101,15 +101,7 @@ def projector(A, rcond):
     if piv.min() <= rcond * piv.max():
         return P, False
     # A^T (A A^T)^-1 A = Z^T Z with Z = L^-1 A: one forward substitution, a symmetric product
-    Z = fast.forward_substitution(L, A)
-    for i in range(n):
-        for j in range(i, n):
-            s = 0.0
-            for r in range(nc):
-                s += Z[r, i] * Z[r, j]
-            P[i, j] -= s
-            if j != i:
-                P[j, i] -= s
+    P -= fast.gram(fast.forward_substitution(L, A))
     return P, True
 
 

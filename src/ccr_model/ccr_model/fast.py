@@ -390,7 +390,7 @@ def _hat_rows(x0, x1, x2):
 @njit(cache=True)
 def _tangent_blocks(Om, Omd, c, d, Tb):
     """The 3 x 3 blocks of T(Omega) = [[A, 0], [B, A]] into Tb[0], Tb[1], and of dT/dt =
-    [[Ad, 0], [Bd, Ad]] into Tb[2], Tb[3]; c, d from _coefficients_into.
+    [[Ad, 0], [Bd, Ad]] into Tb[2], Tb[3]; c, d (4 each) take _coefficients_into's c_k, d_k.
 
     T = I + sum_k c_k ad^k (k = 1..4) in closed form: with w^3 = -|w|^2 w (hats), u = w x v and
     s = w . v, A = I + (c1 - t2 c3) w^ + (c2 - t2 c4) w^^2 and
@@ -400,6 +400,7 @@ def _tangent_blocks(Om, Omd, c, d, Tb):
     w0, w1, w2, v0, v1, v2 = Om[0], Om[1], Om[2], Om[3], Om[4], Om[5]
     a0, a1, a2, b0, b1, b2 = Omd[0], Omd[1], Omd[2], Omd[3], Omd[4], Omd[5]
     t2 = w0 * w0 + w1 * w1 + w2 * w2
+    _coefficients_into(np.sqrt(t2), c, d)
     s = w0 * v0 + w1 * v1 + w2 * v2
     wdw = w0 * a0 + w1 * a1 + w2 * a2
     sd = a0 * v0 + a1 * v1 + a2 * v2 + w0 * b0 + w1 * b1 + w2 * b2
@@ -532,7 +533,6 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
         for i in range(6):
             Om[i] = q[i]
             Omd[i] = qd[i]
-        _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
         _tangent_blocks(Om, Omd, c, d, Tb)
         _exp_into(Om, E)
         for i in range(4):
@@ -608,7 +608,6 @@ def _body_kinematics_into(free, base_pose, phi_z, steps, nsteps, ns, q, qd, G, J
                 s1 += S[i, k] * qd_s[k]
             Omd[i] = s1
             X2[i, ns] = s1
-        _coefficients_into(np.sqrt(Om[0] ** 2 + Om[1] ** 2 + Om[2] ** 2), c, d)
         _tangent_blocks(Om, Omd, c, d, Tb)
         _tangent_apply(Tb[0], Tb[1], S, ns, TS)
         _tangent_apply(Tb[2], Tb[3], S, ns, TdS)
@@ -880,11 +879,33 @@ def _solve_envelope(L, start, B):
 
 
 @njit(cache=True)
-def cholesky_solve(M, B):
-    """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
+def _cholesky_envelope_or_raise(M):
+    """_cholesky_envelope's L and envelope; raises LinAlgError for a non-SPD M."""
     L, start, ok = _cholesky_envelope(M)
     if not ok:
         raise np.linalg.LinAlgError("matrix is not positive definite")
+    return L, start
+
+
+@njit(cache=True)
+def gram(X):
+    """X^T X, symmetric by construction (each entry above the diagonal computed once)."""
+    n, m = X.shape
+    S = np.empty((m, m))
+    for a in range(m):
+        for b in range(a, m):
+            s = 0.0
+            for i in range(n):
+                s += X[i, a] * X[i, b]
+            S[a, b] = s
+            S[b, a] = s
+    return S
+
+
+@njit(cache=True)
+def cholesky_solve(M, B):
+    """M^-1 B for symmetric positive definite M by Cholesky (raises on a non-SPD M)."""
+    L, start = _cholesky_envelope_or_raise(M)
     return _solve_envelope(L, start, B)
 
 
@@ -901,9 +922,7 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
     T = baumgarte_time
     n = M.shape[0]
     nc = A.shape[0]
-    L, start, ok = _cholesky_envelope(M)
-    if not ok:
-        raise np.linalg.LinAlgError("matrix is not positive definite")
+    L, start = _cholesky_envelope_or_raise(M)
     rhs = np.empty((n, nc + 1))
     rhs[:, 0] = f
     for i in range(n):
@@ -915,25 +934,19 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
         _backward_envelope_into(L, start, y)
         return y, np.zeros(0)
     gamma = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
-    S = np.empty((nc, nc))
+    Z = W[:, 1:]
     r = np.empty(nc)
     for a in range(nc):
         s = gamma[a]
         for i in range(n):
-            s -= W[i, a + 1] * y[i]
+            s -= Z[i, a] * y[i]
         r[a] = s
-        for b in range(a, nc):
-            s = 0.0
-            for i in range(n):
-                s += W[i, a + 1] * W[i, b + 1]
-            S[a, b] = s
-            S[b, a] = s
     # LU as in plant.constrained_accelerations: the Schur complement is poorly conditioned
-    lam = np.linalg.solve(S, r)
+    lam = np.linalg.solve(gram(Z), r)
     for i in range(n):
         s = y[i]
         for a in range(nc):
-            s += W[i, a + 1] * lam[a]
+            s += Z[i, a] * lam[a]
         y[i] = s
     _backward_envelope_into(L, start, y)
     return y, lam

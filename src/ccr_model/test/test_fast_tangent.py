@@ -15,7 +15,6 @@ ANGLES = [0.0, 1e-12, 1e-6, 0.999e-4, 1.001e-4, 1e-2, se3.SERIES_SWITCH * (1 - 1
 def _blocks(Omega: np.ndarray, Omega_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """T and dT/dt assembled from the blocks, applied to the identity by _tangent_apply."""
     c, d, Tb = np.empty(4), np.empty(4), np.empty((4, 3, 3))
-    fast._coefficients_into(float(np.linalg.norm(Omega[:3])), c, d)
     fast._tangent_blocks(Omega, Omega_dot, c, d, Tb)
     T, Td = np.empty((6, 6)), np.empty((6, 6))
     fast._tangent_apply(Tb[0], Tb[1], np.eye(6), 6, T)
