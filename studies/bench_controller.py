@@ -47,7 +47,7 @@ def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
     return float(np.median(samples) * 1e6), float(np.percentile(samples, 90) * 1e6)
 
 
-#: the stages _inside repeats, in the order of main's table
+#: the stages _inside repeats, by their code (the index here)
 INSIDE = ("kinematics", "inertial", "constraints", "regressor", "tendon", "kkt", "projector",
           "allocation", "step")
 
@@ -157,42 +157,45 @@ def main(argv: list[str] | None = None) -> int:
         "tendon": lambda: plain.tendon_map(kin_p),
     }
 
+    # (label, key of the stage in INSIDE or None, the call from Python)
     stages = [
-        ("kinematics (3 bodies, 7 points each)", lambda: fast.chain_kinematics(pk, q, qd)),
-        ("M, C qd, F_g, K q, D qd", lambda: fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
-        ("A, Adot qd, e", lambda: fast.constraint_terms(pk, G, J, Jd, qd)),
-        ("regressor Y", lambda: fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
-        ("tendon map B, S", lambda: fast.tendon_terms(pk, q, np.ones(m))),
-        ("KKT solve", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
-        ("projector P", lambda: kernel.projector(A, 1e-9)),
-        ("allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
-        ("closed-loop step, compiled (plant + controller)",
+        ("kinematics (3 bodies, 7 points each)", "kinematics",
+         lambda: fast.chain_kinematics(pk, q, qd)),
+        ("M, C qd, F_g, K q, D qd", "inertial",
+         lambda: fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
+        ("A, Adot qd, e", "constraints", lambda: fast.constraint_terms(pk, G, J, Jd, qd)),
+        ("regressor Y", "regressor", lambda: fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
+        ("tendon map B, S", "tendon", lambda: fast.tendon_terms(pk, q, np.ones(m))),
+        ("KKT solve", "kkt", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
+        ("projector P", "projector", lambda: kernel.projector(A, 1e-9)),
+        ("allocation", "allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
+        ("closed-loop step, compiled (plant + controller)", "step",
          lambda: fused.closed_loop_step(*step_args)),
-        ("closed-loop step, harness on compiled kernels", harness_step(chain, ctrl)),
-        ("closed-loop step, reference path (plain numpy)", harness_step(plain, ctrl_plain)),
+        ("closed-loop step, harness on compiled kernels", None, harness_step(chain, ctrl)),
+        ("closed-loop step, reference path (plain numpy)", None,
+         harness_step(plain, ctrl_plain)),
     ]
     inside_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, M, f, A, Adot_qd, e, PB,
                    ref.x, ref.xd, chain.task_point.body, tn)
+    plain_calls = max(args.calls // 10, 50)
     load = os.getloadavg()[0]
     print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
           f"{args.calls} calls (us); 'inside': per call of a compiled loop of them; "
           "'reference': the stage on the plain numpy backend, and how many times 'inside'")
     medians = {}
     inside = {}
-    for i, (name, fn) in enumerate(stages):
-        calls = args.calls if "plain" not in name else max(args.calls // 10, 50)
-        med, p90 = _time(fn, calls)
+    for name, key, fn in stages:
+        med, p90 = _time(fn, args.calls if "plain" not in name else plain_calls)
         medians[name] = med
         line = f"  {name:<50s} median {med:8.1f}   p90 {p90:8.1f}"
-        if i < len(INSIDE):
-            key = INSIDE[i]
-            inside[key] = _time_inside(i, args.calls, inside_args)
+        if key is not None:
+            inside[key] = _time_inside(INSIDE.index(key), args.calls, inside_args)
             line += f"   inside {inside[key]:8.1f}"
-            if key in reference_stages:
-                ref_med, _ = _time(reference_stages[key], max(args.calls // 10, 50))
-                line += f"   reference {ref_med:8.1f} ({ref_med / inside[key]:5.1f}x)"
+        if key in reference_stages:
+            ref_med, _ = _time(reference_stages[key], plain_calls)
+            line += f"   reference {ref_med:8.1f} ({ref_med / inside[key]:5.1f}x)"
         print(line)
-    step, harness, plain_step = (medians[n] for n, _ in stages[-3:])
+    step, harness, plain_step = (medians[n] for n, _, _ in stages[-3:])
     print(f"  compiled step: {plain_step / step:.1f}x faster than the reference path (plain "
           f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels; "
           f"inside a compiled loop {inside['step']:.1f} us, "
