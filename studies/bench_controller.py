@@ -49,12 +49,12 @@ def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
 
 #: the stages _inside repeats, by their code (the index here)
 INSIDE = ("kinematics", "inertial", "constraints", "regressor", "tendon", "kkt", "projector",
-          "allocation", "step")
+          "allocation", "step", "task", "law_begin", "law_end")
 
 
 @njit
 def _inside(code, reps, pk, cfg, mem, kin, q, qd, theta_p, M, f, A, Adot_qd, e, PB, ref_x,
-            ref_xd, task_body, task_node):
+            ref_xd, task_body, task_node, P, Jt, Y, dS):
     """Stage INSIDE[code] repeated reps times in one compiled loop; a checksum of its results
     keeps the work from being optimized away."""
     G, J, Jd = kin
@@ -77,6 +77,13 @@ def _inside(code, reps, pk, cfg, mem, kin, q, qd, theta_p, M, f, A, Adot_qd, e, 
             acc += kernel.projector(A, 1e-9)[0][0, 0]
         elif code == 7:
             acc += kernel.allocate(PB, f, 20.0, 1e-10)[0][0]
+        elif code == 9:
+            acc += fused._task(pk, G, J, task_body, task_node, q.shape[0])[0][0]
+        elif code == 10:
+            acc += kernel.law_begin(cfg, mem, 3.5e-4, q, qd, ref_x, ref_x, ref_xd, Jt, P)[3][0]
+        elif code == 11:
+            acc += kernel.law_end(cfg, mem, 3.5e-4, mem.theta_hat, q, qd, qd, qd, qd, P, Y, Y,
+                                  True, dS)[1][0]
         else:
             acc += fused.closed_loop_step(pk, cfg, mem, kin, q, qd, theta_p, 3.5e-4, 3.5e-4,
                                           ref_x, ref_xd, ref_x, fused.X_MODEL, task_body,
@@ -128,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     P, _ = kernel.projector(A, 1e-9)
     _, dS = fast.tendon_terms(pk, q, np.ones(m))
     PB = P @ np.ascontiguousarray(dS.T)
+    _, Jt = fused._task(pk, G, J, chain.task_point.body, tn, n)  # noqa: SLF001
+    Y = fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)
 
     def harness_step(chain_b, ctrl_b) -> Callable[[], None]:
         def step() -> None:
@@ -169,6 +178,13 @@ def main(argv: list[str] | None = None) -> int:
         ("KKT solve", "kkt", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
         ("projector P", "projector", lambda: kernel.projector(A, 1e-9)),
         ("allocation", "allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
+        ("task point x and its Jacobian", "task",
+         lambda: fused._task(pk, G, J, chain.task_point.body, tn, n)),  # noqa: SLF001
+        ("law before the regressors (e, qdot_r, s)", "law_begin",
+         lambda: kernel.law_begin(ctrl.config, mem, 3.5e-4, q, qd, ref.x, ref.x, ref.xd, Jt, P)),
+        ("law after them (tau_p, rate, allocation)", "law_end",
+         lambda: kernel.law_end(ctrl.config, mem, 3.5e-4, mem.theta_hat, q, qd, qd, qd, qd, P,
+                                Y, Y, True, dS)),
         ("closed-loop step, compiled (plant + controller)", "step",
          lambda: fused.closed_loop_step(*step_args)),
         ("closed-loop step, harness on compiled kernels", None, harness_step(chain, ctrl)),
@@ -176,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
          harness_step(plain, ctrl_plain)),
     ]
     inside_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, M, f, A, Adot_qd, e, PB,
-                   ref.x, ref.xd, chain.task_point.body, tn)
+                   ref.x, ref.xd, chain.task_point.body, tn, P, Jt, Y, dS)
     plain_calls = max(args.calls // 10, 50)
     load = os.getloadavg()[0]
     print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f}; medians over "
@@ -200,6 +216,15 @@ def main(argv: list[str] | None = None) -> int:
           f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels; "
           f"inside a compiled loop {inside['step']:.1f} us, "
           f"{plain_step / inside['step']:.1f}x faster than the reference path")
+    # the step's stages inside (the allocation is part of law_end; the composite law evaluates
+    # the regressor twice: at this state and, for the prediction error, at the previous one)
+    n_regressors = 2 if adaptation.law == "composite" else 1
+    named = sum(inside[k] for k in ("kinematics", "inertial", "constraints", "tendon", "kkt",
+                                    "projector", "task", "law_begin", "law_end"))
+    named += n_regressors * inside["regressor"]
+    print(f"  inside the step, its stages add up to {named:.1f} of {inside['step']:.1f} us "
+          f"(regressor counted {n_regressors}x); the other {inside['step'] - named:.1f} us are "
+          "the stages costing more run together than each alone in its loop (docs/speed.md)")
     for scenario in ("regulation", "tracking"):
         res = simulate(chain, SimulationConfig(scenario=scenario, mode="adaptive",
                                                adaptation=adaptation,
