@@ -100,6 +100,15 @@ RECORDER_SUBSCRIBERS = (RECORDER_NODE, RECORDER_NODE + TAKER_SUFFIX)
 SAMPLE_TOPICS = (topics.CONTROLLER_STATE, topics.TENDON_COMMAND)
 #: relative: the sim of this graph's namespace
 SIM_PAUSE_SERVICE = "ccr_sim/pause"
+#: GraphWatch's node (and, with TAKER_SUFFIX, the node of its states' subscription)
+WATCH_NODE = "ccr_experiment"
+
+
+#: s between two takes of the controller's queued states (GraphWatch)
+STATE_TAKE_PERIOD = 0.02
+#: the controller's states GraphWatch's queue holds: every state of a take period, also at
+#: the lockstep graph's rate in real time (2,857 per s), so none is dropped before it is seen
+STATE_QUEUE = 1000
 
 
 class GraphWatch:
@@ -107,12 +116,22 @@ class GraphWatch:
     latest updates, whether the graph is wired (its subscriptions seen in the ROS graph and the
     recorder's matched to their publishers, from the recorder's /diagnostics), and the sim's
     pause service; in `namespace` (with the graph's clock remap, so it resolves every name as
-    the graph's nodes do)."""
+    the graph's nodes do).
+
+    The controller's states come with every update, about 2,900 per second of sim time in the
+    lockstep `sim` graph; woken by the executor for each, this process took half of one of the
+    graph's two cores and slowed the graph by about a third (docs/lockstep.md). They are taken
+    instead, still serialized, every STATE_TAKE_PERIOD from a subscription on a second node
+    the executor never waits on (as the recorder's take mode does), and only the first and the
+    last of each take are deserialized: their stamps are all it needs.
+    """
 
     def __init__(self, namespace: str = "/") -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.serialization import deserialize_message
         from std_srvs.srv import SetBool
 
         from ccr_common import qos
@@ -120,10 +139,11 @@ class GraphWatch:
 
         self._rclpy = rclpy
         self._SetBool = SetBool
+        self._deserialize = deserialize_message
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
         remaps = [a for old, new in namespace_remaps(namespace) for a in ("-r", f"{old}:={new}")]
-        self._node = rclpy.create_node("ccr_experiment", context=self._context,
+        self._node = rclpy.create_node(WATCH_NODE, context=self._context,
                                        namespace=namespace,
                                        cli_args=["--ros-args", *remaps] if remaps else None)
         self.namespace = self._node.get_namespace()
@@ -132,8 +152,15 @@ class GraphWatch:
         #: the recorder's newest status values, by its output (each run has its own bag)
         self.recorder_values: dict[str, dict[str, str]] = {}
         self._recorder_status = f"{self.namespace.rstrip('/')}/{RECORDER_NODE}: recording"
-        self._states = self._node.create_subscription(ControllerState, topics.CONTROLLER_STATE,
-                                                      self._on_state, topics.COMMAND_DEPTH)
+        # the states' subscription: on a node nobody spins, taken in _spin (class docstring)
+        self._taker = rclpy.create_node(WATCH_NODE + TAKER_SUFFIX, context=self._context,
+                                        namespace=namespace, start_parameter_services=False,
+                                        cli_args=["--ros-args", *remaps] if remaps else None)
+        self._ControllerState = ControllerState
+        self._states = self._taker.create_subscription(
+            ControllerState, topics.CONTROLLER_STATE, lambda _msg: None,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_QUEUE,
+                       reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                                        qos.reliable())
         self._pause = self._node.create_client(SetBool, SIM_PAUSE_SERVICE)
@@ -142,11 +169,27 @@ class GraphWatch:
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on_state(self, msg) -> None:
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    def _take_states(self) -> None:
+        """Take every queued controller state; the first and latest stamps from them."""
+        handle = self._states.handle
+        first = last = None
+        for _ in range(STATE_QUEUE):
+            with handle:
+                taken = handle.take_message(self._ControllerState, True)
+            if taken is None:
+                break
+            if first is None:
+                first = taken[0]
+            last = taken[0]
+        if last is None:
+            return
         if self.first_update is None:
-            self.first_update = t
-        self.last_update = max(self.last_update, t)
+            self.first_update = self._stamp(first)
+        self.last_update = max(self.last_update, self._stamp(last))
+
+    def _stamp(self, data: bytes) -> float:
+        stamp = self._deserialize(data, self._ControllerState).header.stamp
+        return stamp.sec + 1e-9 * stamp.nanosec
 
     def _on_diagnostics(self, msg) -> None:
         for st in msg.status:
@@ -202,7 +245,8 @@ class GraphWatch:
     def _spin(self) -> None:
         while self._context.ok():
             try:
-                self._executor.spin_once(timeout_sec=0.1)
+                self._executor.spin_once(timeout_sec=STATE_TAKE_PERIOD)
+                self._take_states()
             except Exception:  # shutdown while spinning
                 return
 

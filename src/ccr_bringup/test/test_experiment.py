@@ -247,6 +247,53 @@ def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> 
     assert stub.asked == [bag]
 
 
+def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor() -> None:
+    """GraphWatch counts the controller's run from the stamps of its first and latest states:
+    a burst of states (the lockstep graph sends thousands a second) gives exactly those two,
+    and its executor is never woken for one (each wake-up cost this process half a core)."""
+    import time
+
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from ccr_bringup.experiment_cli import STATE_QUEUE, GraphWatch, RunGate
+    from ccr_common import topics
+    from ccr_msgs.msg import ControllerState
+
+    watch = GraphWatch("/")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        spun = [sub for node in watch._executor.get_nodes() for sub in node.subscriptions]  # noqa: SLF001
+        assert watch._states not in spun  # noqa: SLF001
+        node = rclpy.create_node("fake_controller", context=context)
+        pub = node.create_publisher(ControllerState, topics.CONTROLLER_STATE, QoSProfile(
+            depth=STATE_QUEUE, reliability=ReliabilityPolicy.RELIABLE))
+        deadline = time.monotonic() + 10.0
+        while watch._states.get_publisher_count() == 0 or pub.get_subscription_count() == 0:  # noqa: SLF001
+            assert time.monotonic() < deadline, "the watch never matched the publisher"
+            time.sleep(0.05)
+        time.sleep(RunGate.SETTLE)  # as a run does: each end of a match completes on its own
+        assert watch.elapsed() == -1.0 and watch.first_update is None
+        msg = ControllerState()
+        n = 600
+        for k in range(n):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 2, 350_000 * k
+            pub.publish(msg)
+        last = 2.0 + 350e-6 * (n - 1)
+        deadline = time.monotonic() + 10.0
+        while abs(watch.last_update - last) > 1e-12:
+            assert time.monotonic() < deadline, (watch.first_update, watch.last_update)
+            time.sleep(0.02)
+        assert watch.first_update == pytest.approx(2.0, abs=1e-12)
+        assert watch.elapsed() == pytest.approx(350e-6 * (n - 1), abs=1e-9)
+        watch.reset()
+        assert watch.first_update is None and watch.elapsed() == -1.0
+    finally:
+        rclpy.shutdown(context=context)
+        watch.close()
+
+
 def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> None:
     from concurrent.futures import Future
     from concurrent.futures.process import BrokenProcessPool
