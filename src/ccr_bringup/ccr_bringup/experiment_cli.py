@@ -343,7 +343,7 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
     wall = time.monotonic() - started
     reached = watch.elapsed() >= duration
     first = "none" if watch.first_update is None else f"{watch.first_update:.2f} s"
-    note = (f"{mode}: {max(watch.elapsed(), 0.0):.2f} s of control (first update at sim time "
+    note = (f"{max(watch.elapsed(), 0.0):.2f} s of control (first update at sim time "
             f"{first}) in {wall:.1f} s wall ({outcome.reason}); "
             f"exit codes {outcome.returncodes}")
     if not gate.started:

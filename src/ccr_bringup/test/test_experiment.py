@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -24,6 +25,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
     text = proc.output()
     assert rc == 0, text[-3000:]
     assert "exit codes {'recorder': 0, 'sim': 0, 'bridge': 0, 'controller': 0}" in text, text
+    assert re.search(r"ccr-experiment: adaptive: \d+\.\d+ s of control", text), text
     assert "paper RMSE" in text and "adaptive" in text
     assert " s sim [" not in text  # no progress bar off a terminal (output to a pipe)
     summary = json.loads((out / "regulation.json").read_text())["adaptive"]
