@@ -47,6 +47,7 @@ from ccr_bringup.launch_file import (
 )
 from ccr_bringup.recording import NODE_NAME, TAKER_SUFFIX
 from ccr_bringup.report import true_parameters, truth_table
+from ccr_bringup.rosutil import take_serialized
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.supervisor import Supervisor
 from ccr_bringup.trials import aggregate, trial_seeds, trials_table
@@ -171,21 +172,12 @@ class GraphWatch:
 
     def _take_states(self) -> None:
         """Take every queued controller state; the first and latest stamps from them."""
-        handle = self._states.handle
-        first = last = None
-        for _ in range(STATE_QUEUE):
-            with handle:
-                taken = handle.take_message(self._ControllerState, True)
-            if taken is None:
-                break
-            if first is None:
-                first = taken[0]
-            last = taken[0]
-        if last is None:
+        taken = take_serialized(self._states, self._ControllerState, STATE_QUEUE)
+        if not taken:
             return
         if self.first_update is None:
-            self.first_update = self._stamp(first)
-        self.last_update = max(self.last_update, self._stamp(last))
+            self.first_update = self._stamp(taken[0][0])
+        self.last_update = max(self.last_update, self._stamp(taken[-1][0]))
 
     def _stamp(self, data: bytes) -> float:
         stamp = self._deserialize(data, self._ControllerState).header.stamp

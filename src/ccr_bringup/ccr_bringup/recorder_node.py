@@ -61,7 +61,7 @@ from .recording import (
     policy_word,
     resolve_patterns,
 )
-from .rosutil import import_message_type
+from .rosutil import import_message_type, take_serialized
 
 _DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
 _BATCH = 500  # messages taken per callback at most (timers must still get their turn)
@@ -245,15 +245,7 @@ class RecorderNode(Node):
 
         def take(limit: int) -> list[tuple[bytes, dict[str, Any]]]:
             """Up to ``limit`` messages already queued on this topic, with their infos."""
-            handle = holder[0].handle if holder else None
-            taken_all = []
-            for _ in range(limit if handle is not None else 0):
-                with handle:
-                    taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    break
-                taken_all.append(taken)
-            return taken_all
+            return take_serialized(holder[0], msg_type, limit) if holder else []
 
         def drain(limit: int) -> None:
             """Take (and write) up to ``limit`` messages already queued on this topic."""
