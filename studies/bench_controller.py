@@ -216,9 +216,10 @@ def main(argv: list[str] | None = None) -> int:
           f"numpy), {harness / step:.1f}x faster than the harness on compiled kernels; "
           f"inside a compiled loop {inside['step']:.1f} us, "
           f"{plain_step / inside['step']:.1f}x faster than the reference path")
-    # the step's stages inside (the allocation is part of law_end; the composite law evaluates
-    # the regressor twice: at this state and, for the prediction error, at the previous one)
-    n_regressors = 2 if adaptation.law == "composite" else 1
+    # the step's stages inside (the allocation is part of law_end); with a prediction-error
+    # term the law evaluates the regressor twice, at this state and at the previous one
+    # (law_begin's has_pred: the timed memory has a previous update and dt > 0)
+    n_regressors = 2 if ctrl.config.adapt and ctrl.config.kappa > 0.0 else 1
     named = sum(inside[k] for k in ("kinematics", "inertial", "constraints", "tendon", "kkt",
                                     "projector", "task", "law_begin", "law_end"))
     named += n_regressors * inside["regressor"]
