@@ -167,6 +167,7 @@ class GraphWatch:
         self._pause = self._node.create_client(SetBool, SIM_PAUSE_SERVICE)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
+        self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -235,7 +236,7 @@ class GraphWatch:
         self._pause.call_async(self._SetBool.Request(data=False))
 
     def _spin(self) -> None:
-        while self._context.ok():
+        while self._context.ok() and not self._stopping.is_set():
             try:
                 self._executor.spin_once(timeout_sec=STATE_TAKE_PERIOD)
                 self._take_states()
@@ -248,8 +249,14 @@ class GraphWatch:
         self.recorder_values.clear()
 
     def close(self) -> None:
-        self._rclpy.shutdown(context=self._context)
+        """Leave the graph: the nodes go before the context, or their endpoints stay in
+        other processes' graphs (a later rig in the domain saw this one's subscription)."""
+        self._stopping.set()
         self._thread.join(timeout=2.0)
+        self._executor.shutdown(timeout_sec=0.0)
+        self._taker.destroy_node()
+        self._node.destroy_node()
+        self._rclpy.shutdown(context=self._context)
 
 
 class RunGate:

@@ -296,6 +296,38 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
         watch.close()
 
 
+def test_a_closed_watch_leaves_the_graph_of_a_peer_that_saw_it(ros_domain_id) -> None:
+    """After close() neither of the watch's nodes nor its subscription is left in another
+    participant's graph (a rig started next in the domain saw a closed watch's subscription
+    on the un-namespaced controller states)."""
+    import time
+
+    from ccr_bringup.experiment_cli import WATCH_NODE, GraphWatch
+    from ccr_bringup.recording import TAKER_SUFFIX
+    from ccr_common import topics
+    from ros_helpers import RosPeer
+
+    peer = RosPeer("ccr_watch_test_peer")
+    try:
+        def seen() -> tuple[set[str], int]:
+            nodes = {n for n, _ in peer.node.get_node_names_and_namespaces()}
+            return ({n for n in nodes if n.startswith(WATCH_NODE)},
+                    peer.node.count_subscribers("/" + topics.CONTROLLER_STATE))
+
+        watch = GraphWatch("/")
+        deadline = time.monotonic() + 10.0
+        while seen() != ({WATCH_NODE, WATCH_NODE + TAKER_SUFFIX}, 1):
+            assert time.monotonic() < deadline, seen()
+            time.sleep(0.05)
+        watch.close()
+        deadline = time.monotonic() + 3.0
+        while seen() != (set(), 0):
+            assert time.monotonic() < deadline, seen()
+            time.sleep(0.05)
+    finally:
+        peer.close()
+
+
 def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> None:
     from concurrent.futures import Future
     from concurrent.futures.process import BrokenProcessPool
