@@ -381,10 +381,24 @@ def _ad_cols(xi, X, out, m):
         out[5, k] = v0 * a1 - v1 * a0 + w0 * b1 - w1 * b0
 
 
-@njit(cache=True)
-def _hat_rows(x0, x1, x2):
-    """The rows of the 3 x 3 skew matrix of (x0, x1, x2), as a tuple (no allocation)."""
-    return ((0.0, -x2, x1), (x2, 0.0, -x0), (-x1, x0, 0.0))
+@njit(cache=True, inline="always")
+def _tangent_entry(k, dij, Wij, Vij, Wdij, Vdij, wi, wj, vi, vj, ui, uj, ai, aj, bi, bj, udi,
+                   udj):
+    """Entry (i, j) of the blocks A, B, Ad, Bd of _tangent_blocks, from the components of w,
+    v, u = w x v, their rates (a, b, ud) at i and j, the entries of the hats of w, v, a, b
+    and delta_ij; k holds the scalars the nine entries share."""
+    t2, s, sd, wdw, al, be, ald, bed, c3d, c0, c2, c3, d0, d2 = k
+    W2 = wi * wj - t2 * dij
+    K2 = vi * wj + wi * vj - 2.0 * s * dij
+    K3 = ui * wj - wi * uj - 3.0 * s * Wij
+    W2d = wi * aj + ai * wj - 2.0 * wdw * dij
+    K2d = bi * wj + vi * aj + ai * vj + wi * bj - 2.0 * sd * dij
+    K3d = udi * wj + ui * aj - ai * uj - wi * udj - 3.0 * sd * Wij - 3.0 * s * Wdij
+    return (dij + al * Wij + be * W2,
+            c0 * Vij + be * K2 + c2 * K3 - 2.0 * s * c3 * W2,
+            ald * Wij + al * Wdij + bed * W2 + be * W2d,
+            (wdw * d0 * Vij + c0 * Vdij + bed * K2 + be * K2d + wdw * d2 * K3 + c2 * K3d
+             - 2.0 * (c3d * s * W2 + c3 * sd * W2 + c3 * s * W2d)))
 
 
 @njit(cache=True)
@@ -396,6 +410,9 @@ def _tangent_blocks(Om, Omd, c, d, Tb):
     s = w . v, A = I + (c1 - t2 c3) w^ + (c2 - t2 c4) w^^2 and
     B = c1 v^ + (c2 - t2 c4) (v w' + w v' - 2 s I) + c3 (u w' - w u' - 3 s w^) - 2 s c4 w^^2;
     the rates by the product rule, with dc_k/dt = (w . w_dot) d_k.
+
+    The nine entries are written out, each with its hat entries as literals: a loop over
+    (i, j) that indexed tuples of the components took 2.5x as long (350 against 140 ns).
     """
     w0, w1, w2, v0, v1, v2 = Om[0], Om[1], Om[2], Om[3], Om[4], Om[5]
     a0, a1, a2, b0, b1, b2 = Omd[0], Omd[1], Omd[2], Omd[3], Omd[4], Omd[5]
@@ -404,36 +421,35 @@ def _tangent_blocks(Om, Omd, c, d, Tb):
     s = w0 * v0 + w1 * v1 + w2 * v2
     wdw = w0 * a0 + w1 * a1 + w2 * a2
     sd = a0 * v0 + a1 * v1 + a2 * v2 + w0 * b0 + w1 * b1 + w2 * b2
-    # u = w x v and its rate
-    u = (w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0)
-    ud = (a1 * v2 - a2 * v1 + w1 * b2 - w2 * b1, a2 * v0 - a0 * v2 + w2 * b0 - w0 * b2,
-          a0 * v1 - a1 * v0 + w0 * b1 - w1 * b0)
-    al = c[0] - t2 * c[2]
-    be = c[1] - t2 * c[3]
-    ald = wdw * (d[0] - 2.0 * c[2] - t2 * d[2])
-    bed = wdw * (d[1] - 2.0 * c[3] - t2 * d[3])
-    c3d = wdw * d[3]
-    W, V = _hat_rows(w0, w1, w2), _hat_rows(v0, v1, v2)
-    Wd, Vd = _hat_rows(a0, a1, a2), _hat_rows(b0, b1, b2)
-    w, v, wd, vd = (w0, w1, w2), (v0, v1, v2), (a0, a1, a2), (b0, b1, b2)
+    # u = w x v and its rate e
+    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0
+    e0 = a1 * v2 - a2 * v1 + w1 * b2 - w2 * b1
+    e1 = a2 * v0 - a0 * v2 + w2 * b0 - w0 * b2
+    e2 = a0 * v1 - a1 * v0 + w0 * b1 - w1 * b0
+    # t2, s, sd, wdw; alpha = c1 - t2 c3, beta = c2 - t2 c4 and their rates; c4's rate; c, d
+    k = (t2, s, sd, wdw, c[0] - t2 * c[2], c[1] - t2 * c[3],
+         wdw * (d[0] - 2.0 * c[2] - t2 * d[2]), wdw * (d[1] - 2.0 * c[3] - t2 * d[3]),
+         wdw * d[3], c[0], c[2], c[3], d[0], d[2])
     A, B, Ad, Bd = Tb[0], Tb[1], Tb[2], Tb[3]
-    for i in range(3):
-        for j in range(3):
-            dij = 1.0 if i == j else 0.0
-            W2 = w[i] * w[j] - t2 * dij
-            K2 = v[i] * w[j] + w[i] * v[j] - 2.0 * s * dij
-            K3 = u[i] * w[j] - w[i] * u[j] - 3.0 * s * W[i][j]
-            A[i, j] = dij + al * W[i][j] + be * W2
-            B[i, j] = c[0] * V[i][j] + be * K2 + c[2] * K3 - 2.0 * s * c[3] * W2
-            W2d = w[i] * wd[j] + wd[i] * w[j] - 2.0 * wdw * dij
-            K2d = (vd[i] * w[j] + v[i] * wd[j] + wd[i] * v[j] + w[i] * vd[j]
-                   - 2.0 * sd * dij)
-            K3d = (ud[i] * w[j] + u[i] * wd[j] - wd[i] * u[j] - w[i] * ud[j]
-                   - 3.0 * sd * W[i][j] - 3.0 * s * Wd[i][j])
-            Ad[i, j] = ald * W[i][j] + al * Wd[i][j] + bed * W2 + be * W2d
-            Bd[i, j] = (wdw * d[0] * V[i][j] + c[0] * Vd[i][j] + bed * K2 + be * K2d
-                        + wdw * d[2] * K3 + c[2] * K3d
-                        - 2.0 * (c3d * s * W2 + c[3] * sd * W2 + c[3] * s * W2d))
+    # row by row: delta, the hats' entries (w^, v^, a^, b^), then the i and j components
+    A[0, 0], B[0, 0], Ad[0, 0], Bd[0, 0] = _tangent_entry(
+        k, 1.0, 0.0, 0.0, 0.0, 0.0, w0, w0, v0, v0, u0, u0, a0, a0, b0, b0, e0, e0)
+    A[0, 1], B[0, 1], Ad[0, 1], Bd[0, 1] = _tangent_entry(
+        k, 0.0, -w2, -v2, -a2, -b2, w0, w1, v0, v1, u0, u1, a0, a1, b0, b1, e0, e1)
+    A[0, 2], B[0, 2], Ad[0, 2], Bd[0, 2] = _tangent_entry(
+        k, 0.0, w1, v1, a1, b1, w0, w2, v0, v2, u0, u2, a0, a2, b0, b2, e0, e2)
+    A[1, 0], B[1, 0], Ad[1, 0], Bd[1, 0] = _tangent_entry(
+        k, 0.0, w2, v2, a2, b2, w1, w0, v1, v0, u1, u0, a1, a0, b1, b0, e1, e0)
+    A[1, 1], B[1, 1], Ad[1, 1], Bd[1, 1] = _tangent_entry(
+        k, 1.0, 0.0, 0.0, 0.0, 0.0, w1, w1, v1, v1, u1, u1, a1, a1, b1, b1, e1, e1)
+    A[1, 2], B[1, 2], Ad[1, 2], Bd[1, 2] = _tangent_entry(
+        k, 0.0, -w0, -v0, -a0, -b0, w1, w2, v1, v2, u1, u2, a1, a2, b1, b2, e1, e2)
+    A[2, 0], B[2, 0], Ad[2, 0], Bd[2, 0] = _tangent_entry(
+        k, 0.0, -w1, -v1, -a1, -b1, w2, w0, v2, v0, u2, u0, a2, a0, b2, b0, e2, e0)
+    A[2, 1], B[2, 1], Ad[2, 1], Bd[2, 1] = _tangent_entry(
+        k, 0.0, w0, v0, a0, b0, w2, w1, v2, v1, u2, u1, a2, a1, b2, b1, e2, e1)
+    A[2, 2], B[2, 2], Ad[2, 2], Bd[2, 2] = _tangent_entry(
+        k, 1.0, 0.0, 0.0, 0.0, 0.0, w2, w2, v2, v2, u2, u2, a2, a2, b2, b2, e2, e2)
 
 
 @njit(cache=True)
