@@ -265,6 +265,7 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
     watch = GraphWatch("/")
     context = rclpy.Context()
     rclpy.init(context=context)
+    node = None
     try:
         spun = [sub for node in watch._executor.get_nodes() for sub in node.subscriptions]  # noqa: SLF001
         assert watch._states not in spun  # noqa: SLF001
@@ -292,6 +293,8 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
         watch.reset()
         assert watch.first_update is None and watch.elapsed() == -1.0
     finally:
+        if node is not None:  # before the context: a later test's peers must not see it
+            node.destroy_node()
         rclpy.shutdown(context=context)
         watch.close()
 
