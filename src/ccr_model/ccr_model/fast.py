@@ -104,13 +104,19 @@ def body_mass(J, w, ms):
 def _abar_mul(mu, x):
     """Abar(mu) x = [mu_w x x_w + mu_v x x_v; mu_v x x_w]."""
     out = np.empty(6)
+    _abar_mul_into(mu, x, out)
+    return out
+
+
+@njit(cache=True)
+def _abar_mul_into(mu, x, out):
+    """out = Abar(mu) x (_abar_mul without allocating)."""
     out[0] = mu[1] * x[2] - mu[2] * x[1] + mu[4] * x[5] - mu[5] * x[4]
     out[1] = mu[2] * x[0] - mu[0] * x[2] + mu[5] * x[3] - mu[3] * x[5]
     out[2] = mu[0] * x[1] - mu[1] * x[0] + mu[3] * x[4] - mu[4] * x[3]
     out[3] = mu[4] * x[2] - mu[5] * x[1]
     out[4] = mu[5] * x[0] - mu[3] * x[2]
     out[5] = mu[3] * x[1] - mu[4] * x[0]
-    return out
 
 
 @njit(cache=True)
@@ -696,6 +702,8 @@ def inertial_terms(pk, G, J, Jd, q, qd, theta):
     eta = np.empty(6)
     acc = np.empty(6)
     wrench = np.empty(6)
+    mu = np.empty(6)
+    ab = np.empty(6)
     for b in range(nbod):
         o, nb, npt = offset[b], ndof[b], nq[b]
         ms[0] = theta[4 * b]
@@ -717,7 +725,9 @@ def inertial_terms(pk, G, J, Jd, q, qd, theta):
                 eta[a] = s1
                 acc[a] = s2
             # C qd = J^T (Ms Jdot qd - Abar(Ms eta) eta); F_g = J^T Ms [0; R^T g]
-            ab = _abar_mul(ms * eta, eta)
+            for a in range(6):
+                mu[a] = ms[a] * eta[a]
+            _abar_mul_into(mu, eta, ab)
             for a in range(6):
                 wrench[a] = ms[a] * acc[a] - ab[a]
             R = G[b, p + 1]
