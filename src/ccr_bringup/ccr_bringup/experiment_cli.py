@@ -103,8 +103,6 @@ SAMPLE_TOPICS = (topics.CONTROLLER_STATE, topics.TENDON_COMMAND)
 SIM_PAUSE_SERVICE = "ccr_sim/pause"
 #: GraphWatch's node (and, with TAKER_SUFFIX, the node of its states' subscription)
 WATCH_NODE = "ccr_experiment"
-
-
 #: s between two takes of the controller's queued states (GraphWatch)
 STATE_TAKE_PERIOD = 0.02
 #: the controller's states GraphWatch's queue holds: every state of a take period, also at
@@ -144,9 +142,9 @@ class GraphWatch:
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
         remaps = [a for old, new in namespace_remaps(namespace) for a in ("-r", f"{old}:={new}")]
-        self._node = rclpy.create_node(WATCH_NODE, context=self._context,
-                                       namespace=namespace,
-                                       cli_args=["--ros-args", *remaps] if remaps else None)
+        cli_args = ["--ros-args", *remaps] if remaps else None
+        self._node = rclpy.create_node(WATCH_NODE, context=self._context, namespace=namespace,
+                                       cli_args=cli_args)
         self.namespace = self._node.get_namespace()
         self.first_update: float | None = None
         self.last_update = -1.0
@@ -156,7 +154,7 @@ class GraphWatch:
         # the states' subscription: on a node nobody spins, taken in _spin (class docstring)
         self._taker = rclpy.create_node(WATCH_NODE + TAKER_SUFFIX, context=self._context,
                                         namespace=namespace, start_parameter_services=False,
-                                        cli_args=["--ros-args", *remaps] if remaps else None)
+                                        cli_args=cli_args)
         self._ControllerState = ControllerState
         self._states = self._taker.create_subscription(
             ControllerState, topics.CONTROLLER_STATE, lambda _msg: None,
