@@ -267,7 +267,7 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
     rclpy.init(context=context)
     node = None
     try:
-        spun = [sub for node in watch._executor.get_nodes() for sub in node.subscriptions]  # noqa: SLF001
+        spun = [sub for n in watch._executor.get_nodes() for sub in n.subscriptions]  # noqa: SLF001
         assert watch._states not in spun  # noqa: SLF001
         node = rclpy.create_node("fake_controller", context=context)
         pub = node.create_publisher(ControllerState, topics.CONTROLLER_STATE, QoSProfile(
@@ -318,11 +318,13 @@ def test_a_closed_watch_leaves_the_graph_of_a_peer_that_saw_it(ros_domain_id) ->
                     peer.node.count_subscribers("/" + topics.CONTROLLER_STATE))
 
         watch = GraphWatch("/")
-        deadline = time.monotonic() + 10.0
-        while seen() != ({WATCH_NODE, WATCH_NODE + TAKER_SUFFIX}, 1):
-            assert time.monotonic() < deadline, seen()
-            time.sleep(0.05)
-        watch.close()
+        try:
+            deadline = time.monotonic() + 10.0
+            while seen() != ({WATCH_NODE, WATCH_NODE + TAKER_SUFFIX}, 1):
+                assert time.monotonic() < deadline, seen()
+                time.sleep(0.05)
+        finally:  # closed even when the wait fails, or it is left for the tests after it
+            watch.close()
         deadline = time.monotonic() + 3.0
         while seen() != (set(), 0):
             assert time.monotonic() < deadline, seen()
