@@ -13,7 +13,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 import ccr_msgs.msg
 
-EXPECTED_TYPES = ("MarkerArray", "TendonCommand", "ControllerState", "PlantState")
+EXPECTED_TYPES = ("MarkerArray", "TendonCommand", "ControllerState", "PlantState",
+                  "CommandApplied", "LoopTiming")
 
 # Field names and types other tools rely on; more fields may be added, none removed.
 REQUIRED_FIELDS = {
@@ -53,6 +54,20 @@ REQUIRED_FIELDS = {
         "kinetic_energy": "double",
         "potential_energy": "double",
         "tension": "sequence<double>",
+    },
+    "CommandApplied": {
+        "header": "std_msgs/Header",
+        "applied": "builtin_interfaces/Time",
+        "names": "sequence<string>",
+        "displacement": "sequence<double>",
+    },
+    "LoopTiming": {
+        "header": "std_msgs/Header",
+        "input_age": "double",
+        "compute_time": "double",
+        "delay_estimate": "double",
+        "horizon": "double",
+        "skipped_inputs": "uint32",
     },
 }
 
@@ -124,7 +139,12 @@ def test_round_trip_unchanged(type_name: str, seed: int) -> None:
     assert isinstance(data, bytes) and len(data) > 20
     back = deserialize_message(data, cls)
     assert back == msg
-    assert serialize_message(back) == data  # and it re-encodes to the same bytes
+    # and it re-encodes to the same content: not always the same bytes, since the serializer
+    # leaves the CDR alignment padding after a string uninitialized (seen after the header's
+    # frame_id when a float64 follows it)
+    again = serialize_message(back)
+    assert len(again) == len(data)
+    assert deserialize_message(again, cls) == msg
 
 
 def test_tendon_command_values_survive_exactly() -> None:

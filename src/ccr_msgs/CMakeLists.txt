@@ -10,6 +10,7 @@ endif()
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 
@@ -18,7 +19,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TendonCommand.msg"
   "msg/ControllerState.msg"
   "msg/PlantState.msg"
-  DEPENDENCIES std_msgs geometry_msgs
+  "msg/CommandApplied.msg"
+  "msg/LoopTiming.msg"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 
 # The PyPI ros-jazzy-* wheels export their *__rosidl_generator_py targets with

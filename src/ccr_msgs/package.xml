@@ -2,13 +2,14 @@
 <package format="3">
   <name>ccr_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the co-manipulative continuum robot (CCR) stack: motion-capture markers, tendon commands, controller and plant state.</description>
+  <description>Messages of the co-manipulative continuum robot (CCR) stack: motion-capture markers, tendon commands and how they were applied, controller and plant state, the loop's timing.</description>
   <maintainer email="ccr@example.com">CCR team</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
 
