@@ -1,7 +1,8 @@
 """The QoS profiles of the CCR graph's streams (the depths are in topics.py).
 
 Sensor streams (markers, midpoint, tip poses) keep only their newest samples: a late sample is
-worthless. Their publishers are reliable and their subscribers best effort, so a subscriber
+worthless, and a control path's inputs keep one (newest_sample, newest_command). Their
+publishers are reliable and their subscribers best effort, so a subscriber
 hears either kind of publisher. Commands and states are reliable at both ends.
 """
 
@@ -24,6 +25,17 @@ def sensor_publisher() -> QoSProfile:
 def sensor_subscriber() -> QoSProfile:
     """Subscriber of a sensor stream: keep-last SENSOR_DEPTH, best effort (hears both kinds)."""
     return _profile(topics.SENSOR_DEPTH, ReliabilityPolicy.BEST_EFFORT)
+
+
+def newest_sample() -> QoSProfile:
+    """A control path's sensor input: keep-last NEWEST_DEPTH, best effort (hears both kinds)."""
+    return _profile(topics.NEWEST_DEPTH, ReliabilityPolicy.BEST_EFFORT)
+
+
+def newest_command() -> QoSProfile:
+    """A control path's command input: keep-last NEWEST_DEPTH, reliable (a reliable
+    publisher's resent history then delivers only its newest sample, never a stale burst)."""
+    return _profile(topics.NEWEST_DEPTH, ReliabilityPolicy.RELIABLE)
 
 
 def reliable() -> QoSProfile:

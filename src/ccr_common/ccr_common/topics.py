@@ -29,6 +29,11 @@ CONTROLLER_STATE = "ccr/controller_state"
 PLANT_STATE = "ccr/plant_state"
 CHAIN_ESTIMATE = "ccr/chain_estimate"
 MOTOR_STATES = "ccr/motor_states"
+#: ccr_msgs/CommandApplied: each fresh command as it took effect (driver: its bus write;
+#: simulator in displacement mode: the plant step that starts holding it)
+COMMAND_APPLIED = "ccr/command_applied"
+#: ccr_msgs/LoopTiming: the controller's view of the loop's timing, one per update
+LOOP_TIMING = "ccr/loop_timing"
 #: the emulated servos' shaft angles and goals (ccr_dynamixel_emulator_node, rehearsal graph)
 SERVO_STATES = "ccr/servo_states"
 SERVO_GOALS = "ccr/servo_goals"
@@ -40,8 +45,12 @@ SHAPE_ESTIMATE = "ccr/shape_estimate"
 #: geometry_msgs/PoseArray of the capture system's rigid bodies (capture frame, source order)
 SUBJECT_POSES = "ccr/vicon/subject_poses"
 
-#: keep-last depth of sensor streams (markers, midpoint): late samples are worthless
+#: keep-last depth of sensor streams (markers, midpoint) at their publishers and recorders
 SENSOR_DEPTH = 5
+#: keep-last depth of a control path's input (the bridge's markers, the controller's
+#: midpoint, the driver's commands): a sample that waits is worthless, so only the newest
+#: one is ever taken and an older one still queued is replaced
+NEWEST_DEPTH = 1
 #: keep-last depth of reliable command and state streams
 COMMAND_DEPTH = 10
 
