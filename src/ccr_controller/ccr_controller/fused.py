@@ -5,13 +5,16 @@ plant of ccr_model (that path is the reference this one is tested against), with
 both run kernel.py's law_begin / law_end. Per step the chain's kinematics are evaluated once and
 serve the controller (theta_hat) and the plant (true theta); the previous step's kinematics give
 the composite law its prediction regressor. Then the plant's Baumgarte KKT solve
-(fast.kkt_accelerations) and one step of the integrator (fast.step_state, or classical RK4 with
-the tensions held). Used when the run fits it: plant state source, control at every step,
-tendon forces linear in u, and a task point on a kinematic node (the rig's midpoint is a Gauss
-point).
+(fast.kkt_accelerations) and one step of the integrator (fast.step_state, classical RK4 with
+the tensions held, or the linearly implicit step of the controller's own model). Used when the
+run fits it: plant state source, control at every step, tendon forces linear in u, and a task
+point on a kinematic node (the rig's midpoint is a Gauss point); and for the `model` state
+source's periods (run_model_period).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -22,7 +25,12 @@ from ccr_model.chain import ClosedChain
 from . import kernel
 from .terms import tendon_force_is_linear
 
-INTEGRATOR_CODES = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT, "rk4": 2}
+#: integrator codes of closed_loop_step: fast.step_state's single-stage ones, classical RK4
+#: with the tensions held, and the model source's linearly implicit step (_implicit_step)
+RK4 = 2
+LINEAR_IMPLICIT = 3
+INTEGRATOR_CODES = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT, "rk4": RK4,
+                    "linear_implicit": LINEAR_IMPLICIT}
 
 #: status codes of a run: 0 ok, then kernel.RANK_LOST, kernel.NON_FINITE (controller), and
 PLANT_NON_FINITE = 3
@@ -30,6 +38,44 @@ PLANT_NON_FINITE = 3
 X_MODEL = 0
 X_MEASURED = 1
 X_OBSERVED = 2
+
+
+class LoopStep(NamedTuple):
+    """What closed_loop_step computed: the state after the step, the law's memory and outputs."""
+
+    q: np.ndarray  # state after the step
+    qd: np.ndarray
+    memory: kernel.LawMemory
+    kinematics: tuple  # (G, J, Jd) at the state before the step (the next prediction's)
+    status: int
+    M: np.ndarray  # M(q, theta_plant) before the step
+    x: np.ndarray  # the midpoint in e
+    x_model: np.ndarray  # the state's own midpoint (the task point)
+    e: np.ndarray
+    xd_r: np.ndarray
+    s: np.ndarray
+    tau_p: np.ndarray
+    u_raw: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+    tau: np.ndarray  # B u, the law's generalized force held over the step
+    S_abs: np.ndarray  # tendon displacements of the state before the step
+
+
+class ModelPeriod(NamedTuple):
+    """run_model_period's result: the model at the period's end and its last update."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    q_last: np.ndarray  # the state of the last update
+    qd_last: np.ndarray
+    last: LoopStep
+    memory: kernel.LawMemory
+    status: int
+    events: np.ndarray  # saturation transitions per tendon in the period
+    previous: np.ndarray  # saturated flags of the last update
+    x_model: np.ndarray  # (substeps, 3) the model's midpoint at each substep's start
+    S_end: np.ndarray  # tendon displacements at the period's end
 
 
 def task_node(chain: ClosedChain) -> int | None:
@@ -79,7 +125,7 @@ def _plant_step(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time, in
     """One plant step from (q, qd), whose kinematics and constraint terms are given; returns
     (q, qd, M(q))."""
     qdd, M = _plant_qdd(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time)
-    if integrator != 2:
+    if integrator != RK4:
         q_new, qd_new = fast.step_state(integrator, q, qd, qdd, h)
         return q_new, qd_new, M
     # classical RK4 (plant.integrate's), the tensions held over the step
@@ -95,6 +141,22 @@ def _plant_step(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time, in
 
 
 @njit(cache=True)
+def _implicit_step(pk, G, J, Jd, constraints, q, qd, theta, tau, Fv, baumgarte_time, h):
+    """The linearly implicit step of the controller's model under the law (linearized backward
+    Euler in the velocity): (M - h Fv) qdd = f(q, qd) + tau + A^T lambda with the Baumgarte
+    closure, then qd' = qd + h qdd, q' = q + h qd'. Fv = dF/dqdot of the loop's velocity
+    feedback (the model's damping and kernel.control_velocity_jacobian), so those act at the
+    new velocity and their fast modes cannot grow; the rest of the law is held over the step.
+    Returns (q, qd, M(q))."""
+    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)
+    A, Adot_qd, e_c = constraints
+    qdd = fast.kkt_accelerations_general(M - h * Fv, f + tau, A, Adot_qd, e_c, qd,
+                                         baumgarte_time)
+    qd_new = qd + h * qdd
+    return q + h * qd_new, qd_new, M
+
+
+@njit(cache=True)
 def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d, xd_d,
                      x_meas, x_source, task_body, task_node, baumgarte_time, integrator):
     """One step of the loop: the law (kernel.py) at (q, qd), then the plant over h.
@@ -103,8 +165,7 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
     time since the previous update (0 at the first). x_source says which midpoint the error
     uses: X_MODEL (the model's own), X_MEASURED (x_meas, held: the `model` state source) or
     X_OBSERVED (the model's plus the offset x_meas: the `model` source with its observer).
-    Returns (q, qd, memory, kinematics,
-    status, M at (q, theta_plant), x, e, xd_r, s, tau_p, u_raw, u, saturated, tau, S).
+    Returns a LoopStep.
     """
     n = q.shape[0]
     p = mem.theta_hat.shape[0]
@@ -115,15 +176,15 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
     elif x_source == X_OBSERVED:
         x = x_model + x_meas
     else:
-        x = x_model
+        x = x_model.copy()
     constraints = fast.constraint_terms(pk, G, J, Jd, qd)
     P, ok = kernel.projector(constraints[0], cfg.projector_rcond)
     S_abs, dS = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
-    M0 = np.zeros((n, n))
+    m = dS.shape[0]
     if not ok:
-        return (q, qd, mem, (G, J, Jd), kernel.RANK_LOST, M0, x, np.zeros(3), np.zeros(3),
-                np.zeros(n), np.zeros(n), np.zeros(dS.shape[0]), np.zeros(dS.shape[0]),
-                np.zeros(dS.shape[0], dtype=np.bool_), np.zeros(n), S_abs)
+        return LoopStep(q, qd, mem, (G, J, Jd), kernel.RANK_LOST, np.zeros((n, n)), x, x_model,
+                        np.zeros(3), np.zeros(3), np.zeros(n), np.zeros(n), np.zeros(m),
+                        np.zeros(m), np.zeros(m, dtype=np.bool_), np.zeros(n), S_abs)
     theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
         cfg, mem, dt_ctrl, q, qd, x, x_d, xd_d, Jt, P)
     if cfg.use_model:
@@ -137,10 +198,28 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
         Y_pred = np.zeros((n, p))
     memory, tau_p, u_raw, u, saturated, tau, status = kernel.law_end(
         cfg, mem, dt_ctrl, theta_hat, q, qd, s, qd_r, qdd_r, P, Y, Y_pred, has_pred, dS)
-    q_new, qd_new, M = _plant_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
-                                   baumgarte_time, integrator, h)
-    return (q_new, qd_new, memory, (G, J, Jd), status, M, x, e, xd_r, s, tau_p, u_raw, u,
-            saturated, tau, S_abs)
+    if integrator == LINEAR_IMPLICIT:
+        Fv = kernel.control_velocity_jacobian(cfg, P, dS, saturated) - cfg.D
+        q_new, qd_new, M = _implicit_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
+                                          Fv, baumgarte_time, h)
+        # what acted over the step beside the explicit f(q, qd): the law's force plus the
+        # implicit part, so that the prediction error of the next update sees the model's
+        # own dynamics exactly (theta_hat stays put on a model at its own parameters)
+        memory = kernel.with_applied_force(memory, tau + Fv @ (qd_new - qd))
+    else:
+        q_new, qd_new, M = _plant_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
+                                       baumgarte_time, integrator, h)
+    return LoopStep(q_new, qd_new, memory, (G, J, Jd), status, M, x, x_model, e, xd_r, s, tau_p,
+                    u_raw, u, saturated, tau, S_abs)
+
+
+@njit(cache=True)
+def _count_transitions(saturated, previous, events):
+    """Saturation events: transitions of each tendon into its bound (allocation.py's count)."""
+    for t in range(previous.shape[0]):
+        if saturated[t] and not previous[t]:
+            events[t] += 1
+        previous[t] = saturated[t]
 
 
 @njit(cache=True)
@@ -157,7 +236,7 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
     qd = np.zeros(n)
     m = S_ref.shape[0]
     previous = np.zeros(m, dtype=np.bool_)
-    events = 0
+    events = np.zeros(m, dtype=np.int64)
     r = 0
     n_steps = x_d.shape[0] - 1
     k_done = 0
@@ -166,37 +245,33 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
         out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_true, h if k > 0 else 0.0, h,
                                x_d[k], xd_d[k], x_d[k], X_MODEL, task_body, task_node,
                                baumgarte_time, integrator)
-        q_new, qd_new, mem_new, kin, status, M, x, e = out[:8]
-        s, u, saturated, S_abs = out[9], out[12], out[13], out[15]
-        if status != 0:
-            return k_done, r, events, status
-        for t in range(m):
-            if saturated[t] and not previous[t]:
-                events += 1
-            previous[t] = saturated[t]
-        tt = mem_new.theta_hat - theta_true
-        V = 0.5 * (s @ (M @ s)) + 0.5 * (tt @ (Gamma_inv @ tt))
+        kin = out.kinematics
+        if out.status != 0:
+            return k_done, r, events.sum(), out.status
+        _count_transitions(out.saturated, previous, events)
+        tt = out.memory.theta_hat - theta_true
+        V = 0.5 * (out.s @ (out.M @ out.s)) + 0.5 * (tt @ (Gamma_inv @ tt))
         if not np.isfinite(V):
-            return k_done, r, events, kernel.NON_FINITE
-        mem = mem_new
+            return k_done, r, events.sum(), kernel.NON_FINITE
+        mem = out.memory
         if k % rec == 0 and r < out_t.shape[0]:
             out_t[r] = k * h
-            out_x[r] = x
+            out_x[r] = out.x
             out_xd[r] = x_d[k]
-            out_e[r] = e
-            out_u[r] = u
-            out_sat[r] = saturated
-            out_S[r] = S_abs - S_ref
+            out_e[r] = out.e
+            out_u[r] = out.u
+            out_sat[r] = out.saturated
+            out_S[r] = out.S_abs - S_ref
             out_theta[r] = mem.theta_hat
             out_V[r] = V
             r += 1
         k_done = k
         if k == n_steps:
             break
-        q, qd = q_new, qd_new
+        q, qd = out.q, out.qd
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return k_done, r, events, PLANT_NON_FINITE
-    return k_done, r, events, 0
+            return k_done, r, events.sum(), PLANT_NON_FINITE
+    return k_done, r, events.sum(), 0
 
 
 @njit(cache=True)
@@ -206,34 +281,34 @@ def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x
 
     Substep k updates the law at x_d[k] with the midpoint of x_source (closed_loop_step: the
     measured one held, or the model's plus the observer's offset x_meas) in e and integrates
-    the controller's model (theta_model). Returns the state at the end, the state of
-    the last update, that update's outputs, the memory, the status and the saturation
-    transitions per tendon.
+    the controller's model (theta_model). Returns a ModelPeriod: the state at the end, the
+    state and outputs of the last update, the memory, the status, the saturation transitions
+    per tendon, the model's midpoint at every substep and the displacements at the end.
     """
     m = previous.shape[0]
+    n_sub = x_d.shape[0]
     events = np.zeros(m, dtype=np.int64)
+    x_model = np.zeros((n_sub, 3))
     q_last = q.copy()
     qd_last = qd.copy()
     kin = fast.chain_kinematics(pk, mem.q_prev, mem.qd_prev)
     out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, dt_first, h, x_d[0], xd_d[0],
                            x_meas, x_source, task_body, task_node, baumgarte_time, integrator)
-    for k in range(x_d.shape[0]):
+    for k in range(n_sub):
         if k > 0:
             out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, h, h, x_d[k],
-                                   xd_d[k], x_meas, x_source, task_body, task_node, baumgarte_time,
-                                   integrator)
-        status = out[4]
-        if status != 0:
-            return q, qd, q_last, qd_last, out, mem, status, events, previous
-        mem = out[2]
-        kin = out[3]
-        saturated = out[13]
-        for t in range(m):
-            if saturated[t] and not previous[t]:
-                events[t] += 1
-            previous[t] = saturated[t]
+                                   xd_d[k], x_meas, x_source, task_body, task_node,
+                                   baumgarte_time, integrator)
+        x_model[k] = out.x_model
+        if out.status != 0:
+            return ModelPeriod(q, qd, q_last, qd_last, out, mem, out.status, events, previous,
+                               x_model, out.S_abs)
+        mem = out.memory
+        kin = out.kinematics
+        _count_transitions(out.saturated, previous, events)
         q_last = q
         qd_last = qd
-        q = out[0]
-        qd = out[1]
-    return q, qd, q_last, qd_last, out, mem, 0, events, previous
+        q = out.q
+        qd = out.qd
+    S_end, _ = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
+    return ModelPeriod(q, qd, q_last, qd_last, out, mem, 0, events, previous, x_model, S_end)

@@ -34,6 +34,11 @@ ADAPTATION_LAWS = ("paper", "composite")
 #: status codes of law_begin / law_end
 OK, RANK_LOST, NON_FINITE = 0, 1, 2
 
+#: how qdot_r is made from xdot_r (LawConfig.task_inverse): the paper's P J^+ (eq. 37), or the
+#: pseudoinverse of the constrained task Jacobian, (J P)^+
+PROJECTED_INVERSE, CONSTRAINED_INVERSE = 0, 1
+TASK_INVERSES = {"projected": PROJECTED_INVERSE, "constrained": CONSTRAINED_INVERSE}
+
 
 class LawConfig(NamedTuple):
     """Gains, model constants and switches of one controller (constant over a run)."""
@@ -54,6 +59,7 @@ class LawConfig(NamedTuple):
     bound: float  # N, tension bound
     rcond: float  # allocation: relative singular-value cutoff of lstsq
     projector_rcond: float  # rank test of A (see projector)
+    task_inverse: int  # PROJECTED_INVERSE (eq. 37) or CONSTRAINED_INVERSE (reference_velocity)
 
 
 class LawMemory(NamedTuple):
@@ -83,6 +89,15 @@ def initial_memory(theta_hat: np.ndarray, n: int) -> LawMemory:
 
 
 @njit(cache=True)
+def with_applied_force(mem, tau_prev):
+    """The memory with tau_prev (the generalized force that acted after the last update)
+    replaced."""
+    return LawMemory(mem.theta_hat, mem.theta_rate, mem.qd_r, mem.qdd_r, mem.has_prev, mem.Phi_f,
+                     mem.b_f, mem.has_filter, mem.P_prev, mem.f_prev, tau_prev, mem.q_prev,
+                     mem.qd_prev)
+
+
+@njit(cache=True)
 def projector(A, rcond):
     """P = I - A^+ A with A^+ = A^T (A A^T)^-1 (eq. 20), and whether A has full row rank.
 
@@ -106,9 +121,9 @@ def projector(A, rcond):
 
 
 @njit(cache=True)
-def _spd_solve(N, b, max_cond):
-    """N^-1 b for a symmetric positive definite N by Cholesky, and whether N passed: positive
-    definite with (L_max / L_min)^2 < max_cond.
+def _spd_solve_columns(N, rhs, max_cond):
+    """N^-1 rhs (a matrix of right-hand sides) for a symmetric positive definite N by Cholesky,
+    and whether N passed: positive definite with (L_max / L_min)^2 < max_cond.
 
     The squared pivot ratio is a lower bound of cond(N) (every pivot lies between N's extreme
     eigenvalues) that costs nothing beyond the factorization, where an SVD would cost more than
@@ -118,21 +133,42 @@ def _spd_solve(N, b, max_cond):
     """
     L, ok = fast.cholesky_factor(N)
     if not ok:
-        return np.zeros(b.shape[0]), False
+        return np.zeros(rhs.shape), False
     piv = np.diag(L)
     if not (piv.max() / piv.min()) ** 2 < max_cond:
-        return np.zeros(b.shape[0]), False
-    rhs = np.empty((b.shape[0], 1))
-    rhs[:, 0] = b
-    return np.ascontiguousarray(fast.cholesky_solve_factored(L, rhs)[:, 0]), True
+        return np.zeros(rhs.shape), False
+    return fast.cholesky_solve_factored(L, rhs), True
 
 
 @njit(cache=True)
-def reference_velocity(P, Jt, xd_r):
-    """qdot_r = P J^+ xdot_r, J^+ = J^T (J J^T)^-1 (eq. 37); lstsq when J J^T is singular."""
+def _spd_solve(N, b, max_cond):
+    """_spd_solve_columns for one right-hand side b."""
+    rhs = np.empty((b.shape[0], 1))
+    rhs[:, 0] = b
+    x, ok = _spd_solve_columns(N, rhs, max_cond)
+    return np.ascontiguousarray(x[:, 0]), ok
+
+
+@njit(cache=True)
+def reference_velocity(P, Jt, xd_r, task_inverse):
+    """qdot_r from xdot_r; lstsq where the Gram matrix is singular.
+
+    PROJECTED_INVERSE: qdot_r = P J^+ xdot_r, J^+ = J^T (J J^T)^-1 (eq. 37). It meets
+    Assumption 1 (A qdot_r = 0) but not J qdot_r = xdot_r: on the rig J P J^+ has eigenvalues
+    of 1e-5 to 2e-3, so xdot_d reaches qdot_r scaled down by that much and Lambda must be 1e5.
+    CONSTRAINED_INVERSE: qdot_r = (J P)^+ xdot_r = P J^T (J P J^T)^-1 xdot_r, the least-norm
+    constraint-consistent velocity with J qdot_r = xdot_r exactly (J P has full row rank), so
+    s -> 0 gives e' + Lambda e -> 0 as Section IV-B states, with Lambda in 1/s.
+    """
     n = Jt.shape[1]
     if not (np.all(np.isfinite(xd_r)) and np.all(np.isfinite(Jt))):
         return np.full(n, np.nan)  # LAPACK refuses non-finite input; the caller faults
+    if task_inverse == CONSTRAINED_INVERSE:
+        Jc = Jt @ P
+        w, solved = _spd_solve(Jc @ Jc.T, xd_r, 1e14)
+        if solved:
+            return Jc.T @ w
+        return np.linalg.lstsq(Jc, xd_r)[0]
     w, solved = _spd_solve(Jt @ Jt.T, xd_r, 1e14)
     if solved:
         return P @ (Jt.T @ w)
@@ -161,6 +197,28 @@ def allocate(PB, tau_p, bound, rcond):
     u_raw = least_squares(PB, tau_p, rcond)
     u = np.minimum(np.maximum(u_raw, -bound), bound)
     return u_raw, u, np.abs(u_raw) >= bound
+
+
+@njit(cache=True)
+def control_velocity_jacobian(cfg, P, dS, saturated):
+    """d(B u)/d qdot of one update: B (P B)^+ (P D - K_s) (eqs. 43 and the allocation), the
+    rows of saturated tendons zero (their clipped u does not move).
+
+    The qdot in tau_p's P D qdot and K_s s = K_s (qdot - qdot_r) reaches the tensions through
+    the least squares of P B u = tau_p; the regressor term's own dependence on qdot (Coriolis) is
+    left out. The linearly implicit model step (fused.py) takes this part of the loop at the new
+    velocity: K_s over the lightest inertias of the chain is the stiff part that holds an
+    explicit step below 2 ms.
+    """
+    B = np.ascontiguousarray(dS.T)
+    PB = P @ B
+    X, ok = _spd_solve_columns(PB.T @ PB, np.ascontiguousarray(PB.T), 1e8)
+    if not ok:
+        X = np.linalg.pinv(PB)
+    for t in range(saturated.shape[0]):
+        if saturated[t]:
+            X[t, :] = 0.0
+    return B @ (X @ (P @ cfg.D - cfg.Ks))
 
 
 @njit(cache=True)
@@ -205,7 +263,7 @@ def law_begin(cfg, mem, dt, q, qd, x, x_d, xd_d, Jt, P):
     theta_hat = _clip(mem.theta_hat + dt * mem.theta_rate, cfg.theta_lo, cfg.theta_hi)
     e = x_d - x
     xd_r = xd_d + cfg.Lambda @ e
-    qd_r = reference_velocity(P, Jt, xd_r)
+    qd_r = reference_velocity(P, Jt, xd_r, cfg.task_inverse)
     if not mem.has_prev:
         qdd_r = np.zeros(n)
     elif dt > 0.0:

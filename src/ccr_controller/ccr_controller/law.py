@@ -24,11 +24,12 @@ units) is evaluated when the true theta is known (simulation), with M at the tru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model.chain import ClosedChain
+from ccr_model.chain import ClosedChain, ConstraintRankError
 from ccr_model.state import ChainState
 
 from . import kernel
@@ -81,7 +82,8 @@ class ControlStep:
 
 def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptation,
                bound: float, rcond: float, F_ext: np.ndarray,
-               projector_rcond: float = PROJECTOR_RCOND) -> kernel.LawConfig:
+               projector_rcond: float = PROJECTOR_RCOND,
+               task_inverse: str = "projected") -> kernel.LawConfig:
     """The kernel's constants of one controller."""
     adaptation.check()
     lo, hi = adaptation.bounds(chain.theta_nominal)
@@ -94,7 +96,7 @@ def law_config(chain: ClosedChain, gains: Gains, mode: str, adaptation: Adaptati
         adapt=mode == "adaptive", theta_scale=adaptation.scale(chain.theta_nominal),
         theta_lo=lo, theta_hi=hi, kappa=adaptation.kappa_used,
         filter_time=adaptation.filter_used, bound=float(bound), rcond=float(rcond),
-        projector_rcond=float(projector_rcond))
+        projector_rcond=float(projector_rcond), task_inverse=kernel.TASK_INVERSES[task_inverse])
 
 
 class ProjectedController:
@@ -104,9 +106,12 @@ class ProjectedController:
                  tension_bound: float = 20.0, theta_init: np.ndarray | None = None,
                  theta_true: np.ndarray | None = None, external_force: np.ndarray | None = None,
                  displacement_reference: np.ndarray | None = None,
-                 adaptation: Adaptation = COMPOSITE) -> None:
+                 adaptation: Adaptation = COMPOSITE, task_inverse: str = "projected") -> None:
         if mode not in MODES:
             raise ValueError(f"unknown controller mode '{mode}', expected one of {MODES}")
+        if task_inverse not in kernel.TASK_INVERSES:
+            raise ValueError(f"unknown task inverse '{task_inverse}', expected one of "
+                             f"{tuple(kernel.TASK_INVERSES)}")
         gains.check(chain.n, chain.n_theta)
         self.chain = chain
         self.gains = gains
@@ -128,7 +133,7 @@ class ProjectedController:
         self.S_ref = (np.zeros(len(chain.actuated)) if displacement_reference is None
                       else np.asarray(displacement_reference, dtype=float))
         self.config = law_config(chain, gains, mode, adaptation, tension_bound,
-                                 self.allocator.rcond, self.F_ext)
+                                 self.allocator.rcond, self.F_ext, task_inverse=task_inverse)
         self._Gamma_inv = np.linalg.inv(self.config.Gamma)
         self.reset()
 
@@ -176,6 +181,15 @@ class ProjectedController:
         return float(0.5 * s @ M_true @ s + 0.5 * tt @ self._Gamma_inv @ tt)
 
     # ------------------------------------------------------------------ the law
+    def elapsed(self, t: float) -> float:
+        """Time from the previous update to t (0 at the first); ValueError if t is earlier."""
+        if self.t_prev is None:
+            return 0.0
+        dt = float(t) - self.t_prev
+        if dt < 0.0:
+            raise ValueError(f"update time went backwards ({t} after {self.t_prev})")
+        return dt
+
     def update(self, t: float, terms: StepTerms, ref: ReferenceSample,
                x: np.ndarray | None = None) -> ControlStep:
         """One control update at time t; x defaults to the model's midpoint at terms.q.
@@ -184,20 +198,15 @@ class ProjectedController:
         if every output is finite; otherwise ControllerFaultError is raised.
         """
         t = float(t)
+        dt = self.elapsed(t)
         chain, cfg, mem = self.chain, self.config, self.memory
         q, qd = terms.q, terms.qd
-        if self.t_prev is None:
-            dt = 0.0
-        else:
-            dt = t - self.t_prev
-            if dt < 0.0:
-                raise ValueError(f"update time went backwards ({t} after {self.t_prev})")
         x_meas = terms.task[0] if x is None else np.asarray(x, dtype=float)
         P = terms.P
         Jt = np.ascontiguousarray(terms.task[1])
+        x_d = np.asarray(ref.x, dtype=float)
         theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
-            cfg, mem, dt, q, qd, x_meas, np.asarray(ref.x, dtype=float),
-            np.asarray(ref.xd, dtype=float), Jt, P)
+            cfg, mem, dt, q, qd, x_meas, x_d, np.asarray(ref.xd, dtype=float), Jt, P)
         p = chain.n_theta
         Y = (terms.regressor(qd_r, qdd_r) if cfg.use_model
              else np.zeros((chain.n, p)))
@@ -207,25 +216,56 @@ class ProjectedController:
             Y_pred = self._kin_prev.regressor(mem.qd_prev, qdd_meas)
         else:
             has_pred = False
-        S = terms.tendons[0] - self.S_ref
         memory, tau_p, u_raw, _, _, tau, status = kernel.law_end(
             cfg, mem, dt, theta_hat, q, qd, s, qd_r, qdd_r, P, np.ascontiguousarray(Y),
             np.ascontiguousarray(Y_pred), has_pred, np.ascontiguousarray(terms.tendons[1]))
+        step = self.finish_update(t, status, memory, x=x_meas, x_d=x_d, e=e, xd_r=xd_r, s=s,
+                                  tau_p=tau_p, u_raw=u_raw, tau=tau,
+                                  S=terms.tendons[0] - self.S_ref,
+                                  mass_true=lambda: terms.mass_matrix(self.theta_true))
+        self._kin_prev = terms
+        return step
+
+    def finish_update(self, t: float, status: int, memory: kernel.LawMemory, *, x: np.ndarray,
+                      x_d: np.ndarray, e: np.ndarray, xd_r: np.ndarray, s: np.ndarray,
+                      tau_p: np.ndarray, u_raw: np.ndarray, tau: np.ndarray, S: np.ndarray,
+                      mass_true: Callable[[], np.ndarray],
+                      counted: tuple[np.ndarray, np.ndarray] | None = None) -> ControlStep:
+        """The end of every update path (this class's, the compiled plant update's, the model
+        source's periods): check the outputs, write the law's memory back, clip the tensions
+        and count saturation events, and build the ControlStep.
+
+        ``status``: kernel.py's (RANK_LOST raises ConstraintRankError); a non-finite output raises
+        ControllerFaultError naming it, with the controller's state left unchanged.
+        ``mass_true()``: M at the true theta, for V (called only when the truth is known).
+        ``counted``: (events per tendon, saturated flags of the last update) when the caller's
+        compiled loop already counted the saturation transitions of several updates.
+        """
+        if status == kernel.RANK_LOST:
+            raise ConstraintRankError(f"constraint Jacobian A lost row rank at t = {t:.6f} s")
+        theta_hat = memory.theta_hat  # law_begin's estimate, which law_end keeps
+        checks = {"x": x, "e": e, "qdot_r": memory.qd_r, "qddot_r": memory.qdd_r, "s": s,
+                  "tau_p": tau_p, "u": u_raw, "theta_hat": theta_hat,
+                  "theta_hat_dot": memory.theta_rate, "S": S}
+        bad = [name for name, a in checks.items() if not np.all(np.isfinite(a))]
+        if status != kernel.OK or bad:
+            raise ControllerFaultError(f"non-finite {', '.join(bad) or 'output'} at "
+                                       f"t = {t:.6f} s")
         V = float("nan")
         if self.theta_true is not None:
-            V = self.lyapunov(terms.mass_matrix(self.theta_true), s, theta_hat)
-        checks = (x_meas, e, qd_r, qdd_r, s, tau_p, u_raw, theta_hat, memory.theta_rate, S)
-        if status != kernel.OK or not np.isfinite(np.concatenate(checks)).all():
-            bad = [n for n, a in zip(("x", "e", "qdot_r", "qddot_r", "s", "tau_p", "u",
-                                      "theta_hat", "theta_hat_dot", "S"), checks, strict=True)
-                   if not np.all(np.isfinite(a))]
-            raise ControllerFaultError(f"non-finite {', '.join(bad)} at t = {t:.6f} s")
-        alloc = self.allocator.clip(u_raw)
+            V = self.lyapunov(mass_true(), s, theta_hat)
+        if counted is None:
+            alloc = self.allocator.clip(u_raw)
+        else:
+            events, previous = counted
+            self.allocator.events_per_tendon += events
+            self.allocator.previous = previous.copy()
+            alloc = self.allocator.clip(u_raw, count=False)
         self.memory = memory
-        self.t_prev = t
-        self._kin_prev = terms
-        step = ControlStep(t=t, x=x_meas, x_d=ref.x, e=e, xd_r=xd_r, qd_r=qd_r, qdd_r=qdd_r, s=s,
-                           tau_p=tau_p, tau=tau, allocation=alloc,
+        self.t_prev = float(t)
+        self._kin_prev = None  # a path that keeps kinematics for the next update sets them
+        step = ControlStep(t=float(t), x=x, x_d=x_d, e=e, xd_r=xd_r, qd_r=memory.qd_r,
+                           qdd_r=memory.qdd_r, s=s, tau_p=tau_p, tau=tau, allocation=alloc,
                            theta_hat=theta_hat.copy(), theta_rate=memory.theta_rate, S=S, V=V,
                            saturation_events=self.allocator.events)
         self.last = step

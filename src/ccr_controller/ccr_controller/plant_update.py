@@ -17,11 +17,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.chain import ClosedChain
 
-from . import fused, kernel
-from .law import ControllerFaultError, ControlStep, ProjectedController
+from . import fused
+from .law import ControlStep, ProjectedController
 from .reference import ReferenceSample
+
+#: the constraint closure's time constant of the step run for M (it changes nothing here: a
+#: step of h = 0 leaves the state as it is)
+BAUMGARTE_TIME = 0.01
 
 
 def supported(chain: ClosedChain) -> bool:
@@ -52,9 +56,7 @@ class CompiledPlantUpdate:
         """One update at time t from the state (q, qd) and the measured midpoint x."""
         ctrl = self.controller
         t = float(t)
-        dt = 0.0 if ctrl.t_prev is None else t - ctrl.t_prev
-        if dt < 0.0:
-            raise ValueError(f"update time went backwards ({t} after {ctrl.t_prev})")
+        dt = ctrl.elapsed(t)
         mem = ctrl.memory
         # the prediction regressor reads the previous update's kinematics; before the first
         # update (or after a reset) the law does not ask for it (mem.has_prev is false)
@@ -64,34 +66,15 @@ class CompiledPlantUpdate:
         q = np.ascontiguousarray(q, dtype=float)
         qd = np.ascontiguousarray(qd, dtype=float)
         x = np.ascontiguousarray(x, dtype=float)
+        x_d = np.asarray(ref.x, dtype=float)
         out = fused.closed_loop_step(
-            self._pk, ctrl.config, mem, kin_prev, q, qd, theta, dt, 0.0,
-            np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float), x, fused.X_MEASURED,
-            *self._task, 0.01, self._euler)
-        (_, _, memory, kin, status, M, x_used, e, xd_r, s, tau_p, u_raw, _, _, tau,
-         S_abs) = out
-        if status == kernel.RANK_LOST:
-            raise ConstraintRankError(f"constraint Jacobian A lost row rank at t = {t:.6f} s")
-        S = S_abs - ctrl.S_ref
-        theta_hat = memory.theta_hat  # law_begin's estimate, which law_end keeps
-        checks = (x_used, e, memory.qd_r, memory.qdd_r, s, tau_p, u_raw, theta_hat,
-                  memory.theta_rate, S)
-        if status != kernel.OK or not np.isfinite(np.concatenate(checks)).all():
-            raise ControllerFaultError(f"non-finite output at t = {t:.6f} s")
-        V = float("nan")
-        if ctrl.theta_true is not None:
-            V = ctrl.lyapunov(M, s, theta_hat)
-        alloc = ctrl.allocator.clip(u_raw)
-        ctrl.memory = memory
-        ctrl.t_prev = t
-        ctrl._kin_prev = None  # noqa: SLF001 - the Python path's copy is now out of date
-        self._kin_prev = kin
-        step = ControlStep(t=t, x=x_used, x_d=np.asarray(ref.x, dtype=float), e=e, xd_r=xd_r,
-                           qd_r=memory.qd_r, qdd_r=memory.qdd_r, s=s, tau_p=tau_p, tau=tau,
-                           allocation=alloc, theta_hat=theta_hat.copy(),
-                           theta_rate=memory.theta_rate, S=S, V=V,
-                           saturation_events=ctrl.allocator.events)
-        ctrl.last = step
+            self._pk, ctrl.config, mem, kin_prev, q, qd, theta, dt, 0.0, x_d,
+            np.asarray(ref.xd, dtype=float), x, fused.X_MEASURED, *self._task,
+            BAUMGARTE_TIME, self._euler)
+        step = ctrl.finish_update(t, out.status, out.memory, x=out.x, x_d=x_d, e=out.e,
+                                  xd_r=out.xd_r, s=out.s, tau_p=out.tau_p, u_raw=out.u_raw,
+                                  tau=out.tau, S=out.S_abs - ctrl.S_ref, mass_true=lambda: out.M)
+        self._kin_prev = out.kinematics
         return step
 
 

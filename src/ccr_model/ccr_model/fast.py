@@ -979,6 +979,25 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
 
 
 @njit(cache=True)
+def kkt_accelerations_general(Mp, f, A, Adot_qd, e, qd, baumgarte_time):
+    """qdd of Mp qdd = f + A^T lambda under kkt_accelerations' Baumgarte closure, for an Mp that
+    need not be symmetric: the linearly implicit step's M - h dF/dqdot, whose damping and
+    control parts are not. The whole saddle-point system [Mp A^T; A 0] by LU with partial
+    pivoting (n + nc = 28 unknowns on the rig, a few microseconds)."""
+    T = baumgarte_time
+    n = Mp.shape[0]
+    nc = A.shape[0]
+    K = np.zeros((n + nc, n + nc))
+    rhs = np.empty(n + nc)
+    K[:n, :n] = Mp
+    K[:n, n:] = A.T
+    K[n:, :n] = A
+    rhs[:n] = f
+    rhs[n:] = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    return np.linalg.solve(K, rhs)[:n].copy()
+
+
+@njit(cache=True)
 def pulling_sides(pk, u):
     """+1 where the "+" tendon of a pair pulls, -1 for the antagonist, 0 for a slack lone one."""
     t_paired = pk.t_paired
