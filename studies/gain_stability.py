@@ -1,79 +1,53 @@
-"""Linear stability of the sampled closed loop: the evidence behind the default gains.
-
-The loop of the offline harness (control held over each plant step, explicit Euler plant) is a
-map z_k+1 = F(z_k) on z = (q, qdot, qdot_r of the previous update). About a rest state where the
-law's output balances the plant (the zero-tension equilibrium with x_d at its midpoint, exact
-model, nominal mode, no tension bound) its Jacobian, by central differences, has a spectral
-radius below 1 exactly when small errors die out. Adaptation is left out (theta_hat frozen): it
-adds neutral directions, not the sampled-data instability this measures.
+"""Linear stability of the sampled closed loop: the evidence behind the default gains and the
+model source's step (ccr_controller/stability.py computes it).
 
     python -m studies.gain_stability
 
-prints that radius for Table II read in SI and for the shipped defaults of both scenarios.
+prints the spectral radius for Table II read in SI, for the shipped defaults of both scenarios
+and state sources at their steps, and for the model source's gains over a range of steps with
+the explicit integrators and the linearly implicit one.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
-from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, PAPER_GAINS, SCENARIO_DEFAULTS, Gains
-from ccr_controller.law import ProjectedController
-from ccr_controller.reference import ConstantReference
-from ccr_controller.terms import StepTerms, constrained_accelerations
+from ccr_controller.gains import (
+    MODEL_SOURCE_DEFAULTS,
+    PAPER_GAINS,
+    SCENARIO_DEFAULTS,
+    TWO_DOF_DEFAULTS,
+)
+from ccr_controller.params import LINEAR_IMPLICIT_DT
+from ccr_controller.stability import spectral_radius
 from ccr_model import config, statics
-from ccr_model.chain import ClosedChain
 
-
-def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
-             theta: np.ndarray | None = None, mode: str = "nominal",
-             baumgarte_time: float = 0.01):
-    """F(z) for z = (q, qdot, qdot_r_prev): one control update and one Euler step of the plant."""
-    n = chain.n
-    th = chain.theta_nominal if theta is None else np.asarray(theta, float)
-    ctrl = ProjectedController(chain, gains, mode, tension_bound=1e12)
-    ref = ConstantReference(x_target)
-
-    def F(z: np.ndarray) -> np.ndarray:
-        q, qd, qdr = z[:n], z[n:2 * n], z[2 * n:]
-        ctrl.reset()
-        ctrl.set_history(0.0, qdr)  # the previous update, one step ago
-        terms = StepTerms.at(chain, q, qd)
-        st = ctrl.update(dt, terms, ref(dt))
-        force = terms.B @ st.allocation.u_raw
-        qdd = constrained_accelerations(terms, th, force, baumgarte_time)
-        return np.concatenate([q + dt * qd, qd + dt * qdd, st.qd_r])
-
-    return F
-
-
-def spectral_radius(chain: ClosedChain, q_rest: np.ndarray, gains: Gains, dt: float,
-                    mode: str = "nominal") -> tuple[float, np.ndarray]:
-    """Largest |eigenvalue| of the loop's Jacobian about the rest state q_rest, and all of them."""
-    n = chain.n
-    x_rest = chain.task(chain.kinematics(q_rest))[0]
-    F = step_map(chain, gains, dt, x_rest, mode=mode)
-    z0 = np.concatenate([q_rest, np.zeros(2 * n)])
-    Jm = np.zeros((3 * n, 3 * n))
-    for i in range(3 * n):
-        h = 1e-7 if i < n else 1e-6
-        dz = np.zeros(3 * n)
-        dz[i] = h
-        Jm[:, i] = (F(z0 + dz) - F(z0 - dz)) / (2 * h)
-    ev = np.linalg.eigvals(Jm)
-    return float(np.abs(ev).max()), ev
+#: s, the model steps swept for the model source's gains
+STEPS = (3.5e-4, 1e-3, 2e-3, 4e-3, 8e-3)
 
 
 def main() -> int:
     chain = config.load_system(config.default_system_path())
     q_rest = statics.solve_equilibrium(chain).q
     print("spectral radius of the sampled loop about the rest state (stable below 1)")
-    tables = (("Table II in SI", PAPER_GAINS), ("defaults, plant source", SCENARIO_DEFAULTS),
-              ("defaults, model source", MODEL_SOURCE_DEFAULTS))
-    for label, table in tables:
+    tables = (("Table II in SI", PAPER_GAINS, "projected"),
+              ("defaults, plant source", SCENARIO_DEFAULTS, "projected"))
+    for label, table, inverse in tables:
         for scenario in ("regulation", "tracking"):
             d = table[scenario]
-            rho, _ = spectral_radius(chain, q_rest, d.gains(chain.n, chain.n_theta), d.dt)
-            print(f"  {label:<24s} {scenario:<10s} dt {d.dt:.2e} s   rho {rho:.6f}")
+            rho, _ = spectral_radius(chain, q_rest, d.gains(chain.n, chain.n_theta), d.dt,
+                                     task_inverse=inverse)
+            print(f"  {label:<30s} {scenario:<10s} euler dt {d.dt:.2e} s   rho {rho:.6f}")
+    print(f"model source (its own model, every substep; shipped step: linear_implicit "
+          f"{LINEAR_IMPLICIT_DT:g} s)")
+    for label, table, inverse in (("paper scheme (0.03 x Table II)", MODEL_SOURCE_DEFAULTS,
+                                   "projected"),
+                                  ("two_dof scheme", TWO_DOF_DEFAULTS, "constrained")):
+        for scenario in ("regulation", "tracking"):
+            gains = table[scenario].gains(chain.n, chain.n_theta)
+            for integrator in ("semi_implicit", "linear_implicit"):
+                row = "  ".join(
+                    f"{dt * 1e3:g} ms {spectral_radius(chain, q_rest, gains, dt, integrator=integrator, task_inverse=inverse)[0]:.4f}"  # noqa: E501
+                    for dt in STEPS)
+                print(f"  {label:<30s} {scenario:<10s} {integrator:<15s} {row}")
     return 0
 
 

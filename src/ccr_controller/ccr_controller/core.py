@@ -26,7 +26,7 @@ from ccr_model import statics
 from ccr_model.chain import ClosedChain, ConstraintRankError
 
 from .law import ControllerFaultError, ControlStep, ProjectedController
-from .model_source import ModelPropagator
+from .model_source import DelayEstimate, ModelPropagator, ModelSource
 from .params import ControllerParameters
 from .plant_update import CompiledPlantUpdate, supported
 from .reference import Reference, load_reference, scenario_reference
@@ -78,12 +78,20 @@ class ControllerCore:
         self.controller = ProjectedController(ch, params.gains(ch.n, ch.n_theta), params.mode,
                                               params.tension_bound, theta_true=theta_true,
                                               displacement_reference=self.S_rest,
-                                              adaptation=params.adaptation)
-        self.model: ModelPropagator | None = None
+                                              adaptation=params.adaptation,
+                                              task_inverse=params.values["task_inverse"])
+        self.model: ModelSource | None = None
         self.compiled: CompiledPlantUpdate | None = None
         if params.state_source == "model":
-            self.model = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt,
+            v = params.values
+            propagator = ModelPropagator(ch, self.controller, self.q_rest, dt=params.model_dt,
+                                         integrator=v["model_integrator"],
                                          observer=params.observer)
+            self.model = ModelSource(
+                propagator, params.measurement_period, params.max_period,
+                compensate=params.compensate_delay, servo_lag=v["delay.servo_lag"],
+                delay=DelayEstimate(v["delay.initial"], v["delay.window"]),
+                tendon_stiffness=v["tendon_stiffness"])
         elif supported(ch):
             self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)
@@ -108,8 +116,10 @@ class ControllerCore:
         if self.compiled is not None:
             self.compiled.reset()
         self.t0: float | None = None
-        self.t_model: float | None = None
         self.midpoint: np.ndarray | None = None
+        #: midpoints never taken: gaps of more than a period in the stamps, and repeats of a
+        #: stamp already taken
+        self.skipped = 0
         self.midpoint_t: float | None = None
         self.pending: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self.fault = None
@@ -154,12 +164,19 @@ class ControllerCore:
     def on_midpoint(self, t: float, x: np.ndarray) -> Output | None:
         """A midpoint sample [m] stamped t [s]; returns the command it produced, if any."""
         x = self._check("midpoint", x, 3)
-        self._restart_if_rewound(float(t))
-        self.midpoint, self.midpoint_t = x, float(t)
+        t = float(t)
+        previous = self.midpoint_t
+        self._restart_if_rewound(t)
+        if self.model is not None and previous is not None and self.t0 is not None:
+            if t <= previous:  # the same sample again (a source holding its last frame)
+                self.skipped += 1
+                return None
+            self.skipped += max(0, round((t - previous) / self.params.measurement_period) - 1)
+        self.midpoint, self.midpoint_t = x, t
         if self.fault is not None:
             return None
         if self.model is not None:
-            return self._advance_model(float(t), x)
+            return self._advance_model(t, x)
         if self.pending is not None and float(t) >= self.pending[0]:
             return self._plant_update()
         return None
@@ -213,21 +230,24 @@ class ControllerCore:
 
     def _advance_model(self, t: float, x: np.ndarray) -> Output | None:
         assert self.model is not None
-        p = self.params
-        tr = self.reference_time(t)
-        target = tr + p.measurement_period
-        if self.t_model is None or target - self.t_model > p.max_period:
-            # first sample or a long gap: integrate one nominal period from the sample on
-            self.t_model = tr
-        if target - self.t_model < 0.5 * p.model_dt:
-            target = self.t_model + p.model_dt
         try:
-            step = self.model.advance(self.t_model, target, x, self.reference)
+            step = self.model.update(self.reference_time(t), x, self.reference)
             S = self.model.displacement
         except _FAULTS as exc:
             return self._latch(f"{type(exc).__name__}: {exc}")
-        self.t_model = target
         return self._emit(t, step, S)
+
+    def on_command_applied(self, stamp: float, applied: float) -> None:
+        """A command stamped ``stamp`` took effect at ``applied`` (ccr/command_applied, s on the
+        stamps' clock): one sample of the model source's delay estimate."""
+        if self.model is not None:
+            self.model.delay.add(float(applied) - float(stamp))
+
+    @property
+    def horizon(self) -> float:
+        """s past a measurement at which the displacements sent are the model's (0 without
+        the model source)."""
+        return self.model.horizon if self.model is not None else 0.0
 
     def _emit(self, t: float, step: ControlStep, S: np.ndarray) -> Output | None:
         if not (np.all(np.isfinite(S)) and np.all(np.isfinite(step.u))):

@@ -132,12 +132,30 @@ MODEL_SOURCE_DEFAULTS: dict[str, ScenarioDefaults] = {
     "tracking": ScenarioDefaults((3e3, 3e3, 3e3), 1e-3, 1e-4, 4e-4),
 }
 
+#: Defaults for the `model` state source's two-degree-of-freedom scheme (model_source.py): the
+#: law closed on the model's own midpoint at every 4 ms substep, with qdot_r = (J P)^+ xdot_r
+#: (kernel.CONSTRAINED_INVERSE), so Lambda is the task error's rate in 1/s. 10 1/s keeps the
+#: model's motion well below the plant's own mode with the displacements held (3.8 Hz, 24 rad/s,
+#: at 1.5 x the nominal inertia; higher for a lighter plant), which a faster model excites: at
+#: 100 1/s the 1.5 x plant rings for seconds after the start (docs/adaptive_control.md).
+TWO_DOF_DEFAULTS: dict[str, ScenarioDefaults] = {
+    "regulation": ScenarioDefaults((10.0, 10.0, 10.0), 1e-3, 1e-4, 3.5e-4),
+    "tracking": ScenarioDefaults((10.0, 10.0, 10.0), 1e-3, 1e-4, 4e-4),
+}
+
 GAIN_SETS: dict[str, dict[str, ScenarioDefaults]] = {"tuned": SCENARIO_DEFAULTS,
                                                      "paper": PAPER_GAINS,
-                                                     "model": MODEL_SOURCE_DEFAULTS}
+                                                     "model": MODEL_SOURCE_DEFAULTS,
+                                                     "two_dof": TWO_DOF_DEFAULTS}
 
 
-def default_gains(scenario: str, state_source: str = "plant") -> ScenarioDefaults:
-    """The tuned defaults of a scenario for a state source ('plant' or 'model')."""
-    table = MODEL_SOURCE_DEFAULTS if state_source == "model" else SCENARIO_DEFAULTS
+def default_gains(scenario: str, state_source: str = "plant",
+                  scheme: str = "paper") -> ScenarioDefaults:
+    """The tuned defaults of a scenario for a state source ('plant' or 'model') and, for the
+    model source, its scheme: 'paper' (the measured midpoint held: MODEL_SOURCE_DEFAULTS) or
+    'two_dof' (TWO_DOF_DEFAULTS)."""
+    if state_source != "model":
+        table = SCENARIO_DEFAULTS
+    else:
+        table = TWO_DOF_DEFAULTS if scheme == "two_dof" else MODEL_SOURCE_DEFAULTS
     return table["tracking" if scenario == "tracking" else "regulation"]

@@ -1,14 +1,22 @@
-"""The `model` state source: the paper's experimental scheme (Section VI-A).
+"""The `model` state source: the controller's own model of the chain on the rig (Section VI-A).
 
 On the rig only the midpoint is measured. The controller carries its own model of the chain
-(at its own parameters: nominal; the truth for the oracle) and, for each measurement period,
-integrates it forward in substeps with the control law closed on the model's (q, qdot) and the
-measured midpoint held in e; the tendon
-displacements S(q) of the model's configuration at the end of the period are what the servos are
-sent. The model is integrated with the paper's explicit Euler unless told otherwise.
+(at its own parameters: nominal; the truth for the oracle) and, for each measurement, integrates
+it forward in substeps with the control law closed on the model's (q, qdot); the tendon
+displacements S(q) of the model's configuration at the end are what the servos are sent.
 
-With the observer (rig_observer.py; the node's observer.time_constant) the error uses the model's
-midpoint plus a low-passed offset to the measurement instead of the measurement held.
+Which midpoint the law's error uses (rig_observer.py):
+
+- the paper's scheme (observer off): the measured midpoint, held over the period;
+- the two-degree-of-freedom scheme (observer on): the model's own midpoint at every substep
+  plus the observer's slow offset c to the measurement, compared at the measurement's own time.
+
+How far the model is integrated is the caller's (core.py: one period, or, with the delay
+compensation, to the time the servos will reach what is sent). The model's step (model_dt) is
+a means, not part of the scheme: the linearly implicit step (fused.py) holds the law's stiff
+velocity feedback stable up to 8 ms (4 ms shipped) where the explicit steps need below 2 ms and
+the paper's Euler takes 0.35 ms (tests/test_model_step.py checks the two against each other);
+euler and semi_implicit remain.
 """
 
 from __future__ import annotations
@@ -18,29 +26,33 @@ from dataclasses import replace
 import numpy as np
 
 from ccr_model import fast
-from ccr_model.chain import ClosedChain, ConstraintRankError
-from ccr_model.plant import INTEGRATORS, SINGLE_STAGE
+from ccr_model.chain import ClosedChain
 
 from . import fused as compiled
 from . import kernel
-from .allocation import Allocation
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .reference import Reference
 from .rig_observer import MidpointObserver, RigObserver
 from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
+#: the model's integrators (fused.INTEGRATOR_CODES' names a model may use)
+MODEL_INTEGRATORS = ("linear_implicit", "semi_implicit", "euler")
+#: s of the model's past midpoints kept for the observer (the model runs ahead of the
+#: measurements by at most the compensation's horizon)
+HISTORY_SPAN = 0.5
+
 
 class ModelPropagator:
-    """Integrates the controller's nominal model over measurement periods."""
+    """Integrates the controller's nominal model from measurement to measurement."""
 
     def __init__(self, chain: ClosedChain, controller: ProjectedController, q0: np.ndarray,
-                 qd0: np.ndarray | None = None, dt: float = 3.5e-4,
+                 qd0: np.ndarray | None = None, dt: float = 4e-3,
                  theta: np.ndarray | None = None, baumgarte_time: float = 0.01,
-                 integrator: str = "euler", max_substeps: int = 100000,
+                 integrator: str = "linear_implicit", max_substeps: int = 100000,
                  fused: bool = True, observer: RigObserver | None = None) -> None:
-        if integrator not in SINGLE_STAGE:
-            raise ValueError(f"model integrator must be 'euler' or 'semi_implicit' (of "
-                             f"{INTEGRATORS}), got '{integrator}'")
+        if integrator not in MODEL_INTEGRATORS:
+            raise ValueError(f"model integrator must be one of {MODEL_INTEGRATORS}, got "
+                             f"'{integrator}'")
         if not dt > 0.0:
             raise ValueError(f"model step must be positive, got {dt}")
         self.chain = chain
@@ -66,6 +78,9 @@ class ModelPropagator:
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.chain.n) if qd0 is None else np.array(qd0, dtype=float)
         self._terms: StepTerms | None = None
+        self._S_abs: np.ndarray | None = None
+        self._hist_t = np.zeros(0)
+        self._hist_x = np.zeros((0, 3))
         self.observer.reset()
 
     @property
@@ -78,15 +93,35 @@ class ModelPropagator:
     @property
     def displacement(self) -> np.ndarray:
         """S(q_model) relative to the controller's displacement reference [m]."""
-        return self.terms.tendons[0] - self.controller.S_ref
+        S_abs = self._S_abs if self._S_abs is not None else self.terms.tendons[0]
+        return S_abs - self.controller.S_ref
 
-    def advance(self, t0: float, t1: float, x_measured: np.ndarray, reference: Reference
-                ) -> ControlStep:
-        """Integrate the model from t0 to t1 (substeps of at most dt) with x_measured held.
+    def midpoint_at(self, t: float) -> np.ndarray:
+        """The model's midpoint at time t: interpolated in the substeps integrated so far, the
+        current state's before the first period or past the newest substep."""
+        ht = self._hist_t
+        if ht.shape[0] == 0 or t > ht[-1] or t < ht[0]:
+            if ht.shape[0] and t < ht[0]:
+                return self._hist_x[0].copy()
+            return self.terms.task[0].copy()
+        return np.array([np.interp(t, ht, self._hist_x[:, k]) for k in range(3)])
 
-        Returns the last control update; the model state then sits at t1. On a non-finite model
-        state the model is left where it was at t0 and ControllerFaultError is raised.
+    def _remember(self, times: np.ndarray, x_model: np.ndarray) -> None:
+        keep = self._hist_t >= times[-1] - HISTORY_SPAN
+        self._hist_t = np.concatenate([self._hist_t[keep], times])
+        self._hist_x = np.concatenate([self._hist_x[keep], x_model])
+
+    def advance(self, t0: float, t1: float, x_measured: np.ndarray, reference: Reference,
+                t_measured: float | None = None) -> ControlStep:
+        """Integrate the model from t0 to t1 (substeps of at most dt) after the measurement
+        x_measured taken at t_measured (default t0).
+
+        Returns the last control update, reported against the measurement: x the measured
+        midpoint and x_d the reference at t_measured (what the law uses inside stays its own);
+        the model state then sits at t1. On a non-finite model state the model is left where it
+        was at t0 and ControllerFaultError is raised.
         """
+        t_meas = float(t0 if t_measured is None else t_measured)
         span = float(t1) - float(t0)
         if span <= 0.0:
             raise ValueError(f"measurement period must be positive, got {span}")
@@ -96,81 +131,191 @@ class ModelPropagator:
         h = span / n_sub
         offset = None
         if self.observer.config.active:
-            offset = self.observer.update(x_measured, self.terms.task[0], span)
+            offset = self.observer.update(x_measured, self.midpoint_at(t_meas), t_meas)
         if self._fused:
             step = self._advance_fused(float(t0), h, n_sub, x_measured, reference, offset)
         else:
-            step = self._advance_reference(t0, h, n_sub, x_measured, reference, offset)
-        if offset is not None:
-            # what is reported (ControllerState x and error) stays the measurement; the law's
-            # x_model + c is internal
-            x = np.array(x_measured, dtype=float)
-            step = replace(step, x=x, e=step.x_d - x)
-            self.controller.last = step
+            step = self._advance_reference(float(t0), h, n_sub, x_measured, reference, offset)
+        x = np.array(x_measured, dtype=float)
+        x_d = np.asarray(reference(t_meas).x, dtype=float)
+        step = replace(step, x=x, x_d=x_d, e=x_d - x)
+        self.controller.last = step
         return step
 
     def _advance_reference(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
                            reference: Reference, offset: np.ndarray | None) -> ControlStep:
         """advance() through ProjectedController.update, substep by substep."""
+        ctrl = self.controller
         q_start, qd_start = self.q.copy(), self.qd.copy()
+        times = t0 + h * np.arange(n_sub)
+        x_model = np.zeros((n_sub, 3))
         step: ControlStep | None = None
         for k in range(n_sub):
-            t = t0 + k * h
+            t = float(times[k])
             terms = self.terms
+            x_model[k] = terms.task[0]
             x = x_measured if offset is None else terms.task[0] + offset
-            step = self.controller.update(t, terms, reference(t), x=x)
+            step = ctrl.update(t, terms, reference(t), x=x)
             force = terms.tendon_force(step.u, self.linear_tendons)
-            if not self.linear_tendons:
-                self.controller.record_applied(force)
-            qdd = constrained_accelerations(terms, self.theta, force, self.baumgarte_time)
-            q_new, qd_new = fast.step_state(SINGLE_STAGE[self.integrator], self.q, self.qd, qdd,
-                                            h)
+            if self.integrator == "linear_implicit":
+                Fv = kernel.control_velocity_jacobian(
+                    ctrl.config, terms.P, np.ascontiguousarray(terms.tendons[1]),
+                    step.saturated) - ctrl.config.D
+                M = terms.mass_matrix(self.theta)
+                A, Adot_qd, e_c = terms.constraints
+                qdd = fast.kkt_accelerations_general(
+                    M - h * Fv, terms.free_force(self.theta) + force, A, Adot_qd, e_c,
+                    terms.qd, self.baumgarte_time)
+                qd_new = self.qd + h * qdd
+                q_new = self.q + h * qd_new
+                ctrl.record_applied(force + Fv @ (qd_new - self.qd))
+            else:
+                if not self.linear_tendons:
+                    ctrl.record_applied(force)
+                qdd = constrained_accelerations(terms, self.theta, force, self.baumgarte_time)
+                q_new, qd_new = fast.step_state(compiled.INTEGRATOR_CODES[self.integrator],
+                                                self.q, self.qd, qdd, h)
             if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(qd_new))):
                 self.q, self.qd, self._terms = q_start, qd_start, None
                 raise ControllerFaultError(f"the controller's model diverged at t = {t:.6f} s")
             self.q, self.qd, self._terms = q_new, qd_new, None
         assert step is not None
+        self._S_abs = None
+        self._remember(times, x_model)
         return step
 
     def _advance_fused(self, t0: float, h: float, n_sub: int, x_measured: np.ndarray,
                        reference: Reference, offset: np.ndarray | None) -> ControlStep:
         """advance() through fused.run_model_period; the controller's memory is written back."""
         ctrl = self.controller
-        x_d, xd_d = reference.positions_and_velocities(t0 + h * np.arange(n_sub))
-        dt_first = (t0 - ctrl.t_prev) if ctrl.t_prev is not None else 0.0
-        if dt_first < 0.0:
-            raise ValueError(f"update time went backwards ({t0} after {ctrl.t_prev})")
-        previous = ctrl.allocator.previous.copy()
-        q, qd, q_last, qd_last, out, memory, status, events, previous = compiled.run_model_period(
+        times = t0 + h * np.arange(n_sub)
+        x_d, xd_d = reference.positions_and_velocities(times)
+        dt_first = ctrl.elapsed(t0)
+        per = compiled.run_model_period(
             self._pk, ctrl.config, ctrl.memory, self.q, self.qd, self.theta, dt_first, h, x_d,
             xd_d, *((np.asarray(x_measured, dtype=float), compiled.X_MEASURED) if offset is None
                     else (offset, compiled.X_OBSERVED)), *self._task, self.baumgarte_time,
-            compiled.INTEGRATOR_CODES[self.integrator], previous)
-        if status == kernel.RANK_LOST:
-            raise ConstraintRankError(f"constraint Jacobian A of the controller's model lost row "
-                                      f"rank in the period from t = {t0:.6f} s")
-        x, e, xd_r, s, tau_p, u_raw, u, saturated, tau, S_abs = out[6:]
-        S = S_abs - ctrl.S_ref
-        outputs = (memory.theta_hat, memory.theta_rate, memory.qd_r, memory.qdd_r, e, u_raw,
-                   tau_p, S)
-        if status != kernel.OK or not (all(np.isfinite(a).all() for a in outputs)
-                                       and np.isfinite(q).all() and np.isfinite(qd).all()):
+            compiled.INTEGRATOR_CODES[self.integrator], ctrl.allocator.previous.copy())
+        last = per.last
+        t_last = float(times[-1])
+        if per.status == kernel.OK and not (np.isfinite(per.q).all()
+                                            and np.isfinite(per.qd).all()):
             raise ControllerFaultError(f"the controller's model diverged in the period from "
                                        f"t = {t0:.6f} s")
-        t_last = t0 + (n_sub - 1) * h
-        V = float("nan")
-        if ctrl.theta_true is not None:
-            M = self.chain.mass_matrix(self.chain.kinematics(q_last, qd_last), ctrl.theta_true)
-            V = ctrl.lyapunov(M, s, memory.theta_hat)
-        ctrl.memory = memory
-        ctrl.t_prev = t_last
-        ctrl.allocator.previous = previous
-        ctrl.allocator.events_per_tendon += events
-        self.q, self.qd, self._terms = q, qd, None
-        step = ControlStep(t=t_last, x=x, x_d=x_d[-1].copy(), e=e, xd_r=xd_r, qd_r=memory.qd_r,
-                           qdd_r=memory.qdd_r, s=s, tau_p=tau_p, tau=tau,
-                           allocation=Allocation(u_raw, u, saturated),
-                           theta_hat=memory.theta_hat.copy(), theta_rate=memory.theta_rate,
-                           S=S, V=V, saturation_events=ctrl.saturation_events)
-        ctrl.last = step
+        try:
+            step = ctrl.finish_update(
+                t_last, per.status, per.memory, x=last.x, x_d=x_d[-1].copy(), e=last.e,
+                xd_r=last.xd_r, s=last.s, tau_p=last.tau_p, u_raw=last.u_raw, tau=last.tau,
+                S=last.S_abs - ctrl.S_ref, counted=(per.events, per.previous),
+                mass_true=lambda: self.chain.mass_matrix(
+                    self.chain.kinematics(per.q_last, per.qd_last), ctrl.theta_true))
+        except ControllerFaultError as exc:
+            raise ControllerFaultError(f"the controller's model diverged in the period from "
+                                       f"t = {t0:.6f} s ({exc})") from None
+        self.q, self.qd, self._terms = per.q, per.qd, None
+        self._S_abs = per.S_end
+        self._remember(times, per.x_model)
+        return step
+
+
+class DelayEstimate:
+    """The loop's delay from capture to actuation: the median of the last ``window`` delays
+    reported (ccr/command_applied: applied - stamp), ``initial`` until the first."""
+
+    def __init__(self, initial: float = 0.0, window: int = 25) -> None:
+        if not (np.isfinite(initial) and initial >= 0.0):
+            raise ValueError(f"initial delay must be >= 0 s, got {initial}")
+        if window < 1:
+            raise ValueError(f"delay window must hold at least one sample, got {window}")
+        self.initial = float(initial)
+        self.window = int(window)
+        self.reset()
+
+    def reset(self) -> None:
+        self._samples: list[float] = []
+        self.value = self.initial
+
+    def add(self, delay: float) -> None:
+        """One reported delay [s]; a non-finite or negative one (clocks out of step) is left
+        out."""
+        if not (np.isfinite(delay) and delay >= 0.0):
+            return
+        self._samples.append(float(delay))
+        if len(self._samples) > self.window:
+            del self._samples[0]
+        self.value = float(np.median(self._samples))
+
+    @property
+    def samples(self) -> int:
+        return len(self._samples)
+
+
+class ModelSource:
+    """The `model` state source's update per measurement: the model clock, the horizon and the
+    delay estimate around a ModelPropagator (shared by the node's core and the offline loop).
+
+    Each measurement (t, x) integrates the model from where it stands to t + horizon, horizon =
+    T (the measurement period: the model's displacements at the end of the period are sent, as
+    in the paper's scheme) plus, with ``compensate``, the measured delay from capture to
+    actuation and the servos' lag: the displacement sent is the one the model has when the
+    servos will have reached it, and the reference is previewed that far. A gap of more than
+    ``max_period`` (or the first sample) restarts the model clock at the sample.
+    """
+
+    def __init__(self, propagator: ModelPropagator, measurement_period: float = 0.04,
+                 max_period: float = 0.2, compensate: bool = False, servo_lag: float = 0.0,
+                 delay: DelayEstimate | None = None, tendon_stiffness: float = 0.0) -> None:
+        if not measurement_period > 0.0:
+            raise ValueError(f"measurement_period must be positive, got {measurement_period}")
+        if not max_period >= measurement_period:
+            raise ValueError(f"max_period ({max_period}) must be at least measurement_period "
+                             f"({measurement_period})")
+        if not (np.isfinite(servo_lag) and servo_lag >= 0.0):
+            raise ValueError(f"servo lag must be >= 0 s, got {servo_lag}")
+        self.propagator = propagator
+        self.period = float(measurement_period)
+        self.max_period = float(max_period)
+        self.compensate = bool(compensate)
+        self.servo_lag = float(servo_lag)
+        self.delay = delay if delay is not None else DelayEstimate()
+        if not (np.isfinite(tendon_stiffness) and tendon_stiffness >= 0.0):
+            raise ValueError(f"tendon stiffness must be >= 0 N/m, got {tendon_stiffness}")
+        self.tendon_stiffness = float(tendon_stiffness)
+        self.reset()
+
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        if q0 is not None:
+            self.propagator.reset(q0)
+        self.t_model: float | None = None
+        self.delay.reset()
+
+    @property
+    def horizon(self) -> float:
+        """s past a measurement's stamp at which the displacements sent are the model's."""
+        if not self.compensate:
+            return self.period
+        return self.period + self.delay.value + self.servo_lag
+
+    @property
+    def displacement(self) -> np.ndarray:
+        """The displacements to send: the model's S(q) plus, with a tendon stiffness k, the
+        stretch u / k of the tendons under the model's tensions u (the servo must pull that
+        much more for the backbone to take S(q); 0: inextensible tendons)."""
+        S = self.propagator.displacement
+        last = self.propagator.controller.last
+        if self.tendon_stiffness > 0.0 and last is not None:
+            S = S + last.u / self.tendon_stiffness
+        return S
+
+    def update(self, t: float, x: np.ndarray, reference: Reference) -> ControlStep:
+        """The model integrated after the measurement x taken at t (reference time, s)."""
+        dt = self.propagator.dt
+        target = t + self.horizon
+        if self.t_model is None or target - self.t_model > self.max_period:
+            # first sample or a long gap: start the model clock at the sample
+            self.t_model = t
+        if target - self.t_model < 0.5 * dt:
+            target = self.t_model + dt
+        step = self.propagator.advance(self.t_model, target, x, reference, t_measured=t)
+        self.t_model = target
         return step

@@ -1,11 +1,18 @@
 """ccr_controller_node: the midpoint controller as a ROS 2 node (a thin shell over ControllerCore).
 
 Subscribes ccr_common.topics.MIDPOINT (geometry_msgs/PointStamped, best effort: it hears either
-kind of publisher) and, with state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable);
-with midpoint_from_state the plant state's own midpoint replaces MIDPOINT (not subscribed).
-Publishes TENDON_COMMAND (ccr_msgs/TendonCommand), CONTROLLER_STATE (ccr_msgs/ControllerState),
-REFERENCE (geometry_msgs/PointStamped) for every control update, stamped with the input's stamp,
-and DIAGNOSTICS. Parameters: config/controller.yaml (params.py says what each one means).
+kind of publisher; depth 1: a midpoint that arrives while an update runs replaces the one
+waiting, so the next update takes the newest and never works through a backlog) and, with
+state_source ``plant``, PLANT_STATE (ccr_msgs/PlantState, reliable); with midpoint_from_state
+the plant state's own midpoint replaces MIDPOINT (not subscribed). With state_source ``model``
+it also hears COMMAND_APPLIED (ccr_msgs/CommandApplied: when the driver or the simulator put each
+command into effect), the samples of its delay estimate. Publishes TENDON_COMMAND
+(ccr_msgs/TendonCommand), CONTROLLER_STATE (ccr_msgs/ControllerState), REFERENCE
+(geometry_msgs/PointStamped) and, with the model source, LOOP_TIMING (ccr_msgs/LoopTiming) for
+every control update, stamped with the input's own stamp (copied, never through float seconds),
+and DIAGNOSTICS with the update times (median, p99, max), deadline misses (an update longer than
+the measurement period) and skipped midpoints. Parameters: config/controller.yaml (params.py
+says what each one means).
 
 Safety: a midpoint older than midpoint_timeout (wall clock, so it also works while sim time is
 stopped) or never received: the last command is held and republished at watchdog_rate, and
@@ -22,36 +29,28 @@ import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from ccr_common import node as ccr_node
-from ccr_common import qos, topics
+from ccr_common import qos, stamps, topics
+from ccr_common.diagnostics import UpdateStats, kv
 from ccr_common.fields import float_array
 from ccr_common.runner import NodeProgram
-from ccr_msgs.msg import ControllerState, PlantState, TendonCommand
+from ccr_msgs.msg import CommandApplied, ControllerState, LoopTiming, PlantState, TendonCommand
 
 from .core import ControllerCore, InputError, Output
 from .params import NODE_NAME, SCHEMA, ControllerParameters, validate
-
-
-def _stamp_seconds(stamp) -> float:
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 def _set_xyz(field, v: np.ndarray) -> None:
     """Point / Vector3 field from a 3-vector."""
     x, y, z = np.asarray(v, dtype=float).tolist()
     field.x, field.y, field.z = x, y, z
-
-
-def _to_stamp(msg_stamp, t: float) -> None:
-    sec = int(np.floor(t))
-    msg_stamp.sec = sec
-    msg_stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
 
 
 class ControllerNode(Node):
@@ -69,22 +68,32 @@ class ControllerNode(Node):
                                                qos.reliable())
         self.pub_ref = self.create_publisher(PointStamped, topics.REFERENCE, qos.reliable())
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
+        self.pub_timing = None
         self._make_messages()
         self.midpoint_from_state = (p.state_source == "plant"
                                     and bool(p.values["midpoint_from_state"]))
         if not self.midpoint_from_state:
             self.create_subscription(PointStamped, topics.MIDPOINT, self._on_midpoint,
-                                     qos.sensor_subscriber())
+                                     qos.newest_sample())
         if p.state_source == "plant":
             self.create_subscription(PlantState, topics.PLANT_STATE, self._on_plant_state,
                                      qos.reliable())
+        else:
+            self.pub_timing = self.create_publisher(LoopTiming, topics.LOOP_TIMING,
+                                                    qos.reliable())
+            self.create_subscription(CommandApplied, topics.COMMAND_APPLIED,
+                                     self._on_command_applied, qos.reliable())
+        #: the updates' wall time from the input's receipt to the command's publication
+        self.stats = UpdateStats(deadline=p.measurement_period)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.started_wall = time.monotonic()
         self.last_midpoint_wall: float | None = None
         self.refused = 0
         self.updates = 0
         self.holding = False
-        self.last_command_t: float | None = None
+        self.last_command_stamp: Time | None = None
+        #: (stamp, receipt) of the last plant state, answered by poll() if its midpoint is late
+        self._waiting: tuple[Time, float] | None = None
         self.fault_logged = False
         self.create_timer(1.0 / p.watchdog_rate, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -94,34 +103,48 @@ class ControllerNode(Node):
             f"tendons={self.core.names}")
 
     # ------------------------------------------------------------------ inputs
-    def _time_of(self, header) -> float:
-        t = _stamp_seconds(header.stamp)
-        return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+    def _stamp_of(self, header) -> Time:
+        """The input's stamp, or the node clock's now for an unstamped (zero) one."""
+        if header.stamp.sec > 0 or header.stamp.nanosec > 0:
+            return header.stamp
+        return self.get_clock().now().to_msg()
 
     def _on_midpoint(self, msg: PointStamped) -> None:
+        received = time.monotonic()
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        stamp = self._stamp_of(msg.header)
+        skipped = self.core.skipped
         try:
-            out = self.core.on_midpoint(self._time_of(msg.header), x)
+            out = self.core.on_midpoint(stamps.to_seconds(stamp), x)
         except InputError as exc:
             self._refuse(exc)
             return
-        self.last_midpoint_wall = time.monotonic()
-        self._publish(out)
+        self.stats.skipped(self.core.skipped - skipped)
+        self.last_midpoint_wall = received
+        self._publish(out, stamp, received)
 
     def _on_plant_state(self, msg: PlantState) -> None:
         wall = time.monotonic()
         mid = None
         if self.midpoint_from_state:
             mid = np.array([msg.midpoint.x, msg.midpoint.y, msg.midpoint.z])
+        stamp = self._stamp_of(msg.header)
         try:
-            out = self.core.on_plant_state(self._time_of(msg.header), np.array(msg.q),
+            out = self.core.on_plant_state(stamps.to_seconds(stamp), np.array(msg.q),
                                            np.array(msg.qdot), wall, midpoint=mid)
         except InputError as exc:
             self._refuse(exc)
             return
         if mid is not None:
             self.last_midpoint_wall = wall
-        self._publish(out)
+        # a state that waits for its midpoint is answered later (the watchdog's poll)
+        self._waiting = (stamp, wall)
+        self._publish(out, stamp, wall)
+
+    def _on_command_applied(self, msg: CommandApplied) -> None:
+        """A delay sample from capture to actuation (model source)."""
+        self.core.on_command_applied(stamps.to_seconds(msg.header.stamp),
+                                     stamps.to_seconds(msg.applied))
 
     def _refuse(self, exc: Exception) -> None:
         self.refused += 1
@@ -148,27 +171,33 @@ class ControllerNode(Node):
         self._ref = PointStamped()
         self._ref.header.frame_id = self.frame_id
 
-    def _command_msg(self, t: float) -> TendonCommand:
+    def _command_msg(self, stamp: Time) -> TendonCommand:
         c = self.core.last_command
         msg = self._cmd
-        _to_stamp(msg.header.stamp, t)
+        msg.header.stamp = stamp
         msg.tension = float_array(c.tension)
         msg.displacement = float_array(c.displacement)
         msg.saturated = [bool(v) for v in c.saturated]
         return msg
 
-    def _publish(self, out: Output | None) -> None:
+    def _publish(self, out: Output | None, stamp: Time, received: float) -> None:
+        """The update's messages, stamped with the input's stamp; ``received``: the input's
+        receipt on the monotonic clock (the update time runs from it)."""
         if out is None:
             if self.core.fault is not None:
                 self._on_fault()
             return
         self.updates += 1
         self.holding = False
-        self.last_command_t = out.t
-        self.pub_cmd.publish(self._command_msg(out.t))
+        self.last_command_stamp = stamp
+        self.pub_cmd.publish(self._command_msg(stamp))
+        compute = time.monotonic() - received
+        self.stats.record(compute)
+        if self.pub_timing is not None:
+            self._publish_timing(stamp, compute)
         s = out.step
         st = self._state
-        _to_stamp(st.header.stamp, out.t)
+        st.header.stamp = stamp
         _set_xyz(st.x, s.x)
         _set_xyz(st.x_desired, s.x_d)
         _set_xyz(st.error, s.e)
@@ -180,9 +209,22 @@ class ControllerNode(Node):
         st.saturation_events = int(s.saturation_events)
         self.pub_state.publish(st)
         ref = self._ref
-        ref.header.stamp = st.header.stamp
+        ref.header.stamp = stamp
         _set_xyz(ref.point, s.x_d)
         self.pub_ref.publish(ref)
+
+    def _publish_timing(self, stamp: Time, compute: float) -> None:
+        assert self.pub_timing is not None and self.core.model is not None
+        msg = LoopTiming()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.frame_id
+        now = self.get_clock().now().nanoseconds
+        msg.input_age = 1e-9 * (now - stamps.to_ns(stamp))
+        msg.compute_time = compute
+        msg.delay_estimate = self.core.model.delay.value
+        msg.horizon = self.core.horizon
+        msg.skipped_inputs = self.core.skipped
+        self.pub_timing.publish(msg)
 
     def _on_fault(self) -> None:
         if not self.fault_logged:
@@ -198,12 +240,14 @@ class ControllerNode(Node):
         (which matches commands to periods by stamp) and make runs depend on timing. Before the
         first update there is nothing to repeat: the driver holds the servos by itself.
         """
-        if self.last_command_t is not None:
-            self.pub_cmd.publish(self._command_msg(self.last_command_t))
+        if self.last_command_stamp is not None:
+            self.pub_cmd.publish(self._command_msg(self.last_command_stamp))
 
     def _watchdog(self) -> None:
         now = time.monotonic()
-        self._publish(self.core.poll(now))
+        late = self.core.poll(now)
+        if late is not None and self._waiting is not None:
+            self._publish(late, *self._waiting)
         last = self.last_midpoint_wall
         age = now - (last if last is not None else self.started_wall)
         stale = age > self.params.midpoint_timeout
@@ -227,13 +271,18 @@ class ControllerNode(Node):
             status.level = DiagnosticStatus.OK
             status.message = "running"
         status.values = [
-            KeyValue(key="mode", value=self.params.mode),
-            KeyValue(key="state_source", value=self.params.state_source),
-            KeyValue(key="midpoint_age_s", value="inf" if last is None else f"{age:.3f}"),
-            KeyValue(key="updates", value=str(self.updates)),
-            KeyValue(key="refused_inputs", value=str(self.refused)),
-            KeyValue(key="saturation_events", value=str(self.core.controller.saturation_events)),
+            kv("mode", self.params.mode),
+            kv("state_source", self.params.state_source),
+            kv("midpoint_age_s", "inf" if last is None else f"{age:.3f}"),
+            kv("refused_inputs", self.refused),
+            kv("saturation_events", self.core.controller.saturation_events),
+            *self.stats.key_values(),
         ]
+        if self.core.model is not None:
+            status.values += [kv("scheme", self.params.scheme),
+                              kv("delay_estimate_s", f"{self.core.model.delay.value:.4f}"),
+                              kv("delay_samples", self.core.model.delay.samples),
+                              kv("horizon_s", f"{self.core.horizon:.4f}")]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [status]

@@ -21,20 +21,40 @@ from typing import Any
 import numpy as np
 
 from ccr_common.params import Param, ParameterError, Schema
+from ccr_model.tendon_servo import DEFAULT_STIFFNESS
 
 from .adaptation import COMPOSITE, Adaptation, AdaptationConfigError
 from .gains import SCENARIO_DEFAULTS, GainError, Gains, default_gains, gain_matrix
-from .kernel import ADAPTATION_LAWS
+from .kernel import ADAPTATION_LAWS, TASK_INVERSES
 from .law import MODES
+from .model_source import MODEL_INTEGRATORS
 from .reference import REFERENCE_FRAMES
 from .rig_observer import RigObserver
 
 NODE_NAME = "ccr_controller"
 STATE_SOURCES = ("plant", "model")
 SCENARIOS = ("regulation", "tracking", "trajectory")
+#: the model source's schemes (docs/adaptive_control.md): the law closed on the model's own
+#: midpoint with the measurement as the observer's slow offset and the delay compensated, or the
+#: paper's (the measured midpoint held over each period)
+SCHEMES = ("two_dof", "paper")
+#: s, the model step of the linearly implicit integrator: half the step at which the loop of
+#: either scheme's gains turns unstable (the Baumgarte closure's, 8-10 ms: studies/
+#: gain_stability.py), ten substeps per 25 Hz period; the explicit integrators take the
+#: scenario's step
+LINEAR_IMPLICIT_DT = 4e-3
+#: the schemes' defaults of the parameters a scheme sets: observer time constant [s] and
+#: whether the delay is compensated
+SCHEME_DEFAULTS = {
+    "two_dof": {"observer.time_constant": 0.5, "delay.compensate": True,
+                "task_inverse": "constrained", "tendon_stiffness": DEFAULT_STIFFNESS},
+    "paper": {"observer.time_constant": 0.0, "delay.compensate": False,
+              "task_inverse": "projected", "tendon_stiffness": 0.0},
+}
 
 #: The node's parameters. A default of None means "not set": a gain then takes the default of
-#: the scenario and state source, model_dt the scenario's dt.
+#: the scenario, state source and scheme, model_dt its integrator's, a scheme's setting the
+#: scheme's.
 SCHEMA = Schema(NODE_NAME, [
     Param("mode", "string", "adaptive", "control law (identical gains)", choices=MODES),
     Param("state_source", "string", "model",
@@ -61,13 +81,43 @@ SCHEMA = Schema(NODE_NAME, [
           "composite law: theta_hat kept within [low, high] x nominal", size=2),
     Param("adaptation.filter_time", "double", COMPOSITE.filter_time,
           "s, composite law: low-pass of the prediction-error regression", minimum=0.0),
-    Param("observer.time_constant", "double", 0.0,
+    Param("scheme", "string", "two_dof",
+          "model source: two_dof (the law on the model's own midpoint, the measurement through "
+          "the observer's offset, the delay compensated; the plant source's gains) | paper (the "
+          "measured midpoint held over each period; gains 0.03 x Table II)", choices=SCHEMES),
+    Param("observer.time_constant", "double", None,
           "s, model source: e uses the model's midpoint plus the measured offset low-passed "
-          "with this time constant; 0 = the measured midpoint held (the paper's scheme)",
-          minimum=0.0),
+          "with this time constant; 0 = the measured midpoint held (the paper's scheme); "
+          "unset: the scheme's (two_dof 0.5, paper 0)", minimum=0.0),
+    Param("delay.compensate", "bool", None,
+          "model source: send the displacements the model has when the servos will have "
+          "reached them (measured delay + servo_lag past the period); unset: the scheme's "
+          "(two_dof true, paper false)"),
+    Param("delay.servo_lag", "double", 0.03,
+          "s, model source: how long the servos take to follow a goal, added to the measured "
+          "delay (the AX-12A's position loop: about 30 ms)", minimum=0.0),
+    Param("delay.initial", "double", 0.02,
+          "s, model source: the delay from capture to actuation assumed until ccr/"
+          "command_applied reports one", minimum=0.0),
+    Param("delay.window", "integer", 25,
+          "model source: reported delays in the median of the delay estimate", minimum=1),
+    Param("task_inverse", "string", None,
+          "how qdot_r is made from xdot_r: projected (the paper's P J^+, eq. 37) | constrained "
+          "((J P)^+: J qdot_r = xdot_r exactly, Lambda in 1/s); unset: the scheme's with the "
+          "model source (two_dof constrained, paper projected), projected with the plant source",
+          choices=tuple(TASK_INVERSES)),
+    Param("tendon_stiffness", "double", None,
+          "N/m, model source: each tendon pair's stiffness between servo and backbone; the "
+          "displacements sent add the stretch u / k under the model's tensions (0: "
+          f"inextensible); unset: the scheme's (two_dof {DEFAULT_STIFFNESS:g}, the simulated "
+          "rig's, paper 0)", minimum=0.0),
     Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
+    Param("model_integrator", "string", "linear_implicit",
+          "model source: linear_implicit (the law's velocity feedback at the new velocity, "
+          "stable to 8 ms) | semi_implicit | euler (the paper's)", choices=MODEL_INTEGRATORS),
     Param("model_dt", "double", None,
-          "s, model substep (state_source model); unset: the scenario's dt", positive=True),
+          f"s, model substep (state_source model); unset: {LINEAR_IMPLICIT_DT:g} s for "
+          "linear_implicit, the scenario's dt for the explicit integrators", positive=True),
     Param("measurement_period", "double", 0.04,
           "s, midpoint period the model integrates per sample", positive=True),
     Param("max_period", "double", 0.2,
@@ -125,14 +175,22 @@ class ControllerParameters:
                           kappa=v["adaptation.kappa"], filter_time=v["adaptation.filter_time"])
 
     @property
+    def scheme(self) -> str:
+        return str(self.values["scheme"])
+
+    @property
     def observer(self) -> RigObserver:
         """The model source's observer settings (rig_observer.py)."""
         v = self.values
         return RigObserver(time_constant=v["observer.time_constant"])
 
+    @property
+    def compensate_delay(self) -> bool:
+        return bool(self.values["delay.compensate"])
+
     def gains(self, n: int, n_theta: int) -> Gains:
         """The gains at the model's sizes; ParameterError names the gain parameter."""
-        d = default_gains(self.gain_scenario, self.state_source)
+        d = default_gains(self.gain_scenario, self.state_source, self.scheme)
         values = {"lambda": d.Lambda, "ks": d.Ks, "gamma": d.gamma(self.adaptation.law),
                   **self.gain_values}
         try:
@@ -160,7 +218,13 @@ def validate(given: Mapping[str, Any]) -> ControllerParameters:
             gain_values[key] = np.array(given_gain)
     if v["model_dt"] is None:
         scen = "tracking" if v["scenario"] == "tracking" else "regulation"
-        v["model_dt"] = SCENARIO_DEFAULTS[scen].dt
+        v["model_dt"] = (LINEAR_IMPLICIT_DT if v["model_integrator"] == "linear_implicit"
+                         else SCENARIO_DEFAULTS[scen].dt)
+    if v["state_source"] == "plant" and v["task_inverse"] is None:
+        v["task_inverse"] = "projected"  # the scheme is the model source's
+    for key, value in SCHEME_DEFAULTS[v["scheme"]].items():
+        if v[key] is None:
+            v[key] = value
     own = {f.name for f in fields(ControllerParameters)}
     params = ControllerParameters(gain_values=gain_values, values=dict(v),
                                   **{k: x for k, x in v.items() if k in own})

@@ -5,14 +5,16 @@ the tendon displacements the controller's model commands. Held over a period, as
 scheme, each noisy sample drives the law at its full gains, and the noise reaches the servos.
 With the observer the law's error uses
 
-    x_hat = x_model + c,   c_k = c_k-1 + (1 - exp(-T / tau_c)) (x_meas,k - x_model,k - c_k-1):
+    x_hat = x_model + c,   c_k = c_k-1 + (1 - exp(-dt_k / tau_c)) (x_meas,k - x_model(t_k) - c_k-1):
 
 the model's own midpoint, noise-free and at every substep, plus an offset c that follows the
-measured discrepancy through a first-order low-pass of time constant tau_c. Below
-1 / (2 pi tau_c) x_hat is the measurement, so a model that differs from the plant leaves no
-steady error (the integral action of the paper's scheme is kept); above it, x_hat is the model.
-White noise of standard deviation sigma at period T reaches c with sigma sqrt(T / (2 tau_c)):
-0.14 sigma for T = 0.04 s and tau_c = 1 s. tau_c = 0 is the paper's scheme.
+measured discrepancy through a first-order low-pass of time constant tau_c, dt_k being the time
+between two measurements and x_model(t_k) the model's midpoint at the measurement's own time
+(the model may run ahead of it: model_source.py's delay compensation). Below 1 / (2 pi tau_c)
+x_hat is the measurement, so a model that differs from the plant leaves no steady error (the
+integral action of the paper's scheme is kept); above it, x_hat is the model. White noise of
+standard deviation sigma at period T reaches c with sigma sqrt(T / (2 tau_c)): 0.2 sigma for
+T = 0.04 s and tau_c = 0.5 s. tau_c = 0 is the paper's scheme.
 """
 
 from __future__ import annotations
@@ -51,14 +53,18 @@ class MidpointObserver:
 
     def reset(self) -> None:
         self.offset: np.ndarray | None = None
+        self.t_prev: float | None = None
 
-    def update(self, x_measured: np.ndarray, x_model: np.ndarray, period: float) -> np.ndarray:
-        """c after one sample taken `period` s after the last; the first sets c to the whole
-        discrepancy (x_hat starts at the measurement, as the paper's scheme does)."""
+    def update(self, x_measured: np.ndarray, x_model: np.ndarray, t: float) -> np.ndarray:
+        """c after the sample x_measured taken at t, against the model's midpoint at t; the
+        first sample sets c to the whole discrepancy (x_hat starts at the measurement, as the
+        paper's scheme does)."""
         d = np.asarray(x_measured, dtype=float) - np.asarray(x_model, dtype=float)
-        if self.offset is None:
+        if self.offset is None or self.t_prev is None:
             self.offset = d.copy()
         else:
-            gain = 1.0 - np.exp(-float(period) / self.config.time_constant)
+            gap = max(0.0, float(t) - self.t_prev)
+            gain = 1.0 - np.exp(-gap / self.config.time_constant)
             self.offset = self.offset + gain * (d - self.offset)
+        self.t_prev = float(t)
         return self.offset.copy()

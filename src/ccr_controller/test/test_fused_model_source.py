@@ -18,10 +18,11 @@ def rig():
     return chain, solve_equilibrium(chain).q
 
 
-def _run(chain, q0, mode, fused, periods=3, observer=None):
+def _run(chain, q0, mode, fused, periods=3, observer=None, integrator="euler", dt=4e-4):
     gains = default_gains("tracking", "model").gains(chain.n, chain.n_theta)
     ctrl = ProjectedController(chain, gains, mode, theta_true=0.7 * chain.theta_nominal)
-    prop = ModelPropagator(chain, ctrl, q0, dt=4e-4, fused=fused, observer=observer)
+    prop = ModelPropagator(chain, ctrl, q0, dt=dt, fused=fused, observer=observer,
+                           integrator=integrator)
     assert prop._fused == fused
     x0 = chain.task(chain.kinematics(q0))[0]
     ref = scenario_reference("tracking", "equilibrium", x0)
@@ -32,13 +33,15 @@ def _run(chain, q0, mode, fused, periods=3, observer=None):
     return prop, ctrl, steps
 
 
+@pytest.mark.parametrize(("integrator", "dt"), [("euler", 4e-4), ("linear_implicit", 2e-3)])
 @pytest.mark.parametrize("observed", [False, True], ids=["held", "observer"])
 @pytest.mark.parametrize("mode", ["adaptive", "nominal", "baseline"])
-def test_compiled_model_periods_equal_the_reference(rig, mode, observed) -> None:
+def test_compiled_model_periods_equal_the_reference(rig, mode, observed, integrator,
+                                                    dt) -> None:
     chain, q0 = rig
     observer = RigObserver(0.5) if observed else None
-    pa, ca, sa = _run(chain, q0, mode, True, observer=observer)
-    pb, cb, sb = _run(chain, q0, mode, False, observer=observer)
+    pa, ca, sa = _run(chain, q0, mode, True, observer=observer, integrator=integrator, dt=dt)
+    pb, cb, sb = _run(chain, q0, mode, False, observer=observer, integrator=integrator, dt=dt)
     assert np.max(np.abs(pa.q - pb.q)) < 1e-10 * np.max(np.abs(pb.q))
     np.testing.assert_allclose(pa.displacement, pb.displacement, rtol=0, atol=1e-12)
     for a, b in zip(sa, sb, strict=True):
@@ -46,8 +49,8 @@ def test_compiled_model_periods_equal_the_reference(rig, mode, observed) -> None
         np.testing.assert_allclose(a.u, b.u, rtol=1e-8, atol=1e-9)
         np.testing.assert_array_equal(a.saturated, b.saturated)
         np.testing.assert_allclose(a.theta_hat, b.theta_hat, rtol=1e-9, atol=0)
-        # observed: e holds the model's midpoint of each path (rounding differs by ~1e-16 m)
-        np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-13 if observed else 1e-15)
+        # e is reported against the measurement, the same in both paths
+        np.testing.assert_array_equal(a.e, b.e)
         np.testing.assert_allclose(a.V, b.V, rtol=1e-7)
     assert ca.saturation_events == cb.saturation_events
     np.testing.assert_allclose(ca.memory.qd_r, cb.memory.qd_r, rtol=1e-7, atol=1e-12)
@@ -87,8 +90,8 @@ def test_the_observer_attenuates_white_noise_as_stated() -> None:
     obs = MidpointObserver(RigObserver(1.0))
     rng = np.random.default_rng(3)
     sigma = 1e-3
-    cs = np.array([obs.update(sigma * rng.standard_normal(3), np.zeros(3), 0.04)
-                   for _ in range(40000)])[1000:]
+    cs = np.array([obs.update(sigma * rng.standard_normal(3), np.zeros(3), 0.04 * k)
+                   for k in range(40000)])[1000:]
     a = 1.0 - np.exp(-0.04)
     assert np.std(cs) == pytest.approx(sigma * np.sqrt(a / (2 - a)), rel=0.05)
     assert np.std(cs) < 0.15 * sigma

@@ -26,7 +26,8 @@ def node_cmd(params: Path) -> list[str]:
 
 
 def write_params(path: Path, **overrides) -> Path:
-    p = {"mode": "adaptive", "state_source": "model", "scenario": "regulation",
+    # the paper's scheme with gains for its projected task inverse (P J^+)
+    p = {"mode": "adaptive", "state_source": "model", "scenario": "regulation", "scheme": "paper",
          "gains": {"lambda": [9.0e3, 4.5e2, 2.25e3], "ks": [1.0e-4], "gamma": [1.0e-4]},
          "model_dt": 4.0e-3, "measurement_period": 0.04, "midpoint_timeout": 0.3,
          "watchdog_rate": 20.0}

@@ -9,16 +9,37 @@ import numpy as np
 import pytest
 
 from ccr_controller import simulate_cli
-from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, SCENARIO_DEFAULTS
-from ccr_controller.params import DEFAULTS, ParameterError, validate
+from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, SCENARIO_DEFAULTS, TWO_DOF_DEFAULTS
+from ccr_controller.params import DEFAULTS, LINEAR_IMPLICIT_DT, ParameterError, validate
+from ccr_model.tendon_servo import DEFAULT_STIFFNESS
 
 
 def test_defaults_and_gain_defaults_per_state_source() -> None:
     p = validate({})
     assert p.mode == DEFAULTS["mode"] and p.state_source == "model"
-    assert p.model_dt == SCENARIO_DEFAULTS["regulation"].dt
+    # the model source: the two-degree-of-freedom scheme on the linearly implicit step, with the
+    # constrained task inverse and its own gains; the paper's scheme at its own (0.03 x Table
+    # II), the projected inverse and no compensation
+    assert p.scheme == "two_dof" and p.values["model_integrator"] == "linear_implicit"
+    assert p.model_dt == LINEAR_IMPLICIT_DT
+    assert p.observer.time_constant == 0.5 and p.compensate_delay
+    assert p.values["task_inverse"] == "constrained"
+    assert p.values["tendon_stiffness"] == DEFAULT_STIFFNESS
     g = p.gains(16, 12)
-    assert np.diag(g.Lambda) == pytest.approx(MODEL_SOURCE_DEFAULTS["regulation"].Lambda)
+    assert np.diag(g.Lambda) == pytest.approx(TWO_DOF_DEFAULTS["regulation"].Lambda)
+    paper = validate({"scheme": "paper"})
+    assert paper.observer.time_constant == 0.0 and not paper.compensate_delay
+    assert paper.values["task_inverse"] == "projected"
+    assert paper.values["tendon_stiffness"] == 0.0
+    assert validate({"state_source": "plant"}).values["task_inverse"] == "projected"
+    assert np.diag(paper.gains(16, 12).Lambda) == pytest.approx(
+        MODEL_SOURCE_DEFAULTS["regulation"].Lambda)
+    assert validate({"model_integrator": "euler"}).model_dt == SCENARIO_DEFAULTS[
+        "regulation"].dt
+    # a setting given wins over the scheme's
+    given = validate({"scheme": "paper", "observer.time_constant": 0.25,
+                      "delay.compensate": True})
+    assert given.observer.time_constant == 0.25 and given.compensate_delay
     g = validate({"state_source": "plant", "scenario": "tracking"}).gains(16, 12)
     assert np.diag(g.Lambda) == pytest.approx(SCENARIO_DEFAULTS["tracking"].Lambda)
     assert g.Ks == pytest.approx(1e-3 * np.eye(16))
@@ -42,6 +63,10 @@ def test_defaults_and_gain_defaults_per_state_source() -> None:
     ({"system_file": "/no/such.yaml"}, "system_file", "no such file"),
     ({"max_period": 0.01}, "max_period", "at least measurement_period"),
     ({"model_dt": 0.5}, "model_dt", "must not exceed"),
+    ({"scheme": "held"}, "scheme", "one of"),
+    ({"model_integrator": "rk4"}, "model_integrator", "one of"),
+    ({"delay.servo_lag": -0.01}, "delay.servo_lag", ">="),
+    ({"delay.window": 0}, "delay.window", ">="),
     ({"gains.ks": "big"}, "gains.ks", "a number or a list"),
 ])
 def test_bad_parameters_are_named(given: dict, name: str, text: str) -> None:
