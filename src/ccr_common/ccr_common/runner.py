@@ -24,6 +24,12 @@ numba's cache survives this: it writes each entry to a temporary file renamed in
 an index entry whose data never arrived reads as a miss, so the next start compiles the rest.
 A node with clean-up hooks (hardware, a bag file) is never cut short once built.
 
+Before anything else the process takes the real-time scheduling its environment asks for
+(ccr_common.scheduling: SCHED_FIFO priority, CPU affinity, locked memory, set by the launcher
+from a graph file's ``rt_priority``, ``cpu_affinity`` and ``lock_memory``), so that the threads
+rclpy.init and the DDS participant start inherit it; a refusal is one WARN line and the node
+runs at normal priority.
+
 Exit status: 0 after a stop or when the node's work is done; 2 for a bad configuration (a
 ParameterError, or one of the node's ``config_errors`` while it is built), with one line
 ``<executable>: invalid parameters: parameter '<name>': ... (in <params file>)`` (or
@@ -62,6 +68,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .params import ParameterError, flatten_parameters
+from .scheduling import apply_from_environment
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -274,6 +281,9 @@ def run_composed(executable: str, programs: Sequence[tuple[NodeProgram, Sequence
 def _run(executable: str, init_args: list[str], members: Sequence[_Member],
          executor: str | None, spin_period: float) -> int:
     """The body of run_node and run_composed: ``members``' nodes on one executor."""
+    # first: the threads started from here on (the stop watch, DDS's) inherit the policy
+    if not apply_from_environment(executable):
+        return EXIT_CONFIG
     try:
         kind = executor_kind() if executor is None else executor_kind({EXECUTOR_ENV: executor})
     except ValueError as exc:
