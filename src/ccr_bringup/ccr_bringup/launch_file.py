@@ -21,6 +21,10 @@ full ROS 2 install, which turns the same description into launch_ros Node action
         condition: $(record)    # started only if true/1/yes; also `$(a) == x`, `not $(b)`
         wait_for: /tmp/ttyDXL   # started once this path exists (e.g. a port another node makes)
         container: loop         # run in one process with the other nodes of container `loop`
+        rt_priority: 50         # SCHED_FIFO priority 1..99 of its process (0: none)
+        cpu_affinity: [1]       # the CPUs its process runs on
+        lock_memory: false      # mlockall: none of its pages is ever swapped out
+        host: control           # the host it runs on, in a graph split across hosts
       - name: tool
         command: [python3, -c, "print(1)"]   # any command instead of package/executable
 
@@ -36,6 +40,21 @@ that exchange a message every step, where the hop between processes costs more t
 step. A container's nodes must be ROS nodes (package + executable) whose module can be
 composed (ccr_bringup.container), not lifecycle nodes and without `wait_for`; they share one
 environment and, in `stop`, one wave; the process is required when one of them is.
+
+`rt_priority`, `cpu_affinity` and `lock_memory` are handed to the node's process in the
+environment (ccr_common.scheduling, which the process applies before rclpy.init; where the
+system refuses, it warns and runs at normal priority). A container's nodes share one process,
+so they must ask for the same.
+
+`host` names the computer a node runs on when the graph is split across several (the rig's:
+`capture`, `control`, `bus`). In a graph that names hosts every node names one, and every
+`ready` entry names a node by the `ros_name` of one of the graph's nodes (so its host is
+known). load_launch(..., hosts=[...]) keeps only those hosts' nodes (`ccr-launch GRAPH --host
+control`); the description then knows the `peers`: the ready subscriptions and the lifecycle
+nodes that live on the other hosts, which the launcher waits for. Discovery follows the
+choice (`discovery_environment`): the whole graph on one host keeps DDS to LOCALHOST; a part
+of a split graph discovers its peers on the SUBNET, or only the hosts named in
+ROS_STATIC_PEERS where that is set.
 
 `$(NAME)` in any string is replaced by the argument's value, also in another argument's
 default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
@@ -55,7 +74,7 @@ import os
 import re
 import shutil
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,6 +83,13 @@ import yaml
 
 from ccr_common import topics
 from ccr_common.params import flatten_parameters
+from ccr_common.scheduling import (
+    SCHEDULING_ENV,
+    SchedulingRequest,
+    parse_cpus,
+    parse_flag,
+    parse_priority,
+)
 from ccr_controller.gains import default_gains
 from ccr_model.paths import package_share_file
 from ccr_model.yaml_keys import KeyReader
@@ -72,7 +98,8 @@ _SUBSTITUTION = re.compile(r"\$\((\w+)\)")
 #: node, ROS and container names
 _IDENTIFIER = re.compile(r"[A-Za-z_]\w*")
 _NODE_KEYS = {"name", "package", "executable", "command", "params_files", "parameters",
-              "required", "condition", "ros_name", "env", "lifecycle", "wait_for", "container"}
+              "required", "condition", "ros_name", "env", "lifecycle", "wait_for", "container",
+              "rt_priority", "cpu_affinity", "lock_memory", "host"}
 #: the executable that runs a `container`'s nodes in one process (ccr_bringup.container)
 CONTAINER_PACKAGE, CONTAINER_EXECUTABLE = "ccr_bringup", "ccr_container"
 #: the argument every graph takes, declared or not: the ROS namespace of all its nodes
@@ -112,6 +139,10 @@ class NodeSpec:
     container: str = ""
     #: a container process: its nodes, in start order (each as if it ran alone)
     members: tuple[NodeSpec, ...] = ()
+    #: the real-time scheduling its process asks for (also in env, as the process reads it)
+    scheduling: SchedulingRequest = field(default_factory=SchedulingRequest)
+    #: the host it runs on in a graph split across hosts ("" = a graph that names none)
+    host: str = ""
 
 
 @dataclass(frozen=True)
@@ -126,6 +157,19 @@ class LaunchDescription:
     #: the stop order: waves of process names, each stopped together once the wave before has
     #: exited (started processes only); () = one at a time in reverse start order
     stop: tuple[tuple[str, ...], ...] = ()
+    #: every host the graph names (() = a graph for one host)
+    hosts: tuple[str, ...] = ()
+    #: the hosts whose nodes this description starts (() = all of them: the whole graph)
+    selected: tuple[str, ...] = ()
+    #: what lives on the other hosts: (topic, ROS node, host) ready subscriptions
+    peer_subscriptions: tuple[tuple[str, str, str], ...] = ()
+    #: (fully qualified name, host) of the lifecycle nodes on the other hosts
+    peer_lifecycle: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def split(self) -> bool:
+        """True when only part of a graph split across hosts runs here."""
+        return bool(self.selected) and set(self.selected) != set(self.hosts)
 
     def spec(self, name: str) -> NodeSpec:
         """The node or process called ``name``, also a container's member; KeyError if none."""
@@ -301,6 +345,16 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
     env = raw.get("env", {})
     if not isinstance(env, dict):
         raise reader.fail(f"{key}.env", "a mapping of variable names to strings", env)
+    env = {str(k): str(v) for k, v in env.items()}
+    scheduling = _scheduling(raw, key, reader)
+    for var in SCHEDULING_ENV:
+        if var in env:
+            raise reader.fail(f"{key}.env.{var}", "no scheduling variable (ask with "
+                                                  "rt_priority, cpu_affinity, lock_memory)")
+    env.update(scheduling.environment())
+    host = raw.get("host", "")
+    if host != "" and (not isinstance(host, str) or not _IDENTIFIER.fullmatch(host)):
+        raise reader.fail(f"{key}.host", "a host name (an identifier, e.g. control)", host)
     wait_for = raw.get("wait_for", "")
     if not isinstance(wait_for, str):
         raise reader.fail(f"{key}.wait_for", "a path (string)", wait_for)
@@ -320,10 +374,25 @@ def _node(raw: Any, index: int, args: Mapping[str, str], base: Path,
         lifecycle = f"{node_ns.rstrip('/')}/{ros_name}"
     return NodeSpec(name, tuple(argv), _truth(raw.get("required", False), reader,
                                               f"{key}.required"),
-                    {str(k): str(v) for k, v in env.items()}, lifecycle,
+                    env, lifecycle,
                     package=pkg, executable=exe, params_files=tuple(resolved_files),
                     parameters=flat, ros_name=ros_name, namespace=node_ns, remaps=remaps,
-                    wait_for=wait_for, container=container)
+                    wait_for=wait_for, container=container, scheduling=scheduling, host=host)
+
+
+def _scheduling(raw: Mapping[str, Any], key: str, reader: KeyReader) -> SchedulingRequest:
+    """A node's rt_priority, cpu_affinity and lock_memory (after substitution: an argument's
+    text, or the file's YAML value)."""
+    parsed: list[Any] = []
+    for name, parse, default in (("rt_priority", parse_priority, 0),
+                                 ("cpu_affinity", parse_cpus, None),
+                                 ("lock_memory", parse_flag, False)):
+        try:
+            parsed.append(parse(raw.get(name, default)))
+        except ValueError as exc:
+            text = str(exc).rsplit(", got ", 1)[0]
+            raise reader.fail(f"{key}.{name}", text, raw[name]) from None
+    return SchedulingRequest(*parsed)
 
 
 def scenario_dt(scenario: str) -> float:
@@ -331,8 +400,10 @@ def scenario_dt(scenario: str) -> float:
     return default_gains("tracking" if scenario == "tracking" else "regulation").dt
 
 
-def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) -> LaunchDescription:
-    """Read a launch file; overrides (from NAME:=VALUE) must name declared arguments."""
+def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None,
+                hosts: Sequence[str] | None = None) -> LaunchDescription:
+    """Read a launch file; overrides (from NAME:=VALUE) must name declared arguments. hosts:
+    start only the nodes of these hosts of a graph split across hosts (None or empty: all)."""
     path = Path(path)
     reader = KeyReader(str(path), LaunchFileError)
     try:
@@ -372,6 +443,12 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise reader.fail(f"nodes.{dup[0]}", "unique node names")
+    graph_hosts = tuple(dict.fromkeys(n.host for n in nodes if n.host))
+    if graph_hosts:
+        for n in nodes:
+            if not n.host:
+                raise reader.fail(f"nodes.{n.name}.host", "the host it runs on (the graph "
+                                  f"names hosts for its other nodes: {list(graph_hosts)})")
     ready: list[tuple[str, str]] = []
     raw_ready = data.get("ready") or []
     if not isinstance(raw_ready, list):
@@ -381,10 +458,75 @@ def load_launch(path: str | Path, overrides: Mapping[str, str] | None = None) ->
         if not all(isinstance(item[k], str) and item[k] for k in ("topic", "node")):
             raise reader.fail(f"ready[{i}]", "topic and node names (strings)", item)
         ready.append((item["topic"], item["node"]))
+    host_of = {n.ros_name: n.host for n in nodes if n.ros_name}
+    if graph_hosts:
+        for i, (_, node) in enumerate(ready):
+            if node not in host_of:
+                raise reader.fail(f"ready[{i}].node", "the ros_name of one of the graph's "
+                                  "nodes (a graph split across hosts must know the host of "
+                                  f"each ready subscription; ros_names: {sorted(host_of)})",
+                                  node)
+    selected = _select_hosts(hosts, graph_hosts, reader)
+    if selected:
+        here = set(selected)
+        peer_subs = tuple((t, n, host_of[n]) for t, n in ready if host_of[n] not in here)
+        peer_lifecycle = tuple((n.lifecycle, n.host) for n in nodes
+                               if n.lifecycle and n.host not in here)
+        nodes = [n for n in nodes if n.host in here]
+    else:
+        peer_subs, peer_lifecycle = (), ()
     declared_names = [r.get("name") for r in raw_nodes if isinstance(r, dict)]
-    stop = _stop_waves(data.get("stop"), declared_names, names, reader)
+    stop = _stop_waves(data.get("stop"), declared_names, [n.name for n in nodes], reader)
     nodes, stop = _compose(nodes, stop, declared_names, reader)
-    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace, stop)
+    return LaunchDescription(str(path), args, tuple(nodes), tuple(ready), namespace, stop,
+                             graph_hosts, selected, peer_subs, peer_lifecycle)
+
+
+def _select_hosts(hosts: Sequence[str] | None, graph_hosts: tuple[str, ...],
+                  reader: KeyReader) -> tuple[str, ...]:
+    """The chosen hosts, checked against the graph's ((): the whole graph)."""
+    chosen = tuple(dict.fromkeys(h for h in (hosts or ()) if h))
+    if not chosen:
+        return ()
+    if not graph_hosts:
+        raise LaunchFileError(f"{reader.source}: host {chosen[0]!r}: this graph names no "
+                              "hosts (its nodes have no `host:`), it runs whole on one host")
+    for h in chosen:
+        if h not in graph_hosts:
+            raise LaunchFileError(f"{reader.source}: host {h!r}: not a host of this graph "
+                                  f"(its hosts: {', '.join(graph_hosts)})")
+    return chosen
+
+
+#: the discovery range of a graph that runs whole on one host, and of a part of a split one
+WHOLE_GRAPH_DISCOVERY = "LOCALHOST"
+SPLIT_GRAPH_DISCOVERY = "SUBNET"
+DISCOVERY_RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+STATIC_PEERS_ENV = "ROS_STATIC_PEERS"
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
+
+
+def discovery_environment(desc: LaunchDescription, environ: Mapping[str, str],
+                          override: str | None = None) -> dict[str, str]:
+    """The ROS discovery variables of the launch's processes (and of the launcher).
+
+    The whole graph on one host: LOCALHOST and no static peers, so no other computer in the
+    domain (a laptop with a second controller) can join the rig's graph. A part of a split
+    graph: LOCALHOST plus ROS_STATIC_PEERS where the environment names the peer hosts (only
+    they are discovered), else SUBNET (multicast on the lab network). ``override``: a range
+    that replaces the choice (the static peers are kept).
+    """
+    peers = environ.get(STATIC_PEERS_ENV, "").strip()
+    if override:
+        if override not in DISCOVERY_RANGES:
+            raise LaunchFileError(f"discovery range {override!r}: expected one of "
+                                  f"{list(DISCOVERY_RANGES)}")
+        return {DISCOVERY_RANGE_ENV: override, STATIC_PEERS_ENV: peers}
+    if not desc.split:
+        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: ""}
+    if peers:
+        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: peers}
+    return {DISCOVERY_RANGE_ENV: SPLIT_GRAPH_DISCOVERY, STATIC_PEERS_ENV: ""}
 
 
 def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared: list[Any],
@@ -409,6 +551,16 @@ def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared:
         env: dict[str, str] = {}
         argv = [path]
         for m in members:
+            lead = members[0]
+            for what, mine, first in (
+                    ("host", m.host, lead.host),
+                    ("rt_priority", m.scheduling.priority, lead.scheduling.priority),
+                    ("cpu_affinity", m.scheduling.cpus, lead.scheduling.cpus),
+                    ("lock_memory", m.scheduling.lock_memory, lead.scheduling.lock_memory)):
+                if mine != first:
+                    raise reader.fail(f"nodes.{m.name}.{what}", f"the same {what} as "
+                                      f"{lead.name}, for every node of container {name!r} "
+                                      "(they are one process)", mine)
             for var, value in m.env.items():
                 if env.setdefault(var, value) != value:
                     raise reader.fail(f"nodes.{m.name}.env", f"the same {var} for every node "
@@ -421,7 +573,8 @@ def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared:
         processes[name] = NodeSpec(name, tuple(argv), any(m.required for m in members), env,
                                    package=CONTAINER_PACKAGE, executable=CONTAINER_EXECUTABLE,
                                    namespace=members[0].namespace, remaps=members[0].remaps,
-                                   members=tuple(members))
+                                   members=tuple(members), scheduling=members[0].scheduling,
+                                   host=members[0].host)
     out: list[NodeSpec] = []
     for n in nodes:
         if not n.container:

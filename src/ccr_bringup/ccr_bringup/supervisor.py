@@ -12,6 +12,12 @@ Lifecycle nodes (NodeSpec.lifecycle) are configured, then activated, through the
 services once every process is started (ccr_common.lifecycle_client, in a thread beside the
 supervision); one that does not come up counts as failed and ends the launch.
 
+A part of a graph split across hosts has peers: ready subscriptions and lifecycle nodes on the
+other hosts (LaunchDescription.peer_subscriptions, peer_lifecycle). The same thread waits for
+them between the configure and the activate of the local lifecycle nodes (so the driver turns
+torque on only once the controller's host is there), saying what it still waits for;
+`lifecycle_ready` is set once the local lifecycle nodes are active and every peer was seen.
+
 Children start with SIGINT ignored and the stop signal is repeated until they exit, so a node
 still importing when the launch ends (another one failed at start) stops cleanly once its
 handler is in place rather than in a KeyboardInterrupt traceback.
@@ -20,6 +26,7 @@ handler is in place rather than in a KeyboardInterrupt traceback.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shlex
 import signal
@@ -29,14 +36,18 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Any, TextIO
 
 from ccr_bringup.launch_file import NodeSpec
+from ccr_common import topics
 
 #: s a node with `wait_for` waits for its path before it is started regardless
 WAIT_FOR_TIMEOUT = 30.0
 #: s between repeats of a stop signal (a node still starting takes it once it can)
 SIGNAL_REPEAT = 0.25
+#: s between two looks for the peers on other hosts, and at most between two lines about them
+PEER_POLL = 0.5
+PEER_REPORT = 15.0
 
 
 @dataclass
@@ -104,7 +115,10 @@ class Supervisor:
 
     def __init__(self, nodes: Sequence[NodeSpec], out: TextIO = sys.stdout,
                  env: Mapping[str, str] | None = None, grace: float = 5.0,
-                 stop_waves: Sequence[Sequence[str]] = ()) -> None:
+                 stop_waves: Sequence[Sequence[str]] = (),
+                 peer_subscriptions: Sequence[tuple[str, str, str]] = (),
+                 peer_lifecycle: Sequence[tuple[str, str]] = (), namespace: str = "/",
+                 peers_timeout: float | None = None) -> None:
         self.nodes = list(nodes)
         names = [n.name for n in self.nodes]
         listed = [n for wave in stop_waves for n in wave]
@@ -123,9 +137,14 @@ class Supervisor:
         self._stop = threading.Event()
         self._reason = ""
         self.lifecycle_timeout = 30.0  # s per transition (the node's start-up included)
-        #: set once every lifecycle node is active (at once when there is none)
+        #: set once every lifecycle node is active and every peer seen (at once: none)
         self.lifecycle_ready = threading.Event()
         self._lifecycle_failed: list[str] = []
+        #: (topic, ROS node, host) subscriptions and (lifecycle node, host) on other hosts
+        self.peer_subscriptions = tuple(peer_subscriptions)
+        self.peer_lifecycle = tuple(peer_lifecycle)
+        self.namespace = namespace
+        self.peers_timeout = peers_timeout
 
     def log(self, name: str, line: str) -> None:
         with self._lock:
@@ -153,7 +172,7 @@ class Supervisor:
             self._threads.append(t)
             self.log("launch", f"started {spec.name} (pid {proc.pid}): {command_line(spec.argv)}")
         managed = [n for n in self.nodes if n.lifecycle]
-        if not managed:
+        if not managed and not self.peer_subscriptions and not self.peer_lifecycle:
             self.lifecycle_ready.set()
             return
         t = threading.Thread(target=self._bring_up, args=(managed,), name="ccr_lifecycle",
@@ -165,7 +184,7 @@ class Supervisor:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from ccr_common.lifecycle_client import LifecycleClient, LifecycleError
+        from ccr_common.lifecycle_client import BRING_UP, LifecycleClient, LifecycleError
 
         domain = self.env.get("ROS_DOMAIN_ID")
         context = rclpy.Context()
@@ -186,20 +205,25 @@ class Supervisor:
         spinner.start()
         client = LifecycleClient(node, cancelled=self._stop.is_set)
         try:
-            for spec in managed:
-                assert spec.lifecycle is not None
-                self.log("launch", f"{spec.name}: configure, then activate "
-                                   f"({spec.lifecycle}/change_state)")
-                try:
-                    client.bring_up(spec.lifecycle, self.lifecycle_timeout)
-                except LifecycleError as exc:
-                    if self._stop.is_set():
-                        return
-                    self._lifecycle_failed.append(spec.name)
-                    self.log("launch", str(exc))
-                    self.request_stop(f"lifecycle node {spec.name} did not come up")
+            for transition in BRING_UP:
+                if transition == "activate" and not self._wait_for_peers(node, client):
                     return
-                self.log("launch", f"{spec.name}: active")
+                for spec in managed:
+                    assert spec.lifecycle is not None
+                    if transition == "configure":
+                        self.log("launch", f"{spec.name}: configure, then activate "
+                                           f"({spec.lifecycle}/change_state)")
+                    try:
+                        self._transition(client, spec.lifecycle, transition)
+                    except LifecycleError as exc:
+                        if self._stop.is_set():
+                            return
+                        self._lifecycle_failed.append(spec.name)
+                        self.log("launch", str(exc))
+                        self.request_stop(f"lifecycle node {spec.name} did not come up")
+                        return
+                    if transition == "activate":
+                        self.log("launch", f"{spec.name}: active")
             self.lifecycle_ready.set()
         finally:
             client.close()
@@ -208,6 +232,73 @@ class Supervisor:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
             rclpy.try_shutdown(context=context)
+
+    def _transition(self, client: Any, name: str, transition: str) -> None:
+        """One bring-up step of a lifecycle node (done already: nothing); LifecycleError."""
+        from ccr_common.lifecycle_client import TRANSITIONS, LifecycleError
+
+        state = client.state(name, self.lifecycle_timeout)
+        sources, goal = TRANSITIONS[transition]
+        if state == goal or (transition == "configure" and state == "active"):
+            return
+        if state not in sources:
+            raise LifecycleError(f"{name} is {state!r}: cannot {transition} it")
+        ok = client.change(name, transition, self.lifecycle_timeout)
+        state = client.state(name, self.lifecycle_timeout)
+        if not ok or state != goal:
+            raise LifecycleError(f"{name}: {transition} failed (now {state!r}; the node's "
+                                 "log says why)")
+
+    def peers_missing(self, node: Any, client: Any) -> list[str]:
+        """The peers on other hosts not seen yet, each as a phrase naming its host."""
+        from ccr_common.lifecycle_client import LifecycleError
+
+        out = []
+        for topic, ros_node, host in self.peer_subscriptions:
+            name = topics.resolve(topic, self.namespace)
+            if not any(i.node_name == ros_node and i.node_namespace == self.namespace
+                       for i in node.get_subscriptions_info_by_topic(name)):
+                out.append(f"{ros_node} on {name} (host {host})")
+        for lifecycle, host in self.peer_lifecycle:
+            try:
+                state = client.state(lifecycle, PEER_POLL)
+            except LifecycleError:
+                state = "not seen"
+            if state != "active":
+                out.append(f"{lifecycle} active (host {host}; {state})")
+        return out
+
+    def _wait_for_peers(self, node: Any, client: Any) -> bool:
+        """Wait until every peer on another host is seen (bounded by peers_timeout, if any);
+        False when the launch ends instead."""
+        if not self.peer_subscriptions and not self.peer_lifecycle:
+            return True
+        from ccr_common.lifecycle_client import LifecycleError
+
+        t0 = time.monotonic()
+        said: tuple[list[str], float] = ([], -math.inf)
+        while not self._stop.is_set():
+            try:
+                missing = self.peers_missing(node, client)
+            except LifecycleError:  # cancelled: the launch is ending
+                return False
+            if not missing:
+                self.log("launch", f"peers on other hosts seen after "
+                                   f"{time.monotonic() - t0:.1f} s: "
+                                   f"{len(self.peer_subscriptions)} subscription(s), "
+                                   f"{len(self.peer_lifecycle)} lifecycle node(s)")
+                return True
+            now = time.monotonic()
+            if missing != said[0] or now - said[1] >= PEER_REPORT:
+                self.log("launch", f"waiting for peers on other hosts: {', '.join(missing)}")
+                said = (missing, now)
+            if self.peers_timeout is not None and now - t0 >= self.peers_timeout:
+                self._lifecycle_failed.append("peers")
+                self.request_stop(f"peers on other hosts not seen within "
+                                  f"{self.peers_timeout:g} s: {', '.join(missing)}")
+                return False
+            self._stop.wait(PEER_POLL)
+        return False
 
     def _wait_for_path(self, spec: NodeSpec) -> bool:
         """Wait until spec.wait_for exists (bounded); False when the launch must end instead

@@ -6,6 +6,10 @@
 # emulated servos -> tendon displacements -> plant, the plant paced by the wall clock.
 #   ccr-launch rehearsal record:=true
 #   ccr-experiment --graph rehearsal --scenario regulation --controller adaptive --duration 30
+# Split across hosts as the rig is (docs/hardware.md, "Two or three PCs"): the simulated rig,
+# which is the capture system and the mechanics, on `capture`; bridge, controller and
+# recorder on `control`; the emulated bus and its driver on `bus` (a pty is local).
+#   ccr-launch rehearsal --host capture   # one terminal (or PC) per host
 arguments:
   mode: adaptive
   scenario: regulation
@@ -22,6 +26,13 @@ arguments:
   bridge_params: package://ccr_vicon_bridge/config/bridge.yaml
   controller_params: package://ccr_controller/config/controller.yaml
   driver_params: package://ccr_dynamixel_driver/config/driver.yaml
+  # real-time scheduling (docs/hardware.md, "Preparing a lab PC"); refused: a WARN, normal run
+  rt_priority: "50"         # SCHED_FIFO priority of the bridge and the controller (0: none)
+  # the driver's (0: none): dynamixel-sdk busy-waits for the servos' replies, and a spinning
+  # real-time driver starves the emulator that answers it on the same machine
+  driver_rt_priority: "0"
+  rt_cpus: ""               # CPUs of the real-time nodes, e.g. [1] (a core kept by isolcpus)
+  lock_memory: "false"      # mlockall in the real-time nodes
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: ccr/midpoint, node: ccr_controller}
@@ -34,6 +45,7 @@ nodes:
     executable: ccr_recorder
     params_files: [package://ccr_bringup/config/recorder.yaml]
     parameters: {output: $(output)}
+    host: control
   # substitution 1: the simulated rig as the Vicon source (and the plant the servos move)
   - name: sim
     package: ccr_sim
@@ -62,6 +74,8 @@ nodes:
       marker_rate: 25.0                   # the rig's Vicon rate
       clock_rate: 100.0                   # nothing here runs on /clock; the recorder's record
     required: true
+    ros_name: ccr_sim
+    host: capture                         # markers out; the servos' shafts (bus host) in
   # substitution 2: the emulated AX-12A bus behind the port symlink
   - name: emulator
     package: ccr_dynamixel_driver
@@ -69,18 +83,29 @@ nodes:
     params_files: [$(emulator_params)]
     parameters: {link: $(port)}
     required: true
+    host: bus
   # from here on hardware.graph.yaml's nodes, as it starts them
   - name: bridge
     package: ccr_vicon_bridge
     executable: ccr_vicon_bridge_node
     params_files: [$(bridge_params)]
     required: true
+    ros_name: ccr_vicon_bridge
+    host: control
+    rt_priority: $(rt_priority)
+    cpu_affinity: $(rt_cpus)
+    lock_memory: $(lock_memory)
   - name: controller
     package: ccr_controller
     executable: ccr_controller_node
     params_files: [$(controller_params)]
     parameters: {state_source: model, mode: $(mode), scenario: $(scenario)}
     required: true
+    ros_name: ccr_controller
+    host: control
+    rt_priority: $(rt_priority)
+    cpu_affinity: $(rt_cpus)
+    lock_memory: $(lock_memory)
   - name: driver
     package: ccr_dynamixel_driver
     executable: ccr_dynamixel_driver_node
@@ -90,3 +115,7 @@ nodes:
     required: true
     ros_name: ccr_dynamixel_driver
     lifecycle: true                       # as on the rig: configured, then activated
+    host: bus
+    rt_priority: $(driver_rt_priority)
+    cpu_affinity: $(rt_cpus)
+    lock_memory: $(lock_memory)

@@ -2,6 +2,7 @@
 
     ros2 launch ccr_bringup ccr.launch.py graph:=sim mode:=nominal record:=true
     ros2 launch ccr_bringup ccr.launch.py graph:=sim_rig namespace:=/rig2
+    ros2 launch ccr_bringup ccr.launch.py graph:=hardware host:=control,bus
     ros2 launch ccr_bringup ccr.launch.py --show-args
 
 `graph` names a graph shipped in ccr_bringup's graphs/ (sim, sim_rig, hardware) or a graph
@@ -11,6 +12,12 @@ it into the actions below. The declared arguments are handed to the graph's `arg
 where it declares them; one left empty keeps the graph's default. launch and launch_ros are
 imported only inside the functions, so the file also loads (and is tested) where they are
 not installed.
+
+`host` starts one computer's part of a graph split across hosts, as `ccr-launch --host` does
+(default: the CCR_HOST environment variable; neither: the whole graph), with the same
+discovery range (launch_file.discovery_environment: LOCALHOST for the whole graph, SUBNET or
+the static peers for a part). Waiting for the peers on the other hosts before the driver is
+activated is ccr-launch's; here the driver is activated once it is configured.
 """
 
 from __future__ import annotations
@@ -29,6 +36,26 @@ ARGUMENTS: dict[str, str] = {
     "subjects": "hardware graph: the capture subjects, base plate then each tip",
 }
 GRAPH_DEFAULT = "sim"
+HOST_HELP = ("the hosts of a graph split across hosts to start here, e.g. control,bus "
+             "(default: $CCR_HOST; neither: the whole graph)")
+
+
+def launch_plan(configurations: dict[str, str]) -> tuple[Any, dict[str, str]]:
+    """The graph's description for these launch configurations, and the discovery variables
+    of its processes."""
+    import os
+
+    import yaml
+
+    from ccr_bringup.launch_cli import chosen_hosts, resolve_launch_file
+    from ccr_bringup.launch_file import discovery_environment, load_launch
+
+    path = resolve_launch_file(configurations.get("graph", GRAPH_DEFAULT))
+    declared = (yaml.safe_load(path.read_text()) or {}).get("arguments") or {}
+    overrides = graph_overrides(declared, configurations)
+    host = configurations.get("host", "")
+    desc = load_launch(path, overrides, hosts=chosen_hosts([host] if host else None))
+    return desc, discovery_environment(desc, os.environ)
 
 
 def graph_overrides(declared: dict[str, Any], given: dict[str, str]) -> dict[str, str]:
@@ -46,18 +73,14 @@ def graph_overrides(declared: dict[str, Any], given: dict[str, str]) -> dict[str
 
 
 def _actions(context: Any, *_args: Any, **_kwargs: Any) -> list[Any]:
-    import yaml
-    from launch.actions import ExecuteProcess, Shutdown
+    from launch.actions import ExecuteProcess, SetEnvironmentVariable, Shutdown
     from launch_ros.actions import Node
 
-    from ccr_bringup.launch_cli import resolve_launch_file
-    from ccr_bringup.launch_file import load_launch, ros_launch_entities
+    from ccr_bringup.launch_file import ros_launch_entities
 
-    path = resolve_launch_file(context.launch_configurations.get("graph", GRAPH_DEFAULT))
-    declared = (yaml.safe_load(path.read_text()) or {}).get("arguments") or {}
-    overrides = graph_overrides(declared, dict(context.launch_configurations))
-    actions = []
-    for entity in ros_launch_entities(load_launch(path, overrides)):
+    desc, discovery = launch_plan(dict(context.launch_configurations))
+    actions: list[Any] = [SetEnvironmentVariable(k, v) for k, v in discovery.items()]
+    for entity in ros_launch_entities(desc):
         kind = entity.pop("kind")
         if entity.pop("required"):
             entity["on_exit"] = Shutdown()
@@ -101,6 +124,7 @@ def generate_launch_description() -> Any:
         DeclareLaunchArgument("graph", default_value=GRAPH_DEFAULT,
                               description="graph of ccr_bringup (sim, sim_rig, hardware) or a "
                                           "graph file's path"),
+        DeclareLaunchArgument("host", default_value="", description=HOST_HELP),
         *(DeclareLaunchArgument(name, default_value="", description=text)
           for name, text in ARGUMENTS.items()),
         OpaqueFunction(function=_actions),

@@ -15,7 +15,7 @@ from ccr_bringup.launch_cli import resolve_launch_file, shipped_graph_dir
 from ccr_bringup.launch_file import LaunchFileError, load_launch, ros_launch_entities
 
 LAUNCH_FILE = shipped_graph_dir().parent / "launch" / "ccr.launch.py"
-DECLARED = {"graph", "mode", "scenario", "record", "namespace", "port", "vicon_host",
+DECLARED = {"graph", "host", "mode", "scenario", "record", "namespace", "port", "vicon_host",
             "mocap_type", "subjects"}
 #: keywords of launch_ros.actions.Node (its own and those it hands to ExecuteProcess)
 NODE_KEYWORDS = {"package", "executable", "name", "namespace", "parameters", "remappings",
@@ -45,13 +45,24 @@ def test_the_launch_file_loads_without_launch_ros() -> None:
 def test_the_launch_file_declares_every_argument() -> None:
     """graph plus each of ARGUMENTS, read from the DeclareLaunchArgument calls themselves."""
     module = load_module()
-    assert set(module.ARGUMENTS) | {"graph"} == DECLARED
+    assert set(module.ARGUMENTS) | {"graph", "host"} == DECLARED
     tree = ast.parse(LAUNCH_FILE.read_text())
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
              and getattr(n.func, "id", "") == "DeclareLaunchArgument"]
     literal = {c.args[0].value for c in calls if isinstance(c.args[0], ast.Constant)}
     looped = any(isinstance(c.args[0], ast.Name) for c in calls)  # one per ARGUMENTS entry
-    assert literal == {"graph"} and looped
+    assert literal == {"graph", "host"} and looped
+
+
+def test_the_host_argument_starts_one_hosts_part_with_its_discovery() -> None:
+    module = load_module()
+    desc, discovery = module.launch_plan({"graph": "hardware", "host": "control,bus",
+                                          "record": ""})
+    assert {n.name for n in desc.nodes} == {"recorder", "bridge", "controller", "driver"}
+    assert discovery["ROS_AUTOMATIC_DISCOVERY_RANGE"] in ("SUBNET", "LOCALHOST")
+    desc, discovery = module.launch_plan({"graph": "hardware", "host": ""})
+    assert "vicon_source" in {n.name for n in desc.nodes}
+    assert discovery == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": ""}
 
 
 def test_launch_configurations_reach_the_graph_by_name() -> None:
