@@ -38,10 +38,11 @@ from pathlib import Path
 from ccr_bringup.bag import BagError
 from ccr_bringup.bag_timing import RunTiming, run_timing
 from ccr_bringup.figures import plot_runs, plot_trials
-from ccr_bringup.launch_cli import graph_name, resolve_launch_file
+from ccr_bringup.launch_cli import chosen_hosts, graph_name, resolve_launch_file
 from ccr_bringup.launch_file import (
     LaunchDescription,
     LaunchFileError,
+    discovery_environment,
     load_launch,
     namespace_remaps,
 )
@@ -322,9 +323,11 @@ def run_one(graph: Path, arguments: dict[str, str], duration: float, timeout: fl
     update this node saw (the bag must hold it). The sim starts paused and runs once the graph
     is wired, so the recorder has every topic from the first sample on."""
     mode = arguments["mode"]
-    desc = load_launch(graph, arguments)
+    # a split graph (CCR_HOST): this host's part; the run waits for the peers on the others
+    desc = load_launch(graph, arguments, hosts=chosen_hosts())
     sup = Supervisor(desc.nodes, out=_Discard() if quiet else sys.stdout, grace=10.0,
-                     stop_waves=desc.stop)
+                     stop_waves=desc.stop, peer_subscriptions=desc.peer_subscriptions,
+                     peer_lifecycle=desc.peer_lifecycle, namespace=desc.namespace)
     watch.reset()
     bar = RunProgress(duration, label or mode, mode=progress)
     records = any(n.executable == RECORDER_NODE for n in desc.nodes)
@@ -499,7 +502,9 @@ def main(argv: list[str] | None = None) -> int:
                                    if first_seed is not None else [None])
         for mode in modes:  # every launch argument checked before anything starts
             desc = load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap"),
-                                                       scale, seeds[0], args.namespace))
+                                                       scale, seeds[0], args.namespace),
+                               hosts=chosen_hosts())
+        os.environ.update(discovery_environment(desc, os.environ))  # this node's and the runs'
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2

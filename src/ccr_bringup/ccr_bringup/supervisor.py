@@ -188,7 +188,9 @@ class Supervisor:
 
         domain = self.env.get("ROS_DOMAIN_ID")
         context = rclpy.Context()
-        rclpy.init(context=context, **({"domain_id": int(domain)} if domain else {}))
+        # args: not the launcher's command line (its NAME:=VALUE would read as remaps)
+        rclpy.init(args=["ccr-launch"], context=context,
+                   **({"domain_id": int(domain)} if domain else {}))
         node = rclpy.create_node("ccr_launch_lifecycle", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -1,0 +1,209 @@
+"""The rehearsal graph across three hosts (network namespaces on one switch), one graph start
+shared by the tests of this module, in file order: the loop across the hosts, the capture
+link cut for 2 s, the bus host's link cut, a second command publisher on a fourth host (a
+laptop), and last a restart of the control host's nodes. How the graph splits: split_graph.py.
+Figures are printed (pytest -s shows them).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from netns import Network, unavailable
+from split_graph import (
+    COMMAND_TIMEOUT,
+    CONTROLLER,
+    TORQUE_OFF_TIMEOUT,
+    SplitRehearsal,
+    answered,
+)
+
+from ccr_common import topics
+from rehearsal_graph import stamp_ns
+
+REASON = unavailable()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+
+INTRUDER = Path(__file__).resolve().parent / "intruder.py"
+CUT = 2.0  # s, the capture link's cut
+BUS_CUT = 3.0  # s, the bus host's: longer than the driver's torque-off timeout
+
+
+@pytest.fixture(scope="module")
+def net() -> Iterator[Network]:
+    with Network("ccrd", ["capture", "control", "bus", "laptop"]) as n:
+        yield n
+    assert not n.leftovers()
+
+
+@pytest.fixture(scope="module")
+def graph(net: Network, tmp_path_factory: pytest.TempPathFactory,
+          ros_domain_id: int) -> Iterator[SplitRehearsal]:
+    g = SplitRehearsal(net, tmp_path_factory.mktemp("split"))
+    try:
+        g.wait_running()
+        time.sleep(3.0)  # normal running on the record before the first fault
+        yield g
+    finally:
+        g.close()
+
+
+def _report(what: str, **times: float) -> None:
+    print(f"\n[distributed] {what}: " + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
+
+
+def _increasing(stamps: list[int]) -> None:
+    """Applied command stamps strictly increase: no command applied twice, none older."""
+    bad = [(a, b) for a, b in zip(stamps, stamps[1:], strict=False) if b <= a]
+    assert not bad, f"{len(bad)} applied commands not newer than the one before: {bad[:3]}"
+
+
+def test_the_loop_closes_across_three_hosts(graph: SplitRehearsal) -> None:
+    g = graph
+    for host in ("capture", "control", "bus"):
+        out = g.launches[host].output()
+        assert f"[launch] hosts {host} of" in out and "discovery SUBNET" in out, out[-2000:]
+        assert "peers on other hosts seen after" in out, out[-2000:]
+    t0 = time.monotonic()
+    g.wait(lambda: time.monotonic() - t0 >= 10.0, 30.0, "10 s of the loop")
+    time.sleep(1.5)  # flushed
+    wall_ns = time.time_ns()
+    n, k, lat = answered(g.bags[0], wall_ns - 11_000_000_000, wall_ns - 1_000_000_000)
+    assert n >= 200, n  # 25 Hz over 10 s
+    fraction = k / n
+    p = [lat[min(len(lat) - 1, int(q * len(lat)))] for q in (0.5, 0.99)] if lat else [math.nan] * 2
+    print(f"\n[distributed] split over 3 hosts: {k} of {n} midpoints answered "
+          f"({100 * fraction:.1f} %), midpoint-to-command latency p50 {p[0]:.1f} ms, "
+          f"p99 {p[1]:.1f} ms, max {max(lat, default=math.nan):.1f} ms")
+    assert fraction >= 0.95, (k, n)
+    # the driver on the bus host applies the commands from the control host
+    applied = g.applied_stamps(t0)
+    assert len(applied) >= 100, len(applied)
+    _increasing([s for _, s in applied])
+    g.assert_no_nan()
+
+
+def test_capture_link_cut_for_2_s(graph: SplitRehearsal) -> None:
+    g = graph
+    before = g.applied_stamps()
+    t_cut = g.net.cut("capture")
+    try:
+        t_hold = g.wait(lambda: (b := g.driver_bus(t_cut)) is not None
+                        and b["holding"] == "True", 5.0, "the driver holding")
+        t_off = g.wait(lambda: len(s := g.torque(t_cut + TORQUE_OFF_TIMEOUT)) == 3
+                       and all(v == "0" for v in s.values()), 5.0, "torque off")
+        while time.monotonic() < t_cut + CUT:
+            time.sleep(0.01)
+    finally:
+        t_back = g.net.restore("capture")
+    # the bridge withheld: no midpoint reached the controller from the cut to the return
+    mids = [t for t, _ in g.got("control", topics.MIDPOINT, t_cut + 0.1)]
+    assert not [t for t in mids if t < t_back], "midpoints during the cut"
+    # the controller held: it said so, and computed no new command
+    assert any("holding the last command" in st.message for t, st in
+               g.statuses("control", f"/{CONTROLLER}: control", t_cut) if t <= t_back)
+    t_mid = g.wait(lambda: bool(g.got("control", topics.MIDPOINT, t_back)), 30.0,
+                   "midpoints after the link returned")
+    t_run = g.wait(lambda: g.running(t_back), 30.0, "the driver running again")
+    t_ok = g.wait(lambda: g.error_mm(time.monotonic() - 1.0) < 2.0, 30.0,
+                  "the error back under 2 mm")
+    # no stale command replayed: nothing applied during the cut, and the first command applied
+    # after it answers a marker frame captured after the link returned
+    during = [s for t, s in g.applied_stamps(t_hold) if t < t_back]
+    assert not during, f"{len(during)} commands applied while the capture link was down"
+    after = g.applied_stamps(t_back)
+    fresh = min(stamp_ns(m) for _, m in g.got("control", topics.MARKERS, t_back))
+    assert after and after[0][1] >= fresh, (after[:1], fresh)
+    _increasing([s for _, s in before + after])
+    assert COMMAND_TIMEOUT - 0.05 <= t_hold - t_cut <= COMMAND_TIMEOUT + 1.0
+    assert TORQUE_OFF_TIMEOUT <= t_off - t_cut <= TORQUE_OFF_TIMEOUT + 1.5
+    g.assert_no_nan()
+    n = g.assert_bag_holds(g.bags[0], g.recording_since + 1.0, time.monotonic() - 2.0)
+    _report("capture link cut 2 s", hold=t_hold - t_cut, torque_off=t_off - t_cut,
+            midpoints_back=t_mid - t_back, driver_running=t_run - t_back,
+            error_under_2mm=t_ok - t_back)
+    print(f"[distributed] the control host's bag holds all {n} checked messages it heard")
+
+
+def test_bus_link_cut_the_driver_holds_then_turns_torque_off_by_itself(
+        graph: SplitRehearsal) -> None:
+    g = graph
+    t_cut = g.net.cut("bus")
+    try:
+        t_hold = g.wait(lambda: (b := g.driver_bus(t_cut)) is not None
+                        and b["holding"] == "True", 5.0, "the driver holding",
+                        hosts=("bus",))
+        t_off = g.wait(lambda: len(s := g.torque(t_cut + TORQUE_OFF_TIMEOUT)) == 3
+                       and all(v == "0" for v in s.values()), 5.0, "torque off",
+                       hosts=("bus",))
+        while time.monotonic() < t_cut + BUS_CUT:
+            time.sleep(0.01)
+        # nothing reached the driver meanwhile: it applied nothing after its hold
+        assert not [t for t, _ in g.applied_stamps(t_hold + 0.1)]
+    finally:
+        t_back = g.net.restore("bus")
+    t_run = g.wait(lambda: g.running(t_back) and all(
+        v == "1" for v in g.torque(t_back).values()), 30.0, "torque back on, running")
+    _increasing([s for _, s in g.applied_stamps()])
+    g.assert_no_nan()
+    _report("bus link cut 3 s", hold=t_hold - t_cut, torque_off=t_off - t_cut,
+            running_again=t_run - t_back)
+
+
+def test_a_second_command_publisher_on_another_host_is_refused_by_name(
+        net: Network, graph: SplitRehearsal) -> None:
+    g = graph
+    intruder = net.start("laptop", [sys.executable, INTRUDER, "--max-seconds", "60"],
+                         name="intruder")
+    try:
+        intruder.wait_for_output(r"INTRUDER PUBLISHING", timeout=60)
+        # the controller's and the intruder's (the observers only subscribe)
+        t_seen = g.wait(lambda: any(n >= 2 for _, n in g.peers["bus"].got("#publishers")),
+                        30.0, "the intruder's publisher seen on the bus host")
+        t_seen = next(t for t, n in g.peers["bus"].got("#publishers") if n >= 2)
+
+        def refused() -> bool:
+            b = g.driver_bus(t_seen - 1.0)
+            return (b is not None and b["_level"] == "2" and b["holding"] == "True"
+                    and "laptop_controller" in b["_message"] and CONTROLLER in b["_message"])
+        t_err = g.wait(refused, 10.0, "the driver's ERROR naming both publishers")
+        time.sleep(1.0)
+        assert not [s for t, s in g.applied_stamps(t_err + 0.3)], "commands applied"
+    finally:
+        intruder.kill()
+    t_gone = time.monotonic()
+    t_run = g.wait(lambda: g.running(t_gone), 30.0, "the driver running again")
+    _increasing([s for _, s in g.applied_stamps()])
+    print(f"\n[distributed] second publisher: ERROR naming both {t_err - t_seen:.2f} s after "
+          f"it was seen on the bus host; running again {t_run - t_gone:.2f} s after it left")
+    assert t_err - t_seen <= 1.0
+
+
+def test_a_restart_of_the_control_hosts_nodes(graph: SplitRehearsal) -> None:
+    g = graph
+    first = g.launches["control"]
+    t_stop = time.monotonic()
+    first.send_signal_group(signal.SIGINT)
+    assert first.wait(60.0) == 0, first.output()[-3000:]
+    t_off = g.wait(lambda: len(s := g.torque(t_stop + TORQUE_OFF_TIMEOUT)) == 3
+                   and all(v == "0" for v in s.values()), 30.0, "torque off",
+                   hosts=("capture", "bus"))
+    g.start("control")
+    t_start = time.monotonic()
+    t_run = g.wait(lambda: g.running(time.monotonic() - 1.0) and all(
+        v == "1" for v in g.torque(time.monotonic() - 1.0).values()), 180.0,
+        "the loop closed again")
+    _increasing([s for _, s in g.applied_stamps()])
+    g.assert_no_nan()
+    # both bags hold what the control host's observer heard while each recorder ran
+    assert g.bags[0].exists() and g.bags[1].exists()
+    _report("control host restart", torque_off=t_off - t_stop,
+            loop_closed_after_start=t_run - t_start)
+    bus = g.driver_bus(time.monotonic() - 1.0)
+    assert bus is not None and int(bus["_level"]) < 2 and bus["state"] == "running", bus
