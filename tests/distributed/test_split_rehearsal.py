@@ -152,6 +152,9 @@ def test_bus_link_cut_the_driver_holds_then_turns_torque_off_by_itself(
         v == "1" for v in g.torque(t_back).values()), 30.0, "torque back on, running")
     _increasing([s for _, s in g.applied_stamps()])
     g.assert_no_nan()
+    # by its own timeouts, while its host was cut off
+    assert COMMAND_TIMEOUT - 0.05 <= t_hold - t_cut <= COMMAND_TIMEOUT + 1.0
+    assert TORQUE_OFF_TIMEOUT <= t_off - t_cut <= TORQUE_OFF_TIMEOUT + 1.5
     _report("bus link cut 3 s", hold=t_hold - t_cut, torque_off=t_off - t_cut,
             running_again=t_run - t_back)
 
@@ -160,7 +163,7 @@ def test_a_second_command_publisher_on_another_host_is_refused_by_name(
         net: Network, graph: SplitRehearsal) -> None:
     g = graph
     intruder = net.start("laptop", [sys.executable, INTRUDER, "--max-seconds", "60"],
-                         name="intruder")
+                         name="intruder", extra_env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
     try:
         intruder.wait_for_output(r"INTRUDER PUBLISHING", timeout=60)
         # the controller's and the intruder's (the observers only subscribe)
