@@ -68,6 +68,7 @@ class Counters:
     withheld: int = 0
     fallbacks: int = 0
     frame_gaps: int = 0
+    frames_skipped: int = 0  # frames missing between the numbers of those received
     cost: deque = field(default_factory=lambda: deque(maxlen=200))
 
 
@@ -115,6 +116,7 @@ class BridgeCore:
         if frame_number is not None:
             if self.last_frame_number is not None and frame_number > self.last_frame_number + 1:
                 c.frame_gaps += 1
+                c.frames_skipped += frame_number - self.last_frame_number - 1
             self.last_frame_number = frame_number
         pos = np.asarray(positions, dtype=float).reshape(-1, 3)
         occ = np.asarray(occluded, dtype=bool).reshape(-1)

@@ -1,7 +1,9 @@
 """``ccr_vicon_bridge_node``: capture frames -> tip poses and rod midpoint (thin shell, core.py).
 
 Subscribes ccr_common.topics.MARKERS (ccr_msgs/MarkerArray, metres, Vicon frame; best effort,
-so it hears either kind of publisher), or with ``input: subject_poses`` SUBJECT_POSES
+so it hears either kind of publisher; depth 1, so a frame that arrives while one is processed
+replaces the one waiting and the newest is always the next taken), or with ``input:
+subject_poses`` SUBJECT_POSES
 (geometry_msgs/PoseArray in the capture frame: the base plate's pose, then one per marked tip
 in marker-set order; a pose with a non-finite field is a subject not tracked in that frame).
 Publishes, for every frame it can answer, TIP_POSES (geometry_msgs/PoseArray, one pose per
@@ -12,7 +14,9 @@ constraint error and model energies; tension empty) with the same stamp, wheneve
 of that method is published, and with it, at most ``shape_rate`` times a second of stamp time,
 SHAPE_ESTIMATE (the estimated chain's backbone curves, ccr_common.shape_markers); and
 DIAGNOSTICS once per ``diagnostics_period`` of wall time: per tip (visible markers, fit
-residual, stale flag, age), the world frame (state, moves) and the estimator (method, cost).
+residual, stale flag, age), the world frame (state, moves) and the estimator (method, cost, and
+the update time from a frame's receipt to its midpoint's publication: median, p99, max,
+deadline misses over the 25 Hz period, frames skipped by their frame numbers).
 A tip held stale beyond ``stale_timeout`` stops the midpoint (the controller then holds).
 Parameters: config/bridge.yaml (params.py). A bad parameter ends the node with exit status 2 and
 one line naming it.
@@ -22,17 +26,19 @@ Run: ``ccr_vicon_bridge_node --ros-args --params-file src/ccr_vicon_bridge/confi
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, PointStamped, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray as ShapeMarkers
 
 from ccr_common import node as ccr_node
-from ccr_common import qos, topics
+from ccr_common import qos, stamps, topics
+from ccr_common.diagnostics import UpdateStats, kv
 from ccr_common.poses import matrix_of, pose_msg
 from ccr_common.runner import NodeProgram
 from ccr_common.shape_markers import shape_markers
@@ -62,8 +68,8 @@ def chain_estimate_msg(state: ChainStateEstimate, midpoint: np.ndarray, stamp,
     return msg
 
 
-def _kv(key: str, value: object) -> KeyValue:
-    return KeyValue(key=key, value=str(value))
+#: s, the capture period an update's duration is judged against (the rig's 25 Hz)
+UPDATE_DEADLINE = 0.04
 
 
 class BridgeNode(Node):
@@ -86,10 +92,13 @@ class BridgeNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.reliable())
         if p.input == "markers":
             self.create_subscription(MarkerArray, topics.MARKERS, self._on_markers,
-                                     qos.sensor_subscriber())
+                                     qos.newest_sample())
         else:
             self.create_subscription(PoseArray, topics.SUBJECT_POSES, self._on_poses,
-                                     qos.sensor_subscriber())
+                                     qos.newest_sample())
+        #: wall time from a frame's receipt to its midpoint's publication
+        self.stats = UpdateStats(deadline=UPDATE_DEADLINE)
+        self._skipped_seen = 0
         self.create_timer(p.diagnostics_period, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.refused = 0
@@ -100,6 +109,7 @@ class BridgeNode(Node):
             f"markers={p.marker_set_path} tips={list(self.core.marker_set.bodies)}")
 
     def _on_markers(self, msg: MarkerArray) -> None:
+        received = time.monotonic()
         n = len(msg.names)
         if len(msg.positions) != n or len(msg.occluded) != n:
             self.refused += 1
@@ -113,12 +123,15 @@ class BridgeNode(Node):
             self.get_logger().error("marker frame refused: a visible marker's position is NaN "
                                     "or inf", throttle_duration_sec=1.0)
             return
-        stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
-        out = self.core.process(list(msg.names), pos, np.array(msg.occluded, dtype=bool), stamp,
-                                int(msg.frame_number))
-        self._publish(msg.header.stamp, out)
+        out = self.core.process(list(msg.names), pos, np.array(msg.occluded, dtype=bool),
+                                stamps.to_seconds(msg.header.stamp), int(msg.frame_number))
+        skipped = self.core.counters.frames_skipped
+        self.stats.skipped(skipped - self._skipped_seen)
+        self._skipped_seen = skipped
+        self._publish(msg.header.stamp, out, received)
 
     def _on_poses(self, msg: PoseArray) -> None:
+        received = time.monotonic()
         want = 1 + len(self.core.tips)
         if len(msg.poses) != want:
             self.refused += 1
@@ -128,9 +141,9 @@ class BridgeNode(Node):
                 throttle_duration_sec=1.0)
             return
         poses = [matrix_of(p) for p in msg.poses]
-        stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
-        out = self.core.process_poses(poses[0], list(poses[1:]), stamp)
-        self._publish(msg.header.stamp, out)
+        out = self.core.process_poses(poses[0], list(poses[1:]),
+                                      stamps.to_seconds(msg.header.stamp))
+        self._publish(msg.header.stamp, out, received)
 
     def _publish_shape(self, stamp, out: BridgeOutput) -> None:
         t = out.stamp
@@ -144,7 +157,7 @@ class BridgeNode(Node):
         shape = chain_shape(self.core.chain.kinematics(out.chain_state.q))
         self.pub_shape.publish(shape_markers(shape, stamp, self.params.frame_id, "estimate"))
 
-    def _publish(self, stamp, out: BridgeOutput) -> None:
+    def _publish(self, stamp, out: BridgeOutput, received: float) -> None:
         fid = self.params.frame_id
         if out.tip_poses is not None:
             arr = PoseArray()
@@ -159,6 +172,7 @@ class BridgeNode(Node):
             x, y, z = out.midpoint.tolist()
             mid.point = Point(x=x, y=y, z=z)
             self.pub_mid.publish(mid)
+            self.stats.record(time.monotonic() - received)
             if self.pub_chain is not None and out.chain_state is not None:
                 self.pub_chain.publish(chain_estimate_msg(out.chain_state, out.midpoint, stamp,
                                                           fid))
@@ -186,13 +200,13 @@ class BridgeNode(Node):
                 s.level, s.message = DiagnosticStatus.OK, "tracking"
             res = None if fit is None or fit.residual is None else 1e3 * fit.residual
             s.values = [
-                _kv("visible_markers", 0 if fit is None else fit.visible),
-                _kv("fit_residual_mm", "none" if res is None else f"{res:.3f}"),
-                _kv("stale", st.stale),
-                _kv("age_s", f"{st.age:.4f}"),
-                _kv("fits", st.fits),
-                _kv("rejected", st.rejected),
-                _kv("too_few", st.too_few),
+                kv("visible_markers", 0 if fit is None else fit.visible),
+                kv("fit_residual_mm", "none" if res is None else f"{res:.3f}"),
+                kv("stale", st.stale),
+                kv("age_s", f"{st.age:.4f}"),
+                kv("fits", st.fits),
+                kv("rejected", st.rejected),
+                kv("too_few", st.too_few),
             ]
             arr.status.append(s)
         w = core.world
@@ -205,9 +219,9 @@ class BridgeNode(Node):
         else:
             s.level, s.message = DiagnosticStatus.OK, w.state
         T = w.T_vw
-        s.values = [_kv("state", w.state), _kv("moves", w.moves),
-                    _kv("deviation_mm", f"{1e3 * w.last_deviation:.3f}"),
-                    _kv("world_to_vicon", "none" if T is None else
+        s.values = [kv("state", w.state), kv("moves", w.moves),
+                    kv("deviation_mm", f"{1e3 * w.last_deviation:.3f}"),
+                    kv("world_to_vicon", "none" if T is None else
                         np.round(T, 6).tolist())]
         arr.status.append(s)
         s = DiagnosticStatus(name=f"{me}: midpoint", hardware_id="vicon")
@@ -222,19 +236,20 @@ class BridgeNode(Node):
         else:
             s.level, s.message = DiagnosticStatus.OK, "publishing"
         s.values = [
-            _kv("estimator", self.params.estimator),
-            _kv("last_method", "none" if core.last_estimate is None
+            kv("estimator", self.params.estimator),
+            kv("last_method", "none" if core.last_estimate is None
                 else core.last_estimate.method),
-            _kv("clamp_error_mm", "none" if core.last_estimate is None
+            kv("clamp_error_mm", "none" if core.last_estimate is None
                 else f"{1e3 * core.last_estimate.clamp_error:.3f}"),
-            _kv("cost_median_ms", f"{1e3 * np.median(cost):.3f}" if cost.size else "none"),
-            _kv("cost_max_ms", f"{1e3 * cost.max():.3f}" if cost.size else "none"),
-            _kv("frames", c.frames),
-            _kv("midpoints", c.midpoints),
-            _kv("withheld", c.withheld),
-            _kv("fallbacks", c.fallbacks),
-            _kv("frame_gaps", c.frame_gaps),
-            _kv("refused", self.refused),
+            kv("cost_median_ms", f"{1e3 * np.median(cost):.3f}" if cost.size else "none"),
+            kv("cost_max_ms", f"{1e3 * cost.max():.3f}" if cost.size else "none"),
+            kv("frames", c.frames),
+            kv("midpoints", c.midpoints),
+            kv("withheld", c.withheld),
+            kv("fallbacks", c.fallbacks),
+            kv("frame_gaps", c.frame_gaps),
+            kv("refused", self.refused),
+            *self.stats.key_values(),
         ]
         arr.status.append(s)
         self.pub_diag.publish(arr)

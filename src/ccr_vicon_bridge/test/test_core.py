@@ -226,3 +226,11 @@ def test_clamps_no_rod_can_join_withhold_the_midpoint_by_default(marker_set, ten
         assert out.midpoint is not None
         assert np.linalg.norm(out.midpoint - tensioned.midpoint) > 0.01
     assert feed(core, marker_set, tensioned, markers_of, 0.08).midpoint is not None  # recovers
+
+
+def test_missing_frame_numbers_are_counted_as_skipped(marker_set, tensioned, markers_of) -> None:
+    core = BridgeCore(BridgeParams.from_mapping({**DEFAULTS, "estimator": "chord"}))
+    for number in (10, 11, 14, 15, 20):  # 12, 13 and 16..19 never arrive
+        feed(core, marker_set, tensioned, markers_of, 0.04 * number, number=number)
+    assert core.counters.frame_gaps == 2
+    assert core.counters.frames_skipped == 6
