@@ -7,8 +7,9 @@ choices, whether it may change while running). From it come
   value checked and normalised, defaults filled in; every error is a ``ParameterError`` that
   names the parameter),
 - the ROS declaration with one descriptor per parameter (``ccr_common.node.declare``),
-- the reading of a ``--params-file`` (``load_param_file``), and the test that the shipped YAML
-  files hold exactly the schema's defaults.
+- the reading of a ``--params-file`` (``load_param_file``),
+- the shipped YAML files and docs/parameters.md (``ccr_common.param_files`` writes them,
+  ``make params``).
 
 Adding a parameter is one entry, e.g.
 ``Param("gamma_leak", "double", 0.0, "1/s, leakage of the adaptation law", minimum=0.0)``;
