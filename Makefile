@@ -20,7 +20,7 @@ DEMO_OFFLINE_CMD = $(VENV)/bin/ccr-simulate --scenario regulation --controller a
 # venv's interpreter from setting its own library path.
 unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
-.PHONY: setup demo demo-offline test lint pytest clean
+.PHONY: setup demo demo-offline test lint pytest params clean
 
 setup:
 	@bash scripts/setup.sh
@@ -48,6 +48,11 @@ pytest:
 	@$(PY) -m pytest tests $(wildcard src/*/test); rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; \
 	  exit $$rc
+
+# The shipped parameter files (src/*/config/*.yaml) and docs/parameters.md, written from the
+# nodes' schemas (scripts/params.py): run after adding or changing a parameter.
+params:
+	$(PY) scripts/params.py
 
 # The studies (studies/, not installed with the packages), run from the repository root:
 # the speed of each part, the gain study, then the side-by-side with PyElastica, whose

@@ -20,19 +20,22 @@ EXIT_TIMEOUT = 90.0
 
 @pytest.mark.parametrize("node", NODES, ids=lambda e: e.executable)
 def test_shipped_yaml_holds_exactly_the_schema_defaults(node: NodeEntry) -> None:
-    """Every parameter a shipped file sets is in the schema, well formed and at its default;
-    every parameter with a default is in the file (the file documents them all). A default of
-    None ("derived") may be given any valid value."""
+    """The shipped file, read as rcl reads it for the node, sets every parameter that has a
+    default, to it (checked as the node checks it), and nothing else but the keys the file
+    lists as extras (rclpy's own); a parameter without a default ("derived") stays unset."""
     schema = node.schema
     given = load_param_file(node.config, schema.node_name)
     assert given, f"{node.config} gives {schema.node_name} nothing"
     checked = schema.validate(given)
     for p in schema:
         if p.default is None:
+            assert p.name not in given, f"{node.config}: {p.name} has no default but is set"
             continue
         assert p.name in given, f"{node.config}: {p.name} (default {p.default!r}) missing"
         assert checked[p.name] == p.check(p.default), (
             f"{node.config}: {p.name} is {given[p.name]!r}, the schema's default {p.default!r}")
+    extras = set(given) - set(schema.names())
+    assert extras == node.extras, f"{node.config}: keys no schema holds: {sorted(extras)}"
 
 
 @pytest.mark.parametrize("node", NODES, ids=lambda e: e.executable)
@@ -74,6 +77,7 @@ def _inputs(tmp_path: Path, emulator_port: str) -> dict[str, list[str]]:
         "ccr_vicon_source_node": ["backend:=csv", f"csv_file:={tmp_path / 'cap.csv'}",
                                   "loop:=true", "rate:=10.0"],
         "ccr_dynamixel_driver_node": [f"port:={emulator_port}"],
+        "ccr_dynamixel_emulator_node": [f"link:={tmp_path / 'ttyDXL'}"],
         "ccr_recorder": [f"output:={tmp_path / 'out.mcap'}"],
         "ccr_player": [f"input:={tmp_path / 'in.mcap'}", "start_delay:=600.0"],
     }
@@ -164,12 +168,14 @@ BAD = [
     ("ccr_vicon_bridge_node", "estimator:=spline", "estimator"),
     ("ccr_vicon_source_node", "rate:=0.0", "rate"),
     ("ccr_dynamixel_driver_node", "torque_limit:=0", "torque_limit"),
+    ("ccr_dynamixel_emulator_node", "publish_rate:=0.0", "publish_rate"),
     ("ccr_recorder", "flush_messages:=many", "flush_messages"),
     ("ccr_player", "rate:=-2.0", "rate"),
 ]
 
 
 def test_every_node_exits_2_with_one_line_naming_a_bad_parameter(spawn) -> None:
+    assert sorted(exe for exe, _, _ in BAD) == sorted(e.executable for e in NODES)
     procs = [(exe, name, spawn(_cmd(exe, [override]), name=f"{exe}-bad"))
              for exe, override, name in BAD]
     for exe, name, proc in procs:

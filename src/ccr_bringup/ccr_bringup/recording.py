@@ -31,26 +31,33 @@ SCHEMA = Schema(NODE_NAME, [
     Param("output", "string", "",
           "bag: a .mcap file, or any other name a rosbag2 bag folder (metadata.yaml + "
           "<name>_0.mcap); '' = <bags_dir>/ccr_<UTC yyyymmdd_hhmmss>.mcap"),
-    Param("bags_dir", "string", "bags", "folder of the automatic bag names"),
+    Param("bags_dir", "string", "bags",
+          "folder of the automatic bag names, relative to the working directory"),
     Param("topics", "patterns", ("ccr/*", "/clock", "/diagnostics"),
           "topics to record: globs, a list or comma-separated; relative ones in the "
           "recorder's namespace"),
-    Param("exclude", "patterns", (), "topics not to record (globs, as topics)"),
+    Param("exclude", "patterns", (),
+          "topics not to record (globs, as topics; e.g. ccr/vicon/*); '' = none"),
     Param("discovery_period", "double", 0.5, "s (wall) between looks for new topics",
           positive=True),
     Param("flush_period", "double", 1.0, "s (wall): a crash loses at most this much",
           positive=True),
-    Param("flush_messages", "integer", 2000, "... or this many messages", minimum=1),
+    Param("flush_messages", "integer", 2000, "... or this many messages, whichever comes first",
+          minimum=1),
     Param("compression", "string", "zstd", "chunk compression", choices=bag.COMPRESSIONS),
-    Param("chunk_size", "integer", 4 * 1024 * 1024, "bytes per chunk", minimum=1024),
+    Param("chunk_size", "integer", 4 * 1024 * 1024,
+          "bytes per chunk at most (chunks are also closed at every flush)", minimum=1024),
     # a starved recorder catches up from this history (about 5 s at 2 kHz)
-    Param("depth", "integer", 10000, "subscription history depth per topic", minimum=1),
+    Param("depth", "integer", 10000,
+          "subscription history depth per topic (the buffer while the recorder is starved)",
+          minimum=1),
     Param("diagnostics_period", "double", 1.0, "s (wall) between /diagnostics",
           positive=True),
     # an executor wake-up per message costs far more than the write; at thousands of messages
     # a second (the lockstep graph) taking every queue on a timer is the cheaper way
     Param("take_period", "double", 0.0,
-          "s (wall) between takes of every topic's queue; 0: one callback per message",
+          "s (wall) between takes of every topic's queue by a timer; 0: one callback per "
+          "message (the lockstep sim graph uses 0.01)",
           minimum=0.0),
 ])
 
