@@ -26,6 +26,7 @@ from collections.abc import Iterator, Sequence
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.driver import DriverConfig, TendonDriver
 from ccr_dynamixel_driver.emulator import AxBusEmulator
+from ccr_model.rig import SAMPLE_RATE, SHAFT_DIAMETER
 
 
 def wire_time(n_servos: int, baud_rate: int) -> float:
@@ -68,8 +69,8 @@ def run(n_servos: int, cycles: int, rate: float, baud_rate: int,
             "port": port, "baud_rate": baud_rate, "ids": ids,
             "tendons": [f"u{i}" for i in ids], "directions": [1] * n_servos,
             "zero_ticks": [512] * n_servos, "min_ticks": [212] * n_servos,
-            "max_ticks": [812] * n_servos, "shaft_diameter": 0.01,
-            "rate": rate if rate > 0 else 25.0,
+            "max_ticks": [812] * n_servos, "shaft_diameter": SHAFT_DIAMETER,
+            "rate": rate if rate > 0 else SAMPLE_RATE,
             "command_timeout": 1.0,
         })
         driver = TendonDriver(config)
@@ -109,7 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--servos", type=int, nargs="+", default=[3, 4])
     ap.add_argument("--cycles", type=int, default=250)
-    ap.add_argument("--rate", type=float, default=25.0, help="Hz; 0 = back to back")
+    ap.add_argument("--rate", type=float, default=SAMPLE_RATE, help="Hz; 0 = back to back")
     ap.add_argument("--baud-rate", type=int, default=1_000_000)
     ap.add_argument("--in-process", action="store_true",
                     help="emulator as a thread of this process (shares the GIL) instead of "

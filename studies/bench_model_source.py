@@ -21,6 +21,7 @@ from ccr_controller.core import ControllerCore
 from ccr_controller.params import validate
 from ccr_controller.reference import Reference
 from ccr_model.config import default_system_path, load_system
+from ccr_model.rig import TRUE_INERTIA_SCALE
 from ccr_model.statics import solve_equilibrium
 
 
@@ -55,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     for scenario in ("regulation", "tracking"):
         for mode in ("adaptive", "nominal"):
             core = ControllerCore(validate({"state_source": "model", "mode": mode,
-                                            "scenario": scenario, "true_inertia_scale": 0.7}),
+                                            "scenario": scenario,
+                                            "true_inertia_scale": TRUE_INERTIA_SCALE}),
                                   chain=chain, q_rest=q0)
             core.warm_up()
             fast = np.median(_time_updates(core, args.samples)) * 1e3

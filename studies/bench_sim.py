@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from ccr_model.rig import REGULATION_DT
 from ccr_sim.simulation import SimParams, Simulation
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
@@ -180,7 +181,7 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench_sim", description=__doc__.split(
         "\n\n")[0])
-    ap.add_argument("--dt", type=float, default=3.5e-4)
+    ap.add_argument("--dt", type=float, default=REGULATION_DT)
     ap.add_argument("--marker-rate", type=float, default=250.0)
     ap.add_argument("--plant-state-rate", type=float, default=100.0)
     ap.add_argument("--duration", type=float, default=20.0, help="node run, wall seconds")

@@ -22,11 +22,12 @@ from ccr_controller.reference import ConstantReference
 from ccr_controller.terms import StepTerms, constrained_accelerations
 from ccr_model import config, statics
 from ccr_model.chain import ClosedChain
+from ccr_model.rig import BAUMGARTE_TIME
 
 
 def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
              theta: np.ndarray | None = None, mode: str = "nominal",
-             baumgarte_time: float = 0.01):
+             baumgarte_time: float = BAUMGARTE_TIME):
     """F(z) for z = (q, qdot, qdot_r_prev): one control update and one Euler step of the plant."""
     n = chain.n
     th = chain.theta_nominal if theta is None else np.asarray(theta, float)

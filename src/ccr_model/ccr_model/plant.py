@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .chain import ClosedChain, fast
+from .rig import BAUMGARTE_TIME
 
 INTEGRATORS = ("euler", "semi_implicit", "rk4")
 #: the integrators that take one acceleration per step, with their codes in fast.step_state
@@ -30,7 +31,7 @@ class Plant:
     """The simulated closed chain with its true inertial parameters theta."""
 
     def __init__(self, chain: ClosedChain, theta: np.ndarray | None = None,
-                 inertia_scale: float = 1.0, baumgarte_time: float = 0.01,
+                 inertia_scale: float = 1.0, baumgarte_time: float = BAUMGARTE_TIME,
                  integrator: str = "semi_implicit") -> None:
         if integrator not in INTEGRATORS:
             raise ValueError(f"unknown integrator '{integrator}', expected one of {INTEGRATORS}")

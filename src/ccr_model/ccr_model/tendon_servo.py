@@ -14,7 +14,7 @@ stiffness in tendon space in the closed chain (1.3e5 to 3.7e5 N/m at the rig's r
 a commanded displacement goes ~90 % into bending and at most 20 N / k ~ 7 um into stretch:
 position control. c = 4000 N s/m damps the tendon modes this adds (75-85 Hz) to a damping ratio
 of ~0.35, which keeps explicit Euler at the paper's dt and the semi-implicit step up to 2 ms
-stable. bound = 20 N (Section V).
+stable. The bound is the rig's (ccr_model.rig.TENSION_BOUND, Section V).
 """
 
 from __future__ import annotations
@@ -23,9 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rig import TENSION_BOUND
+
 DEFAULT_STIFFNESS = 3.0e6  # N/m
 DEFAULT_DAMPING = 4000.0  # N s/m
-DEFAULT_BOUND = 20.0  # N
+DEFAULT_BOUND = TENSION_BOUND  # N
 
 
 @dataclass(frozen=True)
