@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -42,7 +43,9 @@ def bag(tmp_path: Path) -> Path:
     return make_bag(tmp_path / "replay.mcap")
 
 
-def replay(launch, peer, bag: Path, **params) -> list[tuple[float, PointStamped]]:
+def replay(launch, peer, bag: Path, **params) -> tuple[list[tuple[float, PointStamped]], float]:
+    """The midpoints heard (all, in order, bytes as recorded) and the wall time the player's
+    pass took by its own clock (its log line)."""
     proc = launch("ccr_player", {"input": str(bag), "topics": "/ccr/*", **PLAY, **params},
                   ready=False)
     assert proc.wait(timeout=TIMEOUT) == 0, proc.output()
@@ -50,24 +53,23 @@ def replay(launch, peer, bag: Path, **params) -> list[tuple[float, PointStamped]
     got = peer.got("/ccr/midpoint")
     assert [m.point.x for _, m in got] == [float(i) for i in range(N)]  # all, in order
     assert [m.header.stamp.sec for _, m in got] == [1000 + i for i in range(N)]  # bytes as sent
-    return got
+    passes = re.findall(rf"pass 1: {N} messages in ([0-9.]+) s", proc.output())
+    assert len(passes) == 1, proc.output()
+    return got, float(passes[0])
 
 
-def span(got) -> float:
-    return got[-1][0] - got[0][0]
-
-
-def test_replay_keeps_relative_timing_and_rate_scales_it(launch, peer, bag) -> None:
+def test_replay_is_paced_by_the_log_times_scaled_by_rate(launch, peer, bag) -> None:
+    """The player publishes no message before its time (log time / rate after the first), so
+    its pass lasts at least the bag's span over the rate, however loaded the machine: a player
+    that ignored the pacing would be done at once, one that ignored the rate in 1.0 s. How
+    closely it keeps the schedule is test_cores' (a fake clock), not a wall-clock window's."""
+    span = (N - 1) * STEP_NS * 1e-9
     peer.record(PointStamped, "/ccr/midpoint")
-    normal = replay(launch, peer, bag)
-    gaps = [b[0] - a[0] for a, b in zip(normal, normal[1:], strict=False)]
-    # 1.0 s of bag in about 1.0 s (loose: a loaded machine delays single messages)
-    assert 0.85 < span(normal) < 1.6, gaps
-    assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.04)
+    _, wall = replay(launch, peer, bag)
+    assert wall >= span
     peer.messages["/ccr/midpoint"].clear()
-    fast = replay(launch, peer, bag, rate=2.0)
-    assert 0.4 < span(fast) < 0.85
-    assert span(fast) < 0.75 * span(normal)
+    _, slow = replay(launch, peer, bag, rate=0.5)
+    assert slow >= span / 0.5
 
 
 def test_publish_clock_follows_the_log_times(launch, peer, bag) -> None:
