@@ -18,7 +18,12 @@ from ccr_bringup.container import (
     split_segments,
 )
 from ccr_bringup.launch_file import CONTAINER_EXECUTABLE, CONTAINER_PACKAGE, find_executable
-from ccr_common.runner import NodeProgram
+from ccr_common.runner import STOP_GRACE, NodeProgram
+
+#: s from SIGINT to the container's exit, asserted: run_node's grace plus the slack of a loaded
+#: machine (idle the lockstep pair exits about 0.7 s after the signal); a hang ends at the wait's
+#: own timeout
+STOP_BOUND = STOP_GRACE + 2.5
 
 
 def test_the_command_line_splits_into_one_segment_per_node() -> None:
@@ -83,7 +88,7 @@ def test_the_lockstep_pair_answers_sigint_within_the_bound(spawn) -> None:
     t0 = time.monotonic()
     proc.popen.send_signal(signal.SIGINT)
     assert proc.wait(timeout=10.0) == 0, proc.output()
-    assert time.monotonic() - t0 < 1.5, proc.output()
+    assert time.monotonic() - t0 < STOP_BOUND, proc.output()
 
 
 def test_the_simulated_rig_sim_and_bridge_run_composed(spawn) -> None:

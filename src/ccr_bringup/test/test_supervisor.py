@@ -71,13 +71,18 @@ import signal, sys, time
 def stop(*_):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     print('{name} got SIGINT at %.3f' % time.monotonic(), flush=True)
-    time.sleep(1.0)
+    time.sleep({stop_s})
     print('{name} exits at %.3f' % time.monotonic(), flush=True)
     sys.exit(0)
 signal.signal(signal.SIGINT, stop)
 print('{name} up', flush=True)
 while True: time.sleep(0.01)
 """
+
+
+#: s a SLOW_STOP stand-in takes to exit after SIGINT: the margin by which a signal of the same
+#: wave may be late
+STOP_S = 2.0
 
 
 def stamp(text: str, what: str) -> float:
@@ -89,22 +94,23 @@ def stamp(text: str, what: str) -> float:
 
 def test_stop_waves_signal_a_wave_together_and_the_next_once_it_has_exited() -> None:
     out = io.StringIO()
-    nodes = [NodeSpec(n, (PY, "-c", SLOW_STOP.format(name=n))) for n in ("rec", "a", "b")]
+    nodes = [NodeSpec(n, (PY, "-c", SLOW_STOP.format(name=n, stop_s=STOP_S)))
+             for n in ("rec", "a", "b")]
     sup = Supervisor(nodes, out=out, grace=5.0, stop_waves=[["b", "a"], ["rec"]])
     sup.start()
     for n in ("rec", "a", "b"):
         wait_for(f"] {n} up", out)
-    t0 = time.monotonic()
     sup.request_stop("test")
     outcome = sup.wait()
-    took = time.monotonic() - t0
     text = out.getvalue()
     assert outcome.ok and outcome.returncodes == {"rec": 0, "a": 0, "b": 0}, text
-    # a and b stopped together (each takes 1 s), rec only once both had exited
-    assert abs(stamp(text, "a got SIGINT at") - stamp(text, "b got SIGINT at")) < 0.5, text
-    assert stamp(text, "rec got SIGINT at") >= max(stamp(text, "a exits at"),
-                                                   stamp(text, "b exits at")), text
-    assert took < 2.9, (took, text)  # two waves of 1 s, not three stops in a row
+    # a and b were signalled together: each had its SIGINT before either had exited (one after
+    # the other, the second would have its signal only STOP_S after the first); rec only once
+    # both had exited. Order, not durations: a loaded machine delays each step, not its order.
+    got = {n: stamp(text, f"{n} got SIGINT at") for n in ("rec", "a", "b")}
+    exits = {n: stamp(text, f"{n} exits at") for n in ("rec", "a", "b")}
+    assert max(got["a"], got["b"]) < min(exits["a"], exits["b"]), text
+    assert got["rec"] >= max(exits["a"], exits["b"]), text
 
 
 def test_stop_waves_must_hold_each_process_once() -> None:

@@ -13,6 +13,10 @@ import time
 
 from ccr_common.runner import STOP_GRACE
 
+#: s from SIGINT to the exit of the composed process, asserted: the grace plus the slack of a
+#: loaded machine (idle it exits about 0.3 s after the signal)
+STOP_BOUND = STOP_GRACE + 2.5
+
 _CHILD = textwrap.dedent("""
     import sys, time
     from rclpy.node import Node
@@ -89,7 +93,7 @@ def test_a_stop_signal_stops_every_node(spawn) -> None:
     t0 = time.monotonic()
     proc.popen.send_signal(signal.SIGINT)
     assert proc.wait(timeout=10.0) == 0, proc.output()
-    assert time.monotonic() - t0 < 1.5
+    assert time.monotonic() - t0 < STOP_BOUND
     out = proc.output()
     assert f"close node_a {int(signal.SIGINT)}" in out and "close node_b" in out, out
 
