@@ -45,6 +45,26 @@ def finite(xs: Iterable[float]) -> bool:
     return all(math.isfinite(float(x)) for x in xs)
 
 
+def bag_misses(heard: dict[str, set[int]], recorded: dict[str, set[int]],
+               killed: Iterable[str] = (), unpromised: int | None = None
+               ) -> dict[str, set[int]]:
+    """The stamps heard on each topic that the bag lacks and should hold (empty topics left
+    out). On a ``killed`` topic the newest ``unpromised`` samples published (default
+    COMMAND_DEPTH, a reliable keep-last writer's history) may be missing: those the writer
+    had not had acknowledged when it died (Rehearsal.assert_bag_holds_until)."""
+    depth = topics.COMMAND_DEPTH if unpromised is None else unpromised
+    out: dict[str, set[int]] = {}
+    for t, want in heard.items():
+        missing = want - recorded[t]
+        if t in set(killed) and missing:
+            first = min(want)
+            published = sorted(want | {s for s in recorded[t] if s >= first})
+            missing -= set(published[-depth:]) if depth else set()
+        if missing:
+            out[t] = missing
+    return out
+
+
 class Rehearsal:
     """One rehearsal graph run (its own port, bag and ROS domain) and a peer on its topics."""
 
@@ -189,18 +209,29 @@ class Rehearsal:
                 return sorted(s for s, occ, _ in frames if chosen(occ))
             time.sleep(1.0)
 
-    def assert_bag_holds_until(self, until: float, timeout: float = 15.0) -> int:
+    def assert_bag_holds_until(self, until: float, timeout: float = 15.0,
+                               killed: Iterable[str] = ()) -> int:
         """Every message of CHECKED_TOPICS the peer heard up to `until` (monotonic), from the
         time the recorder was on them, is in the bag, which reads (a torn bag: its flushed
-        prefix); returns how many were checked."""
+        prefix); returns how many were checked.
+
+        ``killed``: topics whose publisher was killed at `until`. DDS delivers a writer's
+        sample to each reader on its own, and repairs a loss from the writer's history, so a
+        writer killed mid-stream can leave its newest samples with one reader and not another;
+        what it can still promise is every sample older than its history (a reliable keep-last
+        writer holds at most COMMAND_DEPTH samples not yet acknowledged). On those topics the
+        bag is judged against everything published before the kill (what the peer heard or the
+        bag holds: either reader's sample was published), less the newest COMMAND_DEPTH.
+        """
+        killed = set(killed)
+        assert killed <= set(CHECKED_TOPICS), killed
         since = self.recording_since + 1.0
         want = {t: {stamp_ns(m) for tr, m in self.peer.got(t) if since <= tr <= until}
                 for t in CHECKED_TOPICS}
         missing: dict[str, set[int]] = {}
         deadline = time.monotonic() + timeout
         while True:
-            have = self.bag_stamps(CHECKED_TOPICS)
-            missing = {t: want[t] - have[t] for t in CHECKED_TOPICS if want[t] - have[t]}
+            missing = bag_misses(want, self.bag_stamps(CHECKED_TOPICS), killed)
             if not missing or time.monotonic() > deadline:
                 break
             time.sleep(1.0)  # the recorder flushes every flush_period (1 s)

@@ -48,12 +48,15 @@ def test_controller_killed_driver_torque_off_launcher_reports(tmp_path: Path) ->
         assert "torque off: {1: 'ok', 2: 'ok', 3: 'ok'}" in out
         assert "torque_enable at exit {1: 0, 2: 0, 3: 0}" in out
         assert BagReader(g.bag).complete
-        n = g.assert_bag_holds_until(t_fault, timeout=0.0)
+        # the controller's own streams: all but what its death left undelivered (see there)
+        n = g.assert_bag_holds_until(t_fault, timeout=0.0,
+                                     killed=(topics.TENDON_COMMAND, topics.CONTROLLER_STATE))
         stop = re.search(r"driver stopped in ([\d.]+) s", out)
         assert stop
         print(f"\n[rehearsal] controller killed: the launcher ended the graph {took:.2f} s after "
-              f"the kill (the driver, torque off, in {stop.group(1)} s); the bag holds all {n} "
-              "checked messages")
+              f"the kill (the driver, torque off, in {stop.group(1)} s); the bag holds the "
+              f"{n} checked messages, less at most the killed writer's last "
+              f"{topics.COMMAND_DEPTH} per topic")
     finally:
         g.close()
 
