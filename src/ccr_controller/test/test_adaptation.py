@@ -13,14 +13,6 @@ from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
 from ccr_controller.simulation import SimulationConfig, simulate
 from ccr_controller.terms import StepTerms, constrained_accelerations
-from ccr_model.config import default_system_path, load_system
-from ccr_model.statics import solve_equilibrium
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = load_system(default_system_path())
-    return chain, solve_equilibrium(chain).q
 
 
 def _tail(res, t0: float) -> float:

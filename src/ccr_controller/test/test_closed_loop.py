@@ -12,15 +12,7 @@ from ccr_controller.gains import Gains
 from ccr_controller.reference import ConstantReference
 from ccr_controller.simulation import SimulationConfig, simulate
 from ccr_controller.terms import StepTerms, constrained_accelerations
-from ccr_model import config, statics
 from ccr_model.plant import Plant
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = config.load_system(config.default_system_path())
-    q0 = statics.solve_equilibrium(chain).q
-    return chain, q0
 
 
 def test_shared_terms_give_the_plants_accelerations(rig) -> None:

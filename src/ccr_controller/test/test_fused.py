@@ -6,13 +6,6 @@ import pytest
 from ccr_controller import fused
 from ccr_controller.simulation import SimulationConfig, _fused_eligible, simulate
 from ccr_model.config import default_system_path, load_system
-from ccr_model.statics import solve_equilibrium
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = load_system(default_system_path())
-    return chain, solve_equilibrium(chain).q
 
 
 @pytest.mark.parametrize("scenario", ["regulation", "tracking"])

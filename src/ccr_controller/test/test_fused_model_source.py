@@ -8,14 +8,6 @@ from ccr_controller.law import ProjectedController
 from ccr_controller.model_source import ModelPropagator
 from ccr_controller.reference import scenario_reference
 from ccr_controller.rig_observer import MidpointObserver, ObserverConfigError, RigObserver
-from ccr_model.config import default_system_path, load_system
-from ccr_model.statics import solve_equilibrium
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = load_system(default_system_path())
-    return chain, solve_equilibrium(chain).q
 
 
 def _run(chain, q0, mode, fused, periods=3, observer=None):

@@ -6,14 +6,7 @@ import numpy as np
 import pytest
 
 from ccr_controller.gains import MODEL_SOURCE_DEFAULTS, PAPER_GAINS, SCENARIO_DEFAULTS, Gains
-from ccr_model import config, statics
 from studies.gain_stability import spectral_radius
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = config.load_system(config.default_system_path())
-    return chain, statics.solve_equilibrium(chain).q
 
 
 @pytest.mark.parametrize("scenario", ["regulation", "tracking"])

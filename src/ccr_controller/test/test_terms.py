@@ -8,15 +8,7 @@ import pytest
 from ccr_controller import terms as terms_module
 from ccr_controller.terms import PROJECTOR_RCOND, StepTerms, constrained_accelerations
 from ccr_model.chain import ConstraintRankError
-from ccr_model.config import default_system_path, load_system
 from ccr_model.state import ChainState
-from ccr_model.statics import solve_equilibrium
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = load_system(default_system_path())
-    return chain, solve_equilibrium(chain).q
 
 
 def test_step_terms_are_the_model_workspace_with_the_law_projector(rig, monkeypatch) -> None:
