@@ -19,7 +19,7 @@ Three measurements, one command, each executor in turn where ROS is involved:
    graph's parameters, run for ``--seconds`` of wall time after the sim is unpaused; the
    real-time factor from the sim's /diagnostics (sim time against this process's wall clock,
    nothing else subscribed to the per-period topics), and with --record also from the bag as
-   the issue measures it (/clock's sim time against its publish times). The executor of every
+   ccr-experiment measures it (/clock's sim time against its publish times). The executor of every
    node is the run's kind (CCR_EXECUTOR, ccr_common.runner; the recorder keeps its own). Each
    layout in turn: ``composed``, the graph file's (the sim and the controller in one
    ccr_container process), and ``separate``, each node in a process of its own.

@@ -1,8 +1,11 @@
-"""Compiled kernels (numba) for the hot path: body kinematics and the per-body dynamic terms.
+"""Compiled kernels (numba) for the hot path: SE(3), a body's Magnus kinematics, the per-body
+dynamic terms and regressor, their assembly over a packed chain (ClosedChain.pack()), the tendon
+and constraint terms, and the Cholesky and KKT solves with the plant's step.
 
-Each kernel computes exactly what its plain-numpy counterpart in kinematics.py / chain.py computes
-(that implementation is the test oracle); only the loops are compiled. Compilation is cached on
-disk, so the first import in a fresh environment pays it once.
+The kinematics and the terms compute exactly what their plain-numpy counterparts compute (se3.py,
+kinematics.py, backend_reference.py; state.py for the chain's terms), which stay the test oracle;
+only the loops are compiled. The KKT solve and the step exist only here (plant.py calls them).
+Compilation is cached on disk (`make setup` fills the cache), so no node compiles at run time.
 """
 
 from __future__ import annotations
