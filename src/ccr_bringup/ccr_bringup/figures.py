@@ -13,15 +13,32 @@ import numpy as np
 from ccr_bringup.run_record import RunRecord
 from ccr_bringup.shape_record import ShapeRecord
 
+#: controllers side by side in one band of plot_trials' panels; more go into further bands
+TRIAL_COLUMNS = 4
+#: of the figure's width on each side that a title leaves free
+TITLE_MARGIN = 0.02
+#: in, between the figure's top edge and its title, and between the title and the panels
+TITLE_GAP = 0.12
 
-def plot_runs(runs: Sequence[RunRecord], path: str | Path, title: str = "") -> Path:
-    """One figure comparing runs: x, y, z against x_d; ||e||; ||u||; theta_hat / theta_hat(0).
-    Returns the written path (format from its suffix: .png, .pdf, .svg)."""
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_runs(runs: Sequence[RunRecord], path: str | Path, title: str = "") -> Path:
+    """One figure comparing runs: x, y, z against x_d; ||e||; ||u||; theta_hat / theta_hat(0).
+    Returns the written path (format from its suffix: .png, .pdf, .svg)."""
+    return _write(runs_figure(runs, title), path, dpi=120)
+
+
+def runs_figure(runs: Sequence[RunRecord], title: str = ""):
+    """plot_runs' figure, laid out (the matplotlib Figure; the caller closes it)."""
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
     ax = axes.ravel()
     for run in runs:
@@ -51,20 +68,59 @@ def plot_runs(runs: Sequence[RunRecord], path: str | Path, title: str = "") -> P
         a.set_xlabel("t [s]")
     for a in ax:
         a.grid(True, lw=0.3)
-    ax[0].legend(fontsize=8)
-    return _save(fig, path, title, dpi=120)
+    ax[0].legend(fontsize=8, ncols=1 + len(runs) // 5)
+    return _lay_out(fig, title)
 
 
-def _save(fig, path: str | Path, title: str | None, dpi: int) -> Path:
-    """Title, lay out, write and close a figure."""
-    import matplotlib.pyplot as plt
+def _title_lines(fig, text, title: str) -> str:
+    """``title`` broken into lines that each fit the figure's width (less TITLE_MARGIN each
+    side), measured by the renderer in ``text``'s font: between words, and inside a word only
+    where the word alone is wider than the figure."""
+    renderer = fig.canvas.get_renderer()
+    room = (1.0 - 2 * TITLE_MARGIN) * fig.bbox.width
 
+    def fits(line: str) -> bool:
+        text.set_text(line)
+        return text.get_window_extent(renderer).width <= room
+
+    lines: list[str] = []
+    for word in title.split():
+        if lines and fits(f"{lines[-1]} {word}"):
+            lines[-1] = f"{lines[-1]} {word}"
+            continue
+        if fits(word):
+            lines.append(word)
+            continue
+        lines.append("")
+        for ch in word:  # a word too long for a line of its own is cut where it must be
+            if lines[-1] and not fits(lines[-1] + ch):
+                lines.append("")
+            lines[-1] += ch
+    return "\n".join(lines)
+
+
+def _lay_out(fig, title: str | None):
+    """Give the figure its title, wrapped to fit its width, and lay the panels out below it."""
+    top = 1.0
     if title:
-        fig.suptitle(title)
-    fig.tight_layout()
+        # hung a fixed distance from the top edge, whatever the figure's height
+        text = fig.suptitle(title, y=1.0 - TITLE_GAP / fig.get_figheight(), va="top")
+        text.set_text(_title_lines(fig, text, title))
+        text.set_in_layout(False)  # placed here: tight_layout keeps the panels below it
+        box = text.get_window_extent(fig.canvas.get_renderer())
+        top = (box.y0 - TITLE_GAP * fig.dpi) / fig.bbox.height
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, top))
+    return fig
+
+
+def _write(fig, path: str | Path, dpi: int) -> Path:
+    """Write and close a laid-out figure."""
+    plt = _pyplot()
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -93,21 +149,26 @@ def trial_mean(runs: Sequence[RunRecord], grid: np.ndarray) -> tuple[np.ndarray,
 
 def plot_trials(trials: Mapping[str, Sequence[RunRecord]], path: str | Path,
                 title: str = "") -> Path:
-    """The paper's Figs. 7-8 layout per controller (one column each): the midpoint's x, y, z
-    against the desired one and the error norm, every trial in gray, their mean bold."""
-    import matplotlib
+    """The paper's Figs. 7-8 layout per controller (one column each, at most TRIAL_COLUMNS side
+    by side, further controllers in bands below): the midpoint's x, y, z against the desired
+    one and the error norm, every trial in gray, their mean bold."""
+    return _write(trials_figure(trials, title), path, dpi=110)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def trials_figure(trials: Mapping[str, Sequence[RunRecord]], title: str = ""):
+    """plot_trials' figure, laid out (the matplotlib Figure; the caller closes it)."""
     modes = [m for m, runs in trials.items() if runs]
     if not modes:
         raise ValueError("plot_trials: no runs to draw")
-    fig, axes = plt.subplots(4, len(modes), figsize=(3.6 * len(modes) + 1.0, 9), sharex=True,
-                             squeeze=False)
-    for col, mode in enumerate(modes):
+    plt = _pyplot()
+    columns = min(len(modes), TRIAL_COLUMNS)
+    bands = -(-len(modes) // columns)
+    fig, axes = plt.subplots(4 * bands, columns, figsize=(3.6 * columns + 1.0, 9 * bands),
+                             sharex=True, squeeze=False)
+    for i, mode in enumerate(modes):
+        band, col = divmod(i, columns)
+        ax = axes[4 * band:4 * band + 4, col]
         runs = trials[mode]
-        ax = axes[:, col]
         for r in runs:
             tr = r.t - r.t0
             for k in range(3):
@@ -118,20 +179,25 @@ def plot_trials(trials: Mapping[str, Sequence[RunRecord]], path: str | Path,
         if len(grid):
             x_mean, e_mean = trial_mean(runs, grid)
             ref = runs[0]
-            for k, name in enumerate("xyz"):
+            for k in range(3):
                 ax[k].plot(grid, 1e3 * x_mean[:, k], "k", lw=1.8, label="mean")
                 ax[k].plot(ref.t - ref.t0, 1e3 * ref.x_d[:, k], "r--", lw=0.9,
                            label="desired")
-                if col == 0:
-                    ax[k].set_ylabel(f"{name} [mm]")
             ax[3].semilogy(grid, np.maximum(1e3 * e_mean, 1e-6), "k", lw=1.8, label="mean")
         ax[0].set_title(f"{mode} ({len(runs)} trial{'s' if len(runs) != 1 else ''})")
         ax[3].set_xlabel("t [s]")
+        ax[3].xaxis.set_tick_params(labelbottom=True)  # each band's own time axis
+        if col == 0:
+            for k, name in enumerate(("x [mm]", "y [mm]", "z [mm]", "||e|| [mm]")):
+                ax[k].set_ylabel(name)
         for a in ax:
             a.grid(True, lw=0.3)
-    axes[3, 0].set_ylabel("||e|| [mm]")
+    for i in range(len(modes), bands * columns):  # the last band's empty places
+        band, col = divmod(i, columns)
+        for a in axes[4 * band:4 * band + 4, col]:
+            a.set_visible(False)
     axes[0, 0].legend(fontsize=8)
-    return _save(fig, path, title, dpi=110)
+    return _lay_out(fig, title)
 
 
 def plot_shapes(record: ShapeRecord, path: str | Path, title: str = "") -> Path:
@@ -139,11 +205,12 @@ def plot_shapes(record: ShapeRecord, path: str | Path, title: str = "") -> Path:
     (x-y), one shade per instant (light = late), the midpoint as a dot and the reference as a
     cross of the same shade; a third panel zooms on the midpoint seen along x (y-z) with the
     whole recorded midpoint path and reference path. Returns the written path."""
-    import matplotlib
+    return _write(shapes_figure(record, title), path, dpi=90)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def shapes_figure(record: ShapeRecord, title: str = ""):
+    """plot_shapes' figure, laid out (the matplotlib Figure; the caller closes it)."""
+    plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2),
                              gridspec_kw={"width_ratios": [1.25, 1.25, 1.0]})
     views = (("side view", 0, 2, "x [mm]", "z [mm]"), ("top view", 0, 1, "x [mm]", "y [mm]"),
@@ -180,4 +247,4 @@ def plot_shapes(record: ShapeRecord, path: str | Path, title: str = "") -> Path:
         ax.grid(True, lw=0.3)
     axes[0].legend(fontsize=7, loc="lower center")
     zoom.legend(fontsize=7, loc="best")
-    return _save(fig, path, title, dpi=90)
+    return _lay_out(fig, title)
