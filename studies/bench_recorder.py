@@ -24,7 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from ccr_bringup.bag import BagReader, BagWriter
+from ccr_bringup.bag_reader import BagReader
+from ccr_bringup.bag_writer import BagWriter
 from studies.process_cpu import cpu_seconds
 
 

@@ -62,7 +62,7 @@ def emulator():
 
 def _inputs(tmp_path: Path, emulator_port: str) -> dict[str, list[str]]:
     """-p overrides that let each node start here (no hardware, no network)."""
-    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.bag_writer import BagWriter
     from ccr_vicon_bridge.sources import RawFrame, write_csv
 
     write_csv(tmp_path / "cap.csv", [RawFrame(("m0",), np.array([[1.0, 2.0, 3.0]]),

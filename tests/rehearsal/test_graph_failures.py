@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 import yaml
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
 from rehearsal_graph import Rehearsal
 from ros_helpers import REPO_ROOT, console_script, start_process

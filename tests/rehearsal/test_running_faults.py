@@ -19,7 +19,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
 from rehearsal_graph import (
     BRIDGE,

@@ -69,7 +69,7 @@ def _seconds(stamp: Any) -> float:
 def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> RunTiming:
     """The bag's timing over sim time [t0, t1]; BagError on an unreadable bag, ValueError when
     it holds fewer than two /clock messages in the window."""
-    from ccr_bringup.bag import BagReader
+    from ccr_bringup.bag_reader import BagReader
 
     reader = BagReader(path)
     recorded = reader.summary().topics

@@ -35,7 +35,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from ccr_bringup.bag import BagError
+from ccr_bringup.bag_format import BagError
 from ccr_bringup.bag_timing import RunTiming, run_timing
 from ccr_bringup.figures import plot_runs, plot_trials
 from ccr_bringup.launch_cli import graph_name, resolve_launch_file

@@ -33,7 +33,7 @@ from ccr_common import topics as ccr_topics
 from ccr_common.params import ParameterError
 from ccr_common.runner import EXIT_CONFIG, run_node
 
-from . import bag
+from .bag_format import BagError
 from .replay import (
     NODE_NAME,
     SCHEMA,
@@ -105,7 +105,7 @@ class PlayerNode(Node):
         """Play (run_node's blocking body); a bag torn past its summary: exit 2."""
         try:
             return self._play(ok)
-        except bag.BagError as exc:
+        except BagError as exc:
             print(f"{NODE_NAME}: {exc}", file=sys.stderr)
             return EXIT_CONFIG
 
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_CONFIG
     return run_node(NODE_NAME, lambda: PlayerNode(rest[0] if rest else None), args,
-                    config_errors=(bag.BagError,))
+                    config_errors=(BagError,))
 
 
 if __name__ == "__main__":

@@ -49,7 +49,9 @@ from ccr_common import node as ccr_node
 from ccr_common import topics as ccr_topics
 from ccr_common.runner import run_node
 
-from . import bag, msgdefs
+from . import msgdefs
+from .bag_format import BagError
+from .bag_writer import open_writer
 from .recording import (
     NODE_NAME,
     SCHEMA,
@@ -98,9 +100,9 @@ class RecorderNode(Node):
             return resolve_patterns(given, self.get_namespace(), self.resolve_topic_name)
         self.filter = TopicFilter(patterns(p.topics), patterns(p.exclude))
         self.path = p.output_path()
-        self.writer = bag.open_writer(self.path, compression=p.compression,
-                                      chunk_size=p.chunk_size, flush_period=p.flush_period,
-                                      flush_messages=p.flush_messages)
+        self.writer = open_writer(self.path, compression=p.compression,
+                                  chunk_size=p.chunk_size, flush_period=p.flush_period,
+                                  flush_messages=p.flush_messages)
         self.writer.metadata("ccr_recorder", {
             "topics": ",".join(self.filter.include), "exclude": ",".join(self.filter.exclude),
             "namespace": self.get_namespace(),
@@ -163,7 +165,7 @@ class RecorderNode(Node):
                 # after writing what the old subscription has queued already
                 try:
                     have.sub.callback.drain(10 * self.params.depth)
-                except (bag.BagError, OSError):
+                except (BagError, OSError):
                     self.errors += 1
                 (self._taker or self).destroy_subscription(have.sub)
                 self.get_logger().info(f"{topic}: publishers changed QoS, re-subscribing "
@@ -174,7 +176,7 @@ class RecorderNode(Node):
                 if have is None:
                     self._offered(topic, type_name, infos, held)
             except (ImportError, AttributeError, ValueError, msgdefs.DefinitionNotFoundError,
-                    bag.BagError) as exc:
+                    BagError) as exc:
                 self._skip(topic, str(exc))
                 continue
             qos = QoSProfile(
@@ -258,7 +260,7 @@ class RecorderNode(Node):
                 # The executor takes one message per wake-up and its wake-ups cost far more
                 # than writing; under load, take what else is queued on this topic right here.
                 drain(_BATCH)
-            except bag.BagError:
+            except BagError:
                 self.errors += 1  # closed under us at shutdown
             except OSError as exc:  # disk full, file gone: say so, keep the node alive
                 self.errors += 1
@@ -299,7 +301,7 @@ class RecorderNode(Node):
         try:
             for received, _, write, data, info in batch:
                 write(data, info, now if sim_time or received <= 0 else min(received, now))
-        except bag.BagError:
+        except BagError:
             self.errors += 1
         except OSError as exc:
             self.errors += 1
@@ -377,7 +379,7 @@ class RecorderNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     # its raw two-argument callbacks (data, message info) fail in rclpy's EventsExecutor
-    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(bag.BagError, ValueError),
+    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(BagError, ValueError),
                     executor="single")
 
 

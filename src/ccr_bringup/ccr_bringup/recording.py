@@ -21,7 +21,7 @@ from typing import Any
 from ccr_common import topics as ccr_topics
 from ccr_common.params import Param, ParameterError, Schema
 
-from . import bag
+from .bag_format import COMPRESSIONS
 
 NODE_NAME = "ccr_recorder"
 #: with take_period > 0 the subscriptions belong to the recorder's second node, named so
@@ -44,7 +44,7 @@ SCHEMA = Schema(NODE_NAME, [
           positive=True),
     Param("flush_messages", "integer", 2000, "... or this many messages, whichever comes first",
           minimum=1),
-    Param("compression", "string", "zstd", "chunk compression", choices=bag.COMPRESSIONS),
+    Param("compression", "string", "zstd", "chunk compression", choices=COMPRESSIONS),
     Param("chunk_size", "integer", 4 * 1024 * 1024,
           "bytes per chunk at most (chunks are also closed at every flush)", minimum=1024),
     # a starved recorder catches up from this history (about 5 s at 2 kHz)

@@ -18,7 +18,8 @@ from typing import Any
 from ccr_common import topics as ccr_topics
 from ccr_common.params import Param, ParameterError, Schema
 
-from . import bag
+from .bag_format import BagError
+from .bag_reader import BagReader, BagSummary, RawMessage, topic_filter
 
 NODE_NAME = "ccr_player"
 
@@ -71,25 +72,25 @@ class PlayerParams:
         return cls(**v)
 
 
-def open_bag(params: PlayerParams) -> tuple[bag.BagReader, bag.BagSummary]:
+def open_bag(params: PlayerParams) -> tuple[BagReader, BagSummary]:
     """Open and summarize the input; BagError naming the file when it is missing or corrupt."""
     path = Path(params.input).expanduser()
-    reader = bag.BagReader(path)
+    reader = BagReader(path)
     summary = reader.summary()
     if summary.message_count == 0:
         why = ("corrupt or torn: no readable message after its header" if reader.truncated
                else "the bag holds no messages")
-        raise bag.BagError(f"{path}: {why}")
+        raise BagError(f"{path}: {why}")
     return reader, summary
 
 
-def replay_topics(summary: bag.BagSummary, params: PlayerParams) -> dict[str, str]:
+def replay_topics(summary: BagSummary, params: PlayerParams) -> dict[str, str]:
     """topic -> type of what is replayed (the recorded /clock, in whatever namespace it was
     recorded, is left out with publish_clock)."""
     chosen = {}
-    absolute = bag.topic_filter([p for p in params.topics if p.startswith("/")])
+    absolute = topic_filter([p for p in params.topics if p.startswith("/")])
     # a relative pattern (ccr/*) selects the graph's topics in whatever namespace they were
-    relative = bag.topic_filter([p for p in params.topics if not p.startswith("/")])
+    relative = topic_filter([p for p in params.topics if not p.startswith("/")])
     for topic, s in summary.topics.items():
         if params.topics and not (absolute(topic) or relative(ccr_topics.graph_name(topic))):
             continue
@@ -114,7 +115,7 @@ class Replayer:
     ``now``/``sleep`` are injectable so the schedule is testable without ROS.
     """
 
-    def __init__(self, reader: bag.BagReader, summary: bag.BagSummary, params: PlayerParams,
+    def __init__(self, reader: BagReader, summary: BagSummary, params: PlayerParams,
                  topics: Mapping[str, str], publish: Callable[[str, bytes], None],
                  clock: Callable[[int], None] | None = None,
                  ok: Callable[[], bool] = lambda: True,
@@ -131,7 +132,7 @@ class Replayer:
         self.sleep = sleep
         self.first_ns = summary.start_ns + round(params.start_offset * 1e9)
 
-    def _messages(self) -> Iterator[bag.RawMessage]:
+    def _messages(self) -> Iterator[RawMessage]:
         if not self.topics:
             return iter(())
         return self.reader.raw_messages(list(self.topics), start_ns=self.first_ns)

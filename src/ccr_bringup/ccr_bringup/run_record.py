@@ -178,7 +178,8 @@ def from_bag(path: str | Path, label: str | None = None) -> RunRecord:
     """A recorded graph run (an MCAP file or bag folder of ccr_recorder or ros2 bag record): its
     controller states and commands, and the plant's true states where the bag has them
     (simulation)."""
-    from ccr_bringup.bag import BagError, BagReader
+    from ccr_bringup.bag_format import BagError
+    from ccr_bringup.bag_reader import BagReader
 
     path = Path(path)
     streams: dict[str, list[Any]] = {topics.CONTROLLER_STATE: [], topics.TENDON_COMMAND: [],

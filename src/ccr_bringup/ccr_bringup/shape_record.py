@@ -32,7 +32,8 @@ def _stamp(header) -> float:
 def read_shapes(path: str | Path, topic: str = topics.SHAPE
                 ) -> tuple[list[tuple[float, ChainShape]], np.ndarray, np.ndarray]:
     """(stamped shapes on ``topic``, reference stamps (k,), reference points (k, 3)) of a bag."""
-    from ccr_bringup.bag import BagError, BagReader
+    from ccr_bringup.bag_format import BagError
+    from ccr_bringup.bag_reader import BagReader
 
     shapes: list[tuple[float, ChainShape]] = []
     ref_t: list[float] = []

@@ -15,7 +15,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from ccr_bringup.bag import BagError, BagReader, BagWriter
+from ccr_bringup.bag_format import BagError
+from ccr_bringup.bag_reader import BagReader
+from ccr_bringup.bag_writer import BagWriter
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
 
 T0 = 1_700_000_000_000_000_000

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from rclpy.serialization import serialize_message
 
-from ccr_bringup.bag import BagWriter
 from ccr_bringup.bag_timing import run_timing
+from ccr_bringup.bag_writer import BagWriter
 
 WALL0 = 1_700_000_000_000_000_000  # ns, the publishers' wall clock at the bag's start
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from ccr_bringup.bag import BagReader, BagWriter
+from ccr_bringup.bag_reader import BagReader
+from ccr_bringup.bag_writer import BagWriter
 from ccr_bringup.recording import (
     QosChoice,
     RecorderParams,

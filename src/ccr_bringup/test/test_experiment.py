@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 
 
 def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None:
@@ -152,7 +152,7 @@ def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
 def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path: Path) -> None:
     """Two short trials of one controller on the rig's graph: each its own seed (different
     marker noise), mean ± std and the true midpoint's errors in the summary, the figure."""
-    from ccr_bringup.bag import BagReader
+    from ccr_bringup.bag_reader import BagReader
 
     exe = Path(sys.executable).parent / "ccr-experiment"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]

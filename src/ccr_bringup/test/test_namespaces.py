@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_bringup.launch_cli import main as launch_main
 from ros_helpers import RosPeer
 

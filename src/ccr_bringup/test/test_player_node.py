@@ -10,7 +10,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from ccr_bringup.bag import BagWriter
+from ccr_bringup.bag_writer import BagWriter
 
 T0 = 1_800_000_000_000_000_000  # log times in ns (a system-time recording)
 N = 11

@@ -13,7 +13,7 @@ from geometry_msgs.msg import PointStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_msgs.msg import PlantState, TendonCommand
 
 READY_TIMEOUT = 30.0

@@ -31,7 +31,9 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from ccr_bringup.bag import BagError, BagReader, BagWriter, open_writer
+from ccr_bringup.bag_format import BagError
+from ccr_bringup.bag_reader import BagReader
+from ccr_bringup.bag_writer import BagWriter, open_writer
 from ccr_bringup.msgdefs import find_definition_file
 from ccr_bringup.run_record import load_run
 from ccr_msgs.msg import ControllerState, TendonCommand

@@ -144,7 +144,7 @@ def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path,
     """Recorded without a namespace or in one: the topics are found by relative name."""
     from rclpy.serialization import serialize_message
 
-    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.bag_writer import BagWriter
     from ccr_bringup.run_record import from_bag, load_run
 
     states, commands, _ = _messages(20)
@@ -169,7 +169,7 @@ def test_a_bag_of_controller_messages_reads_as_the_same_run(tmp_path: Path,
 def test_a_bag_of_two_namespaces_asks_which(tmp_path: Path) -> None:
     from rclpy.serialization import serialize_message
 
-    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.bag_writer import BagWriter
     from ccr_bringup.run_record import from_bag
 
     states, commands, _ = _messages(3)
@@ -201,7 +201,7 @@ def test_true_midpoint_errors_come_from_the_plant_state_stream(tmp_path: Path) -
     true midpoint's RMSE over the controller's run, its tail from the first update + 2 s."""
     from rclpy.serialization import serialize_message
 
-    from ccr_bringup.bag import BagWriter
+    from ccr_bringup.bag_writer import BagWriter
     from ccr_bringup.run_record import from_bag, true_midpoint_metrics
 
     states, commands, _ = _messages(100)  # updates at 5.00 ... 8.96 s, x_d constant

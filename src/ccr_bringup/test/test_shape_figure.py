@@ -12,7 +12,7 @@ from geometry_msgs.msg import Point, PointStamped, Vector3
 from rclpy.serialization import serialize_message
 
 from ccr_bringup.analyze_cli import main
-from ccr_bringup.bag import BagWriter
+from ccr_bringup.bag_writer import BagWriter
 from ccr_bringup.run_record import RunRecordError
 from ccr_bringup.shape_record import snapshots
 from ccr_common import topics
