@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from ccr_common.stamps import to_seconds
 from ccr_model.rig import REGULATION_DT
 from ccr_sim.simulation import SimParams, Simulation
 
@@ -127,9 +128,9 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
         frames: list[tuple[float, int]] = []  # (sim stamp, frame number)
         diags: list[dict[str, str]] = []
         node.create_subscription(Clock, topics.CLOCK, lambda m: clock.append(
-            (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), reliable)
+            (time.monotonic(), to_seconds(m.clock))), reliable)
         node.create_subscription(MarkerArray, topics.MARKERS, lambda m: frames.append(
-            (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.frame_number)), reliable)
+            (to_seconds(m.header.stamp), m.frame_number)), reliable)
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: diags.append(
             {kv.key: kv.value for kv in m.status[0].values}), 10)
         try:

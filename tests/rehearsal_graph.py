@@ -18,6 +18,7 @@ from typing import Any
 
 from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
+from ccr_common.stamps import to_ns
 from ros_helpers import NodeProcess, RosPeer, console_script, start_process
 
 #: wall-clock bound of the graph's start (node imports, the sim's equilibrium, numba loads)
@@ -33,8 +34,7 @@ CHECKED_TOPICS = (topics.TENDON_COMMAND, topics.CONTROLLER_STATE, topics.MIDPOIN
 
 
 def stamp_ns(msg: Any) -> int:
-    st = msg.header.stamp
-    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+    return to_ns(msg.header.stamp)
 
 
 def values(status: Any) -> dict[str, str]:

@@ -21,7 +21,6 @@ from collections.abc import Callable
 from typing import Any
 
 import yaml
-from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -32,6 +31,7 @@ from ccr_common import node as ccr_node
 from ccr_common import topics as ccr_topics
 from ccr_common.params import ParameterError
 from ccr_common.runner import EXIT_CONFIG, run_node
+from ccr_common.stamps import set_ns
 
 from .bag_format import BagError
 from .replay import (
@@ -98,7 +98,7 @@ class PlayerNode(Node):
 
     def _send_clock(self, ns: int) -> None:
         msg = ClockMsg()
-        msg.clock = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        set_ns(msg.clock, ns)
         self.clock_pub.publish(msg)
 
     def run(self, ok: Callable[[], bool]) -> int:

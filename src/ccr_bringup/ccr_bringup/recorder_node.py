@@ -38,7 +38,7 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import Executor
@@ -47,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ccr_common import node as ccr_node
 from ccr_common import topics as ccr_topics
+from ccr_common.diagnostics import kv
 from ccr_common.runner import run_node
 
 from . import msgdefs
@@ -67,10 +68,6 @@ from .rosutil import import_message_type, take_serialized
 
 _DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
 _BATCH = 500  # messages taken per callback at most (timers must still get their turn)
-
-
-def _kv(key: str, value: object) -> KeyValue:
-    return KeyValue(key=key, value=str(value))
 
 
 class _Recorded:
@@ -333,16 +330,16 @@ class RecorderNode(Node):
             st.level = DiagnosticStatus.OK
             st.message = f"recording {len(self.recorded)} topics"
         st.values = [
-            _kv("output", self.path),
-            _kv("messages", self.writer.message_count),
-            _kv("bytes", self.writer.bytes_in),
-            _kv("flushes", self.writer.flushes),
-            _kv("unflushed", self.writer.unflushed),
-            _kv("topics", len(self.recorded)),
-            *[_kv(f"count {t}", n) for t, n in sorted(counts.items())],
-            *[_kv(f"publishers {t}", r.sub.get_publisher_count())
+            kv("output", self.path),
+            kv("messages", self.writer.message_count),
+            kv("bytes", self.writer.bytes_in),
+            kv("flushes", self.writer.flushes),
+            kv("unflushed", self.writer.unflushed),
+            kv("topics", len(self.recorded)),
+            *[kv(f"count {t}", n) for t, n in sorted(counts.items())],
+            *[kv(f"publishers {t}", r.sub.get_publisher_count())
               for t, r in sorted(self.recorded.items())],
-            *[_kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
+            *[kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
         ]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ccr_common import topics
+from ccr_common.stamps import to_ns
 from ccr_controller.metrics import TAIL_START, rmse, run_metrics
 
 _NPZ_KEYS = ("t", "x", "x_d", "e", "u", "S", "saturated", "theta_hat", "V")
@@ -119,10 +120,6 @@ def from_npz(path: str | Path, label: str | None = None) -> RunRecord:
     return RunRecord(label or path.stem, mode=mode, **fields)
 
 
-def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 def _xyz(p: Any) -> list[float]:
     return [float(p.x), float(p.y), float(p.z)]
 
@@ -133,11 +130,11 @@ def from_messages(states: Iterable[Any], commands: Iterable[Any], label: str,
     ccr_msgs/PlantState messages, if any, give the true midpoint."""
     by_stamp: dict[int, Any] = {}
     for c in commands:
-        by_stamp.setdefault(_stamp_ns(c), c)  # first of a held command's repeats
+        by_stamp.setdefault(to_ns(c.header.stamp), c)  # first of a held command's repeats
     rows: list[tuple[int, Any, Any]] = []
     seen: set[int] = set()
     for s in states:
-        k = _stamp_ns(s)
+        k = to_ns(s.header.stamp)
         if k in by_stamp and k not in seen:
             seen.add(k)
             rows.append((k, s, by_stamp[k]))
@@ -153,7 +150,7 @@ def from_messages(states: Iterable[Any], commands: Iterable[Any], label: str,
     states_ = [s for _, s, _ in rows]
     cmds = [c for _, _, c in rows]
     t = np.array([k for k, _, _ in rows], dtype=float) * 1e-9
-    truth = sorted((_stamp_ns(p), _xyz(p.midpoint)) for p in plant_states)
+    truth = sorted((to_ns(p.header.stamp), _xyz(p.midpoint)) for p in plant_states)
     plant_t = np.array([k for k, _ in truth], dtype=float) * 1e-9 if truth else None
     plant_x = np.array([x for _, x in truth]) if truth else None
     return RunRecord(

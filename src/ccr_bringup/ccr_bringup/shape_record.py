@@ -11,6 +11,7 @@ import numpy as np
 
 from ccr_common import topics
 from ccr_common.shape_markers import ShapeMessageError, shape_of
+from ccr_common.stamps import to_seconds
 from ccr_model.backbone import ChainShape
 
 from .run_record import RunRecordError
@@ -23,10 +24,6 @@ class ShapeSnapshot:
     t: float
     shape: ChainShape
     reference: np.ndarray | None
-
-
-def _stamp(header) -> float:
-    return int(header.stamp.sec) + 1e-9 * int(header.stamp.nanosec)
 
 
 def read_shapes(path: str | Path, topic: str = topics.SHAPE
@@ -45,11 +42,11 @@ def read_shapes(path: str | Path, topic: str = topics.SHAPE
                 if not msg.markers:
                     continue
                 try:
-                    shapes.append((_stamp(msg.markers[0].header), shape_of(msg)))
+                    shapes.append((to_seconds(msg.markers[0].header.stamp), shape_of(msg)))
                 except ShapeMessageError as exc:
                     raise RunRecordError(f"{path}: {topic}: {exc}") from None
             else:
-                ref_t.append(_stamp(msg.header))
+                ref_t.append(to_seconds(msg.header.stamp))
                 ref_x.append([msg.point.x, msg.point.y, msg.point.z])
     except BagError as exc:
         raise RunRecordError(str(exc)) from None
