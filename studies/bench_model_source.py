@@ -22,6 +22,7 @@ import numpy as np
 from ccr_controller.core import ControllerCore
 from ccr_controller.params import validate
 from ccr_model.config import default_system_path, load_system
+from ccr_model.rig import REGULATION_DT, TRUE_INERTIA_SCALE
 from ccr_model.statics import solve_equilibrium
 
 #: the settings compared: label -> controller parameters beside the scenario and mode
@@ -29,7 +30,7 @@ CASES = {
     "shipped (two_dof, 4 ms)": {},
     "paper scheme, 4 ms": {"scheme": "paper"},
     "paper scheme, euler 0.35 ms": {"scheme": "paper", "model_integrator": "euler",
-                                    "model_dt": 3.5e-4},
+                                    "model_dt": REGULATION_DT},
 }
 
 
@@ -63,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
             rows = []
             for label, extra in CASES.items():
                 core = ControllerCore(validate({"state_source": "model", "mode": mode,
-                                                "scenario": scenario, "true_inertia_scale": 0.7,
+                                                "scenario": scenario,
+                                                "true_inertia_scale": TRUE_INERTIA_SCALE,
                                                 **extra}), chain=chain, q_rest=q0)
                 core.warm_up()
                 ms = 1e3 * _time_updates(core, args.samples)

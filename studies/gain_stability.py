@@ -19,9 +19,10 @@ from ccr_controller.gains import (
 from ccr_controller.params import LINEAR_IMPLICIT_DT
 from ccr_controller.stability import spectral_radius
 from ccr_model import config, statics
+from ccr_model.rig import REGULATION_DT
 
 #: s, the model steps swept for the model source's gains
-STEPS = (3.5e-4, 1e-3, 2e-3, 4e-3, 8e-3)
+STEPS = (REGULATION_DT, 1e-3, 2e-3, 4e-3, 8e-3)
 
 
 def main() -> int:

@@ -27,6 +27,7 @@ import numpy as np
 
 from ccr_model import fast
 from ccr_model.chain import ClosedChain
+from ccr_model.rig import BAUMGARTE_TIME
 
 from . import fused as compiled
 from . import kernel
@@ -47,7 +48,7 @@ class ModelPropagator:
 
     def __init__(self, chain: ClosedChain, controller: ProjectedController, q0: np.ndarray,
                  qd0: np.ndarray | None = None, dt: float = 4e-3,
-                 theta: np.ndarray | None = None, baumgarte_time: float = 0.01,
+                 theta: np.ndarray | None = None, baumgarte_time: float = BAUMGARTE_TIME,
                  integrator: str = "linear_implicit", max_substeps: int = 100000,
                  fused: bool = True, observer: RigObserver | None = None) -> None:
         if integrator not in MODEL_INTEGRATORS:

@@ -83,8 +83,9 @@ SCHEMA = Schema(NODE_NAME, [
           "s, composite law: low-pass of the prediction-error regression", minimum=0.0),
     Param("scheme", "string", "two_dof",
           "model source: two_dof (the law on the model's own midpoint, the measurement through "
-          "the observer's offset, the delay compensated; the plant source's gains) | paper (the "
-          "measured midpoint held over each period; gains 0.03 x Table II)", choices=SCHEMES),
+          "the observer's offset, the delay compensated; Lambda 10 1/s with the constrained task "
+          "inverse) | paper (the measured midpoint held over each period; gains 0.03 x Table II)",
+          choices=SCHEMES),
     Param("observer.time_constant", "double", None,
           "s, model source: e uses the model's midpoint plus the measured offset low-passed "
           "with this time constant; 0 = the measured midpoint held (the paper's scheme); "

@@ -18,14 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from ccr_model.chain import ClosedChain
+from ccr_model.rig import BAUMGARTE_TIME
 
 from . import fused
 from .law import ControlStep, ProjectedController
 from .reference import ReferenceSample
-
-#: the constraint closure's time constant of the step run for M (it changes nothing here: a
-#: step of h = 0 leaves the state as it is)
-BAUMGARTE_TIME = 0.01
 
 
 def supported(chain: ClosedChain) -> bool:
@@ -70,7 +67,7 @@ class CompiledPlantUpdate:
         out = fused.closed_loop_step(
             self._pk, ctrl.config, mem, kin_prev, q, qd, theta, dt, 0.0, x_d,
             np.asarray(ref.xd, dtype=float), x, fused.X_MEASURED, *self._task,
-            BAUMGARTE_TIME, self._euler)
+            BAUMGARTE_TIME, self._euler)  # a step of h = 0: only M is used
         step = ctrl.finish_update(t, out.status, out.memory, x=out.x, x_d=x_d, e=out.e,
                                   xd_r=out.xd_r, s=out.s, tau_p=out.tau_p, u_raw=out.u_raw,
                                   tau=out.tau, S=out.S_abs - ctrl.S_ref, mass_true=lambda: out.M)

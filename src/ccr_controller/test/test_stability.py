@@ -15,13 +15,6 @@ from ccr_controller.gains import (
 )
 from ccr_controller.params import LINEAR_IMPLICIT_DT
 from ccr_controller.stability import spectral_radius
-from ccr_model import config, statics
-
-
-@pytest.fixture(scope="module")
-def rig():
-    chain = config.load_system(config.default_system_path())
-    return chain, statics.solve_equilibrium(chain).q
 
 
 @pytest.mark.parametrize("scenario", ["regulation", "tracking"])
