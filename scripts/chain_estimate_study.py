@@ -19,7 +19,8 @@ import argparse
 
 import numpy as np
 
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 from ccr_vicon_bridge.core import BridgeCore
 from ccr_vicon_bridge.params import BridgeParams
 

@@ -68,7 +68,8 @@ def plants_and_bridge() -> None:
     """The shipped graphs' plants, tension-driven (sim, sim_rig) and tendon-displacement driven
     at the rehearsal's 1 ms step (the emulated servos wind the tendons), and the bridge's chain
     estimator on the sim's markers."""
-    from ccr_sim.simulation import SimParams, Simulation
+    from ccr_sim.params import SimParams
+    from ccr_sim.simulation import Simulation
     from ccr_vicon_bridge.core import BridgeCore
     from ccr_vicon_bridge.params import BridgeParams
 

@@ -92,9 +92,10 @@ def bench_compute(periods: int) -> dict[str, Any]:
     from ccr_controller.core import ControllerCore
     from ccr_controller.node import ControllerNode
     from ccr_controller.params import validate
-    from ccr_sim.node import plant_state_msg
-    from ccr_sim.simulation import SCHEMA as SIM_SCHEMA
-    from ccr_sim.simulation import SimParams, Simulation
+    from ccr_sim.messages import plant_state_msg
+    from ccr_sim.params import SCHEMA as SIM_SCHEMA
+    from ccr_sim.params import SimParams
+    from ccr_sim.simulation import Simulation
 
     desc = graph_description(record=False)
     sim_values = {k: v for k, v in _node_parameters(desc, "sim", SIM_NODE).items()

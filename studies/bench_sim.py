@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
 _DOMAIN_IDS = [*range(1, 102), *range(215, 233)]

@@ -23,7 +23,7 @@ class NodeEntry:
 
 
 NODES: tuple[NodeEntry, ...] = (
-    NodeEntry("ccr_sim_node", "ccr_sim.simulation", SRC / "ccr_sim/config/sim.yaml"),
+    NodeEntry("ccr_sim_node", "ccr_sim.params", SRC / "ccr_sim/config/sim.yaml"),
     NodeEntry("ccr_controller_node", "ccr_controller.params",
               SRC / "ccr_controller/config/controller.yaml"),
     NodeEntry("ccr_vicon_bridge_node", "ccr_vicon_bridge.params",

@@ -141,7 +141,7 @@ def test_colcon_built_messages_import(colcon_install: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("pkg, module, function, name", [
     ("ccr_model", "ccr_model.config", "default_system_path", "config/ccr_two_arm.yaml"),
-    ("ccr_sim", "ccr_sim.simulation", "default_param_file", "config/sim.yaml"),
+    ("ccr_sim", "ccr_sim.params", "default_param_file", "config/sim.yaml"),
     ("ccr_bringup", "ccr_bringup.launch_cli", "shipped_graph_dir", "graphs"),
 ])
 def test_colcon_installed_packages_find_their_config(colcon_install: Path, pkg: str, module: str,

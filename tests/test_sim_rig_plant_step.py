@@ -35,7 +35,8 @@ import yaml
 from ccr_controller.core import ControllerCore
 from ccr_controller.params import validate
 from ccr_model.config import default_system_path, load_system
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 
 REPO = Path(__file__).resolve().parents[1]
 GRAPH = REPO / "src" / "ccr_bringup" / "graphs" / "sim_rig.graph.yaml"

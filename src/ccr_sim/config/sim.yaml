@@ -1,5 +1,5 @@
 # ccr_sim_node parameters (ccr_sim_node --ros-args --params-file config/sim.yaml).
-# SI units unless a name says otherwise. The defaults are those of ccr_sim/simulation.py
+# SI units unless a name says otherwise. The defaults are those of ccr_sim/params.py
 # (SCHEMA); tests/test_node_parameters.py keeps the two equal.
 /**:
   ros__parameters:

@@ -33,7 +33,8 @@ def chain():
 @pytest.fixture(scope="session")
 def true_start(chain) -> np.ndarray:
     """Zero-tension equilibrium of the plant with the default inertia scale 0.7."""
-    from ccr_sim.simulation import DEFAULTS, true_equilibrium
+    from ccr_sim.params import DEFAULTS
+    from ccr_sim.simulation import true_equilibrium
     return true_equilibrium(chain, DEFAULTS["inertia_scale"]).q
 
 

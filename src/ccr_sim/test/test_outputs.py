@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ccr_sim import outputs
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 
 
 def test_compiled_outputs_equal_the_python_snapshot(chain, true_start) -> None:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ccr_sim import plant_run
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 
 
 def _pair(chain, true_start, mapping):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from ccr_sim.actuation import CommandError
+from ccr_sim.params import SimParams
 from ccr_sim.servo_coupling import ServoCoupling
-from ccr_sim.simulation import SimParams
 
 COUPLING = ServoCoupling(("id_1", "id_2", "id_3"), (1, -1, 1), (0.0, 0.1, 0.0), 0.01)
 

@@ -8,21 +8,14 @@ import numpy as np
 import pytest
 import yaml
 
-from ccr_common.params import load_param_file
+from ccr_common.params import ParameterError, load_param_file
 from ccr_model.plant import Plant
 from ccr_model.statics import solve_equilibrium
-from ccr_sim.simulation import (
-    DEFAULTS,
-    NODE_NAME,
-    LockstepGate,
-    Pacer,
-    ParameterError,
-    RateStream,
-    RtfMeter,
-    SimParams,
-    Simulation,
-    default_param_file,
-)
+from ccr_sim.lockstep import LockstepGate
+from ccr_sim.pacing import Pacer, RtfMeter
+from ccr_sim.params import DEFAULTS, NODE_NAME, SimParams, default_param_file
+from ccr_sim.schedule import RateStream
+from ccr_sim.simulation import Simulation
 
 
 def make_sim(chain, true_start, **params) -> Simulation:
@@ -279,7 +272,8 @@ def test_the_plant_kernels_are_loaded_when_the_simulation_is_built() -> None:
     code = (
         "import numpy as np\n"
         "from ccr_model import fast\n"
-        "from ccr_sim.simulation import SimParams, Simulation\n"
+        "from ccr_sim.params import SimParams\n"
+        "from ccr_sim.simulation import Simulation\n"
         "before = len(fast.plant_accelerations.signatures)\n"
         "sim = Simulation(SimParams.from_mapping({}))\n"
         "assert before == 0 and len(fast.plant_accelerations.signatures) > 0\n"

@@ -1,0 +1,229 @@
+"""The parameters of ``ccr_sim_node``: the schema (the one home of every default and
+description), and ``SimParams``, the validated set, with the checks that involve several
+parameters; every error names its key.
+
+``config/sim.yaml`` lists the same values (a test keeps them equal); the marker layout is
+ccr_model's marker-set file (``marker_set_file``). No ROS here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ccr_common.params import Param, ParameterError, Schema
+from ccr_model.config import default_system_path
+from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
+from ccr_model.paths import package_config_file
+from ccr_model.plant import INTEGRATORS
+
+from .actuation import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, MODES
+from .servo_coupling import ServoCoupling
+
+TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
+#: what sets the tendons: the controller's commands, or the servos' shafts (servo_coupling.py)
+ACTUATION_SOURCES: tuple[str, ...] = ("command", "servo_states")
+#: equilibrium: rest point of the true plant (inertia_scale x nominal); nominal_equilibrium:
+#: ccr_model's zero-tension equilibrium (nominal gravity), the start of ccr-simulate
+START_STATES: tuple[str, ...] = ("equilibrium", "nominal_equilibrium")
+NODE_NAME = "ccr_sim"
+
+SCHEMA = Schema(NODE_NAME, [
+    # --- plant
+    Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
+    Param("inertia_scale", "double", 0.7, "true screw inertia = scale x nominal",
+          positive=True),
+    Param("start_state", "string", "equilibrium",
+          "equilibrium: the true plant's rest point | nominal_equilibrium: ccr_model's",
+          choices=START_STATES),
+    Param("dt", "double", 3.5e-4, "s, integration step", minimum=1e-6, maximum=0.05),
+    Param("integrator", "string", "semi_implicit", "plant integrator", choices=INTEGRATORS),
+    Param("baumgarte_time", "double", 0.01, "s, loop-closure stabilisation time constant",
+          positive=True),
+    # --- actuation
+    Param("actuation_mode", "string", "tension",
+          "tension (force-driven) | displacement (position-controlled)", choices=MODES,
+          dynamic=True),
+    Param("tension_bound", "double", DEFAULT_BOUND, "N, |u| is clipped to this",
+          positive=True),
+    Param("tendon_stiffness", "double", DEFAULT_STIFFNESS, "N/m, displacement mode",
+          positive=True),
+    Param("tendon_damping", "double", DEFAULT_DAMPING, "N s/m, displacement mode",
+          minimum=0.0),
+    Param("actuation_source", "string", "command",
+          "command: /ccr/tendon_command | servo_states: the servos' shaft angles on "
+          "/ccr/servo_states (servo_coupling.py; displacement mode)", choices=ACTUATION_SOURCES),
+    Param("servo_joints", "string_array", ["id_1", "id_2", "id_3"],
+          "servo_states: the servo joint winding each actuated pair, in the plant's order"),
+    Param("servo_directions", "integer_array", [1, 1, 1],
+          "servo_states: +1: a rising angle pulls the pair's '+' tendon in", minimum=-1,
+          maximum=1),
+    Param("servo_zero_angles", "double_array", [0.0, 0.0, 0.0],
+          "servo_states: rad, shaft angle at zero tendon displacement"),
+    Param("servo_shaft_diameter", "double", 0.01, "servo_states: m, of the tendon shafts",
+          positive=True),
+    # --- timing
+    Param("timing_mode", "string", "realtime",
+          "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
+    Param("start_paused", "bool", False, "true: wait for ~/pause false"),
+    Param("real_time_factor", "double", 1.0, "realtime: sim seconds per wall second",
+          positive=True),
+    Param("control_period", "double", 0.0035, "s, lockstep period (a multiple of dt)",
+          positive=True),
+    Param("plant_state_rate", "double", 100.0, "Hz (lockstep: once per control period)",
+          positive=True),
+    Param("marker_rate", "double", 25.0, "Hz, as the rig's Vicon", positive=True),
+    Param("publish_midpoint", "bool", False, "perfect sensing: true midpoint on /ccr/midpoint"),
+    Param("midpoint_rate", "double", 100.0, "Hz (lockstep: once per control period)",
+          positive=True),
+    Param("clock_rate", "double", 1000.0, "Hz of sim time, /clock", positive=True),
+    Param("shape_rate", "double", 10.0, "Hz of sim time, backbone curves on /ccr/shape; 0 = off",
+          minimum=0.0),
+    Param("shape_in_lockstep", "bool", False,
+          "lockstep: publish /ccr/shape too (off: a lockstep run is a batch job)"),
+    # --- simulated Vicon
+    Param("marker_noise_mm", "double", 0.5, "mm, standard deviation per axis", minimum=0.0),
+    Param("marker_occlusion_probability", "double", 0.01, "per marker and frame",
+          minimum=0.0, maximum=1.0, dynamic=True),
+    Param("occluded_markers", "string", "",
+          "comma-separated marker names occluded in every frame ('' = none; fault rehearsals)",
+          dynamic=True),
+    Param("seed", "integer", 0, "of the marker noise and occlusion generator", minimum=0),
+    Param("world_to_vicon", "double_array", [0.0] * 6,
+          "pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)", size=6),
+    Param("marker_set_file", "string", "",
+          "tip templates + base markers; '' = ccr_model's config/ccr_two_arm_markers.yaml"),
+    Param("frame_number_start", "integer", 0, "first Vicon frame number", minimum=0),
+    # --- wall-clock pacing and diagnostics
+    Param("diagnostics_period", "double", 1.0, "s of wall time between /diagnostics",
+          positive=True),
+    Param("overrun_tolerance", "double", 0.005, "s behind schedule that counts as an overrun",
+          positive=True),
+    Param("max_lag", "double", 0.25, "s behind schedule before the schedule slips",
+          positive=True),
+    Param("max_chunk", "double", 0.02, "s of sim time stepped per lock hold, at most",
+          positive=True),
+    Param("lockstep_resend_period", "double", 0.5,
+          "s of wall time waiting before the boundary is re-sent", positive=True),
+])
+DEFAULTS = SCHEMA.defaults()
+
+
+@dataclass(frozen=True)
+class SimParams:
+    system_file: str
+    inertia_scale: float
+    start_state: str
+    dt: float
+    integrator: str
+    baumgarte_time: float
+    actuation_mode: str
+    tension_bound: float
+    tendon_stiffness: float
+    tendon_damping: float
+    actuation_source: str
+    servo_joints: tuple[str, ...]
+    servo_directions: tuple[int, ...]
+    servo_zero_angles: tuple[float, ...]
+    servo_shaft_diameter: float
+    timing_mode: str
+    start_paused: bool
+    real_time_factor: float
+    control_period: float
+    plant_state_rate: float
+    marker_rate: float
+    publish_midpoint: bool
+    midpoint_rate: float
+    clock_rate: float
+    shape_rate: float
+    shape_in_lockstep: bool
+    marker_noise_mm: float
+    marker_occlusion_probability: float
+    occluded_markers: str
+    seed: int
+    world_to_vicon: tuple[float, ...]
+    marker_set_file: str
+    marker_set: MarkerSet
+    frame_number_start: int
+    diagnostics_period: float
+    overrun_tolerance: float
+    max_lag: float
+    max_chunk: float
+    lockstep_resend_period: float
+
+    @property
+    def servo_coupling(self) -> ServoCoupling:
+        return ServoCoupling(self.servo_joints, self.servo_directions, self.servo_zero_angles,
+                             self.servo_shaft_diameter)
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.dt * 1e9)
+
+    @property
+    def period_steps(self) -> int:
+        """Steps per lockstep control period (validated to be an integer in lockstep)."""
+        return max(1, round(self.control_period * 1e9 / self.dt_ns))
+
+    @property
+    def system_path(self) -> Path:
+        return Path(self.system_file) if self.system_file else default_system_path()
+
+    @property
+    def publishes_shape(self) -> bool:
+        """True when /ccr/shape is published: a rate, and realtime or shape_in_lockstep."""
+        return self.shape_rate > 0.0 and (self.timing_mode != "lockstep"
+                                          or self.shape_in_lockstep)
+
+    @property
+    def marker_set_path(self) -> Path:
+        return Path(self.marker_set_file) if self.marker_set_file else default_marker_set_path()
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> SimParams:
+        """Validate parameters given over the defaults; unknown keys are an error."""
+        d = SCHEMA.validate(values)
+        dt_ns = round(d["dt"] * 1e9)
+        ratio = d["control_period"] * 1e9 / dt_ns
+        if d["timing_mode"] == "lockstep" and (round(ratio) < 1
+                                               or abs(ratio - round(ratio)) > 1e-6):
+            raise ParameterError("control_period", f"expected an integer multiple of dt = "
+                                 f"{d['dt']} (lockstep), got {d['control_period']!r}")
+        try:
+            marker_set = load_marker_set(d["marker_set_file"] or None)
+        except ValueError as exc:  # the marker set's own error names its file and key
+            raise ParameterError("marker_set_file", str(exc)) from None
+        d["world_to_vicon"] = tuple(d["world_to_vicon"])
+        unknown = sorted(set(occluded_names(d["occluded_markers"])) - set(marker_set.names))
+        if unknown:
+            raise ParameterError("occluded_markers", f"unknown markers {unknown} (markers: "
+                                 f"{list(marker_set.names)})")
+        for key in ("servo_joints", "servo_directions", "servo_zero_angles"):
+            d[key] = tuple(d[key])
+        if d["actuation_source"] == "servo_states":
+            if d["actuation_mode"] != "displacement":
+                raise ParameterError("actuation_source", "servo_states winds the tendons by "
+                                     "the servos' angles: needs actuation_mode displacement, "
+                                     f"got {d['actuation_mode']!r}")
+            if d["timing_mode"] != "realtime":
+                raise ParameterError("actuation_source", "servo_states: the servos run on "
+                                     "the wall clock, needs timing_mode realtime")
+        try:
+            ServoCoupling(d["servo_joints"], d["servo_directions"], d["servo_zero_angles"],
+                          d["servo_shaft_diameter"])
+        except ValueError as exc:
+            key = str(exc).partition(":")[0]
+            raise ParameterError(key, str(exc).partition(": ")[2]) from None
+        return cls(marker_set=marker_set, **d)
+
+
+def occluded_names(text: str) -> tuple[str, ...]:
+    """The marker names of an ``occluded_markers`` value."""
+    return tuple(n.strip() for n in text.split(",") if n.strip())
+
+
+def default_param_file() -> Path:
+    """config/sim.yaml next to the package (source tree) or in its install share directory."""
+    return package_config_file(__file__, "ccr_sim", "sim.yaml")
