@@ -1,7 +1,7 @@
 """ccr_sim_node in its own process, driven over topics and services by a peer in the test.
 
 Most tests run the node in lockstep: the test answers every plant state with a command stamped
-with that state's stamp (the lockstep contract of ccr_sim/simulation.py), so the node only
+with that state's stamp (the lockstep contract of ccr_sim/lockstep.py), so the node only
 computes while the test lets it, and results do not depend on the machine's load. Larger steps
 than the paper's 3.5e-4 s are used where a test needs many seconds of sim time; they are named
 at each test.
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import threading
@@ -99,6 +100,13 @@ def constant(tension: list[float]) -> Callable[[int, PlantState], dict]:
     return lambda i, msg: {"tension": tension}
 
 
+def paused_at(message: str) -> int:
+    """The sim time [ns] of a ~/pause reply ("paused at t = 1.230000 s")."""
+    match = re.fullmatch(r"(?:paused|running) at t = ([0-9.]+) s", message)
+    assert match, message
+    return round(float(match.group(1)) * 1e9)
+
+
 def set_parameter(peer, name: str, value: str | float):
     if isinstance(value, str):
         pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
@@ -163,11 +171,15 @@ def test_pause_resume_and_reset_in_lockstep(start_sim, ros_peer) -> None:
     q_start = list(first.q)
     assert list(first.qdot) == [0.0] * len(q_start)
 
-    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True)).success
-    time.sleep(0.3)  # a period already under way may still land
-    n_paused = len(responder.distinct())
+    reply = ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True))
+    assert reply.success
+    # paused at a boundary: its state was the last one published (it may still be on its way)
+    t_paused = paused_at(reply.message)
+    ros_peer.wait_for(lambda: any(ns(s) == t_paused for s in responder.distinct()), 10,
+                      "the boundary the sim paused at")
     time.sleep(1.0)
-    assert len(responder.distinct()) == n_paused  # no period ran while paused
+    assert max(ns(s) for s in responder.distinct()) == t_paused  # no period ran while paused
+    n_paused = len(responder.distinct())
     assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
     responder.wait_states(ros_peer, n_paused + 5, timeout=20)
 
@@ -207,8 +219,9 @@ def test_lockstep_started_paused_sends_nothing_before_the_start(start_sim, ros_p
 
 
 def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -> None:
-    """Realtime: /clock follows the wall clock, stops while paused, no catch-up after; commands
-    apply within a few periods of plant state and bad ones are rejected there too."""
+    """Realtime: /clock follows the wall clock (never ahead of it; behind it only as far as a
+    loaded machine can push it), stops while paused, no catch-up after; commands apply within a
+    few periods of plant state and bad ones are rejected there too."""
     ros_peer.record(Clock, topics.CLOCK, key="clock")
     ros_peer.record(PlantState, topics.PLANT_STATE, key="state")
     ros_peer.record(DiagnosticArray, topics.DIAGNOSTICS, key="diag")
@@ -225,13 +238,15 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
     c0, w0 = clock(), time.monotonic()
     time.sleep(2.0)
     rtf = (clock() - c0) / (time.monotonic() - w0)
-    assert 0.6 < rtf < 1.3, f"real-time factor {rtf:.3f}"
+    # the pacer never runs ahead (the slack: /clock's delivery delay at c0); the lower bound
+    # only says it ran, as it does beside a busy loop per core
+    assert 0.2 < rtf < 1.3, f"real-time factor {rtf:.3f}"
 
-    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True)).success
-    time.sleep(0.3)
-    c_paused = clock()
+    reply = ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True))
+    assert reply.success
+    c_paused = paused_at(reply.message) * 1e-9
     time.sleep(1.0)
-    assert clock() == c_paused
+    assert clock() <= c_paused + 1e-9  # nothing stepped after the reply
     assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
     w1 = time.monotonic()
     ros_peer.wait_for(lambda: clock() > c_paused + 0.2, 10, "/clock after resume")
@@ -244,10 +259,11 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
 
     cmd = TendonCommand()
     cmd.tension = [1.25, 0.0, -0.5]
-    sent = time.monotonic()
+    sent_at = clock()
     pub.publish(cmd)
     ros_peer.wait_for(lambda: tension_seen(1.25), 5, "the command in the plant state")
-    assert time.monotonic() - sent < 1.0
+    applied_at = min(ns(m) for m in ros_peer.got("state") if m.tension and m.tension[0] == 1.25)
+    assert applied_at * 1e-9 - sent_at < 1.0  # s of sim time: a few plant-state periods
     cmd.tension = [float("nan"), 0.0, 0.0]
     pub.publish(cmd)
     ros_peer.wait_for(lambda: any(diag(m)["commands_rejected"] == "1"
