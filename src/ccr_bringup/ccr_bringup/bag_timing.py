@@ -13,6 +13,12 @@
   markers' path through the bridge and the controller, in sim time: the plant moves on while
   it runs, so a loaded machine can keep real time (a factor of 1) and still control later.
   About 0 in the lockstep graph, whose sim waits for each update.
+
+The stamps are on the sim's stamp clock: sim time, or (``stamp_clock: system``, the rehearsal
+graph) the system time, the clock of the publish times. A bag says which by its stamps: they
+are on the system clock when the run's stamped messages lie nearer their publish times than
+the sim time /clock had then. On the system clock the window [t0, t1] selects /clock messages
+by publish time, and an update's lag is its publish time minus its stamp.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ class RunTiming:
     update_lag_median_ms: float | None = None
     update_lag_p90_ms: float | None = None
     update_lag_max_ms: float | None = None
+    #: the clock of the stamps: "sim" or "system" (module docstring)
+    stamp_clock: str = "sim"
 
     @property
     def real_time_factor(self) -> float:
@@ -57,7 +65,8 @@ class RunTiming:
         if self.midpoints:
             text += f", {self.updates} controller updates for {self.midpoints} midpoints"
         if self.update_lag_median_ms is not None:
-            text += (f", update lag {self.update_lag_median_ms:.1f} ms of sim time (p90 "
+            clock = "sim time" if self.stamp_clock == "sim" else "system time"
+            text += (f", update lag {self.update_lag_median_ms:.1f} ms of {clock} (p90 "
                      f"{self.update_lag_p90_ms:.1f}, max {self.update_lag_max_ms:.1f})")
         return text
 
@@ -67,7 +76,7 @@ def _seconds(stamp: Any) -> float:
 
 
 def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> RunTiming:
-    """The bag's timing over sim time [t0, t1]; BagError on an unreadable bag, ValueError when
+    """The bag's timing over stamp time [t0, t1]; BagError on an unreadable bag, ValueError when
     it holds fewer than two /clock messages in the window."""
     from ccr_bringup.bag import BagReader
 
@@ -77,45 +86,73 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
     midpoint = topics.find_recorded(recorded, topics.MIDPOINT)
     state = topics.find_recorded(recorded, topics.CONTROLLER_STATE)
     wanted = [t for t in (clock, midpoint, state) if t]
-    n_mid = 0
     ticks: list[tuple[int, float]] = []  # every /clock message: (publish time ns, sim s)
-    updates: list[tuple[int, float]] = []  # updates in the window: (publish time ns, stamp s)
+    stamped: list[tuple[str, int, float]] = []  # (topic, publish time ns, stamp s)
     for m in reader.messages(wanted):
         if m.topic == clock:
             ticks.append((m.publish_time, _seconds(m.message.clock)))
-            continue
-        stamp = _seconds(m.message.header.stamp)
-        if t0 <= stamp <= t1:
-            if m.topic == midpoint:
-                n_mid += 1
-            else:
-                updates.append((m.publish_time, stamp))
-    window = [tick for tick in ticks if t0 <= tick[1] <= t1]
+        else:
+            stamped.append((m.topic, m.publish_time, _seconds(m.message.header.stamp)))
+    ticks.sort()
+    system = _on_system_clock(ticks, stamped)
+    in_window = [(topic, ns, stamp) for topic, ns, stamp in stamped if t0 <= stamp <= t1]
+    n_mid = sum(1 for topic, _, _ in in_window if topic == midpoint)
+    updates = [(ns, stamp) for topic, ns, stamp in in_window if topic == state]
+    window = [tick for tick in ticks
+              if t0 <= (1e-9 * tick[0] if system else tick[1]) <= t1]
     if len(window) < 2:
-        raise ValueError(f"{path}: fewer than two {topics.CLOCK} messages between sim time "
-                         f"{t0:g} and {t1:g} s")
+        raise ValueError(f"{path}: fewer than two {topics.CLOCK} messages between "
+                         f"{'system' if system else 'sim'} time {t0:g} and {t1:g} s")
     (wall_a, sim_a), (wall_b, sim_b) = window[0], window[-1]
+    lags = _system_lags(updates) if system else _update_lags(ticks, updates)
     return RunTiming(sim_seconds=sim_b - sim_a, wall_seconds=1e-9 * (wall_b - wall_a),
                      clock_messages=len(window), midpoints=n_mid, updates=len(updates),
-                     **_update_lags(ticks, updates))
+                     stamp_clock="system" if system else "sim", **lags)
+
+
+def _sim_at(ticks: list[tuple[int, float]], published: np.ndarray) -> np.ndarray:
+    """The sim time /clock had at publish times [ns] (between its first and last message)."""
+    clock_ns = np.array([ns for ns, _ in ticks], dtype=np.int64)
+    clock_sim = np.array([t for _, t in ticks])
+    # times from the first tick: seconds since the epoch lose the microseconds
+    return np.interp(1e-9 * (published - clock_ns[0]), 1e-9 * (clock_ns - clock_ns[0]),
+                     clock_sim)
+
+
+def _on_system_clock(ticks: list[tuple[int, float]],
+                     stamped: list[tuple[str, int, float]]) -> bool:
+    """True when the stamps are nearer their publish times than /clock's sim time then."""
+    if not ticks or not stamped:
+        return False
+    published = np.array([ns for _, ns, _ in stamped], dtype=np.int64)
+    stamps = np.array([stamp for _, _, stamp in stamped])
+    to_system = np.abs(1e-9 * published - stamps)
+    to_sim = np.abs(_sim_at(ticks, published) - stamps)
+    return bool(np.median(to_system) < np.median(to_sim))
+
+
+def _system_lags(updates: list[tuple[int, float]]) -> dict[str, float | None]:
+    """Median, p90 and max of the updates' publish time minus stamp, ms (system stamps)."""
+    if not updates:
+        return {}
+    ms = np.array([1e-6 * ns - 1e3 * stamp for ns, stamp in updates])
+    return {"update_lag_median_ms": float(np.median(ms)),
+            "update_lag_p90_ms": float(np.percentile(ms, 90)),
+            "update_lag_max_ms": float(ms.max())}
 
 
 def _update_lags(ticks: list[tuple[int, float]], updates: list[tuple[int, float]]
                  ) -> dict[str, float | None]:
     """Median, p90 and max of the updates' sim-time lags, ms, over the updates published
     between the first and the last /clock message (outside them the sim time is not known)."""
-    order = sorted(ticks)
-    clock_ns = np.array([ns for ns, _ in order], dtype=np.int64)
-    clock_sim = np.array([t for _, t in order])
+    if not updates:
+        return {}
     published = np.array([ns for ns, _ in updates], dtype=np.int64)
     stamps = np.array([stamp for _, stamp in updates])
-    inside = (clock_ns[0] <= published) & (published <= clock_ns[-1])
+    inside = (ticks[0][0] <= published) & (published <= ticks[-1][0])
     if not inside.any():
         return {}
-    # times from the first tick: seconds since the epoch lose the microseconds
-    sim_at = np.interp(1e-9 * (published[inside] - clock_ns[0]),
-                       1e-9 * (clock_ns - clock_ns[0]), clock_sim)
-    ms = 1e3 * (sim_at - stamps[inside])
+    ms = 1e3 * (_sim_at(ticks, published[inside]) - stamps[inside])
     return {"update_lag_median_ms": float(np.median(ms)),
             "update_lag_p90_ms": float(np.percentile(ms, 90)),
             "update_lag_max_ms": float(ms.max())}

@@ -41,6 +41,9 @@ nodes:
     params_files: [$(sim_params)]
     parameters:
       timing_mode: realtime               # a driver and a serial line run in real time
+      # the bridge, controller and driver run on the system clock, as on the rig: every stamp
+      # the sim publishes is the system time of its plant instant (/clock stays sim time)
+      stamp_clock: system
       # the plant stands in for the rig: its step is the simulator's own business (the
       # controller keeps its model step). 1 ms semi-implicit is stable with the tendon modes
       # (ccr_model/tendon_servo.py) and a third of the paper's 0.35 ms steps, so the plant

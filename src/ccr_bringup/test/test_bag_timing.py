@@ -19,10 +19,11 @@ def _stamp(msg, ns: int) -> None:
 
 
 def _write(path: Path, rtf: float, seconds: float, answered_every: int,
-           namespace: str = "", lag_wall_ns: int = 190) -> None:
+           namespace: str = "", lag_wall_ns: int = 190, system_stamps: bool = False) -> None:
     """A bag of a graph whose sim time runs at rtf x the wall clock: /clock at 100 Hz, midpoints
     at 25 Hz, a controller update for all but every answered_every-th midpoint, published
-    lag_wall_ns of wall time after the midpoint's instant."""
+    lag_wall_ns of wall time after the midpoint's instant; stamped with sim time, or with
+    ``system_stamps`` the wall time of that instant (the sim's stamp_clock: system)."""
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
 
@@ -37,14 +38,15 @@ def _write(path: Path, rtf: float, seconds: float, answered_every: int,
             w.write("/clock", "rosgraph_msgs/msg/Clock", serialize_message(c), wall + 50, wall)
             if k % 4:
                 continue
+            stamp_ns = wall if system_stamps else sim_ns
             m = PointStamped()
-            _stamp(m, sim_ns)
+            _stamp(m, stamp_ns)
             w.write(f"{namespace}/ccr/midpoint", "geometry_msgs/msg/PointStamped",
                     serialize_message(m), wall + 100, wall + 90)
             if answered_every and (k // 4) % answered_every == answered_every - 1:
                 continue
             s = ControllerState()
-            _stamp(s, sim_ns)
+            _stamp(s, stamp_ns)
             w.write(f"{namespace}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
                     serialize_message(s), wall + lag_wall_ns + 10, wall + lag_wall_ns)
 
@@ -106,3 +108,23 @@ def test_a_bag_without_updates_has_no_lag(tmp_path: Path) -> None:
     timing = run_timing(bag)
     assert timing.updates == 0 and timing.update_lag_median_ms is None
     assert "update lag" not in timing.format()
+
+
+def test_system_clock_stamps_are_told_apart_and_timed_by_publish_time(tmp_path: Path) -> None:
+    """The rehearsal's stamps are system times: the window is read on the publish times, an
+    update's lag is its publish time minus its stamp, the real-time factor stays /clock's."""
+    bag = tmp_path / "rehearsal.mcap"
+    lag_wall_ns = 24_000_000
+    _write(bag, 0.5, 4.0, answered_every=0, lag_wall_ns=lag_wall_ns, system_stamps=True)
+    t0 = WALL0 * 1e-9 + 2.0  # s of system time: sim time 1 s at rtf 0.5
+    timing = run_timing(bag, t0, t0 + 4.0)
+    assert timing.stamp_clock == "system"
+    assert timing.clock_messages == 201  # sim time 1 to 3 s, published over 4 s
+    assert timing.real_time_factor == pytest.approx(0.5, rel=1e-6)
+    assert (timing.midpoints, timing.updates) == (51, 51)
+    assert timing.update_lag_median_ms == pytest.approx(24.0, abs=1e-3)  # wall ms, not sim
+    assert timing.update_lag_max_ms == pytest.approx(24.0, abs=1e-3)
+    assert "update lag 24.0 ms of system time" in timing.format()
+    sim_bag = tmp_path / "sim.mcap"
+    _write(sim_bag, 0.5, 4.0, answered_every=0, lag_wall_ns=lag_wall_ns)
+    assert run_timing(sim_bag, 1.0, 3.0).stamp_clock == "sim"

@@ -136,7 +136,8 @@ class SimNode(Node):
             f"dt={self.sim.dt:g} s control_period={p.control_period:g} s "
             f"plant_state_rate={p.plant_state_rate:g} Hz marker_rate={p.marker_rate:g} Hz "
             f"shape_rate={p.shape_rate if p.publishes_shape else 0:g} Hz "
-            f"publish_midpoint={p.publish_midpoint} midpoint0={mid0}"
+            f"publish_midpoint={p.publish_midpoint} stamp_clock={p.stamp_clock} "
+            f"midpoint0={mid0}"
             + (" (paused: call ~/pause with false to start)" if p.start_paused else ""))
 
     def on_close(self, _signum: int | None = None) -> None:
@@ -160,23 +161,23 @@ class SimNode(Node):
         if not due:
             return []
         sim = self.sim
-        t_ns = sim.t_ns
+        stamp_ns = sim.stamp_ns  # on the stamp clock; /clock carries sim time
         sent: list[tuple[Any, Any]] = []
         # realtime: /clock with every output (each is due on the clock's grid or between its
         # ticks); lockstep: only on its own rate, the stamps carry the time
         if "clock" in due or not self._lockstep:
             clock = ClockMsg()
-            stamps.set_ns(clock.clock, t_ns)
+            stamps.set_ns(clock.clock, sim.t_ns)
             sent.append((self._clock_pub, clock))
         if "plant_state" in due or "boundary" in due:
             sent.append((self._state_pub, plant_state_msg(sim.snapshot())))
         if self._mid_pub is not None and ("midpoint" in due or "boundary" in due):
-            sent.append((self._mid_pub, midpoint_msg(sim.midpoint(), t_ns)))
+            sent.append((self._mid_pub, midpoint_msg(sim.midpoint(), stamp_ns)))
         if "markers" in due:
-            sent.append((self._marker_pub, marker_msg(sim.marker_frame(), t_ns)))
+            sent.append((self._marker_pub, marker_msg(sim.marker_frame(), stamp_ns)))
         if self._shape_pub is not None and "shape" in due:
             sent.append((self._shape_pub, shape_markers(chain_shape(sim.kinematics()),
-                                                        stamps.from_ns(t_ns), WORLD_FRAME)))
+                                                        stamps.from_ns(stamp_ns), WORLD_FRAME)))
         self._republish(sent)
         return sent
 
@@ -356,7 +357,7 @@ class SimNode(Node):
                 kv("diverged", sim.diverged or "no"),
             ]
             arr = DiagnosticArray()
-            stamps.set_ns(arr.header.stamp, sim.t_ns)
+            stamps.set_ns(arr.header.stamp, sim.stamp_ns)
             arr.status = [st]
         self._diag_pub.publish(arr)
 

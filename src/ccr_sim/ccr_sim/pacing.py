@@ -39,8 +39,9 @@ class Pacer:
         """The last step due by wall time ``wall``."""
         return self.k0 + math.floor((wall - self.wall0) * self.rtf / self.dt + 1e-9)
 
-    def account(self, wall: float, k: int) -> None:
-        """Book the lag after reaching step k at wall time ``wall``."""
+    def account(self, wall: float, k: int) -> bool:
+        """Book the lag after reaching step k at wall time ``wall``; True when the schedule
+        slipped (re-anchored at (wall, k))."""
         lag = max(0.0, wall - self.wall_of(k))
         self.lag = lag
         self.max_lag_seen = max(self.max_lag_seen, lag)
@@ -53,6 +54,8 @@ class Pacer:
         if lag > self.max_lag:
             self.slips += 1
             self.anchor(wall, k)
+            return True
+        return False
 
 
 class RtfMeter:

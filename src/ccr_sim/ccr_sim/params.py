@@ -21,6 +21,7 @@ from ccr_model.plant import INTEGRATORS
 
 from .actuation import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, MODES
 from .servo_coupling import ServoCoupling
+from .stamp_clock import STAMP_CLOCKS
 
 TIMING_MODES: tuple[str, ...] = ("realtime", "lockstep")
 #: what sets the tendons: the controller's commands, or the servos' shafts (servo_coupling.py)
@@ -68,6 +69,11 @@ SCHEMA = Schema(NODE_NAME, [
     Param("timing_mode", "string", "realtime",
           "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
     Param("start_paused", "bool", False, "true: wait for ~/pause false"),
+    Param("stamp_clock", "string", "sim",
+          "clock of every published stamp (markers, plant state, shape, diagnostics, "
+          "command_applied): sim = sim time | system = the system time of that plant instant "
+          "(realtime; nodes without use_sim_time); /clock always carries sim time",
+          choices=STAMP_CLOCKS),
     Param("real_time_factor", "double", 1.0, "realtime: sim seconds per wall second",
           positive=True),
     Param("control_period", "double", 0.0035, "s, lockstep period (a multiple of dt)",
@@ -130,6 +136,7 @@ class SimParams:
     servo_shaft_diameter: float
     timing_mode: str
     start_paused: bool
+    stamp_clock: str
     real_time_factor: float
     control_period: float
     plant_state_rate: float
@@ -191,6 +198,9 @@ class SimParams:
                                                or abs(ratio - round(ratio)) > 1e-6):
             raise ParameterError("control_period", f"expected an integer multiple of dt = "
                                  f"{d['dt']} (lockstep), got {d['control_period']!r}")
+        if d["stamp_clock"] == "system" and d["timing_mode"] != "realtime":
+            raise ParameterError("stamp_clock", "system stamps follow the wall-clock pacing: "
+                                 f"needs timing_mode realtime, got {d['timing_mode']!r}")
         try:
             marker_set = load_marker_set(d["marker_set_file"] or None)
         except ValueError as exc:  # the marker set's own error names its file and key

@@ -7,7 +7,8 @@ is validated in the node's callback and handed over through a mailbox; the threa
 newest one at its next output event (within ~1 ms of sim time with the default clock_rate), so
 commands never wait for the simulation lock. Services take the lock, which the thread holds for
 at most ``max_chunk`` sim seconds at a time. The GIL switch interval is lowered to 1 ms so a
-busy simulation thread cannot delay the executor's callbacks by 5 ms.
+busy simulation thread cannot delay the executor's callbacks by 5 ms. The stamp clock
+(stamp_clock.py) is anchored with the pacer, so system stamps follow its schedule.
 """
 
 from __future__ import annotations
@@ -79,6 +80,7 @@ class RealtimeEngine(Engine):
         sim, pacer, lock = self.sim, self.pacer, self.lock
         chunk = max(1, round(self.params.max_chunk / sim.dt))
         with lock:
+            self._anchor()
             self.hooks.emit(sim.pop_due())
         running = False
         while not self._stopping.is_set():
@@ -89,12 +91,11 @@ class RealtimeEngine(Engine):
                         running = False
                     lock.wait(timeout=0.05)
                 continue
-            now = time.monotonic()
             if not running:
                 with lock:
-                    pacer.anchor(now, sim.k)
-                    self.meter.start(now, sim.t)
+                    self.meter.start(self._anchor(), sim.t)
                 running = True
+            now = time.monotonic()
             target = pacer.target(now)
             if target <= sim.k:
                 time.sleep(min(0.002, max(0.0, pacer.wall_of(sim.k + 1) - now)))
@@ -106,8 +107,19 @@ class RealtimeEngine(Engine):
                         self._apply_mailbox()
                     sim.advance(end - sim.k)
                     self.hooks.emit(sim.pop_due())
-                pacer.account(time.monotonic(), sim.k)
+                system_ns = time.time_ns()  # read first: a stamp is never ahead of it
+                if pacer.account(time.monotonic(), sim.k):  # slipped: the stamps follow
+                    sim.stamps.anchor(sim.k, system_ns)
                 self._check_diverged()
+
+    def _anchor(self) -> float:
+        """Anchor the pacer and the stamp clock at the current step, now (lock held); returns
+        the pacer's wall time."""
+        system_ns = time.time_ns()  # read first: a stamp is never ahead of the system time
+        wall = time.monotonic()
+        self.pacer.anchor(wall, self.sim.k)
+        self.sim.stamps.anchor(self.sim.k, system_ns)
+        return wall
 
     def _apply_mailbox(self) -> None:
         """Hold the newest command handed over (the thread, lock held)."""

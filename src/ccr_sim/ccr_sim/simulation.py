@@ -7,6 +7,8 @@ stepped in whole steps of dt.
 ccr-simulate does; 0.1 mm apart on the rig), with the tendon command held between commands
 (actuation.py), and says which outputs fall due at each step (schedule.py). Time is an integer
 step count k; the sim time of step k is exactly k * dt_ns nanoseconds, so stamps never drift.
+What the outputs are stamped with is ``stamp_clock``'s (stamp_clock.py): that sim time, or the
+system time of that plant instant.
 The node's two timing modes drive it: lockstep.py and realtime.py.
 """
 
@@ -28,6 +30,7 @@ from .actuation import Actuator
 from .markers import MarkerConfig, MarkerFrame, MarkerModel
 from .params import SimParams, occluded_names
 from .schedule import RateStream, Schedule
+from .stamp_clock import StampClock
 
 
 def true_equilibrium(chain: ClosedChain, inertia_scale: float,
@@ -74,6 +77,7 @@ class Simulation:
             raise ValueError(f"q_start must have shape ({ch.n},)")
         self.dt_ns = params.dt_ns
         self.dt = self.dt_ns * 1e-9
+        self.stamps = StampClock(params.stamp_clock, self.dt_ns, params.real_time_factor)
         # the servos' zero is the rest state the plant starts from
         self.actuator = Actuator(ch, params.actuation_mode, params.tension_bound,
                                  params.tendon_stiffness, params.tendon_damping,
@@ -114,6 +118,11 @@ class Simulation:
     @property
     def t_ns(self) -> int:
         return self.k * self.dt_ns
+
+    @property
+    def stamp_ns(self) -> int:
+        """The current step's stamp on the stamp clock (sim time with stamp_clock sim)."""
+        return self.stamps.stamp_ns(self.k)
 
     @property
     def t(self) -> float:
@@ -229,7 +238,7 @@ class Simulation:
             mid, err, kinetic, potential = outputs.plant_outputs(
                 pk, self.q, self.qd, self.plant.theta, body, node)
             return PlantSnapshot(
-                stamp_ns=self.t_ns, q=self.q.copy(), qd=self.qd.copy(), midpoint=mid,
+                stamp_ns=self.stamp_ns, q=self.q.copy(), qd=self.qd.copy(), midpoint=mid,
                 constraint_error=float(err), kinetic_energy=float(kinetic),
                 potential_energy=float(potential),
                 tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float))
@@ -237,7 +246,7 @@ class Simulation:
         theta = self.plant.theta
         e = state.constraints[2] if self.chain.n_c else np.zeros(0)
         return PlantSnapshot(
-            stamp_ns=self.t_ns,
+            stamp_ns=self.stamp_ns,
             q=self.q.copy(),
             qd=self.qd.copy(),
             midpoint=self.midpoint(),

@@ -23,6 +23,7 @@
     # --- timing ------------------------------------------------------------------------
     timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
     start_paused: false          # true: wait for ~/pause false (e.g. until every node is up)
+    stamp_clock: sim             # stamps of every output: sim (sim time, as /clock) | system (the system time of that plant instant; realtime, nodes without use_sim_time)
     real_time_factor: 1.0        # realtime: sim seconds per wall second
     control_period: 0.0035       # s, lockstep period (an integer multiple of dt)
     clock_rate: 1000.0           # Hz of sim time, /clock (realtime: also with every output)

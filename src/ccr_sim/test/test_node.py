@@ -273,6 +273,43 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
     assert list(ros_peer.got("state")[-1].tension) == [1.25, 0.0, -0.5]  # last valid kept
 
 
+def test_system_stamps_with_sim_time_on_clock(start_sim, ros_peer) -> None:
+    """stamp_clock system (the rehearsal): markers, plant states and diagnostics are stamped
+    with the system time of their plant instant, never later than they arrive; one marker
+    frame after another is 40 ms of stamp time, as of sim time; /clock stays sim time."""
+    received: dict[str, list[tuple[int, Any]]] = {"markers": [], "state": [], "diag": []}
+    lock = threading.Lock()
+
+    def keep(key: str) -> Callable[[Any], None]:
+        def on_msg(msg: Any) -> None:
+            with lock:
+                received[key].append((time.time_ns(), msg))
+        return on_msg
+
+    ros_peer.record(MarkerArray, topics.MARKERS, key="markers", callback=keep("markers"))
+    ros_peer.record(PlantState, topics.PLANT_STATE, key="state", callback=keep("state"))
+    ros_peer.record(DiagnosticArray, topics.DIAGNOSTICS, key="diag", callback=keep("diag"))
+    ros_peer.record(Clock, topics.CLOCK, key="clock")
+    started = time.time_ns()
+    # max_lag: no slip (a re-anchor) while the test looks, even on a loaded machine
+    start_sim("system_stamps", timing_mode="realtime", dt=2e-3, clock_rate=100.0,
+              plant_state_rate=20.0, marker_rate=25.0, stamp_clock="system", max_lag=30.0,
+              marker_occlusion_probability=0.0)
+    ros_peer.wait_for(lambda: len(ros_peer.got("markers")) >= 10
+                      and len(ros_peer.got("state")) >= 5 and ros_peer.got("diag"), 30,
+                      "markers, plant states and diagnostics")
+    with lock:
+        got = {k: list(v) for k, v in received.items()}
+    for key, rows in got.items():
+        for arrived, msg in rows:
+            assert started <= ns(msg) <= arrived, key
+    frames = [m for _, m in got["markers"]]
+    offsets = {ns(m) - m.frame_number * 40_000_000 for m in frames[1:]}
+    assert len(offsets) == 1  # frames 40 ms apart on the stamps, as in sim time
+    clock = max(m.clock.sec + 1e-9 * m.clock.nanosec for m in ros_peer.got("clock"))
+    assert 0.0 < clock < 3600.0  # sim time, not the epoch
+
+
 # ---------------------------------------------------------------------------- determinism
 def test_start_paused_waits_for_the_pause_service(start_sim, ros_peer) -> None:
     """start_paused: nothing runs (no /clock past 0, no markers) until ~/pause false."""
