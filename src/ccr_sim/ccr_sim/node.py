@@ -174,7 +174,10 @@ class SimNode(Node):
         if self._mid_pub is not None and ("midpoint" in due or "boundary" in due):
             sent.append((self._mid_pub, midpoint_msg(sim.midpoint(), stamp_ns)))
         if "markers" in due:
-            sent.append((self._marker_pub, marker_msg(sim.marker_frame(), stamp_ns)))
+            sim.capture_markers()
+        if "markers" in due or "capture" in due:  # frames whose capture delay is over
+            sent.extend((self._marker_pub, marker_msg(c.frame, c.stamp_ns))
+                        for c in sim.capture.pop(sim.k))
         if self._shape_pub is not None and "shape" in due:
             sent.append((self._shape_pub, shape_markers(chain_shape(sim.kinematics()),
                                                         stamps.from_ns(stamp_ns), WORLD_FRAME)))

@@ -96,12 +96,19 @@ SCHEMA = Schema(NODE_NAME, [
     Param("occluded_markers", "string", "",
           "comma-separated marker names occluded in every frame ('' = none; fault rehearsals)",
           dynamic=True),
-    Param("seed", "integer", 0, "of the marker noise and occlusion generator", minimum=0),
+    Param("seed", "integer", 0, "of the marker noise and occlusion generator (and, its own "
+          "stream, of the capture jitter)", minimum=0),
     Param("world_to_vicon", "double_array", [0.0] * 6,
           "pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)", size=6),
     Param("marker_set_file", "string", "",
           "tip templates + base markers; '' = ccr_model's config/ccr_two_arm_markers.yaml"),
     Param("frame_number_start", "integer", 0, "first Vicon frame number", minimum=0),
+    Param("capture_latency", "double", 0.0,
+          "s, mean delay from a marker frame's capture (its stamp) to its publication, as "
+          "Vicon's processing (capture_delay.py)", minimum=0.0, maximum=1.0),
+    Param("capture_jitter", "double", 0.0,
+          "s, standard deviation of that delay, frame to frame (seeded by seed; frames keep "
+          "their order)", minimum=0.0, maximum=1.0),
     # --- wall-clock pacing and diagnostics
     Param("diagnostics_period", "double", 1.0, "s of wall time between /diagnostics",
           positive=True),
@@ -154,6 +161,8 @@ class SimParams:
     marker_set_file: str
     marker_set: MarkerSet
     frame_number_start: int
+    capture_latency: float
+    capture_jitter: float
     diagnostics_period: float
     overrun_tolerance: float
     max_lag: float

@@ -27,6 +27,7 @@ from ccr_model.statics import Equilibrium, solve_equilibrium
 
 from . import outputs, plant_run
 from .actuation import Actuator
+from .capture_delay import CaptureDelay, CapturedFrame
 from .markers import MarkerConfig, MarkerFrame, MarkerModel
 from .params import SimParams, occluded_names
 from .schedule import RateStream, Schedule
@@ -94,6 +95,8 @@ class Simulation:
         ), index)
         self.markers.set_occlusion(params.marker_occlusion_probability,
                                    occluded_names(params.occluded_markers))
+        self.capture = CaptureDelay(params.capture_latency, params.capture_jitter, params.seed,
+                                    self.dt_ns)
         self.k = 0
         self.q = self.q_start.copy()
         self.qd = np.zeros(ch.n)
@@ -149,12 +152,17 @@ class Simulation:
         return Schedule(streams)
 
     def pop_due(self) -> frozenset[str]:
-        """Outputs due at the current step (each reported once)."""
-        return self.schedule.pop_due(self.k)
+        """Outputs due at the current step (each reported once); "capture": marker frames in
+        flight are due for publication (capture_delay.py)."""
+        due = self.schedule.pop_due(self.k)
+        return due | {"capture"} if self.capture.due(self.k) else due
 
     def advance(self, limit: int) -> int:
         """Run at most ``limit`` steps, stopping early where an output falls due."""
         n = min(limit, self.schedule.steps_to_next(self.k))
+        pending = self.capture.next_step
+        if pending is not None:
+            n = min(n, max(0, pending - self.k))
         return self.run(n)
 
     # ------------------------------------------------------------------ stepping
@@ -229,6 +237,11 @@ class Simulation:
 
     def marker_frame(self) -> MarkerFrame:
         return self.markers.frame(self.tip_poses())
+
+    def capture_markers(self) -> None:
+        """Capture a marker frame now, stamped now; it is published after its capture delay
+        (``capture.pop``)."""
+        self.capture.push(CapturedFrame(self.marker_frame(), self.stamp_ns, self.k))
 
     def snapshot(self, compiled: bool = True) -> PlantSnapshot:
         """What the plant state message reports, at the current step; ``compiled``: in one

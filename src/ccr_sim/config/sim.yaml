@@ -43,7 +43,9 @@
     marker_noise_mm: 0.5         # mm, standard deviation per axis
     marker_occlusion_probability: 0.01  # per marker and frame (may change while running)
     occluded_markers: ""         # comma-separated marker names occluded in every frame ("" = none; may change while running)
-    seed: 0                      # of the marker noise and occlusion generator
+    seed: 0                      # of the marker noise and occlusion generator (and, its own stream, of the capture jitter)
     frame_number_start: 0
+    capture_latency: 0.0         # s, mean delay from a frame's capture (its stamp) to its publication (Vicon's processing)
+    capture_jitter: 0.0          # s, standard deviation of that delay frame to frame (frames keep their order)
     world_to_vicon: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose of the world in the Vicon frame: x y z (m), roll pitch yaw (rad)
     marker_set_file: ""          # tip templates + base markers; "" = ccr_model's config/ccr_two_arm_markers.yaml

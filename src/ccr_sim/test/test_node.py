@@ -310,6 +310,35 @@ def test_system_stamps_with_sim_time_on_clock(start_sim, ros_peer) -> None:
     assert 0.0 < clock < 3600.0  # sim time, not the epoch
 
 
+def test_marker_frames_leave_after_their_capture_latency(start_sim, ros_peer) -> None:
+    """capture_latency 50 ms, in lockstep (period 10 ms): a frame stamped t is published when
+    the sim reaches t + 50 ms, which it does only once the test answered the boundary at
+    t + 40 ms. So when the frame arrives, the test has seen that state: causal, whatever the
+    machine's load. The frames keep their capture stamps (25 Hz) and their order."""
+    responder = Responder(ros_peer, constant([1.0, 0.0, 0.0]))
+    seen_at_arrival: list[tuple[int, int, int]] = []  # (stamp, frame number, newest state)
+
+    def on_markers(msg: MarkerArray) -> None:
+        newest = max((ns(s) for s in responder.distinct()), default=-1)
+        seen_at_arrival.append((ns(msg), msg.frame_number, newest))
+
+    ros_peer.record(MarkerArray, topics.MARKERS, key="markers", callback=on_markers)
+    start_sim("capture", **LOCKSTEP, marker_rate=25.0, capture_latency=0.05)
+    def first_arrivals() -> list[tuple[int, int, int]]:
+        # a boundary that waits is re-sent with its frames (for late joiners): the first counts
+        firsts: dict[int, tuple[int, int, int]] = {}
+        for row in list(seen_at_arrival):
+            firsts.setdefault(row[1], row)
+        return list(firsts.values())
+
+    ros_peer.wait_for(lambda: len(first_arrivals()) >= 10, 60, "10 marker frames")
+    rows = first_arrivals()[:10]
+    assert [stamp for stamp, _, _ in rows] == [40_000_000 * j for j in range(10)]
+    assert [n for _, n, _ in rows] == list(range(10))
+    for stamp, _, newest in rows:
+        assert newest >= stamp + 40_000_000, (stamp, newest)
+
+
 # ---------------------------------------------------------------------------- determinism
 def test_start_paused_waits_for_the_pause_service(start_sim, ros_peer) -> None:
     """start_paused: nothing runs (no /clock past 0, no markers) until ~/pause false."""
