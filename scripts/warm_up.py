@@ -65,16 +65,17 @@ def offline_loop() -> None:
 
 
 def plants_and_bridge() -> None:
-    """The shipped graphs' plants, tension-driven (sim, sim_rig) and tendon-displacement driven
-    at the rehearsal's 1 ms step (the emulated servos wind the tendons), and the bridge's chain
-    estimator on the sim's markers."""
+    """The shipped graphs' plants: tension-driven (sim), tendon-displacement driven at the
+    rehearsal's 1 ms step (the emulated servos wind the tendons) and with the servos' motion
+    (sim_rig); and the bridge's chain estimator on the sim's markers."""
     from ccr_sim.params import SimParams
     from ccr_sim.simulation import Simulation
     from ccr_vicon_bridge.core import BridgeCore
     from ccr_vicon_bridge.params import BridgeParams
 
     chain, _ = _rig()
-    for plant in ({}, {"actuation_mode": "displacement", "dt": 0.001}):
+    for plant in ({}, {"actuation_mode": "displacement", "dt": 0.001},
+                  {"actuation_mode": "displacement", "servo_motion": True}):
         Simulation(SimParams.from_mapping(plant), chain=chain).run(2)
     sim = Simulation(SimParams.from_mapping({}), chain=chain)
     sim.run(2)

@@ -42,6 +42,13 @@ nodes:
       dt: $(plant_dt)
       integrator: $(plant_integrator)
       actuation_mode: displacement        # position-controlled tendons, as the servos
+      # the servos' motion, as the rig's AX-12A move (ccr_sim/servo_motion.py): the emulator's
+      # 0.03 s lag and driver.yaml's moving_speed 300 (300 x 0.111 rpm = 3.487 rad/s) on its
+      # 10 mm placeholder shafts
+      servo_motion: true
+      servo_time_constant: 0.03
+      servo_speed: 3.487
+      servo_shaft_diameter: 0.01
       publish_midpoint: false             # the midpoint comes from the markers
       start_paused: $(start_paused)
       inertia_scale: $(inertia_scale)

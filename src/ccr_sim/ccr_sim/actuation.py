@@ -10,7 +10,10 @@ constant between commands (zero-order hold). It costs nothing per step.
 the length of each pair's "+" tendon pulled in from the zero-tension rest state (the servos'
 zero), and ccr_model.tendon_servo.TendonServo turns it into tensions at every plant step from
 the current state, so the tendon acts as a spring in the loop, not as a sampled one. Under the
-zero-order hold the command is piecewise constant.
+zero-order hold the command is piecewise constant. With servo motion (``servo_motion``) the
+tendon is not pulled to the command at once: a servo position follows the command as its goal
+like an AX-12A (servo_motion.py, a lag and a speed limit), advanced after every plant step, and
+the tendon spring pulls against that position instead of the command.
 
 Commands (``parse_command``): the array the current mode reads (``tension`` or
 ``displacement``) must hold exactly one finite value per actuated tendon pair; ``names``, when
@@ -25,6 +28,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ccr_model.tendon_servo import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, TendonServo
+
+from .servo_motion import follow
 
 MODES: tuple[str, ...] = ("tension", "displacement")
 
@@ -69,7 +74,11 @@ class Actuator:
 
     def __init__(self, chain, mode: str = "tension", bound: float = DEFAULT_BOUND,
                  stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
-                 rest_displacement: np.ndarray | None = None) -> None:
+                 rest_displacement: np.ndarray | None = None,
+                 servo_motion: tuple[float, float] | None = None) -> None:
+        """``servo_motion``: (time constant s, tendon speed limit m/s; 0: none) of the servos
+        that wind the tendons in displacement mode; None: ideal servos (at the command at
+        once)."""
         self.servo = TendonServo(float(stiffness), float(damping), float(bound))
         self.chain = chain
         self.names: tuple[str, ...] = tuple(chain.tendons[i].name for i in chain.actuated)
@@ -84,6 +93,16 @@ class Actuator:
         self.tension_cmd = np.zeros(self.m)
         self.displacement_cmd = np.zeros(self.m)
         self._u = np.zeros(self.m)  # tension-mode output, clipped once per command
+        if servo_motion is not None:
+            tau, speed = (float(v) for v in servo_motion)
+            if not (tau >= 0.0 and speed >= 0.0 and np.isfinite(tau) and np.isfinite(speed)):
+                raise ValueError(f"servo motion: expected a time constant and a speed >= 0, "
+                                 f"got {servo_motion}")
+            servo_motion = (tau, speed)
+        self.motion = servo_motion
+        #: displacement mode: where each servo has wound its tendon to (the command itself
+        #: without servo motion)
+        self.servo_position = np.zeros(self.m)
 
     @property
     def per_step(self) -> bool:
@@ -103,12 +122,27 @@ class Actuator:
             self._u = np.clip(values, -self.bound, self.bound)
         else:
             self.displacement_cmd = values.copy()
+            if self.motion is None:
+                self.servo_position = self.displacement_cmd
+
+    @property
+    def moves_servos(self) -> bool:
+        """True when the servos follow the commands over time (displacement mode, motion on)."""
+        return self.motion is not None and self.mode == "displacement"
+
+    def advance_servos(self, dt: float) -> None:
+        """The servos' positions dt later, toward the held command."""
+        if self.moves_servos:
+            tau, speed = self.motion  # type: ignore[misc]
+            self.servo_position = follow(self.servo_position, self.displacement_cmd, dt, tau,
+                                         speed)
 
     def neutral(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Zero tension: u = 0 in tension mode, S_cmd = S(q) in displacement mode."""
         self.tension_cmd = np.zeros(self.m)
         self._u = np.zeros(self.m)
         self.displacement_cmd = self.tendon_state(q, qd)[0]
+        self.servo_position = self.displacement_cmd.copy()
 
     def set_mode(self, mode: str, q: np.ndarray, qd: np.ndarray) -> None:
         """Switch mode without a jump: the new mode's command reproduces the current tensions."""
@@ -122,13 +156,14 @@ class Actuator:
         else:
             S, Sdot = self.tendon_state(q, qd)
             self.displacement_cmd = S + u_now / self.stiffness
+            self.servo_position = self.displacement_cmd.copy()
 
     def tensions(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The pair tensions u (N) applied at (q, qdot)."""
         if self.mode == "tension":
             return self._u
         S, Sdot = self.tendon_state(q, qd)
-        return self.servo.tension(self.displacement_cmd, S, Sdot)
+        return self.servo.tension(self.servo_position, S, Sdot)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         return np.abs(u) >= self.bound

@@ -63,8 +63,19 @@ SCHEMA = Schema(NODE_NAME, [
           maximum=1),
     Param("servo_zero_angles", "double_array", [0.0, 0.0, 0.0],
           "servo_states: rad, shaft angle at zero tendon displacement"),
-    Param("servo_shaft_diameter", "double", 0.01, "servo_states: m, of the tendon shafts",
-          positive=True),
+    Param("servo_shaft_diameter", "double", 0.01,
+          "servo_states and servo_motion: m, of the tendon shafts", positive=True),
+    Param("servo_motion", "bool", False,
+          "displacement mode, command source: each tendon follows its command like an AX-12A "
+          "(a lag of servo_time_constant, the speed limit servo_speed; servo_motion.py); "
+          "false: at the command at once (ideal servos)"),
+    Param("servo_time_constant", "double", 0.03,
+          "servo_motion: s, first-order lag of the servos' position loop (the bus emulator's)",
+          minimum=0.0, maximum=1.0),
+    Param("servo_speed", "double", 3.487,
+          "servo_motion: rad/s of the shaft, the speed limit (AX-12A at Moving Speed 300: "
+          "300 x 0.111 rpm); tendon speed = this x servo_shaft_diameter / 2; 0 = no limit",
+          minimum=0.0),
     # --- timing
     Param("timing_mode", "string", "realtime",
           "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
@@ -141,6 +152,9 @@ class SimParams:
     servo_directions: tuple[int, ...]
     servo_zero_angles: tuple[float, ...]
     servo_shaft_diameter: float
+    servo_motion: bool
+    servo_time_constant: float
+    servo_speed: float
     timing_mode: str
     start_paused: bool
     stamp_clock: str
@@ -173,6 +187,13 @@ class SimParams:
     def servo_coupling(self) -> ServoCoupling:
         return ServoCoupling(self.servo_joints, self.servo_directions, self.servo_zero_angles,
                              self.servo_shaft_diameter)
+
+    @property
+    def servo_motion_model(self) -> tuple[float, float] | None:
+        """(time constant s, tendon speed limit m/s) of the servos, None: ideal servos."""
+        if not self.servo_motion:
+            return None
+        return self.servo_time_constant, self.servo_speed * self.servo_shaft_diameter / 2.0
 
     @property
     def dt_ns(self) -> int:
@@ -229,6 +250,9 @@ class SimParams:
             if d["timing_mode"] != "realtime":
                 raise ParameterError("actuation_source", "servo_states: the servos run on "
                                      "the wall clock, needs timing_mode realtime")
+            if d["servo_motion"]:
+                raise ParameterError("servo_motion", "servo_states: the shaft angles are the "
+                                     "servos' own motion already; set servo_motion false")
         try:
             ServoCoupling(d["servo_joints"], d["servo_directions"], d["servo_zero_angles"],
                           d["servo_shaft_diameter"])

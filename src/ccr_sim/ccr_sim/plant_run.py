@@ -20,6 +20,8 @@ from ccr_model import fast
 from ccr_model.chain import ClosedChain
 from ccr_model.plant import SINGLE_STAGE
 
+from .servo_motion import follow
+
 
 def supported(chain: ClosedChain, integrator: str) -> bool:
     """The packed plant step (fast backend, loops closed by joints) and a single-stage step."""
@@ -36,10 +38,12 @@ def servo_tension(pk, q, qd, S_cmd, S_rest, stiffness, damping, bound):
 
 @njit(cache=True)
 def run_steps(pk, q, qd, theta, baumgarte_time, integrator, dt, n, servo, u_held, S_cmd,
-              S_rest, stiffness, damping, bound):
-    """n plant steps from (q, qd); tensions u_held, or (servo) the servo law at every step.
+              S_rest, stiffness, damping, bound, moving, S_goal, time_constant, max_speed):
+    """n plant steps from (q, qd); tensions u_held, or (servo) the servo law at every step,
+    against the servo positions S_cmd; with ``moving`` those follow S_goal after every step
+    (servo_motion.follow, time_constant, max_speed).
 
-    Returns (q, qd); the run stops at the first non-finite state (the caller checks it).
+    Returns (q, qd, S_cmd); the run stops at the first non-finite state (the caller checks it).
     """
     u = u_held
     for _ in range(n):
@@ -47,6 +51,8 @@ def run_steps(pk, q, qd, theta, baumgarte_time, integrator, dt, n, servo, u_held
             u = servo_tension(pk, q, qd, S_cmd, S_rest, stiffness, damping, bound)
         qdd = fast.plant_accelerations(pk, q, qd, theta, u, baumgarte_time)[0]
         q, qd = fast.step_state(integrator, q, qd, qdd, dt)
+        if moving:
+            S_cmd = follow(S_cmd, S_goal, dt, time_constant, max_speed)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             break
-    return q, qd
+    return q, qd, S_cmd

@@ -82,7 +82,8 @@ class Simulation:
         # the servos' zero is the rest state the plant starts from
         self.actuator = Actuator(ch, params.actuation_mode, params.tension_bound,
                                  params.tendon_stiffness, params.tendon_damping,
-                                 rest_displacement=ch.tendon_geometry(ch.kinematics(self.q_start))[0])
+                                 rest_displacement=ch.tendon_geometry(ch.kinematics(self.q_start))[0],
+                                 servo_motion=params.servo_motion_model)
         index = {b.name: i for i, b in enumerate(ch.bodies)}
         wv = params.world_to_vicon
         self.markers = MarkerModel(MarkerConfig(
@@ -177,10 +178,13 @@ class Simulation:
         try:
             with np.errstate(all="ignore"):
                 if self._packed is not None:
-                    q, qd = self._run_compiled(q, qd, n, act.per_step)
+                    q, qd, servo_position = self._run_compiled(q, qd, n, act.per_step)
+                    if act.moves_servos:
+                        act.servo_position = servo_position
                 elif act.per_step:
                     for _ in range(n):
                         q, qd = step(q, qd, act.tensions(q, qd), dt)
+                        act.advance_servos(dt)
                 else:
                     u = act.tensions(q, qd)
                     for _ in range(n):
@@ -197,17 +201,21 @@ class Simulation:
         return n
 
     def _run_compiled(self, q: np.ndarray, qd: np.ndarray, n: int, servo: bool
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """run()'s loop in one compiled call (plant_run.py); the same steps as the Python one."""
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """run()'s loop in one compiled call (plant_run.py); the same steps as the Python one.
+        Returns q, qd and the servo positions after it (the actuator's are left as they are)."""
         act, plant = self.actuator, self.plant
         m = act.m
         u_held = np.zeros(m) if servo else np.asarray(act.tensions(q, qd), dtype=float)
-        q, qd = plant_run.run_steps(
+        moving = act.moves_servos
+        tau, speed = act.motion if act.motion is not None else (0.0, 0.0)
+        q, qd, position = plant_run.run_steps(
             self._packed, q, qd, plant.theta, plant.baumgarte_time,
             SINGLE_STAGE[plant.integrator], self.dt, n, servo, u_held,
-            np.asarray(act.displacement_cmd, dtype=float), act.S_rest, act.stiffness,
-            act.damping, act.bound)
-        return q, qd
+            np.asarray(act.servo_position, dtype=float), act.S_rest, act.stiffness,
+            act.damping, act.bound, moving, np.asarray(act.displacement_cmd, dtype=float),
+            tau, speed)
+        return q, qd, position
 
     def reset(self) -> None:
         """Back to the zero-tension equilibrium at rest; time and frame numbers go on."""

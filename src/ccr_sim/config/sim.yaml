@@ -19,7 +19,10 @@
     servo_joints: [id_1, id_2, id_3]     # servo_states: the servo joint winding each actuated pair
     servo_directions: [1, 1, 1]          # servo_states: +1: a rising angle pulls the "+" tendon in
     servo_zero_angles: [0.0, 0.0, 0.0]   # servo_states: rad, shaft angle at zero displacement
-    servo_shaft_diameter: 0.01           # servo_states: m
+    servo_shaft_diameter: 0.01           # servo_states and servo_motion: m
+    servo_motion: false          # displacement mode: each tendon follows its command like an AX-12A (servo_motion.py); false: at once
+    servo_time_constant: 0.03    # s, servo_motion: first-order lag of the position loop (the bus emulator's)
+    servo_speed: 3.487           # rad/s of the shaft, servo_motion: speed limit (AX-12A at Moving Speed 300: 300 x 0.111 rpm); 0 = none
     # --- timing ------------------------------------------------------------------------
     timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
     start_paused: false          # true: wait for ~/pause false (e.g. until every node is up)
