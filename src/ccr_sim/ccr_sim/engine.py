@@ -1,10 +1,10 @@
 """What the simulator's two timing modes share (lockstep.py, realtime.py): the simulation behind
 one lock, the pause state, the real-time-factor meter and the node's hooks. No ROS here.
 
-An engine decides when the plant steps and which outputs go out; the node (node.py) turns
-those outputs into messages (``Hooks.emit``) and owns everything ROS. The lock guards the
-simulation: the engine's stepping holds it, and so does every service or parameter change of
-the node.
+An engine decides when the plant steps, when a command takes effect and which outputs go out;
+the node (node.py) turns those into messages (``Hooks``) and owns everything ROS. The lock
+guards the simulation: the engine's stepping holds it, and so does every service or parameter
+change of the node.
 """
 
 from __future__ import annotations
@@ -13,6 +13,10 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+
+from ccr_common.stamps import StampLike
 
 from .pacing import RtfMeter
 from .params import SimParams
@@ -29,6 +33,9 @@ class Hooks:
     diverged: Callable[[str], None]
     #: publish again what ``emit`` sent (lockstep: a boundary that waits, for late joiners)
     repeat: Callable[[Sequence[Any]], None]
+    #: a displacement command took effect: (its stamp as given, the stamp [ns] of the plant
+    #: step from which the plant holds it, the displacements held)
+    applied: Callable[[StampLike, int, np.ndarray], None] = lambda _s, _a, _v: None
 
 
 @dataclass(frozen=True)
@@ -59,6 +66,8 @@ class Engine:
         #: commands handed to the engine that it did not apply (lockstep: not the period's
         #: stamp; realtime: parsed for a mode that was switched away from)
         self.ignored = 0
+        #: displacement commands reported applied (Hooks.applied)
+        self.applied = 0
         self._stopping = threading.Event()
         self._diverged_reported = False
 
@@ -90,6 +99,15 @@ class Engine:
         meter's next window."""
         t = self.sim.t
         return TimingFigures(self.meter.window(wall, t), self.meter.total(wall, t))
+
+    def _hold(self, values: np.ndarray, stamp: StampLike | None) -> None:
+        """Hold a parsed command from the current step on (lock held); a displacement command
+        with a stamp (from /ccr/tendon_command, not the servos' states) is reported applied."""
+        sim = self.sim
+        sim.actuator.hold(values)
+        if stamp is not None and sim.actuator.mode == "displacement":
+            self.applied += 1
+            self.hooks.applied(stamp, sim.stamp_ns, np.asarray(values, dtype=float))
 
     def _check_diverged(self) -> None:
         if self.sim.diverged and not self._diverged_reported:

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ccr_common.stamps import StampLike, to_ns
+
 from .engine import Engine, Hooks, TimingFigures
 from .params import SimParams
 from .simulation import Simulation
@@ -90,17 +92,17 @@ class LockstepEngine(Engine):
             if not self.paused:
                 self._resume()
 
-    def offer(self, stamp_ns: int, values: Callable[[], np.ndarray | None]) -> str:
-        """A command stamped ``stamp_ns``: 'match' (``values()`` parsed it, None when it was
-        refused; the period runs), or why it was ignored: 'stale', 'future', 'duplicate'."""
+    def offer(self, stamp: StampLike, values: Callable[[], np.ndarray | None]) -> str:
+        """A command with this stamp: 'match' (``values()`` parsed it, None when it was refused;
+        the period runs), or why it was ignored: 'stale', 'future', 'duplicate'."""
         with self.lock:
-            verdict = self.gate.offer(stamp_ns)
+            verdict = self.gate.offer(to_ns(stamp))
             if verdict != "match":
                 self.ignored += 1
                 return verdict
             parsed = values()
             if parsed is not None:
-                self.sim.actuator.hold(parsed)
+                self._hold(parsed, stamp)
             self.gate.accept()
             self._run_period()
             return verdict

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from geometry_msgs.msg import Point, PointStamped
 
 from ccr_common import stamps
 from ccr_common.fields import float_array
-from ccr_msgs.msg import MarkerArray, PlantState
+from ccr_msgs.msg import CommandApplied, MarkerArray, PlantState
 
 from .markers import MarkerFrame
 from .simulation import PlantSnapshot
@@ -49,4 +51,17 @@ def marker_msg(frame: MarkerFrame, stamp_ns: int) -> MarkerArray:
     msg.positions = [Point(x=a, y=b, z=c) for a, b, c in frame.positions.tolist()]
     msg.occluded = frame.occluded.tolist()
     msg.frame_number = frame.frame_number
+    return msg
+
+
+def command_applied_msg(stamp: stamps.StampLike, applied_ns: int, names: Sequence[str],
+                        displacement: np.ndarray, applier: str) -> CommandApplied:
+    """A command as it took effect: its own stamp copied field by field (never through float
+    seconds), when it took effect on the stamp clock, the displacements held (the goals)."""
+    msg = CommandApplied()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp.sec), int(stamp.nanosec)
+    msg.header.frame_id = applier
+    stamps.set_ns(msg.applied, applied_ns)
+    msg.names = list(names)
+    msg.displacement = float_array(displacement)
     return msg

@@ -8,7 +8,11 @@ midpoint on /ccr/midpoint (perfect sensing), the true shape on /ccr/shape
 (visualization_msgs/MarkerArray of the backbone curves, ccr_common.shape_markers) at
 ``shape_rate`` Hz of sim time (in lockstep only with ``shape_in_lockstep``); /diagnostics
 once per ``diagnostics_period`` of wall time and at once when a command is rejected.
-Subscribes /ccr/tendon_command (or, with ``actuation_source: servo_states``, /ccr/servo_states).
+Subscribes /ccr/tendon_command (or, with ``actuation_source: servo_states``, /ccr/servo_states,
+the servos' shaft angles); with the command source, publishes ccr_msgs/CommandApplied on
+/ccr/command_applied whenever the plant starts holding a new displacement command: its stamp
+copied, ``applied`` the stamp (stamp_clock) of the plant step from which it holds it, the
+displacements held.
 Services: ``~/reset`` (std_srvs/Trigger: back to the zero-tension equilibrium at rest, sim time
 goes on) and ``~/pause`` (std_srvs/SetBool: true pauses, false resumes).
 
@@ -47,13 +51,19 @@ from ccr_common.runner import NodeProgram
 from ccr_common.shape_markers import shape_markers
 from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
-from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
+from ccr_msgs.msg import CommandApplied, MarkerArray, PlantState, TendonCommand
 
 from .actuation import MODES, CommandError, parse_command
 from .engine import Engine, Hooks
 from .lockstep import LockstepEngine
 from .markers import MarkerConfigError
-from .messages import WORLD_FRAME, marker_msg, midpoint_msg, plant_state_msg
+from .messages import (
+    WORLD_FRAME,
+    command_applied_msg,
+    marker_msg,
+    midpoint_msg,
+    plant_state_msg,
+)
 from .params import NODE_NAME, SCHEMA, SimParams, occluded_names
 from .realtime import RealtimeEngine
 from .simulation import Simulation
@@ -81,7 +91,7 @@ class SimNode(Node):
         self.sim = Simulation(p)
         self._lockstep = p.timing_mode == "lockstep"
         hooks = Hooks(emit=self._publish_due, diverged=self._on_diverged,
-                      repeat=self._republish)
+                      repeat=self._republish, applied=self._on_applied)
         self.engine: Engine = (LockstepEngine(self.sim, p, hooks) if self._lockstep else
                                RealtimeEngine(self.sim, p, hooks, crashed=self._on_crash))
         self.accepted = 0
@@ -104,6 +114,7 @@ class SimNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.reliable())
         self._coupling = None
+        self._applied_pub = None
         if p.actuation_source == "servo_states":
             # the rehearsal: the servo shafts wind the tendons, the controller's commands reach
             # the plant only through the driver and the servos
@@ -117,6 +128,9 @@ class SimNode(Node):
         else:
             self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
                                      qos.reliable())
+            # displacement commands as they take effect (the driver's message on the rig)
+            self._applied_pub = self.create_publisher(CommandApplied, topics.COMMAND_APPLIED,
+                                                      qos.reliable())
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, PAUSE_SERVICE, self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -184,6 +198,13 @@ class SimNode(Node):
         self._republish(sent)
         return sent
 
+    def _on_applied(self, stamp: Any, applied_ns: int, displacement: np.ndarray) -> None:
+        """A displacement command took effect (the engine's lock is held)."""
+        if self._applied_pub is not None:
+            self._applied_pub.publish(command_applied_msg(stamp, applied_ns,
+                                                          self.sim.actuator.names, displacement,
+                                                          self.get_name()))
+
     @staticmethod
     def _republish(sent: Sequence[tuple[Any, Any]]) -> None:
         for pub, msg in sent:
@@ -198,10 +219,10 @@ class SimNode(Node):
             mode = self.sim.actuator.mode
             values = self._parse(msg, mode)
             if values is not None:
-                engine.offer(mode, values)
+                engine.offer(mode, values, msg.header.stamp)
         else:
             assert isinstance(engine, LockstepEngine)
-            verdict = engine.offer(stamps.to_ns(msg.header.stamp),
+            verdict = engine.offer(msg.header.stamp,
                                    lambda: self._parse(msg, self.sim.actuator.mode))
             if verdict == "future":
                 self.get_logger().warning(
@@ -351,6 +372,7 @@ class SimNode(Node):
                 kv("commands_accepted", self.accepted),
                 kv("commands_rejected", self.rejected),
                 kv("commands_ignored", engine.ignored),
+                kv("commands_applied", engine.applied),
                 kv("parameter_rejections", self.param_rejections),
                 kv("last_rejection", self.last_rejection or "none"),
                 kv("lockstep_periods", fig.periods),

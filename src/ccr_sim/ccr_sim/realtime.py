@@ -21,6 +21,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ccr_common.stamps import StampLike
+
 from .engine import Engine, Hooks, TimingFigures
 from .pacing import Pacer
 from .params import SimParams
@@ -37,7 +39,7 @@ class RealtimeEngine(Engine):
         self.pacer = Pacer(sim.dt, params.real_time_factor, params.overrun_tolerance,
                            params.max_lag)
         self._crashed = crashed
-        self._mailbox: deque[tuple[str, np.ndarray]] = deque()
+        self._mailbox: deque[tuple[str, np.ndarray, StampLike | None]] = deque()
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
@@ -52,10 +54,11 @@ class RealtimeEngine(Engine):
         if self._thread is not None:
             self._thread.join(timeout=5.0)
 
-    def offer(self, mode: str, values: np.ndarray) -> None:
+    def offer(self, mode: str, values: np.ndarray, stamp: StampLike | None = None) -> None:
         """A command parsed for actuation ``mode``, held from the thread's next output event
-        (callable from any thread, without the lock)."""
-        self._mailbox.append((mode, values))
+        (callable from any thread, without the lock); ``stamp``: a tendon command's own (None:
+        the servos' states, never reported applied)."""
+        self._mailbox.append((mode, values, stamp))
 
     def set_paused(self, paused: bool) -> float:
         with self.lock:
@@ -127,8 +130,8 @@ class RealtimeEngine(Engine):
         while self._mailbox:
             newest = self._mailbox.popleft()
         if newest is not None:
-            mode, values = newest
+            mode, values, stamp = newest
             if mode == self.sim.actuator.mode:
-                self.sim.actuator.hold(values)
+                self._hold(values, stamp)
             else:  # parsed for the mode before a switch: its numbers mean something else
                 self.ignored += 1
