@@ -4,6 +4,8 @@
     ccr-experiment --scenario tracking --trials 5 --duration 10 --out runs/
     ccr-experiment --graph sim --scenario tracking --controller adaptive --duration 2
     ccr-experiment --namespace /rig2 ...   # the graph in /rig2, beside others in the domain
+    ccr-experiment --trajectory my_path.yaml --controller nominal --duration 10
+    ccr-experiment --graph sim_rig ... -- plant_dt:=0.001 capture_latency:=0.03
 
 For each controller (and each trial: marker-noise seeds seed, seed + 1, ...): start the graph
 (a launch file of ccr_bringup, with the recorder), let it run until the controller's updates
@@ -16,6 +18,12 @@ to the output folder. The default graph `sim_rig` is the rig's (simulated marker
 the bridge, the controller's own model, displacement commands, real time); `sim` is the
 paper's simulation over topics (lockstep, one control update per 0.35 ms plant step: exact
 but far slower than real time: docs/speed.md).
+
+`--trajectory FILE` runs the controller's `scenario: trajectory` on that reference (a
+trajectory YAML, ccr_controller/reference.py; regulation's gains, as ccr-simulate's
+--trajectory), the bags and reports named `trajectory`. Launch arguments after `--`
+(NAME:=VALUE) go to the graph as `ccr-launch` takes them, each checked against the graph's
+declared arguments; those ccr-experiment sets itself are refused with the option to use.
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ from ccr_bringup.launch_file import (
     LaunchFileError,
     load_launch,
     namespace_remaps,
+    parse_assignments,
 )
 from ccr_bringup.recording import NODE_NAME, TAKER_SUFFIX
 from ccr_bringup.report import true_parameters, truth_table
@@ -63,10 +72,35 @@ SCALE_ARGUMENT = "inertia_scale"
 SEED_ARGUMENT = "seed"
 
 
+#: the graph's scenario argument and the controller's scenario that runs a trajectory file
+TRAJECTORY_SCENARIO = "trajectory"
+TRAJECTORY_ARGUMENT = "trajectory_file"
+#: launch arguments ccr-experiment sets for every run, and the option that sets each
+OWN_ARGUMENTS: dict[str, str] = {
+    "mode": "--controller",
+    "scenario": "--scenario or --trajectory",
+    TRAJECTORY_ARGUMENT: "--trajectory",
+    "record": "nothing: every run is recorded",
+    "output": "--out",
+    "start_paused": "nothing: every run starts paused until the graph is wired",
+    SCALE_ARGUMENT: "--inertia-scale",
+    SEED_ARGUMENT: "--seed (and --trials)",
+    "namespace": "--namespace",
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ccr-experiment", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="ccr-experiment", description=__doc__.split("\n\n")[0],
+        usage="%(prog)s [options] [-- NAME:=VALUE ...]",
+        epilog="-- NAME:=VALUE ...: launch arguments passed to the graph (e.g. plant_dt:=0.001 "
+               "sim_params:=my.yaml), each one the graph declares")
     p.add_argument("--graph", default="sim_rig", help="launch file (default: sim_rig)")
-    p.add_argument("--scenario", choices=sorted(PAPER_TABLE_III), default="regulation")
+    p.add_argument("--scenario", choices=sorted(PAPER_TABLE_III), default=None,
+                   help="the paper's scenario (default: regulation)")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="trajectory YAML as the reference instead of a scenario's (the "
+                        "controller's scenario trajectory, regulation's gains)")
     p.add_argument("--controller", choices=[*MODES, "all"], default="all",
                    help="one controller, or all of them (the oracle where the graph is "
                         "simulated)")
@@ -359,15 +393,51 @@ def missed_start(bag_t0: float, first_update: float | None) -> str:
 
 
 def launch_arguments(mode: str, scenario: str, bag: Path, inertia_scale: float | None = None,
-                     seed: int | None = None, namespace: str = "") -> dict[str, str]:
-    """The launch arguments of one run (inertia scale and seed: only where given)."""
-    out = {"mode": mode, "scenario": scenario, "record": "true", "output": str(bag),
-           "start_paused": "true", "namespace": namespace}
+                     seed: int | None = None, namespace: str = "",
+                     trajectory: Path | None = None,
+                     passed: dict[str, str] | None = None) -> dict[str, str]:
+    """The launch arguments of one run (inertia scale, seed, trajectory: only where given;
+    ``passed``: the user's, from after ``--``, checked by split_passed_arguments and
+    check_passed_arguments)."""
+    out = {**(passed or {}), "mode": mode, "scenario": scenario, "record": "true",
+           "output": str(bag), "start_paused": "true", "namespace": namespace}
+    if trajectory is not None:  # scenario: TRAJECTORY_SCENARIO (main sets it)
+        out[TRAJECTORY_ARGUMENT] = str(trajectory.resolve())
     if inertia_scale is not None:
         out[SCALE_ARGUMENT] = repr(float(inertia_scale))
     if seed is not None:
         out[SEED_ARGUMENT] = str(int(seed))
     return out
+
+
+def split_passed_arguments(argv: list[str]) -> tuple[list[str], dict[str, str]]:
+    """ccr-experiment's own arguments, and the launch arguments after ``--`` (NAME:=VALUE);
+    LaunchFileError for one that is not NAME:=VALUE or is given twice."""
+    if "--" not in argv:
+        return argv, {}
+    cut = argv.index("--")
+    passed: dict[str, str] = {}
+    for item in argv[cut + 1:]:
+        one = parse_assignments([item], "ccr-experiment: launch argument after --")
+        name = next(iter(one))
+        if name in passed:
+            raise LaunchFileError(f"ccr-experiment: launch argument {name!r} given twice "
+                                  "after --")
+        passed.update(one)
+    return argv[:cut], passed
+
+
+def check_passed_arguments(desc: LaunchDescription, passed: dict[str, str]) -> None:
+    """Each passed launch argument must be one the graph declares and none ccr-experiment sets
+    itself; LaunchFileError naming the first that is not."""
+    declared = sorted(set(desc.arguments) - {"scenario_dt"})
+    for name in passed:
+        if name in OWN_ARGUMENTS:
+            raise LaunchFileError(f"launch argument {name!r} is set by ccr-experiment for each "
+                                  f"run; use {OWN_ARGUMENTS[name]}")
+        if name not in declared:
+            raise LaunchFileError(f"{desc.source}: declares no argument {name!r} (passed after "
+                                  f"--; declared: {', '.join(declared)})")
 
 
 def graph_truth(desc: LaunchDescription, inertia_scale: float | None,
@@ -479,7 +549,24 @@ def job_result(job: Future, again: Callable[..., object], *args: object,
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        own, passed = split_passed_arguments(list(sys.argv[1:] if argv is None else argv))
+    except LaunchFileError as exc:
+        print(f"{exc}", file=sys.stderr)
+        return 2
+    parser = build_parser()
+    args = parser.parse_args(own)
+    if args.trajectory is not None:
+        if args.scenario is not None:
+            parser.error("--trajectory replaces the scenario's reference: give --scenario or "
+                         "--trajectory, not both")
+        if not args.trajectory.is_file():
+            print(f"ccr-experiment: --trajectory: no such file {str(args.trajectory)!r}",
+                  file=sys.stderr)
+            return 2
+        args.scenario = TRAJECTORY_SCENARIO
+    elif args.scenario is None:
+        args.scenario = "regulation"
     if not (args.duration > 0 and math.isfinite(args.duration)):
         print("ccr-experiment: --duration: expected a positive number of seconds",
               file=sys.stderr)
@@ -490,7 +577,12 @@ def main(argv: list[str] | None = None) -> int:
     timeout = args.timeout if args.timeout is not None else 20.0 * args.duration + 120.0
     try:
         graph = resolve_launch_file(args.graph)
-        scale, first_seed = graph_truth(load_launch(graph), args.inertia_scale, args.seed)
+        declared = load_launch(graph)
+        check_passed_arguments(declared, passed)
+        if args.trajectory is not None and TRAJECTORY_ARGUMENT not in declared.arguments:
+            raise LaunchFileError(f"{graph}: declares no argument {TRAJECTORY_ARGUMENT!r}: "
+                                  "--trajectory cannot reach its controller")
+        scale, first_seed = graph_truth(declared, args.inertia_scale, args.seed)
         if args.trials > 1 and first_seed is None:
             raise LaunchFileError(f"{graph}: declares no argument {SEED_ARGUMENT!r}: trials "
                                   "would differ in nothing")
@@ -499,15 +591,19 @@ def main(argv: list[str] | None = None) -> int:
                                    if first_seed is not None else [None])
         for mode in modes:  # every launch argument checked before anything starts
             desc = load_launch(graph, launch_arguments(mode, args.scenario, Path("check.mcap"),
-                                                       scale, seeds[0], args.namespace))
+                                                       scale, seeds[0], args.namespace,
+                                                       args.trajectory, passed))
     except LaunchFileError as exc:
         print(f"ccr-experiment: {exc}", file=sys.stderr)
         return 2
     worker = analysis_worker()
     truth_job = submit(worker, true_parameters, scale)
     args.out.mkdir(parents=True, exist_ok=True)
-    print(f"ccr-experiment: graph {graph_name(graph)}, namespace {desc.namespace}, scenario "
-          f"{args.scenario}, {args.duration:g} s per run, {args.trials} trial(s), inertia scale "
+    reference = "" if args.trajectory is None else f" ({args.trajectory})"
+    given = "".join(f" {k}:={v}" for k, v in passed.items())
+    print(f"ccr-experiment: graph {graph_name(graph)}{given}, namespace {desc.namespace}, "
+          f"scenario {args.scenario}{reference}, {args.duration:g} s per run, "
+          f"{args.trials} trial(s), inertia scale "
           f"{'unknown' if scale is None else f'{scale:g}'}, seeds "
           f"{'-' if seeds[0] is None else seeds}, "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, out {args.out}", flush=True)
@@ -522,7 +618,7 @@ def main(argv: list[str] | None = None) -> int:
                 bag = bag_path(args.out, args.scenario, mode, trial, len(seeds))
                 bag.unlink(missing_ok=True)
                 arguments = launch_arguments(mode, args.scenario, bag, scale, seed,
-                                             args.namespace)
+                                             args.namespace, args.trajectory, passed)
                 tag = mode if len(seeds) == 1 else f"{mode} trial {trial} (seed {seed})"
                 ok, note, first_update = run_one(graph, arguments, args.duration, timeout,
                                                  watch, args.quiet, args.progress,

@@ -8,7 +8,8 @@
 #   ccr-experiment --graph rehearsal --scenario regulation --controller adaptive --duration 30
 arguments:
   mode: adaptive
-  scenario: regulation
+  scenario: regulation      # regulation | tracking | trajectory (trajectory_file)
+  trajectory_file: ""       # the reference of scenario trajectory (ccr_controller/reference.py)
   port: /tmp/ccr_rehearsal_ttyDXL   # the emulator's port symlink, the driver's `port`
   record: "true"
   output: ""
@@ -16,6 +17,10 @@ arguments:
   inertia_scale: "0.7"      # plant inertia / nominal (the simulated rig)
   seed: "0"                 # of the simulated markers' noise
   plant_dt: "0.001"         # s, the simulated plant's step (semi-implicit)
+  # the simulated capture system's processing delay of each marker frame (s; mean and
+  # frame-to-frame spread)
+  capture_latency: "0.0"
+  capture_jitter: "0.0"
   # the parameter files of the nodes: a lab checks its rig's new ones by passing them here
   sim_params: package://ccr_sim/config/sim.yaml
   emulator_params: package://ccr_dynamixel_driver/config/emulator.yaml
@@ -63,6 +68,8 @@ nodes:
       inertia_scale: $(inertia_scale)
       seed: $(seed)
       marker_rate: 25.0                   # the rig's Vicon rate
+      capture_latency: $(capture_latency)
+      capture_jitter: $(capture_jitter)
       clock_rate: 100.0                   # nothing here runs on /clock; the recorder's record
     required: true
   # substitution 2: the emulated AX-12A bus behind the port symlink
@@ -82,7 +89,8 @@ nodes:
     package: ccr_controller
     executable: ccr_controller_node
     params_files: [$(controller_params)]
-    parameters: {state_source: model, mode: $(mode), scenario: $(scenario)}
+    parameters: {state_source: model, mode: $(mode), scenario: $(scenario),
+                 trajectory_file: $(trajectory_file)}
     required: true
   - name: driver
     package: ccr_dynamixel_driver

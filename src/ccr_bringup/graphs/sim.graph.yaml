@@ -3,7 +3,8 @@
 #   ccr-launch sim mode:=nominal scenario:=tracking record:=true output:=bags/tracking.mcap
 arguments:
   mode: adaptive            # adaptive | nominal | baseline | oracle
-  scenario: regulation      # regulation | tracking
+  scenario: regulation      # regulation | tracking | trajectory (trajectory_file)
+  trajectory_file: ""       # the reference of scenario trajectory (ccr_controller/reference.py)
   control_period: $(scenario_dt)   # s, lockstep period: the scenario's dt (ccr_controller/gains.py)
   record: "false"           # true: record every ccr/* topic, /clock and /diagnostics to MCAP
   output: ""                # bag path ("" = the recorder's timestamped default)
@@ -61,6 +62,7 @@ nodes:
       state_source: plant
       mode: $(mode)
       scenario: $(scenario)
+      trajectory_file: $(trajectory_file)
       true_inertia_scale: $(inertia_scale)  # V with the plant's true theta; the oracle's theta
       # lockstep: the sim waits for the command, so waiting for the plant state's own midpoint
       # costs nothing; the default 0.05 s would, after a stall of the 2 cores, update with the

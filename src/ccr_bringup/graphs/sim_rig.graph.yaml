@@ -5,7 +5,8 @@
 #   ccr-launch sim_rig mode:=adaptive record:=true
 arguments:
   mode: adaptive
-  scenario: regulation
+  scenario: regulation      # regulation | tracking | trajectory (trajectory_file)
+  trajectory_file: ""       # the reference of scenario trajectory (ccr_controller/reference.py)
   record: "false"
   output: ""
   start_paused: "false"     # true: the sim waits for ~/pause false (ccr-experiment does that)
@@ -19,6 +20,12 @@ arguments:
   # plant_integrator:=euler
   plant_dt: $(scenario_dt)
   plant_integrator: semi_implicit
+  sim_params: package://ccr_sim/config/sim.yaml   # the sim's parameter file (a lab's own)
+  # the simulated rig's timing: the servos' motion (AX-12A, below) and the capture system's
+  # processing delay of each marker frame (s; mean and frame-to-frame spread)
+  servo_motion: "true"
+  capture_latency: "0.0"
+  capture_jitter: "0.0"
 ready:                      # ccr-experiment starts the run once these exist
   - {topic: ccr/vicon/markers, node: ccr_vicon_bridge}
   - {topic: ccr/midpoint, node: ccr_controller}
@@ -36,7 +43,7 @@ nodes:
   - name: sim
     package: ccr_sim
     executable: ccr_sim_node
-    params_files: [package://ccr_sim/config/sim.yaml]
+    params_files: [$(sim_params)]
     parameters:
       timing_mode: realtime
       dt: $(plant_dt)
@@ -45,7 +52,7 @@ nodes:
       # the servos' motion, as the rig's AX-12A move (ccr_sim/servo_motion.py): the emulator's
       # 0.03 s lag and driver.yaml's moving_speed 300 (300 x 0.111 rpm = 3.487 rad/s) on its
       # 10 mm placeholder shafts
-      servo_motion: true
+      servo_motion: $(servo_motion)
       servo_time_constant: 0.03
       servo_speed: 3.487
       servo_shaft_diameter: 0.01
@@ -54,6 +61,8 @@ nodes:
       inertia_scale: $(inertia_scale)
       seed: $(seed)
       marker_rate: 25.0                   # the rig's Vicon rate
+      capture_latency: $(capture_latency)
+      capture_jitter: $(capture_jitter)
       # every use_sim_time node handles each /clock message in Python: 100 Hz is plenty for
       # them (control runs on message stamps) and leaves the 2 cores to the graph
       clock_rate: 100.0
@@ -73,5 +82,6 @@ nodes:
       state_source: model
       mode: $(mode)
       scenario: $(scenario)
+      trajectory_file: $(trajectory_file)
       true_inertia_scale: $(inertia_scale)  # V with the plant's true theta; the oracle's theta
     required: true
