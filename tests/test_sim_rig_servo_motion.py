@@ -29,8 +29,10 @@ def _params(path: Path) -> dict:
 
 
 def _sim_node() -> dict:
-    nodes = yaml.safe_load(GRAPH.read_text())["nodes"]
-    return next(n for n in nodes if n["name"] == "sim")["parameters"]
+    """The sim's parameters as the graph starts it (its arguments' defaults)."""
+    from ccr_bringup.launch_file import load_launch
+
+    return dict(load_launch(GRAPH).spec("sim").parameters)
 
 
 def test_the_graph_s_servo_figures_are_the_driver_s_and_the_emulator_s() -> None:

@@ -115,7 +115,7 @@ def test_system_stamps_follow_the_paced_plant_and_a_pause(chain, true_start) -> 
         resumed_at = time.time_ns()
         engine.set_paused(False)
         k_paused = round(t_paused / 2e-3)
-        rec.wait_for_k(k_paused + 50)
+        rec.wait_for_k(k_paused + 100)
     finally:
         engine.stop()
     assert not engine.failures  # type: ignore[attr-defined]
@@ -123,7 +123,7 @@ def test_system_stamps_follow_the_paced_plant_and_a_pause(chain, true_start) -> 
     _check_order(rows)
     before = [r for r in rows if r[0] <= k_paused]
     after = [r for r in rows if r[0] > k_paused]
-    assert len(before) > 10 and len(after) > 10
+    assert len(before) >= 20 and len(after) >= 20  # /clock every 5 steps
     assert rows[0][2] >= started  # anchored when it started
     # between anchors a stamp is the anchor plus sim time, to the nanosecond
     offsets = {stamp - t for k, t, stamp, _ in rows if 0 < k <= k_paused}
