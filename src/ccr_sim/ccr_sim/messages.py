@@ -18,10 +18,10 @@ WORLD_FRAME = "world"
 VICON_FRAME = "vicon"
 
 
-def plant_state_msg(snap: PlantSnapshot, stamp_ns: int | None = None) -> PlantState:
-    """The plant state, stamped ``stamp_ns`` (default: the snapshot's sim time)."""
+def plant_state_msg(snap: PlantSnapshot) -> PlantState:
+    """The plant state, stamped with the snapshot's stamp (on the stamp clock)."""
     msg = PlantState()
-    stamps.set_ns(msg.header.stamp, snap.stamp_ns if stamp_ns is None else stamp_ns)
+    stamps.set_ns(msg.header.stamp, snap.stamp_ns)
     msg.header.frame_id = WORLD_FRAME
     msg.q = float_array(snap.q)
     msg.qdot = float_array(snap.qd)

@@ -50,7 +50,7 @@ def true_equilibrium(chain: ClosedChain, inertia_scale: float,
 class PlantSnapshot:
     """Ground truth at one step (what PlantState carries)."""
 
-    stamp_ns: int
+    stamp_ns: int  # on the stamp clock (stamp_clock.py)
     q: np.ndarray
     qd: np.ndarray
     midpoint: np.ndarray
