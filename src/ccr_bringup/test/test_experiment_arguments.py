@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize_scalar
 
 from ccr_bringup.experiment_cli import (
     check_passed_arguments,
@@ -127,8 +126,8 @@ def test_a_short_sim_rig_run_takes_the_trajectory_and_the_passed_arguments(
     # first midpoint (the model source's first sample only starts its model, so before the
     # bag's first update) and reports x_d where its model's integration ends
     coarse = min(np.arange(0.0, 0.2, 0.001), key=error)
-    best = minimize_scalar(error, bounds=(coarse - 0.001, coarse + 0.001), method="bounded")
-    assert best.fun < 1e-6, (best.x, best.fun)
+    fine = min(coarse + np.arange(-1e-3, 1e-3, 1e-5), key=error)
+    assert error(fine) < 1e-6, (fine, error(fine))
     assert np.ptp(run.x_d[:, 1]) > 1e-3  # the file's motion in y, not a regulation target
     steps = []
     for m in BagReader(bag).messages(["/diagnostics"]):
