@@ -61,7 +61,7 @@ FILES: tuple[ParamFile, ...] = (
         "run (1, diagonal or full-matrix entries). The adaptation law's parameters are explained "
         "in [adaptive_control.md](adaptive_control.md)."),
     ParamFile(
-        "ccr_sim_node", "ccr_sim.simulation", Path("src/ccr_sim/config/sim.yaml"),
+        "ccr_sim_node", "ccr_sim.params", Path("src/ccr_sim/config/sim.yaml"),
         "SI units unless a name says otherwise; ccr_sim/actuation.py documents the tendon model, "
         "ccr_sim/markers.py the simulated Vicon."),
     ParamFile(

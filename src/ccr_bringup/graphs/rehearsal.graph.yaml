@@ -12,7 +12,8 @@
 #   ccr-launch rehearsal --host capture   # one terminal (or PC) per host
 arguments:
   mode: adaptive
-  scenario: regulation
+  scenario: regulation      # regulation | tracking | trajectory (trajectory_file)
+  trajectory_file: ""       # the reference of scenario trajectory (ccr_controller/reference.py)
   port: /tmp/ccr_rehearsal_ttyDXL   # the emulator's port symlink, the driver's `port`
   record: "true"
   output: ""
@@ -20,6 +21,10 @@ arguments:
   inertia_scale: "0.7"      # plant inertia / nominal (the simulated rig)
   seed: "0"                 # of the simulated markers' noise
   plant_dt: "0.001"         # s, the simulated plant's step (semi-implicit)
+  # the simulated capture system's processing delay of each marker frame (s; mean and
+  # frame-to-frame spread)
+  capture_latency: "0.0"
+  capture_jitter: "0.0"
   # the parameter files of the nodes: a lab checks its rig's new ones by passing them here
   sim_params: package://ccr_sim/config/sim.yaml
   emulator_params: package://ccr_dynamixel_driver/config/emulator.yaml
@@ -53,6 +58,9 @@ nodes:
     params_files: [$(sim_params)]
     parameters:
       timing_mode: realtime               # a driver and a serial line run in real time
+      # the bridge, controller and driver run on the system clock, as on the rig: every stamp
+      # the sim publishes is the system time of its plant instant (/clock stays sim time)
+      stamp_clock: system
       # the plant stands in for the rig: its step is the simulator's own business (the
       # controller keeps its model step). 1 ms semi-implicit is stable with the tendon modes
       # (ccr_model/tendon_servo.py) and a third of the paper's 0.35 ms steps, so the plant
@@ -72,6 +80,8 @@ nodes:
       inertia_scale: $(inertia_scale)
       seed: $(seed)
       marker_rate: 25.0                   # the rig's Vicon rate
+      capture_latency: $(capture_latency)
+      capture_jitter: $(capture_jitter)
       clock_rate: 100.0                   # nothing here runs on /clock; the recorder's record
     required: true
     ros_name: ccr_sim
@@ -99,7 +109,8 @@ nodes:
     package: ccr_controller
     executable: ccr_controller_node
     params_files: [$(controller_params)]
-    parameters: {state_source: model, mode: $(mode), scenario: $(scenario)}
+    parameters: {state_source: model, mode: $(mode), scenario: $(scenario),
+                 trajectory_file: $(trajectory_file)}
     required: true
     ros_name: ccr_controller
     host: control

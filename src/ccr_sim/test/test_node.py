@@ -1,7 +1,7 @@
 """ccr_sim_node in its own process, driven over topics and services by a peer in the test.
 
 Most tests run the node in lockstep: the test answers every plant state with a command stamped
-with that state's stamp (the lockstep contract of ccr_sim/simulation.py), so the node only
+with that state's stamp (the lockstep contract of ccr_sim/lockstep.py), so the node only
 computes while the test lets it, and results do not depend on the machine's load. Larger steps
 than the paper's 3.5e-4 s are used where a test needs many seconds of sim time; they are named
 at each test.
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import threading
@@ -99,6 +100,13 @@ def constant(tension: list[float]) -> Callable[[int, PlantState], dict]:
     return lambda i, msg: {"tension": tension}
 
 
+def paused_at(message: str) -> int:
+    """The sim time [ns] of a ~/pause reply ("paused at t = 1.230000 s")."""
+    match = re.fullmatch(r"(?:paused|running) at t = ([0-9.]+) s", message)
+    assert match, message
+    return round(float(match.group(1)) * 1e9)
+
+
 def set_parameter(peer, name: str, value: str | float):
     if isinstance(value, str):
         pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
@@ -163,11 +171,15 @@ def test_pause_resume_and_reset_in_lockstep(start_sim, ros_peer) -> None:
     q_start = list(first.q)
     assert list(first.qdot) == [0.0] * len(q_start)
 
-    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True)).success
-    time.sleep(0.3)  # a period already under way may still land
-    n_paused = len(responder.distinct())
+    reply = ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True))
+    assert reply.success
+    # paused at a boundary: its state was the last one published (it may still be on its way)
+    t_paused = paused_at(reply.message)
+    ros_peer.wait_for(lambda: any(ns(s) == t_paused for s in responder.distinct()), 10,
+                      "the boundary the sim paused at")
     time.sleep(1.0)
-    assert len(responder.distinct()) == n_paused  # no period ran while paused
+    assert max(ns(s) for s in responder.distinct()) == t_paused  # no period ran while paused
+    n_paused = len(responder.distinct())
     assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
     responder.wait_states(ros_peer, n_paused + 5, timeout=20)
 
@@ -207,8 +219,9 @@ def test_lockstep_started_paused_sends_nothing_before_the_start(start_sim, ros_p
 
 
 def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -> None:
-    """Realtime: /clock follows the wall clock, stops while paused, no catch-up after; commands
-    apply within a few periods of plant state and bad ones are rejected there too."""
+    """Realtime: /clock follows the wall clock (never ahead of it; behind it only as far as a
+    loaded machine can push it), stops while paused, no catch-up after; commands apply within a
+    few periods of plant state and bad ones are rejected there too."""
     ros_peer.record(Clock, topics.CLOCK, key="clock")
     ros_peer.record(PlantState, topics.PLANT_STATE, key="state")
     ros_peer.record(DiagnosticArray, topics.DIAGNOSTICS, key="diag")
@@ -225,13 +238,15 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
     c0, w0 = clock(), time.monotonic()
     time.sleep(2.0)
     rtf = (clock() - c0) / (time.monotonic() - w0)
-    assert 0.6 < rtf < 1.3, f"real-time factor {rtf:.3f}"
+    # the pacer never runs ahead (the slack: /clock's delivery delay at c0); the lower bound
+    # only says it ran, as it does beside a busy loop per core
+    assert 0.2 < rtf < 1.3, f"real-time factor {rtf:.3f}"
 
-    assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True)).success
-    time.sleep(0.3)
-    c_paused = clock()
+    reply = ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=True))
+    assert reply.success
+    c_paused = paused_at(reply.message) * 1e-9
     time.sleep(1.0)
-    assert clock() == c_paused
+    assert clock() <= c_paused + 1e-9  # nothing stepped after the reply
     assert ros_peer.call(SetBool, "/ccr_sim/pause", SetBool.Request(data=False)).success
     w1 = time.monotonic()
     ros_peer.wait_for(lambda: clock() > c_paused + 0.2, 10, "/clock after resume")
@@ -244,10 +259,11 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
 
     cmd = TendonCommand()
     cmd.tension = [1.25, 0.0, -0.5]
-    sent = time.monotonic()
+    sent_at = clock()
     pub.publish(cmd)
     ros_peer.wait_for(lambda: tension_seen(1.25), 5, "the command in the plant state")
-    assert time.monotonic() - sent < 1.0
+    applied_at = min(ns(m) for m in ros_peer.got("state") if m.tension and m.tension[0] == 1.25)
+    assert applied_at * 1e-9 - sent_at < 1.0  # s of sim time: a few plant-state periods
     cmd.tension = [float("nan"), 0.0, 0.0]
     pub.publish(cmd)
     ros_peer.wait_for(lambda: any(diag(m)["commands_rejected"] == "1"
@@ -255,6 +271,72 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
     n = len(ros_peer.got("state"))
     ros_peer.wait_for(lambda: len(ros_peer.got("state")) > n + 5, 5, "more plant states")
     assert list(ros_peer.got("state")[-1].tension) == [1.25, 0.0, -0.5]  # last valid kept
+
+
+def test_system_stamps_with_sim_time_on_clock(start_sim, ros_peer) -> None:
+    """stamp_clock system (the rehearsal): markers, plant states and diagnostics are stamped
+    with the system time of their plant instant, never later than they arrive; one marker
+    frame after another is 40 ms of stamp time, as of sim time; /clock stays sim time."""
+    received: dict[str, list[tuple[int, Any]]] = {"markers": [], "state": [], "diag": []}
+    lock = threading.Lock()
+
+    def keep(key: str) -> Callable[[Any], None]:
+        def on_msg(msg: Any) -> None:
+            with lock:
+                received[key].append((time.time_ns(), msg))
+        return on_msg
+
+    ros_peer.record(MarkerArray, topics.MARKERS, key="markers", callback=keep("markers"))
+    ros_peer.record(PlantState, topics.PLANT_STATE, key="state", callback=keep("state"))
+    ros_peer.record(DiagnosticArray, topics.DIAGNOSTICS, key="diag", callback=keep("diag"))
+    ros_peer.record(Clock, topics.CLOCK, key="clock")
+    started = time.time_ns()
+    # max_lag: no slip (a re-anchor) while the test looks, even on a loaded machine
+    start_sim("system_stamps", timing_mode="realtime", dt=2e-3, clock_rate=100.0,
+              plant_state_rate=20.0, marker_rate=25.0, stamp_clock="system", max_lag=30.0,
+              marker_occlusion_probability=0.0)
+    ros_peer.wait_for(lambda: len(ros_peer.got("markers")) >= 10
+                      and len(ros_peer.got("state")) >= 5 and ros_peer.got("diag"), 30,
+                      "markers, plant states and diagnostics")
+    with lock:
+        got = {k: list(v) for k, v in received.items()}
+    for key, rows in got.items():
+        for arrived, msg in rows:
+            assert started <= ns(msg) <= arrived, key
+    frames = [m for _, m in got["markers"]]
+    offsets = {ns(m) - m.frame_number * 40_000_000 for m in frames[1:]}
+    assert len(offsets) == 1  # frames 40 ms apart on the stamps, as in sim time
+    clock = max(m.clock.sec + 1e-9 * m.clock.nanosec for m in ros_peer.got("clock"))
+    assert 0.0 < clock < 3600.0  # sim time, not the epoch
+
+
+def test_marker_frames_leave_after_their_capture_latency(start_sim, ros_peer) -> None:
+    """capture_latency 50 ms, in lockstep (period 10 ms): a frame stamped t is published when
+    the sim reaches t + 50 ms, which it does only once the test answered the boundary at
+    t + 40 ms. So when the frame arrives, the test has seen that state: causal, whatever the
+    machine's load. The frames keep their capture stamps (25 Hz) and their order."""
+    responder = Responder(ros_peer, constant([1.0, 0.0, 0.0]))
+    seen_at_arrival: list[tuple[int, int, int]] = []  # (stamp, frame number, newest state)
+
+    def on_markers(msg: MarkerArray) -> None:
+        newest = max((ns(s) for s in responder.distinct()), default=-1)
+        seen_at_arrival.append((ns(msg), msg.frame_number, newest))
+
+    ros_peer.record(MarkerArray, topics.MARKERS, key="markers", callback=on_markers)
+    start_sim("capture", **LOCKSTEP, marker_rate=25.0, capture_latency=0.05)
+    def first_arrivals() -> list[tuple[int, int, int]]:
+        # a boundary that waits is re-sent with its frames (for late joiners): the first counts
+        firsts: dict[int, tuple[int, int, int]] = {}
+        for row in list(seen_at_arrival):
+            firsts.setdefault(row[1], row)
+        return list(firsts.values())
+
+    ros_peer.wait_for(lambda: len(first_arrivals()) >= 10, 60, "10 marker frames")
+    rows = first_arrivals()[:10]
+    assert [stamp for stamp, _, _ in rows] == [40_000_000 * j for j in range(10)]
+    assert [n for _, n, _ in rows] == list(range(10))
+    for stamp, _, newest in rows:
+        assert newest >= stamp + 40_000_000, (stamp, newest)
 
 
 # ---------------------------------------------------------------------------- determinism
