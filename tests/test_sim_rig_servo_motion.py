@@ -16,7 +16,7 @@ import yaml
 
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.emulator import EmulatedServo
-from ccr_sim.servo_motion import follow
+from ccr_model.servo_motion import follow
 
 REPO = Path(__file__).resolve().parents[1]
 GRAPH = REPO / "src" / "ccr_bringup" / "graphs" / "sim_rig.graph.yaml"

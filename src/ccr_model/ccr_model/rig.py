@@ -31,3 +31,10 @@ TRACKING_DT = 4e-4
 #: m, diameter of the servo shafts that wind the tendons: not in the paper, a placeholder
 #: until measured on the rig (the driver and the simulated servos must agree on it)
 SHAFT_DIAMETER = 0.01
+
+#: s, the time constant of an AX-12A's position loop as the bus emulator and the simulated servos
+#: model it (a first-order lag toward the goal), and the servo lag the controller's delay
+#: compensation adds by default
+SERVO_TIME_CONSTANT = 0.03
+#: rad/s of the shaft, the AX-12A's speed at the driver's Moving Speed 300 (0.111 rpm per unit)
+SERVO_SPEED = 3.487

@@ -27,9 +27,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ccr_model.servo_motion import follow
 from ccr_model.tendon_servo import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, TendonServo
-
-from .servo_motion import follow
 
 MODES: tuple[str, ...] = ("tension", "displacement")
 

@@ -18,6 +18,7 @@ from ccr_model.config import default_system_path
 from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
 from ccr_model.paths import package_config_file
 from ccr_model.plant import INTEGRATORS
+from ccr_model.rig import SERVO_SPEED, SERVO_TIME_CONSTANT
 
 from .actuation import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, MODES
 from .servo_coupling import ServoCoupling
@@ -69,10 +70,10 @@ SCHEMA = Schema(NODE_NAME, [
           "displacement mode, command source: each tendon follows its command like an AX-12A "
           "(a lag of servo_time_constant, the speed limit servo_speed; servo_motion.py); "
           "false: at the command at once (ideal servos)"),
-    Param("servo_time_constant", "double", 0.03,
+    Param("servo_time_constant", "double", SERVO_TIME_CONSTANT,
           "servo_motion: s, first-order lag of the servos' position loop (the bus emulator's)",
           minimum=0.0, maximum=1.0),
-    Param("servo_speed", "double", 3.487,
+    Param("servo_speed", "double", SERVO_SPEED,
           "servo_motion: rad/s of the shaft, the speed limit (AX-12A at Moving Speed 300: "
           "300 x 0.111 rpm); tendon speed = this x servo_shaft_diameter / 2; 0 = no limit",
           minimum=0.0),

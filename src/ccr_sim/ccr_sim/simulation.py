@@ -18,14 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model import se3
+from ccr_model import plant_run, se3
 from ccr_model.chain import ClosedChain
 from ccr_model.config import load_system
 from ccr_model.plant import SINGLE_STAGE, Plant
 from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
-from . import outputs, plant_run
+from . import outputs
 from .actuation import Actuator
 from .capture_delay import CaptureDelay, CapturedFrame
 from .markers import MarkerConfig, MarkerFrame, MarkerModel
@@ -202,8 +202,9 @@ class Simulation:
 
     def _run_compiled(self, q: np.ndarray, qd: np.ndarray, n: int, servo: bool
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """run()'s loop in one compiled call (plant_run.py); the same steps as the Python one.
-        Returns q, qd and the servo positions after it (the actuator's are left as they are)."""
+        """run()'s loop in one compiled call (ccr_model.plant_run); the same steps as the Python
+        one. Returns q, qd and the servo positions after it (the actuator's are left as they
+        are)."""
         act, plant = self.actuator, self.plant
         m = act.m
         u_held = np.zeros(m) if servo else np.asarray(act.tensions(q, qd), dtype=float)

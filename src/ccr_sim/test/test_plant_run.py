@@ -1,11 +1,11 @@
-"""The compiled run of plant steps (plant_run.py) against Simulation.run's Python loop."""
+"""The compiled run of plant steps (ccr_model.plant_run) against Simulation.run's Python loop."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ccr_sim import plant_run
+from ccr_model import plant_run
 from ccr_sim.params import SimParams
 from ccr_sim.simulation import Simulation
 

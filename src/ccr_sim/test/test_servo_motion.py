@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from ccr_common.params import ParameterError
+from ccr_model.servo_motion import follow
 from ccr_sim.params import SimParams
-from ccr_sim.servo_motion import follow
 from ccr_sim.simulation import Simulation
 
 TAU = 0.03  # s

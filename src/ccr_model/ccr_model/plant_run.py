@@ -1,7 +1,9 @@
-"""A run of plant steps under one held command, in one compiled call.
+"""A run of plant steps under one held command, in one compiled call (the simulator's run and the
+offline rig loop's plant, ccr_controller/simulation.py).
 
-Simulation.run steps the plant in Python, one Plant.step per step. In displacement mode (the
-rig's graph: the servos hold tendon displacements) every step also evaluates the servo tension
+ccr_sim's Simulation.run steps the plant in Python, one Plant.step per step. In displacement mode
+(the rig's graph: the servos hold tendon displacements) every step also evaluates the servo
+tension
 u = clip(k (S_cmd - (S(q) - S_rest)) - c Sdot, -bound, bound) (ccr_model.tendon_servo) through
 ccr_model's Python ChainState, which costs several times the compiled plant step itself: at the
 rig's 3.5e-4 s step the sim then needed more than one core for real time on a 2-core machine.
@@ -16,10 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ccr_model import fast
-from ccr_model.chain import ClosedChain
-from ccr_model.plant import SINGLE_STAGE
-
+from . import fast
+from .chain import ClosedChain
+from .plant import SINGLE_STAGE
 from .servo_motion import follow
 
 

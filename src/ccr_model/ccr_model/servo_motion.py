@@ -11,7 +11,7 @@ the band max_speed * time_constant the servo moves at max_speed (|e| falls linea
 band it decays as e exp(-t / time_constant). ``follow`` gives that solution, so the simulated
 servo has no step-size error of its own. time_constant 0: a pure speed limit; max_speed 0: no
 speed limit (the lag alone); both 0: the goal at once. No ROS here; compiled, so the plant's
-compiled run (plant_run.py) calls it at every step.
+compiled run (plant_run.py: the simulator's and the offline rig loop's) calls it at every step.
 
 In the simulator x is a tendon's displacement (m) and max_speed the tendon's speed (m/s): the
 shaft's angular speed times the shaft radius.
