@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ccr_common.params import Param, ParameterError, Schema
+from ccr_model.rig import SERVO_TIME_CONSTANT
 from ccr_model.tendon_servo import DEFAULT_STIFFNESS
 
 from .adaptation import COMPOSITE, Adaptation, AdaptationConfigError
@@ -94,7 +95,7 @@ SCHEMA = Schema(NODE_NAME, [
           "model source: send the displacements the model has when the servos will have "
           "reached them (measured delay + servo_lag past the period); unset: the scheme's "
           "(two_dof true, paper false)"),
-    Param("delay.servo_lag", "double", 0.03,
+    Param("delay.servo_lag", "double", SERVO_TIME_CONSTANT,
           "s, model source: how long the servos take to follow a goal, added to the measured "
           "delay (the AX-12A's position loop: about 30 ms)", minimum=0.0),
     Param("delay.initial", "double", 0.02,

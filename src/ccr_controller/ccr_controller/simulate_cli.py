@@ -21,20 +21,29 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ccr_common.progress import MODES as PROGRESS_MODES
 from ccr_common.progress import RunProgress
 from ccr_model import config as model_config
 from ccr_model import statics
 from ccr_model.plant import INTEGRATORS
+from ccr_model.rig import SAMPLE_PERIOD
 
 from .adaptation import COMPOSITE, PAPER
 from .gains import GAIN_SETS
 from .kernel import ADAPTATION_LAWS
 from .law import MODES
 from .metrics import METRIC_KEYS, finite_or_none, table_iii
+from .params import SCHEMES, validate
 from .reference import REFERENCE_FRAMES, ReferenceConfigError, load_reference
-from .simulation import STATE_SOURCES, SimulationConfig, SimulationResult, simulate
+from .simulation import (
+    STATE_SOURCES,
+    SimulationConfig,
+    SimulationResult,
+    rig_parameters,
+    simulate,
+)
 
 PRINTED = (*METRIC_KEYS, "rhoA_ratio", "rhoJx_ratio", "theta_ratio_min", "theta_ratio_max",
            "steps", "wall_s", "real_time_factor")
@@ -59,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--control-period", type=_positive, default=None,
                    help="controller period, s (default: every plant step)")
     p.add_argument("--gains", choices=tuple(GAIN_SETS), default=None,
-                   help="gain set: 'tuned' (default with --state-source plant), 'model' (default "
-                        "with --state-source model) or 'paper' (Table II read in SI)")
+                   help="gain set: 'tuned' (default with --state-source plant), 'two_dof' or "
+                        "'model' (the model source's schemes: the default is the --scheme's) or "
+                        "'paper' (Table II read in SI)")
     p.add_argument("--reference-frame", choices=REFERENCE_FRAMES, default="equilibrium",
                    help="'equilibrium' (default): the scenario's motion relative to this model's "
                         "rest midpoint; 'paper': the paper's absolute coordinates")
@@ -68,8 +78,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trajectory YAML replacing the scenario's reference (gains and dt stay "
                         "the scenario's)")
     p.add_argument("--state-source", choices=STATE_SOURCES, default="plant")
-    p.add_argument("--measurement-period", type=_positive, default=0.04,
+    p.add_argument("--measurement-period", type=_positive, default=SAMPLE_PERIOD,
                    help="model state source: midpoint sampling period, s (25 Hz rig)")
+    p.add_argument("--scheme", choices=SCHEMES, default=None,
+                   help="model state source: two_dof (default) or paper (the measured midpoint "
+                        "held over each period)")
+    p.add_argument("--command-delay", type=_non_negative, default=0.0,
+                   help="model state source: s from a measurement to its command taking effect "
+                        "at the servos (default 0: perfect sensing, no pipeline)")
+    p.add_argument("--no-servo-motion", action="store_true",
+                   help="model state source: the servos reach their goals at once (default: the "
+                        "AX-12A's lag and speed)")
+    p.add_argument("-p", "--controller-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="model state source: a controller node parameter (YAML value), e.g. "
+                        "-p model_dt=3.5e-4 -p model_integrator=euler; repeatable")
     p.add_argument("--adaptation", choices=ADAPTATION_LAWS, default=None,
                    help="the adaptive mode's law: 'composite' (scaled, projected, with the "
                         "prediction-error term; default) or 'paper' (eq. 46; default with "
@@ -87,6 +109,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "CI, 'always', 'never'")
     p.add_argument("--quiet", action="store_true", help="no progress (--progress never)")
     return p
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
+    return value
+
+
+def _controller_params(items: list[str]) -> dict[str, object]:
+    """-p NAME=VALUE pairs (VALUE read as YAML); ValueError naming a malformed one."""
+    out: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"-p {item!r}: expected NAME=VALUE")
+        out[name.strip()] = yaml.safe_load(text)
+    return out
 
 
 def _output_path(base: Path, mode: str, several: bool) -> Path:
@@ -125,13 +165,23 @@ def main(argv: list[str] | None = None) -> int:
     except statics.EquilibriumError as exc:
         print(f"ccr-simulate: no zero-tension equilibrium: {exc}", file=sys.stderr)
         return 1
-    if args.gains is None:
-        args.gains = "model" if args.state_source == "model" else "tuned"
+    try:
+        controller = _controller_params(args.controller_param)
+    except ValueError as exc:
+        print(f"ccr-simulate: {exc}", file=sys.stderr)
+        return 2
+    if args.scheme is not None:
+        controller["scheme"] = args.scheme
     if args.adaptation is None:
         args.adaptation = "paper" if args.gains == "paper" else "composite"
     adaptation = PAPER if args.adaptation == "paper" else COMPOSITE
-    defaults = GAIN_SETS[args.gains][args.scenario]
-    gains = defaults.gains(chain.n, chain.n_theta, adaptation.law)
+    if args.gains is None and args.state_source == "plant":
+        args.gains = "tuned"
+    gains = None  # the model source's scheme's own, unless a set is named
+    defaults = GAIN_SETS["tuned"][args.scenario]
+    if args.gains is not None:
+        defaults = GAIN_SETS[args.gains][args.scenario]
+        gains = defaults.gains(chain.n, chain.n_theta, adaptation.law)
     modes = list(MODES) if args.controller == "all" else [args.controller]
     results: dict[str, SimulationResult] = {}
     for mode in modes:
@@ -141,7 +191,9 @@ def main(argv: list[str] | None = None) -> int:
             control_period=args.control_period, gains=gains, inertia_scale=args.inertia_scale,
             integrator=args.integrator, tension_bound=args.tension_bound,
             state_source=args.state_source, measurement_period=args.measurement_period,
-            reference_frame=args.reference_frame, adaptation=adaptation)
+            reference_frame=args.reference_frame, adaptation=adaptation,
+            controller=controller, command_delay=args.command_delay,
+            servo_motion=not args.no_servo_motion)
         with RunProgress(args.duration, mode,
                          mode="never" if args.quiet else args.progress) as bar:
             res = simulate(chain, cfg, q0, reference=reference, progress=bar.update)
@@ -158,12 +210,21 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(finite_or_none(payload), indent=2, default=_json_default))
     else:
         res0 = results[modes[0]]
+        if args.state_source == "model":
+            rig = validate(rig_parameters(res0.config))
+            gains = rig.gains(chain.n, chain.n_theta)
+            label = args.gains or f"{rig.scheme} scheme's"
+            source = (f"model (scheme {rig.scheme}, model step {rig.model_dt:g} s "
+                      f"{rig.values['model_integrator']}, command delay {args.command_delay:g} "
+                      f"s, servo motion {'off' if args.no_servo_motion else 'AX-12A'})")
+        else:
+            label, source = args.gains, "plant"
+        assert gains is not None
         print(f"scenario {args.scenario} ({args.reference_frame} frame), {args.duration:g} s, "
-              f"dt {res0.dt:g} s, gains '{args.gains}': Lambda diag "
+              f"dt {res0.dt:g} s, gains '{label}': Lambda diag "
               f"{np.diag(gains.Lambda).tolist()}, K_s {gains.Ks[0, 0]:g} I, Gamma "
               f"{gains.Gamma[0, 0]:g} I ({args.adaptation} law); state source "
-              f"{args.state_source}; true inertia "
-              f"{args.inertia_scale:g} x nominal")
+              f"{source}; true inertia {args.inertia_scale:g} x nominal")
         for mode, summ in summaries.items():
             print(f"[{mode}]")
             for key in PRINTED:

@@ -6,21 +6,35 @@ Euler. One kinematics evaluation per step serves both: the plant's terms at the 
 the controller's at theta_hat come from the same StepTerms.
 
 State sources: ``plant`` (the controller reads the plant state; the tensions drive the plant) and
-``model`` (the paper's experimental scheme: a ModelPropagator integrates the nominal model over
-each measurement period with the measured midpoint, and the plant is driven by the tendon
-displacements through position-controlled tendons, ccr_model.tendon_servo.TendonServo).
+``model`` (the rig's loop: the controller of the node, ControllerCore with its model source,
+takes the plant's true midpoint once per measurement period, perfect sensing, and the plant is
+driven by the displacements it sends through the servos' motion (ccr_model.servo_motion, the
+AX-12A's lag and speed) and position-controlled tendons (ccr_model.tendon_servo.TendonServo),
+a command taking effect ``command_delay`` s after its measurement, which is reported back as
+ccr/command_applied would be).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from ccr_model import fast, plant_run
 from ccr_model.chain import ClosedChain, ConstraintRankError
-from ccr_model.plant import INTEGRATORS, integrate
+from ccr_model.plant import INTEGRATORS, SINGLE_STAGE, integrate
+from ccr_model.rig import (
+    BAUMGARTE_TIME,
+    SAMPLE_PERIOD,
+    SERVO_SPEED,
+    SERVO_TIME_CONSTANT,
+    SHAFT_DIAMETER,
+    TENSION_BOUND,
+    TRUE_INERTIA_SCALE,
+)
 from ccr_model.tendon_servo import TendonServo
 
 from . import fused, kernel
@@ -28,12 +42,10 @@ from .adaptation import COMPOSITE, Adaptation
 from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
 from .metrics import run_metrics
-from .model_source import ModelPropagator
 from .reference import Reference, scenario_reference
 from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
 STATE_SOURCES = ("plant", "model")
-
 
 
 @dataclass
@@ -45,14 +57,21 @@ class SimulationConfig:
     control_period: float | None = None  # None: every plant step
     gains: Gains | None = None  # None: the scenario's defaults
     adaptation: Adaptation = COMPOSITE  # theta_hat_dot of the adaptive mode (adaptation.py)
-    inertia_scale: float = 0.7
+    inertia_scale: float = TRUE_INERTIA_SCALE
     integrator: str = "euler"
-    tension_bound: float = 20.0
-    baumgarte_time: float = 0.01
+    tension_bound: float = TENSION_BOUND
+    baumgarte_time: float = BAUMGARTE_TIME
     state_source: str = "plant"
     reference_frame: str = "equilibrium"  # or "paper" (reference.scenario_reference)
-    measurement_period: float = 0.04  # model source: the rig's 25 Hz
+    measurement_period: float = SAMPLE_PERIOD  # model source: the rig's 25 Hz
     servo: TendonServo = field(default_factory=TendonServo)
+    #: model source: the controller's own parameters beside those above (ccr_controller_node's
+    #: names: scheme, model_dt, model_integrator, observer.time_constant, delay.*, ...)
+    controller: Mapping[str, Any] = field(default_factory=dict)
+    #: model source: s from a measurement to its command taking effect at the servos
+    command_delay: float = 0.0
+    #: model source: the servos move as AX-12As do (lag and speed); False: at once
+    servo_motion: bool = True
     #: apply tau_p itself as the generalized force (no allocation, no clipping): the
     #: fully actuated "exact model" case of the stability proof, for tests
     ideal_actuation: bool = False
@@ -106,12 +125,16 @@ def _resolve(chain: ClosedChain, cfg: SimulationConfig) -> SimulationConfig:
         raise ValueError(f"unknown integrator '{cfg.integrator}', expected {INTEGRATORS}")
     if cfg.scenario not in SCENARIO_DEFAULTS:
         raise ValueError(f"unknown scenario '{cfg.scenario}', expected {tuple(SCENARIO_DEFAULTS)}")
-    defaults = default_gains(cfg.scenario, cfg.state_source)
+    defaults = default_gains(cfg.scenario, cfg.state_source,
+                             str(cfg.controller.get("scheme", "two_dof")))
     dt = defaults.dt if cfg.dt is None else float(cfg.dt)
     if not dt > 0.0:
         raise ValueError(f"dt must be positive, got {dt}")
-    gains = (cfg.gains if cfg.gains is not None
-             else defaults.gains(chain.n, chain.n_theta, cfg.adaptation.law))
+    if not (np.isfinite(cfg.command_delay) and cfg.command_delay >= 0.0):
+        raise ValueError(f"command_delay must be >= 0 s, got {cfg.command_delay}")
+    gains = cfg.gains
+    if gains is None and cfg.state_source == "plant":
+        gains = defaults.gains(chain.n, chain.n_theta, cfg.adaptation.law)
     return SimulationConfig(**{**cfg.__dict__, "dt": dt, "gains": gains})
 
 
@@ -127,11 +150,13 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     """
     cfg = _resolve(chain, cfg)
     dt = float(cfg.dt)
+    theta_p = (cfg.inertia_scale * chain.theta_nominal if theta_true is None
+               else np.asarray(theta_true, dtype=float))
+    if cfg.state_source == "model":
+        return _simulate_rig(chain, cfg, q0, reference, theta_p, progress)
     terms0 = StepTerms.at(chain, q0, np.zeros(chain.n))
     ref = reference if reference is not None else scenario_reference(
         cfg.scenario, cfg.reference_frame, terms0.task[0])
-    theta_p = (cfg.inertia_scale * chain.theta_nominal if theta_true is None
-               else np.asarray(theta_true, dtype=float))
     S_ref = terms0.tendons[0].copy()
     assert cfg.gains is not None
     ctrl = ProjectedController(chain, cfg.gains, cfg.mode, cfg.tension_bound, theta_true=theta_p,
@@ -139,22 +164,11 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     linear = tendon_force_is_linear(chain)
     n_steps = int(round(cfg.duration / dt))
     every = 1 if cfg.control_period is None else max(1, int(round(cfg.control_period / dt)))
-    model: ModelPropagator | None = None
-    m_every = 1
-    if cfg.state_source == "model":
-        model = ModelPropagator(chain, ctrl, q0, dt=dt, baumgarte_time=cfg.baumgarte_time)
-        m_every = max(1, int(round(cfg.measurement_period / dt)))
     rec = max(1, int(cfg.record_every))
-    n_rec = n_steps // rec + 1
-    m, p = len(chain.actuated), chain.n_theta
-    out = {k: np.full((n_rec, d), np.nan) for k, d in
-           (("x", 3), ("x_d", 3), ("e", 3), ("u", m), ("S", m), ("theta_hat", p), ("V", 1))}
-    out["t"] = np.full(n_rec, np.nan)
-    sat = np.zeros((n_rec, m), dtype=bool)
+    out, sat = _recording(chain, n_steps // rec + 1)
     q, qd = np.array(q0, dtype=float), np.zeros(chain.n)
-    u = np.zeros(m)
+    u = np.zeros(len(chain.actuated))
     force = np.zeros(chain.n)
-    S_cmd = np.zeros(m)
     step_info = None
     failure: str | None = None
     terms = terms0
@@ -173,35 +187,17 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
             if k > 0:
                 terms = StepTerms.at(chain, q, qd)
             x = terms.task[0]
-            if model is None:
-                if k % every == 0:
-                    step_info = ctrl.update(t, terms, ref(t), x=x)
-                    u = step_info.u
-                    force = (step_info.tau_p if cfg.ideal_actuation
-                             else terms.tendon_force(u, linear))
-                    if cfg.ideal_actuation or not linear:
-                        ctrl.record_applied(force)
-                S_now = terms.tendons[0] - S_ref
-            else:
-                if k % m_every == 0:
-                    step_info = model.advance(t, t + m_every * dt, x, ref)
-                    S_cmd = model.displacement
-                S_abs, dS = terms.tendons
-                S_now = S_abs - S_ref
-                u_plant = cfg.servo.tension(S_cmd, S_now, dS @ qd)
-                force = terms.tendon_force(u_plant, linear)
+            if k % every == 0:
+                step_info = ctrl.update(t, terms, ref(t), x=x)
                 u = step_info.u
-            if k % rec == 0 and r < n_rec:
-                out["t"][r] = t
-                out["x"][r] = x
+                force = (step_info.tau_p if cfg.ideal_actuation
+                         else terms.tendon_force(u, linear))
+                if cfg.ideal_actuation or not linear:
+                    ctrl.record_applied(force)
+            if k % rec == 0 and r < len(out["t"]):
                 xd = ref(t).x
-                out["x_d"][r] = xd
-                out["e"][r] = xd - x
-                out["u"][r] = u
-                sat[r] = step_info.saturated
-                out["S"][r] = S_now
-                out["theta_hat"][r] = step_info.theta_hat
-                out["V"][r] = step_info.V
+                _record(out, sat, r, t, x, xd, u, step_info.saturated,
+                        terms.tendons[0] - S_ref, step_info.theta_hat, step_info.V)
                 r += 1
             k_done = k
             if progress is not None:
@@ -210,6 +206,118 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 break
             q, qd = integrate(cfg.integrator, _accelerations(chain, terms, theta_p, force,
                                                              cfg.baumgarte_time), q, qd, dt)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+                failure = f"plant state became non-finite at t = {t + dt:.6f} s"
+                break
+    except (ControllerFaultError, ConstraintRankError, np.linalg.LinAlgError) as exc:
+        failure = f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - wall0
+    return _result(cfg, out, sat, r, ctrl.saturation_events, theta_p, k_done, wall, failure)
+
+
+def _recording(chain: ClosedChain, n_rec: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    m, p = len(chain.actuated), chain.n_theta
+    out = {k: np.full((n_rec, d), np.nan) for k, d in
+           (("x", 3), ("x_d", 3), ("e", 3), ("u", m), ("S", m), ("theta_hat", p), ("V", 1))}
+    out["t"] = np.full(n_rec, np.nan)
+    return out, np.zeros((n_rec, m), dtype=bool)
+
+
+def _record(out: dict[str, np.ndarray], sat: np.ndarray, r: int, t: float, x: np.ndarray,
+            xd: np.ndarray, u: np.ndarray, saturated: np.ndarray, S: np.ndarray,
+            theta_hat: np.ndarray, V: float) -> None:
+    out["t"][r] = t
+    out["x"][r] = x
+    out["x_d"][r] = xd
+    out["e"][r] = xd - x
+    out["u"][r] = u
+    sat[r] = saturated
+    out["S"][r] = S
+    out["theta_hat"][r] = theta_hat
+    out["V"][r] = V
+
+
+def rig_parameters(cfg: SimulationConfig) -> dict[str, Any]:
+    """The node parameters of the controller in cfg's rig loop (ccr_controller.params)."""
+    given: dict[str, Any] = {
+        "state_source": "model", "mode": cfg.mode, "scenario": cfg.scenario,
+        "reference_frame": cfg.reference_frame, "tension_bound": cfg.tension_bound,
+        "measurement_period": cfg.measurement_period, "true_inertia_scale": cfg.inertia_scale,
+        "adaptation.law": cfg.adaptation.law, "adaptation.kappa": cfg.adaptation.kappa,
+        "adaptation.band": list(cfg.adaptation.band),
+        "adaptation.filter_time": cfg.adaptation.filter_time}
+    if cfg.gains is not None:
+        given.update({"gains.lambda": cfg.gains.Lambda.ravel().tolist(),
+                      "gains.ks": cfg.gains.Ks.ravel().tolist(),
+                      "gains.gamma": cfg.gains.Gamma.ravel().tolist()})
+    return {**given, **cfg.controller}
+
+
+def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
+                  reference: Reference | None, theta_p: np.ndarray,
+                  progress: Callable[[float], None] | None) -> SimulationResult:
+    """The model source's loop: ControllerCore on the plant's true midpoint every period, the
+    plant driven by the displacements through the servos (the compiled plant_run)."""
+    from .core import ControllerCore
+    from .params import validate
+
+    if cfg.integrator not in SINGLE_STAGE or not plant_run.supported(chain, cfg.integrator):
+        raise ValueError(f"the rig loop steps the plant with ccr_model.plant_run: integrator "
+                         f"'{cfg.integrator}' must be one of {tuple(SINGLE_STAGE)} and the chain "
+                         "one it models")
+    core = ControllerCore(validate(rig_parameters(cfg)), chain=chain, q_rest=q0)
+    if reference is not None:
+        core.reference = reference
+    ctrl = core.controller
+    dt = float(cfg.dt)
+    pk = chain.pack()
+    code = fused.INTEGRATOR_CODES[cfg.integrator]
+    tb, tn = chain.task_point.body, fused.task_node(chain)
+    servo = cfg.servo
+    tau, speed = ((SERVO_TIME_CONSTANT, SERVO_SPEED * SHAFT_DIAMETER / 2.0) if cfg.servo_motion
+                  else (0.0, 0.0))
+    n_steps = int(round(cfg.duration / dt))
+    per = max(1, int(round(cfg.measurement_period / dt)))
+    late = int(round(cfg.command_delay / dt))
+    rec = max(1, int(cfg.record_every))
+    out, sat = _recording(chain, n_steps // rec + 1)
+    m = len(chain.actuated)
+    q, qd = np.array(q0, dtype=float), np.zeros(chain.n)
+    goal = np.zeros(m)  # what the servos are told, relative to the rest (S_rest)
+    position = np.zeros(m)  # where they are
+    pending: list[tuple[int, float, np.ndarray]] = []  # (step it takes effect, stamp, goal)
+    no_u = np.zeros(m)
+    step_info = None
+    failure: str | None = None
+    k_done = r = 0
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n_steps + 1):
+            t = k * dt
+            G, _, _ = fast.chain_kinematics(pk, q, qd)
+            x = G[tb, tn, :3, 3].copy()  # the midpoint: a kinematic node (fused.supports)
+            if k % per == 0:
+                answer = core.on_midpoint(t, x)
+                if answer is None:
+                    raise ControllerFaultError(core.fault or f"no command at t = {t:.6f} s")
+                step_info = answer.step
+                pending.append((k + late, t, answer.command.displacement.copy()))
+            while pending and pending[0][0] <= k:
+                _, stamp, goal = pending.pop(0)
+                core.on_command_applied(stamp, t)
+            if k % rec == 0 and r < len(out["t"]):
+                S_now = fast.tendon_terms(pk, q, np.ones(m))[0] - core.S_rest
+                _record(out, sat, r, t, x, core.reference(t).x, step_info.u,
+                        step_info.saturated, S_now, step_info.theta_hat, step_info.V)
+                r += 1
+            k_done = k
+            if progress is not None:
+                progress(t)
+            if k == n_steps:
+                break
+            q, qd, position = plant_run.run_steps(
+                pk, q, qd, theta_p, cfg.baumgarte_time, code, dt, 1, True, no_u, position,
+                core.S_rest, servo.stiffness, servo.damping, servo.bound, True, goal, tau, speed)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
                 failure = f"plant state became non-finite at t = {t + dt:.6f} s"
                 break
