@@ -9,7 +9,9 @@ Each RUN is a bag of ccr_recorder or `ros2 bag record` (a .mcap file or a rosbag
 go through the same metrics code as ccr-simulate. Rows are named by the run's controller mode
 (or the file name when two runs share a mode). A bag of a simulated graph also has the
 plant's truth (/ccr/plant_state): the true midpoint's errors are printed beside the measured
-one's. With --true-inertia-scale S (the
+one's, and the rig loop's latency hop by hop from the publish times (loop_latency.py: midpoints
+answered, late updates, midpoint -> command and command -> applied). With --true-inertia-scale
+S (the
 sim's inertia_scale) the estimates are judged against S x the system's nominal parameters.
 With --shape-figure, the first run's bag also gives a figure of the rig's shapes: a few
 snapshots of the backbone curves recorded on /ccr/shape (or --shape-topic, e.g.
@@ -24,7 +26,9 @@ import math
 import sys
 from pathlib import Path
 
+from ccr_bringup.bag_format import BagError
 from ccr_bringup.figures import plot_runs, plot_shapes
+from ccr_bringup.loop_latency import LoopLatency, loop_latency
 from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.run_record import RunRecord, RunRecordError, load_run
 from ccr_bringup.shape_record import snapshots
@@ -60,6 +64,14 @@ def row_names(runs: list[RunRecord]) -> list[str]:
     """The controller mode where it names one run, else the run's label."""
     modes = [r.mode for r in runs]
     return [r.mode if r.mode and modes.count(r.mode) == 1 else r.label for r in runs]
+
+
+def _latency(path: Path) -> LoopLatency | None:
+    """The loop's latency of a bag run (None for an offline .npz run or a loop without
+    midpoints)."""
+    if path.suffix.lower() == ".npz":
+        return None
+    return loop_latency(path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,9 +114,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     names = row_names(runs)
     rows = {n: r.metrics(theta_true=truth) for n, r in zip(names, runs, strict=True)}
+    try:
+        latencies = {n: lat for n, p in zip(names, args.runs, strict=True)
+                     if (lat := _latency(p)) is not None}
+    except BagError as exc:
+        print(f"ccr-analyze: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         payload = {n: {"file": str(p), "samples": len(r.t), "duration_s": float(r.t[-1] - r.t[0]),
-                       **finite_or_none(rows[n])}
+                       **finite_or_none(rows[n]),
+                       "loop_latency": (finite_or_none(latencies[n].summary())
+                                        if n in latencies else None)}
                    for n, r, p in zip(names, runs, args.runs, strict=True)}
         print(json.dumps(payload, indent=2))
     else:
@@ -116,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         print("measured vs true midpoint, estimates vs truth (inertia scale "
               f"{'unknown' if scale is None else f'{scale:g}'}):")
         print(truth_table(rows))
+        for n, lat in latencies.items():
+            print()
+            print(f"{n}: {lat.format()}")
     if args.figure is not None:
         for run, name in zip(runs, names, strict=True):
             run.label = name

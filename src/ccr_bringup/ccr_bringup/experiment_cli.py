@@ -55,6 +55,7 @@ from ccr_bringup.launch_file import (
     namespace_remaps,
     parse_assignments,
 )
+from ccr_bringup.loop_latency import LoopLatency, latency_table, loop_latency
 from ccr_bringup.recording import NODE_NAME, TAKER_SUFFIX
 from ccr_bringup.report import true_parameters, truth_table
 from ccr_bringup.rosutil import take_serialized
@@ -512,16 +513,17 @@ def _normal_priority() -> None:
 
 
 def _read_run(bag: Path, label: str, duration: float
-              ) -> tuple[RunRecord, float, RunTiming | str]:
+              ) -> tuple[RunRecord, float, RunTiming | str, LoopLatency | None]:
     """The run in the bag, cut to its first `duration` s (the graph runs on while it is being
-    stopped), the stamp of the bag's first controller update, and how the graph kept time in
-    that window (bag_timing.py; a sentence saying why not where the bag cannot tell)."""
+    stopped), the stamp of the bag's first controller update, how the graph kept time in
+    that window (bag_timing.py; a sentence saying why not where the bag cannot tell), and the
+    loop's latency hop by hop (loop_latency.py; None for a loop without midpoints)."""
     run = load_run(bag, label=label)
     try:
         timing: RunTiming | str = run_timing(bag, run.t0, run.t0 + duration)
     except (BagError, ValueError) as exc:
         timing = f"timing unknown: {exc}"
-    return run.window(run.t0, run.t0 + duration), run.t0, timing
+    return run.window(run.t0, run.t0 + duration), run.t0, timing, loop_latency(bag)
 
 
 def analysis_worker() -> ProcessPoolExecutor:
@@ -643,14 +645,18 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[RunRecord]] = {}
     metrics: dict[str, list[dict]] = {}
     entries: dict[str, list[dict]] = {}
+    latencies: dict[str, LoopLatency] = {}
     for mode, trial, seed, bag, first_update, tag, label, job in planned:
         try:
-            run, bag_t0, timing = job_result(job, _read_run, bag, label, args.duration)
+            run, bag_t0, timing, latency = job_result(job, _read_run, bag, label, args.duration)
         except RunRecordError as exc:
             print(f"ccr-experiment: {mode}: {exc}", file=sys.stderr)
             failed.append(f"{mode} trial {trial}")
             continue
         print(f"ccr-experiment: {tag}: {timing if isinstance(timing, str) else timing.format()}")
+        if latency is not None:
+            print(f"ccr-experiment: {tag}: {latency.format()}")
+            latencies.setdefault(mode, latency)
         missed = missed_start(bag_t0, first_update)
         if missed:
             print(f"ccr-experiment: {mode}: {bag}: {missed}", file=sys.stderr)
@@ -665,14 +671,15 @@ def main(argv: list[str] | None = None) -> int:
         metrics.setdefault(mode, []).append(m)
         entries.setdefault(mode, []).append({
             "bag": str(bag), "seed": seed, **finite_or_none(m),
-            "timing": timing if isinstance(timing, str) else finite_or_none(timing.summary())})
+            "timing": timing if isinstance(timing, str) else finite_or_none(timing.summary()),
+            "loop_latency": None if latency is None else finite_or_none(latency.summary())})
     def render(plot: Callable[..., Path], *args: object, **kwargs: object) -> Path:
         return job_result(submit(worker, plot, *args, **kwargs), plot, *args, **kwargs)
 
     try:
         if metrics:
             report = write_report(args, graph_name(graph), scale, runs, metrics, entries, notes,
-                                  render)
+                                  render, latencies)
             print()
             print(report)
     finally:
@@ -685,9 +692,11 @@ def main(argv: list[str] | None = None) -> int:
 def write_report(args: argparse.Namespace, graph: str, scale: float | None,
                  runs: dict[str, list[RunRecord]], metrics: dict[str, list[dict]],
                  entries: dict[str, list[dict]], notes: dict[str, str],
-                 render: Callable[..., Path] = lambda plot, *a, **k: plot(*a, **k)) -> str:
+                 render: Callable[..., Path] = lambda plot, *a, **k: plot(*a, **k),
+                 latencies: dict[str, LoopLatency] | None = None) -> str:
     """The tables (also to <scenario>.txt), <scenario>.json and the figures (each drawn by
-    render(plot, ...): the analysis worker's); the text."""
+    render(plot, ...): the analysis worker's); the text. ``latencies``: each controller's
+    first run's loop latency, for its table."""
     scenario, out = args.scenario, args.out
     first = {mode: ms[0] for mode, ms in metrics.items()}
     several = args.trials > 1
@@ -696,6 +705,9 @@ def write_report(args: argparse.Namespace, graph: str, scale: float | None,
              table_iii(scenario, first, {m: n.strip() for m, n in notes.items()}), "",
              "measured vs true midpoint, estimates vs truth (inertia scale "
              f"{'unknown' if scale is None else f'{scale:g}'}):", truth_table(first)]
+    if latencies:
+        parts += ["", "the loop's timing" + (" (first trials)" if several else "") + ":",
+                  latency_table(latencies)]
     summary: dict[str, object]
     if several:
         stats = {mode: aggregate(ms) for mode, ms in metrics.items()}
