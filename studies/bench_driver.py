@@ -24,7 +24,8 @@ import time
 from collections.abc import Iterator, Sequence
 
 from ccr_dynamixel_driver import protocol as p
-from ccr_dynamixel_driver.driver import DriverConfig, TendonDriver
+from ccr_dynamixel_driver.bus_machine import TendonDriver
+from ccr_dynamixel_driver.config import DriverConfig
 from ccr_dynamixel_driver.emulator import AxBusEmulator
 
 

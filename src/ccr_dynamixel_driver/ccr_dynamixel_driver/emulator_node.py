@@ -29,7 +29,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -37,6 +37,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.diagnostics import kv
 from ccr_common.params import Param, ParameterError, Schema
 from ccr_common.runner import NodeProgram
 from ccr_dynamixel_driver import protocol as p
@@ -74,10 +75,6 @@ def joint_name(servo_id: int) -> str:
 def centre_angle(ticks: float) -> float:
     """Shaft angle (rad) from the centre tick."""
     return p.ticks_to_rad(ticks - CENTRE_TICKS)
-
-
-def _kv(key: str, value: object) -> KeyValue:
-    return KeyValue(key=key, value=str(value))
 
 
 class EmulatorNode(Node):
@@ -142,17 +139,17 @@ class EmulatorNode(Node):
         connected = self.emu.is_connected()
         bus.level = DiagnosticStatus.OK if connected else DiagnosticStatus.WARN
         bus.message = "connected" if connected else "disconnected (fault injection)"
-        bus.values = [_kv("connected", connected),
-                      *(_kv(k, n) for k, n in sorted(self.emu.get_stats().items()))]
+        bus.values = [kv("connected", connected),
+                      *(kv(k, n) for k, n in sorted(self.emu.get_stats().items()))]
         arr.status.append(bus)
         for i, v in self.emu.snapshot().items():
             alarms = p.decode_error_bits(int(v["alarms"]))
             st = DiagnosticStatus(name=f"{me}: id {i}",
                                   hardware_id=f"emulated AX-12A id {i} on {self.emu.port}")
-            st.values = [_kv(k, v[k]) for k in ("torque_enable", "torque_limit",
+            st.values = [kv(k, v[k]) for k in ("torque_enable", "torque_limit",
                                                  "goal_position", "present_position",
                                                  "goal_writes", "pings")]
-            st.values.append(_kv("alarms", ",".join(alarms) or "none"))
+            st.values.append(kv("alarms", ",".join(alarms) or "none"))
             st.level = DiagnosticStatus.ERROR if alarms else DiagnosticStatus.OK
             st.message = f"alarm {', '.join(alarms)}" if alarms else "ok"
             arr.status.append(st)

@@ -36,26 +36,25 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.diagnostics import kv
 from ccr_common.runner import StartError, run_node
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import BusLostError
-from ccr_dynamixel_driver.driver import (
-    NODE_NAME,
-    SCHEMA,
+from ccr_dynamixel_driver.bus_machine import (
     CommandError,
     CycleReport,
-    DriverConfig,
     DriverState,
     ServoStatus,
     StartupError,
     TendonDriver,
 )
+from ccr_dynamixel_driver.config import NODE_NAME, SCHEMA, DriverConfig
 from ccr_msgs.msg import TendonCommand
 
 AUTOSTART_FLAG = "--autostart"
@@ -71,7 +70,6 @@ FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 
 
-
 def joint_state(report: CycleReport, config: DriverConfig) -> JointState:
     msg = JointState()
     msg.name = list(config.tendons)
@@ -84,10 +82,6 @@ def joint_state(report: CycleReport, config: DriverConfig) -> JointState:
         msg.velocity.append(d * s.speed_raw * p.RAD_S_PER_SPEED_UNIT)
         msg.effort.append(d * s.load_raw * p.LOAD_FRACTION_PER_UNIT)
     return msg
-
-
-def _kv(key: str, value: object) -> KeyValue:
-    return KeyValue(key=key, value=str(value))
 
 
 def servo_status(s: ServoStatus, report: CycleReport, port: str,
@@ -119,21 +113,21 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str,
         st.level = DiagnosticStatus.OK
         st.message = "ok"
     st.values = [
-        _kv("error_bits", ",".join(p.decode_error_bits(s.last_error)) or "none"),
-        _kv("alarms", ",".join(p.decode_error_bits(s.alarm_bits)) or "none"),
-        _kv("faulted", s.faulted),
-        _kv("temperature_c", s.temperature_c),
-        _kv("voltage_v", s.voltage_v),
-        _kv("present_ticks", s.present_ticks),
-        _kv("goal_ticks", s.goal_ticks),
-        _kv("clamped", s.clamped),
-        _kv("clamp_events", s.clamp_events),
-        _kv("model_number", s.model_number),
-        _kv("reads_ok", s.reads_ok),
-        _kv("rx_timeouts", s.rx_timeouts),
-        _kv("rx_corrupt", s.rx_corrupt),
-        _kv("rx_other", s.rx_other),
-        _kv("command_errors", s.command_errors),
+        kv("error_bits", ",".join(p.decode_error_bits(s.last_error)) or "none"),
+        kv("alarms", ",".join(p.decode_error_bits(s.alarm_bits)) or "none"),
+        kv("faulted", s.faulted),
+        kv("temperature_c", s.temperature_c),
+        kv("voltage_v", s.voltage_v),
+        kv("present_ticks", s.present_ticks),
+        kv("goal_ticks", s.goal_ticks),
+        kv("clamped", s.clamped),
+        kv("clamp_events", s.clamp_events),
+        kv("model_number", s.model_number),
+        kv("reads_ok", s.reads_ok),
+        kv("rx_timeouts", s.rx_timeouts),
+        kv("rx_corrupt", s.rx_corrupt),
+        kv("rx_other", s.rx_other),
+        kv("command_errors", s.command_errors),
     ]
     return st
 
@@ -154,16 +148,16 @@ def bus_status(report: CycleReport, driver: TendonDriver,
     st.message = report.message
     age = report.command_age
     st.values = [
-        _kv("state", report.state.value),
-        _kv("holding", report.holding),
-        _kv("command_age_s", "none" if age is None else f"{age:.3f}"),
-        _kv("cycle_time_ms", f"{report.duration * 1e3:.3f}"),
-        _kv("cycles", report.cycle_index),
-        _kv("sync_writes", driver.sync_writes),
-        _kv("commands_accepted", driver.commands_accepted),
-        _kv("commands_rejected", driver.commands_rejected),
-        _kv("bus_losses", driver.bus_losses),
-        _kv("reconnects", driver.reconnects),
+        kv("state", report.state.value),
+        kv("holding", report.holding),
+        kv("command_age_s", "none" if age is None else f"{age:.3f}"),
+        kv("cycle_time_ms", f"{report.duration * 1e3:.3f}"),
+        kv("cycles", report.cycle_index),
+        kv("sync_writes", driver.sync_writes),
+        kv("commands_accepted", driver.commands_accepted),
+        kv("commands_rejected", driver.commands_rejected),
+        kv("bus_losses", driver.bus_losses),
+        kv("reconnects", driver.reconnects),
     ]
     return st
 
@@ -352,7 +346,7 @@ class DriverNode(LifecycleNode):
             DiagnosticStatus(name=f"{me}: {s.tendon} (id {s.servo_id})",
                              hardware_id=f"dynamixel id {s.servo_id} on {self.config.port}",
                              level=DiagnosticStatus.ERROR, message="not configured",
-                             values=[_kv("model_number", s.model_number)])
+                             values=[kv("model_number", s.model_number)])
             for s in driver.servos]
         arr = DiagnosticArray(status=statuses)
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -1,6 +1,6 @@
 # ccr_dynamixel_driver_node parameters (load with --ros-args --params-file config/driver.yaml).
 # One AX-12A per actuated tendon pair; every list is parallel to `ids`. The defaults are those
-# of ccr_dynamixel_driver/driver.py (SCHEMA); a test keeps them equal.
+# of ccr_dynamixel_driver/config.py (SCHEMA); a test keeps them equal.
 /**:
   ros__parameters:
     port: /dev/ttyUSB0          # serial adapter (or the emulator's printed path)

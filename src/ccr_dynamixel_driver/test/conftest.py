@@ -18,7 +18,8 @@ from typing import Any
 import dynamixel_sdk.port_handler as sdk_port_handler
 import pytest
 
-from ccr_dynamixel_driver.driver import DriverConfig, TendonDriver
+from ccr_dynamixel_driver.bus_machine import TendonDriver
+from ccr_dynamixel_driver.config import DriverConfig
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess
 
 IDS = (1, 2, 3)

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from ccr_dynamixel_driver import protocol as p
-from ccr_dynamixel_driver.driver import (
+from ccr_dynamixel_driver.config import (
     DEFAULT_PARAMETERS,
     ConfigError,
     DriverConfig,

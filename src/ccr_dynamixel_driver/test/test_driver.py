@@ -8,14 +8,14 @@ from collections.abc import Callable
 import pytest
 
 from ccr_dynamixel_driver import protocol as p
-from ccr_dynamixel_driver.driver import (
+from ccr_dynamixel_driver.bus_machine import (
     SILENT_CYCLES_BEFORE_LOST,
     CommandError,
-    DriverConfig,
     DriverState,
     StartupError,
     TendonDriver,
 )
+from ccr_dynamixel_driver.config import DriverConfig
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess
 
 MakeDriver = Callable[..., TendonDriver]

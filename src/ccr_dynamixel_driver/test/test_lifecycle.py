@@ -174,15 +174,15 @@ def test_activate_that_fails_turns_torque_off(lifecycle: LifecycleClient,
 # the node's main() with a cycle that fails after a few good ones (a bug in a callback)
 FAILING_CYCLE = """
 import sys
-from ccr_dynamixel_driver import driver, node
-good = driver.TendonDriver.cycle
+from ccr_dynamixel_driver import bus_machine, node
+good = bus_machine.TendonDriver.cycle
 calls = [0]
 def cycle(self, now=None):
     calls[0] += 1
     if calls[0] > 10:
         raise RuntimeError("injected failure in the timer callback")
     return good(self, now)
-driver.TendonDriver.cycle = cycle
+bus_machine.TendonDriver.cycle = cycle
 sys.exit(node.main(["--autostart", "--ros-args", "--params-file", sys.argv[1]]))
 """
 

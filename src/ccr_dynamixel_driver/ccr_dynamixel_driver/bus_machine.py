@@ -1,14 +1,10 @@
-"""ROS-free core of the AX-12A tendon driver.
+"""The driver's bus state machine: TendonDriver connects, engages, cycles, reconnects and shuts
+down one Protocol 1.0 bus of AX-12A servos through the real dynamixel-sdk (bus.py).
 
-Tendon displacement S (m, positive = tendon shortened/pulled by this servo's pair) becomes a
-motor angle theta = S / (shaft_diameter / 2) (docs/hardware.md: motor angle = S / shaft
-radius), then goal ticks = zero_ticks + direction * theta / RAD_PER_TICK (0..1023 over 300
-degrees), rounded and clamped to [min_ticks, max_ticks] (a clamp is flagged).
-
-One cycle: choose targets (the latest command if younger than command_timeout, else hold
-the position read when the command went stale; after torque_off_timeout without a command,
-once there was one, torque goes off on every servo and comes back, at the present positions,
-with the next fresh command), one SYNC_WRITE of the goals of every servo
+One cycle: choose targets (the latest command while fresh, else hold the position read when
+the command went stale; after torque_off_timeout without a command, once there was one, torque
+goes off on every servo and comes back, at the present positions, with the next fresh
+command; command_timing.py holds these rules), one SYNC_WRITE of the goals of every servo
 that is not in alarm, then one READ per servo of the feedback block (position, speed, load,
 voltage, temperature). A hardware alarm bit (overload, overheating, input voltage) in any
 status packet latches that servo as faulted and it is no longer commanded.
@@ -34,12 +30,10 @@ import contextlib
 import enum
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ccr_common.params import Param, ParameterError, Schema, load_param_file
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import (
     COMM_RX_CORRUPT,
@@ -49,9 +43,8 @@ from ccr_dynamixel_driver.bus import (
     Reply,
     usb_latency_timer_ms,
 )
-
-#: Baud rates both the AX-12A and the SDK's PortHandler accept.
-SUPPORTED_BAUD_RATES = (9600, 19200, 57600, 115200, 500000, 1000000)
+from ccr_dynamixel_driver.command_timing import CommandTiming, ResumeRamp
+from ccr_dynamixel_driver.config import DriverConfig
 
 #: Consecutive cycles in which no servo answered before the bus counts as lost.
 SILENT_CYCLES_BEFORE_LOST = 5
@@ -61,168 +54,12 @@ SILENT_CYCLES_BEFORE_LOST = 5
 HANDSHAKE_ATTEMPTS = 3
 
 
-NODE_NAME = "ccr_dynamixel_driver"
-
-#: The driver's parameters (config/driver.yaml lists the same values; a test keeps them
-#: equal). Every list is parallel to ``ids``; the rig-specific ones are required in a mapping
-#: given to DriverConfig.from_mapping (the node always has the defaults).
-SCHEMA = Schema(NODE_NAME, [
-    Param("port", "string", "/dev/ttyUSB0", "serial adapter (or the emulator's printed path)",
-          required=True),
-    Param("baud_rate", "integer", 1000000,
-          f"bit/s, one of {list(SUPPORTED_BAUD_RATES)} (AX-12A factory default 1000000)"),
-    Param("ids", "integer_array", [1, 2, 3], "servo ids, one per actuated tendon pair",
-          minimum=0, maximum=p.MAX_SERVO_ID, required=True),
-    Param("tendons", "string_array", ["u1", "u2", "u3"],
-          "TendonCommand names, same order as ids", required=True),
-    Param("directions", "integer_array", [1, 1, 1],
-          "+1: pulling the '+' tendon in raises the ticks; -1: lowers them",
-          minimum=-1, maximum=1, required=True),
-    Param("zero_ticks", "integer_array", [512, 512, 512],
-          "servo position at zero tendon displacement", minimum=0, maximum=p.TICKS_MAX,
-          required=True),
-    Param("min_ticks", "integer_array", [212, 212, 212], "also written as CW Angle Limit",
-          minimum=0, maximum=p.TICKS_MAX, required=True),
-    Param("max_ticks", "integer_array", [812, 812, 812], "also written as CCW Angle Limit",
-          minimum=0, maximum=p.TICKS_MAX, required=True),
-    Param("shaft_diameter", "double", 0.01, "m, of the tendon shaft (placeholder until "
-          "measured on the rig)", required=True),
-    Param("rate", "double", 25.0, "Hz, command/feedback cycles", positive=True,
-          maximum=1000.0),
-    Param("command_timeout", "double", 0.25, "s; an older command holds position",
-          positive=True),
-    Param("torque_off_timeout", "double", 2.0,
-          "s without a fresh command (after a first one) before torque goes off on every "
-          "servo; above command_timeout", positive=True),
-    Param("resume_ramp_time", "double", 1.0,
-          "s over which the goals move from where the servos held to the commands, after a "
-          "reconnect or a torque release (the controller ran on meanwhile: no jump)",
-          minimum=0.0),
-    Param("moving_speed", "integer", 300,
-          "0.111 rpm units (300: about 3.5 rad/s); 0 = no speed limit", minimum=0,
-          maximum=1023),
-    Param("torque_limit", "integer", 512, "0.1 % units of max torque", minimum=1,
-          maximum=1023),
-    Param("return_delay", "integer", 0, "2 us units", minimum=0, maximum=254),
-])
-DEFAULT_PARAMETERS: dict[str, Any] = SCHEMA.defaults()
-
-#: a driver parameter is missing or invalid; ``key`` names it
-ConfigError = ParameterError
-
-
 class StartupError(RuntimeError):
     """The bus handshake failed (no answer, wrong model, register not taking a value)."""
 
 
 class CommandError(ValueError):
     """A TendonCommand that the driver cannot use."""
-
-
-@dataclass(frozen=True)
-class DriverConfig:
-    """Parameters of the driver node; names are exactly the ROS parameter names."""
-
-    port: str
-    ids: tuple[int, ...]
-    tendons: tuple[str, ...]
-    directions: tuple[int, ...]
-    zero_ticks: tuple[int, ...]
-    min_ticks: tuple[int, ...]
-    max_ticks: tuple[int, ...]
-    shaft_diameter: float
-    baud_rate: int
-    rate: float
-    command_timeout: float
-    torque_off_timeout: float
-    resume_ramp_time: float
-    moving_speed: int
-    torque_limit: int
-    return_delay: int
-
-    @classmethod
-    def names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> DriverConfig:
-        """Validate raw parameter values; ConfigError names the first bad key."""
-        v = SCHEMA.validate(values)
-        if not v["port"]:
-            raise ConfigError("port", f"must be a non-empty string, got {v['port']!r}")
-        if v["baud_rate"] not in SUPPORTED_BAUD_RATES:
-            raise ConfigError("baud_rate", f"{v['baud_rate']} not one of {SUPPORTED_BAUD_RATES}")
-        ids = tuple(v["ids"])
-        if not ids:
-            raise ConfigError("ids", "needs at least one servo id")
-        if len(set(ids)) != len(ids):
-            raise ConfigError("ids", f"duplicate ids in {list(ids)}")
-        n = len(ids)
-        tendons = tuple(v["tendons"])
-        if not all(tendons):
-            raise ConfigError("tendons", f"must be a list of non-empty names, got {v['tendons']!r}")
-        _same_length("tendons", tendons, n)
-        if len(set(tendons)) != n:
-            raise ConfigError("tendons", f"duplicate names in {list(tendons)}")
-        directions = tuple(v["directions"])
-        _same_length("directions", directions, n)
-        if any(d not in (-1, 1) for d in directions):
-            raise ConfigError("directions", f"each must be +1 or -1, got {list(directions)}")
-        lists = {}
-        for key in ("zero_ticks", "min_ticks", "max_ticks"):
-            lists[key] = tuple(v[key])
-            _same_length(key, lists[key], n)
-        for k in range(n):
-            lo, zero, hi = (lists[key][k] for key in ("min_ticks", "zero_ticks", "max_ticks"))
-            if not lo < hi:
-                raise ConfigError("min_ticks", f"servo {ids[k]}: min_ticks {lo} must be below "
-                                  f"max_ticks {hi}")
-            if not lo <= zero <= hi:
-                raise ConfigError("zero_ticks", f"servo {ids[k]}: zero_ticks {zero} outside "
-                                  f"[{lo}, {hi}]")
-        if not v["torque_off_timeout"] > v["command_timeout"]:
-            raise ConfigError("torque_off_timeout", f"{v['torque_off_timeout']} s must be above "
-                              f"command_timeout {v['command_timeout']} s (hold first)")
-        if not 0.0 < v["shaft_diameter"] < 1.0:
-            raise ConfigError("shaft_diameter",
-                              f"{v['shaft_diameter']} m is not a plausible diameter")
-        return cls(**{**v, "ids": ids, "tendons": tendons, "directions": directions, **lists})
-
-    @property
-    def shaft_radius(self) -> float:
-        return self.shaft_diameter / 2.0
-
-    def goal_ticks(self, index: int, displacement: float) -> tuple[int, bool]:
-        """(clamped goal ticks, clamped?) for a tendon displacement S in metres."""
-        angle = displacement / self.shaft_radius
-        raw = self.zero_ticks[index] + self.directions[index] * p.rad_to_ticks(angle)
-        lo, hi = self.min_ticks[index], self.max_ticks[index]
-        ticks = round(raw)
-        if ticks < lo:
-            return lo, True
-        if ticks > hi:
-            return hi, True
-        return ticks, False
-
-    def angle_of(self, index: int, ticks: float) -> float:
-        """Motor angle (rad) from zero in the tendon's sign convention: S = angle * radius."""
-        return self.directions[index] * p.ticks_to_rad(ticks - self.zero_ticks[index])
-
-
-def _same_length(key: str, value: Sequence[Any], n: int) -> None:
-    if len(value) != n:
-        raise ConfigError(key, f"has {len(value)} entries, expected {n} (one per id)")
-
-
-def load_parameters(path: str | Path) -> dict[str, Any]:
-    """What a ROS parameter file gives the driver node."""
-    return load_param_file(path, NODE_NAME)
-
-
-def load_config(path: str | Path, **overrides: Any) -> DriverConfig:
-    values = load_parameters(path)
-    values.update(overrides)
-    return DriverConfig.from_mapping(values)
 
 
 class DriverState(enum.Enum):
@@ -296,7 +133,8 @@ class TendonDriver:
         self.holding = True
         self._command: tuple[int, ...] | None = None
         self._command_clamped: tuple[bool, ...] = ()
-        self._command_time = -math.inf
+        self.timing = CommandTiming(config.command_timeout, config.torque_off_timeout)
+        self.ramp = ResumeRamp(config.resume_ramp_time)
         self._hold_goals: list[int | None] = [None] * len(self.servos)
         self._backoff = reconnect_initial
         self._next_attempt = 0.0
@@ -311,10 +149,6 @@ class TendonDriver:
         self._configured = False  # a register was written: shutdown must torque off
         self.torque_released = False  # torque off after torque_off_timeout without commands
         self.torque_releases = 0
-        self._resumed_at = -math.inf  # commands received before this are not applied
-        self._ramp_pending = False  # the next fresh command starts a resume ramp
-        self._ramp_start = -math.inf
-        self._ramp_from: list[int | None] = [None] * len(self.servos)
 
     # --- start-up --------------------------------------------------------------------
     def start(self) -> None:
@@ -378,6 +212,7 @@ class TendonDriver:
         results = {s.servo_id: self._torque_off(s.servo_id) for s in self.servos}
         self.state = DriverState.IDLE
         self._command = None
+        self.timing.forget()
         self.holding = True
         failed = {i: r for i, r in results.items() if r != "ok"}
         self.message = ("not commanding (torque off)" if not failed else
@@ -428,7 +263,7 @@ class TendonDriver:
             self._require(s, reply, "read Present Position")
             s.present_ticks = present
             # goal = where it is, before torque comes on: no jump to a stale goal
-            hold = min(max(present, cfg.min_ticks[k]), cfg.max_ticks[k])
+            hold = cfg.clamp(k, present)
             self._set(s, p.ADDR_GOAL_POSITION, 2, hold, "Goal Position")
             s.goal_ticks = hold
             self._hold_goals[k] = hold
@@ -508,11 +343,11 @@ class TendonDriver:
         goals = [self.config.goal_ticks(k, v) for k, v in enumerate(ordered)]
         self._command = tuple(g for g, _ in goals)
         self._command_clamped = tuple(c for _, c in goals)
-        self._command_time = self.clock() if now is None else now
+        self.timing.take(self.clock() if now is None else now)
         self.commands_accepted += 1
 
     def command_age(self, now: float) -> float | None:
-        return None if self._command is None else now - self._command_time
+        return self.timing.age(now)
 
     # --- the cycle -------------------------------------------------------------------
     def cycle(self, now: float | None = None) -> CycleReport:
@@ -532,21 +367,20 @@ class TendonDriver:
 
     def _run_cycle(self, now: float) -> None:
         age = self.command_age(now)
-        # a command that came while the bus was down is not replayed once it is back
-        fresh = (age is not None and age <= self.config.command_timeout
-                 and self._command_time >= self._resumed_at)
+        fresh = self.timing.fresh(now)
         if self.torque_released:
             if not fresh:
                 self._read_all(now)
                 return
             self._rearm()
-        elif age is not None and age > self.config.torque_off_timeout:
+        elif self.timing.torque_off_due(now):
+            assert age is not None
             self._release_torque(age)
             self._read_all(now)
             return
         if fresh:
             assert self._command is not None
-            targets: list[int | None] = self._ramped(list(self._command), now)
+            targets = self.ramp.goals(self._command, [s.goal_ticks for s in self.servos], now)
             clamped = list(self._command_clamped)
             self.holding = False
         else:
@@ -554,9 +388,7 @@ class TendonDriver:
                 # stale or no command: freeze where the servos are now
                 for s in self.servos:
                     if s.present_ticks is not None:
-                        k = s.index
-                        self._hold_goals[k] = min(max(s.present_ticks, self.config.min_ticks[k]),
-                                                  self.config.max_ticks[k])
+                        self._hold_goals[s.index] = self.config.clamp(s.index, s.present_ticks)
                     else:
                         self._hold_goals[s.index] = s.goal_ticks
                 self.holding = True
@@ -581,19 +413,6 @@ class TendonDriver:
                 if s.servo_id in goals:
                     s.goal_ticks = goals[s.servo_id]
         self._read_all(now)
-
-    def _ramped(self, goals: list[int | None], now: float) -> list[int | None]:
-        """During a resume ramp, the goals part of the way from the held positions."""
-        if self._ramp_pending:
-            self._ramp_pending = False
-            self._ramp_start = now
-            self._ramp_from = [s.goal_ticks for s in self.servos]
-        ramp = self.config.resume_ramp_time
-        if ramp <= 0.0 or now - self._ramp_start >= ramp:
-            return goals
-        alpha = (now - self._ramp_start) / ramp
-        return [g if g is None or h is None else round(h + alpha * (g - h))
-                for g, h in zip(goals, self._ramp_from, strict=True)]
 
     def _read_all(self, now: float) -> None:
         """The feedback read of every servo; the bus counts as lost after silent cycles."""
@@ -640,13 +459,12 @@ class TendonDriver:
         for s in self.servos:
             if s.faulted or s.present_ticks is None:
                 continue
-            k = s.index
-            hold = min(max(s.present_ticks, self.config.min_ticks[k]), self.config.max_ticks[k])
+            hold = self.config.clamp(s.index, s.present_ticks)
             self._write(s, p.ADDR_GOAL_POSITION, hold, 2)
             self._write(s, p.ADDR_TORQUE_ENABLE, 1, 1)
             s.goal_ticks = hold
         self.torque_released = False
-        self._ramp_pending = True
+        self.ramp.arm()
         self.log("fresh command: torque on again at the present positions")
 
     def _read_feedback(self, s: ServoStatus) -> bool:
@@ -708,8 +526,8 @@ class TendonDriver:
                 self._configure()
                 self.state = DriverState.RUNNING
                 self.torque_released = False  # _configure turned torque on
-                self._resumed_at = self.clock()
-                self._ramp_pending = True
+                self.timing.expire()  # what came while the bus was down is not replayed
+                self.ramp.arm()
                 self.reconnects += 1
                 self.message = "running (reconnected)"
                 self.log(f"bus {self.config.port} back; every id answered; resuming")
