@@ -1,128 +1,34 @@
 """ccr_dynamixel_driver_node as a subprocess on the emulated bus (emulator in this process).
 
 The node gets the package's driver.yaml with only ``port`` replaced, so these tests also
-check that file. The test side talks ROS through its own rclpy context.
+check that file. The test side talks ROS through its own rclpy context (conftest's RosSide).
 """
 
 from __future__ import annotations
 
 import signal
-import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
-rclpy = pytest.importorskip("rclpy")
-ccr_msgs_msg = pytest.importorskip("ccr_msgs.msg")
+pytest.importorskip("rclpy")
+pytest.importorskip("ccr_msgs.msg")
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 
 from ccr_dynamixel_driver import protocol as p  # noqa: E402
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess  # noqa: E402
 
-DRIVER_YAML = Path(__file__).resolve().parents[1] / "config" / "driver.yaml"
 NAMES = ["u1", "u2", "u3"]
 RADIUS = 0.005  # driver.yaml: shaft_diameter 0.01 m
 START_TIMEOUT = 20.0  # s: interpreter + rclpy start + handshake on a loaded machine
 
 
-class RosSide:
-    """Publisher of tendon commands and recorder of the driver's outputs."""
-
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("driver_test_side", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = self.node.create_publisher(ccr_msgs_msg.TendonCommand,
-                                              "/ccr/tendon_command", qos)
-        self.states: list[JointState] = []
-        self.diags: list[DiagnosticArray] = []
-        self.node.create_subscription(JointState, "/ccr/motor_states", self.states.append, 10)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
-
-    def command(self, displacement: list[float]) -> None:
-        msg = ccr_msgs_msg.TendonCommand()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.names = NAMES
-        msg.displacement = displacement
-        msg.tension = [0.0] * len(displacement)
-        msg.saturated = [False] * len(displacement)
-        self.pub.publish(msg)
-
-    def spin_until(self, done: Callable[[], bool], timeout: float, what: str,
-                   every: Callable[[], None] | None = None) -> None:
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
-            if every is not None:
-                every()
-            self.executor.spin_once(timeout_sec=0.04)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
-def servo_status(arr: DiagnosticArray, tendon: str) -> DiagnosticStatus | None:
-    for st in arr.status:
-        if st.name.endswith(f": {tendon} (id {NAMES.index(tendon) + 1})"):
-            return st
-    return None
-
-
-@pytest.fixture
-def ros(ros_domain_id: int) -> Iterator[RosSide]:
-    side = RosSide()
-    yield side
-    side.close()
-
-
-@pytest.fixture
-def start_node(spawn: Callable[..., Any], tmp_path: Path) -> Callable[..., Any]:
-    def _start(port: str, **overrides: Any) -> Any:
-        doc = yaml.safe_load(DRIVER_YAML.read_text())
-        params = doc["/**"]["ros__parameters"]
-        params["port"] = port
-        params.update(overrides)
-        path = tmp_path / "driver_params.yaml"
-        path.write_text(yaml.safe_dump(doc))
-        # --autostart: configure + activate at start-up (test_lifecycle.py drives the
-        # transitions through the lifecycle services)
-        return spawn([sys.executable, "-m", "ccr_dynamixel_driver.node", "--autostart",
-                      "--ros-args", "--params-file", str(path)],
-                     name="ccr_dynamixel_driver_node")
-
-    return _start
-
-
-def wait_angles(ros: RosSide, expected: list[float], displacement: list[float]) -> None:
-    tol = 1.5 * p.RAD_PER_TICK
-
-    def done() -> bool:
-        if not ros.states:
-            return False
-        pos = list(ros.states[-1].position)
-        return all(abs(a - b) <= tol for a, b in zip(pos, expected, strict=True))
-
-    ros.spin_until(done, 10.0, f"motor_states at {expected}",
-                   every=lambda: ros.command(displacement))
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_node_drives_servos_and_turns_torque_off_on_signal(
-        ros: RosSide, start_node: Callable[..., Any], sig: int) -> None:
+        ros: Any, start_node: Callable[..., Any], sig: int) -> None:
     with EmulatorProcess(ids=(1, 2, 3)) as emu:
         node = start_node(emu.port)
         node.wait_for_output(r"ready \(u1=id 1, u2=id 2, u3=id 3\)", START_TIMEOUT)
@@ -130,14 +36,14 @@ def test_node_drives_servos_and_turns_torque_off_on_signal(
         assert [emu.register(i, "return_delay") for i in (1, 2, 3)] == [0, 0, 0]
         displacement = [0.001, -0.002, 0.0]
         expected = [round(s / RADIUS / p.RAD_PER_TICK) * p.RAD_PER_TICK for s in displacement]
-        wait_angles(ros, expected, displacement)
+        ros.wait_angles(expected, displacement)
         assert [emu.register(i, "goal_position") for i in (1, 2, 3)] == [512 + 39, 512 - 78,
                                                                          512]
         js = ros.states[-1]
         assert list(js.name) == NAMES and len(js.velocity) == 3 and len(js.effort) == 3
         # (one cycle's missed reply is a WARN for that servo, so look for an all-OK report)
         ros.spin_until(lambda: any(
-            all(servo_status(a, t) is not None and servo_status(a, t).level ==
+            all(ros.servo_status(a, t) is not None and ros.servo_status(a, t).level ==
                 DiagnosticStatus.OK for t in NAMES) for a in ros.diags[-5:]),
             5.0, "diagnostics with every servo OK")
         node.send_signal_group(sig)
@@ -148,12 +54,12 @@ def test_node_drives_servos_and_turns_torque_off_on_signal(
         assert "torque off: {1: 'ok', 2: 'ok', 3: 'ok'}; port closed" in out
 
 
-def test_node_holds_position_when_commands_stop(ros: RosSide,
+def test_node_holds_position_when_commands_stop(ros: Any,
                                                 start_node: Callable[..., Any]) -> None:
     with EmulatorProcess(ids=(1, 2, 3)) as emu:
         node = start_node(emu.port, command_timeout=0.3)
         node.wait_for_output("ready", START_TIMEOUT)
-        wait_angles(ros, [0.2 - 0.2 % p.RAD_PER_TICK, 0.0, 0.0], [0.001, 0.0, 0.0])
+        ros.wait_angles([0.2 - 0.2 % p.RAD_PER_TICK, 0.0, 0.0], [0.001, 0.0, 0.0])
         ros.spin_until(lambda: any(st.name.endswith(": bus") and st.level == DiagnosticStatus.WARN
                                    and "holding" in st.message
                                    for a in ros.diags[-3:] for st in a.status),
@@ -184,16 +90,16 @@ def test_node_refuses_missing_port(start_node: Callable[..., Any], tmp_path: Pat
 
 
 def test_node_reports_overload_and_stops_commanding_servo(
-        ros: RosSide, start_node: Callable[..., Any]) -> None:
+        ros: Any, start_node: Callable[..., Any]) -> None:
     with EmulatorProcess(ids=(1, 2, 3)) as emu:
         node = start_node(emu.port)
         node.wait_for_output("ready", START_TIMEOUT)
-        wait_angles(ros, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        ros.wait_angles([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         emu.inject_overload(2)
 
         def u2_error() -> bool:
             for arr in ros.diags:
-                st = servo_status(arr, "u2")
+                st = ros.servo_status(arr, "u2")
                 if st is not None and st.level == DiagnosticStatus.ERROR:
                     return "overload" in st.message
             return False
@@ -202,19 +108,19 @@ def test_node_reports_overload_and_stops_commanding_servo(
                        every=lambda: ros.command([0.0, 0.0, 0.0]))
         writes = emu.counters(2)["goal_writes"]
         target = round(0.001 / RADIUS / p.RAD_PER_TICK) * p.RAD_PER_TICK
-        wait_angles(ros, [target, 0.0, target], [0.001, 0.001, 0.001])
+        ros.wait_angles([target, 0.0, target], [0.001, 0.001, 0.001])
         assert emu.register(2, "goal_position") == 512
         assert emu.counters(2)["goal_writes"] == writes
-        values = {kv.key: kv.value for kv in servo_status(ros.diags[-1], "u2").values}
+        values = {kv.key: kv.value for kv in ros.servo_status(ros.diags[-1], "u2").values}
         assert values["alarms"] == "overload" and values["faulted"] == "True"
 
 
-def test_node_reconnects_after_disconnect(ros: RosSide,
+def test_node_reconnects_after_disconnect(ros: Any,
                                           start_node: Callable[..., Any]) -> None:
     with EmulatorProcess(ids=(1, 2, 3)) as emu:
         node = start_node(emu.port)
         node.wait_for_output("ready", START_TIMEOUT)
-        wait_angles(ros, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        ros.wait_angles([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         emu.disconnect(duration=0.8)
 
         def bus_level(level: bytes, text: str) -> Callable[[], bool]:
@@ -228,5 +134,5 @@ def test_node_reconnects_after_disconnect(ros: RosSide,
                        "bus ERROR reconnecting")
         node.wait_for_output("back; every id answered; resuming", 10.0)
         target = round(0.001 / RADIUS / p.RAD_PER_TICK) * p.RAD_PER_TICK
-        wait_angles(ros, [target, target, target], [0.001, 0.001, 0.001])
+        ros.wait_angles([target, target, target], [0.001, 0.001, 0.001])
         assert "Traceback" not in node.output()
