@@ -8,8 +8,10 @@ Known behaviour of dynamixel-sdk 4.1.0 that shapes this module (docs/hardware.md
   NEW PortHandler is made for the reopen.
 - Protocol 1.0 has no sync read and AX servos do not implement BULK_READ; GroupBulkRead is
   not used. Each servo is read with its own READ.
-- The SDK busy-waits for replies; a missing reply costs its packet timeout (about 34 ms:
-  twice the 16 ms latency-timer constant plus 2 ms plus the bytes' wire time).
+- The SDK busy-waits for replies (PacketHandler.rxPacket loops on a non-blocking readPort);
+  the bus hands it a BlockingPortHandler (blocking_port.py), which sleeps on the port's file
+  descriptor instead. A missing reply still costs its packet timeout (about 34 ms: twice the
+  16 ms latency-timer constant plus 2 ms plus the bytes' wire time), slept, not spun.
 - Protocol 1.0 ``ping`` is two transactions: PING, then READ of the model number.
 - ``readTxRx`` never checks the status packet's LENGTH against the requested length, and
   Protocol 1.0 status packets do not echo the instruction: a late status packet of an
@@ -31,6 +33,7 @@ from typing import Any, TypeVar
 import dynamixel_sdk as sdk
 
 from ccr_dynamixel_driver import protocol as p
+from ccr_dynamixel_driver.blocking_port import BlockingPortHandler
 
 T = TypeVar("T")
 
@@ -69,7 +72,7 @@ class DxlBus:
         self,
         port: str,
         baud_rate: int,
-        port_factory: Callable[[str], Any] = sdk.PortHandler,
+        port_factory: Callable[[str], Any] = BlockingPortHandler,
     ) -> None:
         self.port_name = port
         self.baud_rate = baud_rate

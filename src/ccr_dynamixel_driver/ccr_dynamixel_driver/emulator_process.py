@@ -111,6 +111,11 @@ class EmulatorProcess:
                 self._proc.join(timeout=5.0)
             self._proc = None
 
+    @property
+    def pid(self) -> int | None:
+        """The child process's id while it runs."""
+        return None if self._proc is None else self._proc.pid
+
     def _call(self, name: str, *args: Any, **kw: Any) -> Any:
         if self._conn is None:
             raise RuntimeError("emulator process not running")

@@ -1,12 +1,15 @@
-"""DxlBus, the SDK wrapper: handler replacement after an I/O exception, reads, sync write."""
+"""DxlBus, the SDK wrapper: handler replacement after an I/O exception, reads, sync write, and
+a wait for a reply that sleeps instead of spinning."""
 
 from __future__ import annotations
+
+import time
 
 import dynamixel_sdk as sdk
 import pytest
 
 from ccr_dynamixel_driver import protocol as p
-from ccr_dynamixel_driver.bus import COMM_SUCCESS, BusLostError, DxlBus
+from ccr_dynamixel_driver.bus import COMM_RX_TIMEOUT, COMM_SUCCESS, BusLostError, DxlBus
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess
 
 
@@ -60,3 +63,26 @@ def test_reads_writes_and_one_sync_write(emulator: EmulatorProcess) -> None:
     assert not bus.is_open
     with pytest.raises(BusLostError, match="not open"):
         bus.ping(1)
+
+
+def test_a_read_that_times_out_sleeps_on_the_port(emulator: EmulatorProcess) -> None:
+    # id 9 is not on the bus: each READ waits the SDK's whole packet timeout for nothing.
+    # The SDK's own handler spins through it (CPU time about the wall time, less only what
+    # the machine's load preempts); the bus's handler sleeps in select()
+    bus = DxlBus(emulator.port, 1_000_000)
+    bus.open()
+    try:
+        window = (2 * sdk.port_handler.LATENCY_TIMER + 2) * 1e-3  # s, the SDK's packet timeout
+        cpu0, wall0 = time.thread_time(), time.monotonic()
+        for _ in range(5):
+            assert bus.read(9, p.ADDR_ID, 1).comm == COMM_RX_TIMEOUT
+        cpu, wall = time.thread_time() - cpu0, time.monotonic() - wall0
+        assert wall >= 5 * window  # each one waited its timeout out
+        print(f"\n5 timed-out reads: {1e3 * cpu:.1f} ms CPU in {1e3 * wall:.0f} ms")
+        assert cpu < 0.1 * wall, (cpu, wall)
+        # and the servos that are there still answer
+        model, reply = bus.ping(1)
+        assert reply.ok and model == p.AX12A_MODEL_NUMBER
+        assert bus.read(2, p.ADDR_ID, 1).data == bytes([2])
+    finally:
+        bus.close()
