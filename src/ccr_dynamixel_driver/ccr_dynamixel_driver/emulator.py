@@ -20,6 +20,7 @@ servos going silent, overload, temperature, voltage, load, and bus disconnect.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import pty
 import random
@@ -28,7 +29,7 @@ import tempfile
 import threading
 import time
 import tty
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Self
@@ -38,6 +39,8 @@ from ccr_dynamixel_driver import protocol as p
 DEFAULT_TIME_CONSTANT = 0.03  # s, first-order lag of the emulated position loop
 _SUBSTEP = 0.002  # s, integration step of the position response
 _POLL = 0.005  # s, serving thread's select timeout (bounds dynamics/fault latency)
+#: instruction packets kept with their arrival times (a few minutes of a 25 Hz driver)
+PACKET_LOG_LENGTH = 20000
 
 
 @dataclass
@@ -260,6 +263,8 @@ class AxBusEmulator:
         self.stats: Counter[str] = Counter()
         self.instruction_log: list[tuple[int, int]] = []  # (id, instruction), bounded
         self._log_max = 10000
+        #: (monotonic time of arrival, id, instruction, parameters) of the newest packets
+        self.packet_log: deque[tuple[float, int, int, bytes]] = deque(maxlen=PACKET_LOG_LENGTH)
         self._drop: list[tuple[int | None, int]] = []  # (servo id or None = any, count)
         self._corrupt: list[tuple[int | None, int]] = []
         self._late: list[tuple[int | None, int]] = []
@@ -447,6 +452,13 @@ class AxBusEmulator:
         with self.lock:
             return list(self.instruction_log)
 
+    def packets(self, since: float = -math.inf) -> list[tuple[float, int, int, bytes]]:
+        """(arrival time on the monotonic clock, servo id, instruction, parameters) of the
+        newest instruction packets (PACKET_LOG_LENGTH) that arrived at or after ``since``. The
+        time is taken when the packet is parsed, so it bounds from above when it was sent."""
+        with self.lock:
+            return [entry for entry in self.packet_log if entry[0] >= since]
+
     def snapshot(self) -> dict[int, dict[str, float | int]]:
         """Plain data of every servo, dynamics brought up to date: the continuous shaft
         position and velocity (ticks, ticks/s), the registers a test or a plant reads, the
@@ -527,6 +539,7 @@ class AxBusEmulator:
         self.stats["packets"] += 1
         if len(self.instruction_log) < self._log_max:
             self.instruction_log.append((packet.servo_id, packet.code))
+        self.packet_log.append((now, packet.servo_id, packet.code, bytes(packet.params)))
         if not packet.checksum_ok:
             self.stats["bad_checksum_in"] += 1
             servo = self.servos.get(packet.servo_id)

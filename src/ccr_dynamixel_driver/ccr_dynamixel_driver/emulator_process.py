@@ -10,6 +10,7 @@ register access, counters) with plain-data results.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import multiprocessing.connection as mpc
 import signal
@@ -181,3 +182,6 @@ class EmulatorProcess:
 
     def instructions(self) -> list[tuple[int, int]]:
         return [tuple(x) for x in self._call("instructions")]
+
+    def packets(self, since: float = -math.inf) -> list[tuple[float, int, int, bytes]]:
+        return [tuple(x) for x in self._call("packets", since)]

@@ -324,3 +324,24 @@ def test_slave_is_raw_for_a_client_that_sets_nothing(emulator: EmulatorProcess) 
         assert not select.select([fd], [], [], 0.0)[0]  # nothing else (no echo loop)
     finally:
         os.close(fd)
+
+
+def test_packet_log_keeps_arrival_times_and_parameters(emulator: EmulatorProcess) -> None:
+    bus = DxlBus(emulator.port, 1_000_000)
+    bus.open()
+    try:
+        t0 = time.monotonic()
+        assert bus.ping(1)[1].ok
+        bus.sync_write_goals({1: 400, 3: 600})
+        assert bus.read(2, p.ADDR_ID, 1).ok  # a round trip: the SYNC_WRITE was parsed first
+        t1 = time.monotonic()
+    finally:
+        bus.close()
+    log = emulator.packets(since=t0)
+    assert [(i, inst) for _, i, inst, _ in log] == [
+        (1, p.INST_PING), (1, p.INST_READ), (p.BROADCAST_ID, p.INST_SYNC_WRITE), (2, p.INST_READ)]
+    times = [t for t, *_ in log]
+    assert t0 <= times[0] and times == sorted(times) and times[-1] <= t1
+    _, _, _, params = log[2]
+    assert params == bytes([p.ADDR_GOAL_POSITION, 2, 1, *p.word_bytes(400), 3, *p.word_bytes(600)])
+    assert emulator.packets(since=t1) == []
