@@ -63,6 +63,10 @@ SCHEMA = Schema(NODE_NAME, [
     Param("torque_limit", "integer", 512, "0.1 % units of max torque", minimum=1,
           maximum=1023),
     Param("return_delay", "integer", 0, "2 us units", minimum=0, maximum=254),
+    Param("check_stamp_age", "bool", True,
+          "refuse a command stamped more than command_timeout before or after the driver's "
+          "clock (the stamps must be on that clock: system time on the rig and in the "
+          "rehearsal graph); the stamps' order is checked either way"),
 ])
 DEFAULT_PARAMETERS: dict[str, Any] = SCHEMA.defaults()
 
@@ -90,6 +94,7 @@ class DriverConfig:
     moving_speed: int
     torque_limit: int
     return_delay: int
+    check_stamp_age: bool
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

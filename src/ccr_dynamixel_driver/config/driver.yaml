@@ -19,3 +19,4 @@
     moving_speed: 300           # 0.111 rpm units (about 3.5 rad/s); 0 = no speed limit
     torque_limit: 512           # 0.1 % units of max torque
     return_delay: 0             # 2 us units
+    check_stamp_age: true       # refuse commands stamped over command_timeout off this clock

@@ -26,7 +26,7 @@ def test_driver_yaml_has_exactly_the_issue_parameters_and_validates() -> None:
     assert set(values) == {
         "port", "baud_rate", "ids", "tendons", "directions", "zero_ticks", "min_ticks",
         "max_ticks", "shaft_diameter", "rate", "command_timeout", "torque_off_timeout",
-        "resume_ramp_time", "moving_speed", "torque_limit", "return_delay"}
+        "resume_ramp_time", "moving_speed", "torque_limit", "return_delay", "check_stamp_age"}
     assert set(DriverConfig.names()) == set(values)
     assert values == DEFAULT_PARAMETERS  # the node's fallbacks are the file's values
     cfg = load_config(DRIVER_YAML)
