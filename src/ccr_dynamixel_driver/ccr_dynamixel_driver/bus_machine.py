@@ -1,13 +1,16 @@
 """The driver's bus state machine: TendonDriver connects, engages, cycles, reconnects and shuts
 down one Protocol 1.0 bus of AX-12A servos through the real dynamixel-sdk (bus.py).
 
-One cycle: choose targets (the latest command while fresh, else hold the position read when
-the command went stale; after torque_off_timeout without a command, once there was one, torque
-goes off on every servo and comes back, at the present positions, with the next fresh
-command; command_timing.py holds these rules), one SYNC_WRITE of the goals of every servo
-that is not in alarm, then one READ per servo of the feedback block (position, speed, load,
-voltage, temperature). A hardware alarm bit (overload, overheating, input voltage) in any
-status packet latches that servo as faulted and it is no longer commanded.
+A fresh command is written when it is offered (``offer_command``: one SYNC_WRITE of the goals
+of every servo that is not in alarm, no read), so it waits for no cycle; which command is
+fresh, when the servos hold and when torque goes off are command_timing.py's rules. One cycle
+(the node's timer): the holds (a command gone stale: hold the position read then), torque off
+after torque_off_timeout without a command (once there was one) and on again, at the present
+positions, with the next fresh command, a command that could not be written when it came (a
+torque release: the re-arm's writes wait for replies, which the cycle's time is for), then one
+READ per servo of the feedback block (position, speed, load, voltage, temperature). A hardware
+alarm bit (overload, overheating, input voltage) in any status packet latches that servo as
+faulted and it is no longer commanded.
 
 Serial loss (an I/O exception from the port, or no servo answering for several cycles)
 switches to reconnecting: the port is reopened with exponential backoff through a new
@@ -43,7 +46,7 @@ from ccr_dynamixel_driver.bus import (
     Reply,
     usb_latency_timer_ms,
 )
-from ccr_dynamixel_driver.command_timing import CommandTiming, ResumeRamp
+from ccr_dynamixel_driver.command_timing import CommandTiming, ResumeRamp, Verdict
 from ccr_dynamixel_driver.config import DriverConfig
 
 #: Consecutive cycles in which no servo answered before the bus counts as lost.
@@ -98,6 +101,30 @@ class ServoStatus:
 
 
 @dataclass(frozen=True)
+class Applied:
+    """A fresh command as the bus got it."""
+
+    stamp_ns: int | None  # the command's own stamp (None: taken without one)
+    receipt: float  # clock when the command was taken
+    written: float  # clock right after its SYNC_WRITE
+    applied_ns: int  # the stamp clock right after it
+    goal_ticks: tuple[int | None, ...]  # every servo's goal after the write, in config order
+
+    @property
+    def latency(self) -> float:
+        """Seconds from the command's receipt to the end of its bus write."""
+        return self.written - self.receipt
+
+
+@dataclass(frozen=True)
+class Offer:
+    """What became of a command offered to the driver."""
+
+    verdict: Verdict
+    applied: Applied | None = None  # written at once (else the next cycle writes it, or not)
+
+
+@dataclass(frozen=True)
 class CycleReport:
     state: DriverState
     holding: bool
@@ -106,10 +133,15 @@ class CycleReport:
     cycle_index: int
     message: str
     servos: tuple[ServoStatus, ...] = field(default_factory=tuple)
+    applied: Applied | None = None  # a command this cycle wrote (one that waited for it)
 
 
 class TendonDriver:
-    """The driver core; ``bus_factory(port, baud_rate)`` makes the bus (DxlBus by default)."""
+    """The driver core; ``bus_factory(port, baud_rate)`` makes the bus (DxlBus by default).
+
+    ``clock``: monotonic seconds (receipts, timeouts, the ramp); ``stamp_clock``: integer
+    nanoseconds on the clock of the command stamps (the node's), read right after a write.
+    """
 
     def __init__(
         self,
@@ -119,10 +151,12 @@ class TendonDriver:
         reconnect_initial: float = 0.1,
         reconnect_max: float = 2.0,
         log: Callable[[str], None] | None = None,
+        stamp_clock: Callable[[], int] = time.time_ns,
     ) -> None:
         self.config = config
         self.bus = bus_factory(config.port, config.baud_rate)
         self.clock = clock
+        self.stamp_clock = stamp_clock
         self.reconnect_initial = reconnect_initial
         self.reconnect_max = reconnect_max
         self.log = log or (lambda _msg: None)
@@ -133,7 +167,11 @@ class TendonDriver:
         self.holding = True
         self._command: tuple[int, ...] | None = None
         self._command_clamped: tuple[bool, ...] = ()
-        self.timing = CommandTiming(config.command_timeout, config.torque_off_timeout)
+        self._command_stamp: int | None = None
+        self._command_receipt = -math.inf
+        self._pending = False  # the command taken has not been written yet
+        self.timing = CommandTiming(config.command_timeout, config.torque_off_timeout,
+                                    config.check_stamp_age)
         self.ramp = ResumeRamp(config.resume_ramp_time)
         self._hold_goals: list[int | None] = [None] * len(self.servos)
         self._backoff = reconnect_initial
@@ -143,6 +181,7 @@ class TendonDriver:
         self.sync_writes = 0
         self.commands_accepted = 0
         self.commands_rejected = 0
+        self.commands_applied = 0  # fresh commands written to the bus
         self.reconnects = 0
         self.bus_losses = 0
         self.shutdown_results: dict[int, str] = {}
@@ -212,6 +251,7 @@ class TendonDriver:
         results = {s.servo_id: self._torque_off(s.servo_id) for s in self.servos}
         self.state = DriverState.IDLE
         self._command = None
+        self._pending = False
         self.timing.forget()
         self.holding = True
         failed = {i: r for i, r in results.items() if r != "ok"}
@@ -317,9 +357,10 @@ class TendonDriver:
                                f"{got} after writing {value}")
 
     # --- commands --------------------------------------------------------------------
-    def set_command(self, displacement: Sequence[float], names: Sequence[str] = (),
-                    now: float | None = None) -> None:
-        """Accept tendon displacements (m), matched by name (or by order if names is empty)."""
+    def parse_command(self, displacement: Sequence[float],
+                      names: Sequence[str] = ()) -> tuple[float, ...]:
+        """Tendon displacements (m) in the configured order, matched by name (or by order if
+        names is empty); CommandError (counted in commands_rejected) if they cannot be used."""
         n = len(self.servos)
         values = [float(v) for v in displacement]
         if names:
@@ -340,63 +381,60 @@ class TendonDriver:
         if not all(math.isfinite(v) for v in ordered):
             self.commands_rejected += 1
             raise CommandError(f"non-finite displacement in {ordered}")
+        return tuple(ordered)
+
+    def offer_command(self, ordered: Sequence[float], stamp_ns: int, clock_ns: int,
+                      now: float | None = None) -> Offer:
+        """A parsed command stamped ``stamp_ns``, offered at ``clock_ns`` on the stamps' clock
+        (``now``: its receipt on ``clock``). Taken if fresh, and then written at once when the
+        servos are under torque and the bus is up (one SYNC_WRITE, no read)."""
+        verdict = self.timing.judge(stamp_ns, clock_ns)
+        if verdict is not Verdict.FRESH:
+            return Offer(verdict)
+        self._take(ordered, stamp_ns, self.clock() if now is None else now)
+        if self.state is not DriverState.RUNNING or self.torque_released:
+            return Offer(verdict)  # the cycle re-arms and writes it, or a reconnect drops it
+        try:
+            return Offer(verdict, self._write_command(self.clock()))
+        except BusLostError as exc:
+            self._lost(f"serial I/O failed: {exc}", self.clock())
+            return Offer(verdict)
+
+    def set_command(self, displacement: Sequence[float], names: Sequence[str] = (),
+                    now: float | None = None) -> None:
+        """Take a command without a stamp (no freshness check); the next cycle() writes it."""
+        self._take(self.parse_command(displacement, names), None,
+                   self.clock() if now is None else now)
+
+    def hold_now(self) -> None:
+        """The command taken so far applies no more: the next cycle holds position (torque
+        goes off torque_off_timeout after that command, unless a fresh one comes)."""
+        self.timing.expire()
+
+    def _take(self, ordered: Sequence[float], stamp_ns: int | None, now: float) -> None:
         goals = [self.config.goal_ticks(k, v) for k, v in enumerate(ordered)]
         self._command = tuple(g for g, _ in goals)
         self._command_clamped = tuple(c for _, c in goals)
-        self.timing.take(self.clock() if now is None else now)
+        self._command_stamp = stamp_ns
+        self._command_receipt = now
+        self._pending = True
+        self.timing.take(now, stamp_ns)
         self.commands_accepted += 1
 
-    def command_age(self, now: float) -> float | None:
-        return self.timing.age(now)
+    def _write_command(self, now: float) -> Applied:
+        """The command taken, through any resume ramp, in one SYNC_WRITE."""
+        assert self._command is not None
+        targets = self.ramp.goals(self._command, [s.goal_ticks for s in self.servos], now)
+        self._write_goals(targets, self._command_clamped)
+        applied = Applied(self._command_stamp, self._command_receipt, self.clock(),
+                          self.stamp_clock(), tuple(s.goal_ticks for s in self.servos))
+        self._pending = False
+        self.holding = False
+        self.commands_applied += 1
+        return applied
 
-    # --- the cycle -------------------------------------------------------------------
-    def cycle(self, now: float | None = None) -> CycleReport:
-        t0 = time.perf_counter()
-        now = self.clock() if now is None else now
-        self.cycles += 1
-        if self.state is DriverState.RECONNECTING:
-            self._try_reconnect(now)
-        elif self.state is DriverState.RUNNING:
-            try:
-                self._run_cycle(now)
-            except BusLostError as exc:
-                self._lost(f"serial I/O failed: {exc}", now)
-        return CycleReport(self.state, self.holding, self.command_age(now),
-                           time.perf_counter() - t0, self.cycles, self.message,
-                           tuple(replace(s) for s in self.servos))  # snapshots
-
-    def _run_cycle(self, now: float) -> None:
-        age = self.command_age(now)
-        fresh = self.timing.fresh(now)
-        if self.torque_released:
-            if not fresh:
-                self._read_all(now)
-                return
-            self._rearm()
-        elif self.timing.torque_off_due(now):
-            assert age is not None
-            self._release_torque(age)
-            self._read_all(now)
-            return
-        if fresh:
-            assert self._command is not None
-            targets = self.ramp.goals(self._command, [s.goal_ticks for s in self.servos], now)
-            clamped = list(self._command_clamped)
-            self.holding = False
-        else:
-            if not self.holding:
-                # stale or no command: freeze where the servos are now
-                for s in self.servos:
-                    if s.present_ticks is not None:
-                        self._hold_goals[s.index] = self.config.clamp(s.index, s.present_ticks)
-                    else:
-                        self._hold_goals[s.index] = s.goal_ticks
-                self.holding = True
-                if age is not None:
-                    self.log(f"command is {age:.3f} s old (timeout "
-                             f"{self.config.command_timeout} s): holding position")
-            targets = list(self._hold_goals)
-            clamped = [False] * len(self.servos)
+    def _write_goals(self, targets: Sequence[int | None], clamped: Sequence[bool]) -> None:
+        """One SYNC_WRITE of the targets of the servos not in alarm."""
         goals: dict[int, int] = {}
         for s in self.servos:
             target = targets[s.index]
@@ -412,7 +450,62 @@ class TendonDriver:
             for s in self.servos:
                 if s.servo_id in goals:
                     s.goal_ticks = goals[s.servo_id]
+
+    def command_age(self, now: float) -> float | None:
+        return self.timing.age(now)
+
+    # --- the cycle -------------------------------------------------------------------
+    def cycle(self, now: float | None = None) -> CycleReport:
+        t0 = time.perf_counter()
+        now = self.clock() if now is None else now
+        self.cycles += 1
+        applied = None
+        if self.state is DriverState.RECONNECTING:
+            self._try_reconnect(now)
+        elif self.state is DriverState.RUNNING:
+            try:
+                applied = self._run_cycle(now)
+            except BusLostError as exc:
+                self._lost(f"serial I/O failed: {exc}", now)
+        return CycleReport(self.state, self.holding, self.command_age(now),
+                           time.perf_counter() - t0, self.cycles, self.message,
+                           tuple(replace(s) for s in self.servos), applied)  # snapshots
+
+    def _run_cycle(self, now: float) -> Applied | None:
+        age = self.command_age(now)
+        fresh = self.timing.fresh(now)
+        if self.torque_released:
+            if not fresh:
+                self._read_all(now)
+                return None
+            self._rearm()
+        elif self.timing.torque_off_due(now):
+            assert age is not None
+            self._release_torque(age)
+            self._read_all(now)
+            return None
+        applied = None
+        if fresh:
+            if self._pending:
+                applied = self._write_command(now)
+        else:
+            if not self.holding:
+                # stale or no command: freeze where the servos are now
+                for s in self.servos:
+                    if s.present_ticks is not None:
+                        self._hold_goals[s.index] = self.config.clamp(s.index, s.present_ticks)
+                    else:
+                        self._hold_goals[s.index] = s.goal_ticks
+                self.holding = True
+                if age is not None:
+                    why = (f"no fresh command for {age:.3f} s (command_timeout "
+                           f"{self.config.command_timeout:g} s)"
+                           if age > self.config.command_timeout
+                           else "the last command applies no more")
+                    self.log(f"{why}: holding position")
+            self._write_goals(self._hold_goals, [False] * len(self.servos))
         self._read_all(now)
+        return applied
 
     def _read_all(self, now: float) -> None:
         """The feedback read of every servo; the bus counts as lost after silent cycles."""
@@ -443,7 +536,7 @@ class TendonDriver:
             self._write(s, p.ADDR_TORQUE_ENABLE, 0, 1)
         self.torque_released = True
         self.torque_releases += 1
-        self.log(f"command is {age:.3f} s old (torque_off_timeout "
+        self.log(f"no fresh command for {age:.3f} s (torque_off_timeout "
                  f"{self.config.torque_off_timeout} s): torque off on every servo")
 
     def _write(self, s: ServoStatus, address: int, value: int, size: int) -> None:

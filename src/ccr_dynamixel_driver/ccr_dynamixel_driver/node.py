@@ -1,11 +1,18 @@
 """``ccr_dynamixel_driver_node``: the AX-12A driver as a lifecycle node, a thin TendonDriver shell.
 
-Subscribes ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``), publishes
-ccr/motor_states (sensor_msgs/JointState: position = motor angle from zero in rad, in the
-tendon's sign convention so that S = position * shaft radius; velocity in rad/s; effort =
-present load as a signed fraction of max torque, the AX-12A's only load figure) and
-/diagnostics. One thread (the executor's) runs the callbacks and the transitions, so only it
-touches the port. Command ages are measured on the monotonic clock, never on /clock.
+Subscribes ccr/tendon_command (ccr_msgs/TendonCommand, uses ``displacement``; keep-last 1,
+reliable: only the newest command is ever taken), publishes ccr/motor_states
+(sensor_msgs/JointState: position = motor angle from zero in rad, in the tendon's sign
+convention so that S = position * shaft radius; velocity in rad/s; effort = present load as a
+signed fraction of max torque, the AX-12A's only load figure), ccr/command_applied
+(ccr_msgs/CommandApplied, after the bus write of each fresh command) and /diagnostics.
+
+A fresh command (command_timing.py: stamped after the last one taken and, with
+``check_stamp_age``, within command_timeout of this node's clock) is written to the bus in its
+callback, one SYNC_WRITE and no read; the timer (``rate``) does the holds, the feedback reads,
+the timeouts, torque off and on again and the reconnects. One thread (the executor's) runs the
+callbacks, the timer and the transitions, so only it touches the port. Command ages (hold,
+torque off) are measured on the monotonic clock from each command's receipt.
 
 The node starts unconfigured; the standard lifecycle services (``<node>/change_state``,
 ``<node>/get_state``) move it:
@@ -35,27 +42,29 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
 from ccr_common import node as ccr_node
-from ccr_common import qos, topics
-from ccr_common.diagnostics import kv
+from ccr_common import qos, stamps, topics
+from ccr_common.diagnostics import UpdateStats, kv
 from ccr_common.runner import StartError, run_node
-from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import BusLostError
 from ccr_dynamixel_driver.bus_machine import (
+    Applied,
     CommandError,
     CycleReport,
     DriverState,
-    ServoStatus,
     StartupError,
     TendonDriver,
 )
+from ccr_dynamixel_driver.command_timing import SkippedInputs, Verdict
 from ccr_dynamixel_driver.config import NODE_NAME, SCHEMA, DriverConfig
-from ccr_msgs.msg import TendonCommand
+from ccr_dynamixel_driver.reports import bus_status, command_applied, joint_state, servo_status
+from ccr_msgs.msg import CommandApplied, TendonCommand
 
 AUTOSTART_FLAG = "--autostart"
 DIAGNOSTICS_MAX_RATE = 5.0  # Hz, plus an immediate message whenever a level changes
@@ -68,98 +77,6 @@ ERROR_RELEASE_RETRY = 0.1  # s between those tries
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
-
-
-def joint_state(report: CycleReport, config: DriverConfig) -> JointState:
-    msg = JointState()
-    msg.name = list(config.tendons)
-    for s in report.servos:
-        if s.present_ticks is None:
-            msg.position.append(float("nan"))
-        else:
-            msg.position.append(config.angle_of(s.index, s.present_ticks))
-        d = config.directions[s.index]
-        msg.velocity.append(d * s.speed_raw * p.RAD_S_PER_SPEED_UNIT)
-        msg.effort.append(d * s.load_raw * p.LOAD_FRACTION_PER_UNIT)
-    return msg
-
-
-def servo_status(s: ServoStatus, report: CycleReport, port: str,
-                 node_name: str = NODE_NAME) -> DiagnosticStatus:
-    st = DiagnosticStatus()
-    st.name = f"{node_name}: {s.tendon} (id {s.servo_id})"
-    st.hardware_id = f"dynamixel AX-12A id {s.servo_id} on {port}"
-    command_bits = s.last_error & ~p.HARDWARE_ALARM_BITS
-    if s.faulted:
-        st.level = DiagnosticStatus.ERROR
-        st.message = (f"alarm {', '.join(p.decode_error_bits(s.alarm_bits))}: "
-                      "servo no longer commanded")
-    elif report.state in (DriverState.IDLE, DriverState.STOPPED):
-        st.level = DiagnosticStatus.OK
-        st.message = f"not commanded (driver {report.state.value})"
-    elif report.state is not DriverState.RUNNING:
-        st.level = DiagnosticStatus.ERROR
-        st.message = f"bus {report.state.value}"
-    elif not s.fresh:
-        st.level = DiagnosticStatus.WARN
-        st.message = "no valid status packet this cycle"
-    elif command_bits:
-        st.level = DiagnosticStatus.WARN
-        st.message = f"status error bits {', '.join(p.decode_error_bits(command_bits))}"
-    elif s.clamped:
-        st.level = DiagnosticStatus.WARN
-        st.message = "goal clamped to the tick limits"
-    else:
-        st.level = DiagnosticStatus.OK
-        st.message = "ok"
-    st.values = [
-        kv("error_bits", ",".join(p.decode_error_bits(s.last_error)) or "none"),
-        kv("alarms", ",".join(p.decode_error_bits(s.alarm_bits)) or "none"),
-        kv("faulted", s.faulted),
-        kv("temperature_c", s.temperature_c),
-        kv("voltage_v", s.voltage_v),
-        kv("present_ticks", s.present_ticks),
-        kv("goal_ticks", s.goal_ticks),
-        kv("clamped", s.clamped),
-        kv("clamp_events", s.clamp_events),
-        kv("model_number", s.model_number),
-        kv("reads_ok", s.reads_ok),
-        kv("rx_timeouts", s.rx_timeouts),
-        kv("rx_corrupt", s.rx_corrupt),
-        kv("rx_other", s.rx_other),
-        kv("command_errors", s.command_errors),
-    ]
-    return st
-
-
-def bus_status(report: CycleReport, driver: TendonDriver,
-               node_name: str = NODE_NAME) -> DiagnosticStatus:
-    st = DiagnosticStatus()
-    st.name = f"{node_name}: bus"
-    st.hardware_id = driver.config.port
-    if report.state in (DriverState.IDLE, DriverState.STOPPED):
-        st.level = DiagnosticStatus.OK  # not commanding on purpose (inactive, or closed)
-    elif report.state is not DriverState.RUNNING:
-        st.level = DiagnosticStatus.ERROR
-    elif report.holding:
-        st.level = DiagnosticStatus.WARN
-    else:
-        st.level = DiagnosticStatus.OK
-    st.message = report.message
-    age = report.command_age
-    st.values = [
-        kv("state", report.state.value),
-        kv("holding", report.holding),
-        kv("command_age_s", "none" if age is None else f"{age:.3f}"),
-        kv("cycle_time_ms", f"{report.duration * 1e3:.3f}"),
-        kv("cycles", report.cycle_index),
-        kv("sync_writes", driver.sync_writes),
-        kv("commands_accepted", driver.commands_accepted),
-        kv("commands_rejected", driver.commands_rejected),
-        kv("bus_losses", driver.bus_losses),
-        kv("reconnects", driver.reconnects),
-    ]
-    return st
 
 
 def _transition(method: Callable[[DriverNode, LifecycleState], TransitionCallbackReturn]
@@ -187,8 +104,13 @@ class DriverNode(LifecycleNode):
                                                           qos.reliable())
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.reliable())
+        self._applied_pub = self.create_publisher(CommandApplied, topics.COMMAND_APPLIED,
+                                                  qos.reliable())
         self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
-                                 qos.reliable())
+                                 qos.newest_command())
+        self._skipped = SkippedInputs()
+        self._cycle_stats = UpdateStats(deadline=1.0 / self.config.rate)
+        self._latency = UpdateStats()  # receipt to bus write of the fresh commands
         self._diag_every = max(1, round(self.config.rate / DIAGNOSTICS_MAX_RATE))
         self._last_levels: tuple[bytes, ...] = ()
         self._timer = None
@@ -202,21 +124,48 @@ class DriverNode(LifecycleNode):
             self.get_logger().info(message)
 
     # ------------------------------------------------------------------ callbacks
-    def _on_command(self, msg: TendonCommand) -> None:
+    def _on_command(self, msg: TendonCommand, info: dict[str, Any]) -> None:
+        receipt = time.monotonic()
+        clock_ns = self.get_clock().now().nanoseconds
         if not self._active or self.driver is None:
             return  # only an active driver commands; an old command must not wait for it
+        self._cycle_stats.skipped(self._skipped.note(info.get("publication_sequence_number")))
         try:
-            self.driver.set_command(list(msg.displacement), list(msg.names))
+            ordered = self.driver.parse_command(list(msg.displacement), list(msg.names))
         except CommandError as exc:
             self.get_logger().warning(f"ignoring tendon command: {exc}",
                                       throttle_duration_sec=1.0)
+            return
+        offer = self.driver.offer_command(ordered, stamps.to_ns(msg.header.stamp), clock_ns,
+                                          now=receipt)
+        if offer.applied is not None:
+            self._publish_applied(offer.applied)
+        elif offer.verdict is Verdict.REPEATED:
+            self.get_logger().info("refusing tendon commands stamped no later than the last "
+                                   "one taken (a re-sent or resent command)",
+                                   throttle_duration_sec=5.0)
+        elif offer.verdict is not Verdict.FRESH:
+            age = (clock_ns - stamps.to_ns(msg.header.stamp)) * 1e-9
+            self.get_logger().warning(
+                f"refusing a tendon command stamped {abs(age):.3f} s "
+                f"{'before' if age > 0 else 'after'} this node's clock (command_timeout "
+                f"{self.config.command_timeout:g} s; check_stamp_age)",
+                throttle_duration_sec=1.0)
+
+    def _publish_applied(self, applied: Applied) -> None:
+        self._applied_pub.publish(command_applied(applied, self.config,
+                                                  self.get_fully_qualified_name()))
+        self._latency.record(applied.latency)
 
     def _on_timer(self) -> None:
         if self.driver is None:
             return
         # inactive: IDLE, so cycle() reports without bus traffic
         report = self.driver.cycle()
+        if report.applied is not None:
+            self._publish_applied(report.applied)
         if self._active and report.state is DriverState.RUNNING:
+            self._cycle_stats.record(report.duration)
             js = joint_state(report, self.config)
             js.header.stamp = self.get_clock().now().to_msg()
             self._motor_pub.publish(js)
@@ -226,7 +175,7 @@ class DriverNode(LifecycleNode):
                              level: bytes | None = None) -> None:
         assert self.driver is not None
         me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
-        statuses = [bus_status(report, self.driver, me)] + [
+        statuses = [bus_status(report, self.driver, self._cycle_stats, self._latency, me)] + [
             servo_status(s, report, self.config.port, me) for s in report.servos]
         if level is not None:
             statuses[0].level = level
@@ -240,12 +189,16 @@ class DriverNode(LifecycleNode):
 
     def _report_now(self, level: bytes | None = None) -> None:
         if self.driver is not None:
-            self._publish_diagnostics(self.driver.cycle(), force=True, level=level)
+            report = self.driver.cycle()
+            if report.applied is not None:
+                self._publish_applied(report.applied)
+            self._publish_diagnostics(report, force=True, level=level)
 
     # ------------------------------------------------------------------ transitions
     @_transition
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        driver = TendonDriver(self.config, log=self.get_logger().info)
+        driver = TendonDriver(self.config, log=self.get_logger().info,
+                              stamp_clock=lambda: self.get_clock().now().nanoseconds)
         try:
             driver.connect()
         except (StartupError, BusLostError) as exc:  # at most a torque off was written

@@ -15,6 +15,7 @@ from ccr_dynamixel_driver.bus_machine import (
     StartupError,
     TendonDriver,
 )
+from ccr_dynamixel_driver.command_timing import Verdict
 from ccr_dynamixel_driver.config import DriverConfig
 from ccr_dynamixel_driver.emulator_process import EmulatorProcess
 
@@ -363,3 +364,102 @@ def test_connect_checks_without_writing_then_engage_and_release(
     report = drv.cycle()
     assert report.holding and report.command_age is None
     assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+
+
+S = 1_000_000_000  # ns
+T0 = 1_800_000_000 * S  # the stamps' clock at the first command (integers, epoch-like)
+
+
+def settled(drv: TendonDriver) -> None:
+    """A round trip on the driver's bus: every byte written before it has been parsed."""
+    assert drv.bus.ping(1)[1].ok
+
+
+def test_a_fresh_command_is_written_when_offered(emulator: EmulatorProcess,
+                                                 driver: TendonDriver) -> None:
+    driver.cycle()
+    reads = emulator.get_stats().get("inst_0x02", 0)
+    ordered = driver.parse_command([0.0005, 0.001, 0.001], ["u3", "u1", "u2"])
+    assert ordered == (0.001, 0.001, 0.0005)  # in the configured order
+    offer = driver.offer_command(ordered, T0, T0 + S // 100, now=5.0)
+    assert offer.verdict is Verdict.FRESH and offer.applied is not None
+    assert emulator.get_stats().get("inst_0x02", 0) == reads  # a SYNC_WRITE, no read
+    settled(driver)
+    assert goals(emulator) == [551, 461, 550]  # without a cycle
+    a = offer.applied
+    assert a.stamp_ns == T0 and a.receipt == 5.0 and a.goal_ticks == (551, 461, 550)
+    assert driver.commands_applied == 1 and not driver.holding
+    # and the cycle does not write it again: it only reads
+    syncs = emulator.get_stats()["sync_writes"]
+    report = driver.cycle(now=5.1)
+    assert report.applied is None and not report.holding
+    settled(driver)
+    assert emulator.get_stats()["sync_writes"] == syncs
+
+
+def test_repeated_older_and_stale_commands_are_refused(emulator: EmulatorProcess,
+                                                       driver: TendonDriver) -> None:
+    first = driver.parse_command([0.001, 0.0, 0.0], NAMES)
+    assert driver.offer_command(first, T0, T0, now=1.0).applied is not None
+    other = driver.parse_command([-0.002, 0.002, 0.002], NAMES)
+    # the same stamp (a held command re-sent), an older one (a resent history), one older
+    # than command_timeout on the driver's clock, one far ahead of it: none moves a servo
+    for stamp, clock, verdict in ((T0, T0 + S // 25, Verdict.REPEATED),
+                                  (T0 - S // 25, T0 + S // 25, Verdict.REPEATED),
+                                  (T0 + S // 25, T0 + S, Verdict.STALE),
+                                  (T0 + 10 * S, T0 + S // 25, Verdict.AHEAD)):
+        offer = driver.offer_command(other, stamp, clock, now=1.04)
+        assert offer.verdict is verdict and offer.applied is None
+    settled(driver)
+    assert goals(emulator) == [551, 500, 530]
+    assert driver.timing.refused == {Verdict.REPEATED: 2, Verdict.STALE: 1, Verdict.AHEAD: 1}
+    assert driver.commands_applied == 1
+    # a newer one within the timeout is taken
+    assert driver.offer_command(other, T0 + S // 25, T0 + S // 20, now=1.05).applied
+    settled(driver)
+    assert goals(emulator) == [512 - 78, 500 - 78, 530 + 78]
+
+
+def test_a_re_sent_held_command_holds_then_releases_torque(emulator: EmulatorProcess,
+                                                          driver: TendonDriver) -> None:
+    # a controller that lost its input re-sends its last command with the same stamp: the
+    # driver holds by itself after command_timeout, then lets go after torque_off_timeout
+    cmd = driver.parse_command([0.001, 0.0, 0.0], NAMES)
+    driver.offer_command(cmd, T0, T0, now=0.0)
+    t = 0.0
+    while t < 2.2:
+        t += 0.04
+        clock = T0 + round(t * S)
+        assert driver.offer_command(cmd, T0, clock, now=t).verdict is Verdict.REPEATED
+        report = driver.cycle(now=t)
+        assert report.holding == (t > 0.25), t
+        assert driver.torque_released == (t > 2.0), t
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [0, 0, 0]
+    # a fresh command re-arms: on the next cycle, as the re-arm's writes wait for replies
+    offer = driver.offer_command(cmd, T0 + round(t * S), T0 + round(t * S), now=t)
+    assert offer.verdict is Verdict.FRESH and offer.applied is None
+    report = driver.cycle(now=t + 0.01)
+    assert report.applied is not None and report.applied.stamp_ns == T0 + round(t * S)
+    assert report.applied.receipt == t and not report.holding
+    assert [emulator.register(i, "torque_enable") for i in (1, 2, 3)] == [1, 1, 1]
+
+
+def test_commands_offered_while_reconnecting_are_not_applied(emulator: EmulatorProcess,
+                                                             driver: TendonDriver) -> None:
+    cmd = driver.parse_command([0.001, 0.0, 0.0], NAMES)
+    driver.offer_command(cmd, T0, T0)
+    emulator.disconnect()
+    driver.cycle()
+    assert driver.state is DriverState.RECONNECTING
+    offer = driver.offer_command(driver.parse_command([0.002, 0.0, 0.0], NAMES), T0 + 1, T0 + 1)
+    assert offer.verdict is Verdict.FRESH and offer.applied is None
+    emulator.reconnect()
+    cycle_until(driver, lambda: driver.state is DriverState.RUNNING, timeout=3.0)
+    held = goals(emulator)
+    for _ in range(3):
+        assert driver.cycle().applied is None  # what came meanwhile is not replayed
+    settled(driver)
+    assert goals(emulator) == held
+    offer = driver.offer_command(cmd, T0 + 2, T0 + 2)
+    assert offer.applied is not None  # the next one is, from the hold (the resume ramp)
+    assert offer.applied.goal_ticks[0] == held[0]
