@@ -11,8 +11,10 @@ A fresh command (command_timing.py: stamped after the last one taken and, with
 ``check_stamp_age``, within command_timeout of this node's clock) is written to the bus in its
 callback, one SYNC_WRITE and no read; the timer (``rate``) does the holds, the feedback reads,
 the timeouts, torque off and on again and the reconnects. One thread (the executor's) runs the
-callbacks, the timer and the transitions, so only it touches the port. Command ages (hold,
-torque off) are measured on the monotonic clock from each command's receipt.
+callbacks, the timer and the transitions, so only it touches the port. More than one
+publisher matched on the command topic is a fault (publisher_guard.py): no command applies
+while it lasts. Command ages (hold, torque off) are measured on the monotonic clock from each
+command's receipt.
 
 The node starts unconfigured; the standard lifecycle services (``<node>/change_state``,
 ``<node>/get_state``) move it:
@@ -63,6 +65,7 @@ from ccr_dynamixel_driver.bus_machine import (
 )
 from ccr_dynamixel_driver.command_timing import SkippedInputs, Verdict
 from ccr_dynamixel_driver.config import NODE_NAME, SCHEMA, DriverConfig
+from ccr_dynamixel_driver.publisher_guard import PublisherGuard
 from ccr_dynamixel_driver.reports import bus_status, command_applied, joint_state, servo_status
 from ccr_msgs.msg import CommandApplied, TendonCommand
 
@@ -106,8 +109,9 @@ class DriverNode(LifecycleNode):
                                                qos.reliable())
         self._applied_pub = self.create_publisher(CommandApplied, topics.COMMAND_APPLIED,
                                                   qos.reliable())
-        self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
-                                 qos.newest_command())
+        sub = self.create_subscription(TendonCommand, topics.TENDON_COMMAND, self._on_command,
+                                       qos.newest_command())
+        self._guard = PublisherGuard(self, sub, self._hold_now, self._say)
         self._skipped = SkippedInputs()
         self._cycle_stats = UpdateStats(deadline=1.0 / self.config.rate)
         self._latency = UpdateStats()  # receipt to bus write of the fresh commands
@@ -129,12 +133,19 @@ class DriverNode(LifecycleNode):
         clock_ns = self.get_clock().now().nanoseconds
         if not self._active or self.driver is None:
             return  # only an active driver commands; an old command must not wait for it
-        self._cycle_stats.skipped(self._skipped.note(info.get("publication_sequence_number")))
+        several = self._guard.check()
+        if several:
+            self._skipped.reset()  # the writers' sequence numbers mix
+        else:
+            self._cycle_stats.skipped(self._skipped.note(info.get("publication_sequence_number")))
         try:
             ordered = self.driver.parse_command(list(msg.displacement), list(msg.names))
         except CommandError as exc:
             self.get_logger().warning(f"ignoring tendon command: {exc}",
                                       throttle_duration_sec=1.0)
+            return
+        if several:
+            self._guard.refused += 1
             return
         offer = self.driver.offer_command(ordered, stamps.to_ns(msg.header.stamp), clock_ns,
                                           now=receipt)
@@ -152,6 +163,10 @@ class DriverNode(LifecycleNode):
                 f"{self.config.command_timeout:g} s; check_stamp_age)",
                 throttle_duration_sec=1.0)
 
+    def _hold_now(self) -> None:
+        if self.driver is not None:
+            self.driver.hold_now()
+
     def _publish_applied(self, applied: Applied) -> None:
         self._applied_pub.publish(command_applied(applied, self.config,
                                                   self.get_fully_qualified_name()))
@@ -160,6 +175,8 @@ class DriverNode(LifecycleNode):
     def _on_timer(self) -> None:
         if self.driver is None:
             return
+        if self._active:
+            self._guard.check(refresh=True)
         # inactive: IDLE, so cycle() reports without bus traffic
         report = self.driver.cycle()
         if report.applied is not None:
@@ -175,7 +192,8 @@ class DriverNode(LifecycleNode):
                              level: bytes | None = None) -> None:
         assert self.driver is not None
         me = self.get_fully_qualified_name()  # tells rigs apart on the global /diagnostics
-        statuses = [bus_status(report, self.driver, self._cycle_stats, self._latency, me)] + [
+        statuses = [bus_status(report, self.driver, self._cycle_stats, self._latency,
+                               self._guard if self._active else None, me)] + [
             servo_status(s, report, self.config.port, me) for s in report.servos]
         if level is not None:
             statuses[0].level = level

@@ -21,6 +21,7 @@ from ccr_dynamixel_driver.bus_machine import (
 )
 from ccr_dynamixel_driver.command_timing import Verdict
 from ccr_dynamixel_driver.config import NODE_NAME, DriverConfig
+from ccr_dynamixel_driver.publisher_guard import PublisherGuard
 from ccr_msgs.msg import CommandApplied
 
 
@@ -87,21 +88,23 @@ def servo_status(s: ServoStatus, report: CycleReport, port: str,
 
 
 def bus_status(report: CycleReport, driver: TendonDriver, cycle: UpdateStats,
-               latency: UpdateStats, node_name: str = NODE_NAME) -> DiagnosticStatus:
+               latency: UpdateStats, guard: PublisherGuard | None = None,
+               node_name: str = NODE_NAME) -> DiagnosticStatus:
     """The bus status: the driver's state and counters, the cycle's timing (deadline: the
-    period), the command-to-write latency and the refused commands."""
+    period), the command-to-write latency, the refused commands and who publishes them."""
     st = DiagnosticStatus()
     st.name = f"{node_name}: bus"
     st.hardware_id = driver.config.port
+    fault = guard is not None and guard.fault
     if report.state in (DriverState.IDLE, DriverState.STOPPED):
         st.level = DiagnosticStatus.OK  # not commanding on purpose (inactive, or closed)
-    elif report.state is not DriverState.RUNNING:
+    elif report.state is not DriverState.RUNNING or fault:
         st.level = DiagnosticStatus.ERROR
     elif report.holding:
         st.level = DiagnosticStatus.WARN
     else:
         st.level = DiagnosticStatus.OK
-    st.message = report.message
+    st.message = f"{guard.message()}; {report.message}" if fault else report.message
     age = report.command_age
     refused = driver.timing.refused
     window = latency.window()
@@ -126,6 +129,8 @@ def bus_status(report: CycleReport, driver: TendonDriver, cycle: UpdateStats,
         kv("commands_refused_stale", refused[Verdict.STALE]),
         kv("commands_refused_repeated", refused[Verdict.REPEATED]),
         kv("commands_refused_ahead", refused[Verdict.AHEAD]),
+        kv("commands_refused_publishers", 0 if guard is None else guard.refused),
+        kv("command_publishers", ", ".join(guard.names) if fault else "one or none"),
     ]
     return st
 
