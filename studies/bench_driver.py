@@ -1,9 +1,13 @@
-"""Cycle-time benchmark of the driver on the bus emulator.
+"""Timing benchmark of the driver on the bus emulator.
 
-``python -m studies.bench_driver`` runs the real cycle (one SYNC_WRITE, one READ per
-servo, through dynamixel-sdk) against the emulator at the control rate with 3 and 4 servos
-and prints the median, 90th percentile and maximum cycle time. The bar is a median
-of at most 5 ms at 1 Mbps.
+``python -m studies.bench_driver`` runs the driver's real work of one period against the
+emulator at the control rate with 3 and 4 servos, through dynamixel-sdk: a fresh command
+offered and written at once (one SYNC_WRITE), then the cycle (one READ per servo). It prints
+the cycle's median, 90th percentile and maximum, the command-to-write latency (median and
+maximum) and the driver thread's CPU time per period (median: the SDK sleeps on the port while
+a status packet is on its way, so the CPU time is below the wall time of the reads;
+``--sdk-port`` runs the SDK's own, spinning, PortHandler instead, for comparison). The bar is a
+cycle median of at most 5 ms at 1 Mbps.
 
 A pseudo-terminal has no baud rate: bytes arrive as fast as the kernel moves them, so these
 figures leave out the wire time of a real bus. The estimate printed beside them adds the
@@ -23,7 +27,10 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 
+import dynamixel_sdk as sdk
+
 from ccr_dynamixel_driver import protocol as p
+from ccr_dynamixel_driver.bus import DxlBus
 from ccr_dynamixel_driver.bus_machine import TendonDriver
 from ccr_dynamixel_driver.config import DriverConfig
 from ccr_dynamixel_driver.emulator import AxBusEmulator
@@ -61,8 +68,9 @@ def emulator_port(ids: Sequence[int], in_process: bool) -> Iterator[str]:
             proc.wait(timeout=5.0)
 
 
-def run(n_servos: int, cycles: int, rate: float, baud_rate: int,
-        in_process: bool) -> list[float]:
+def run(n_servos: int, cycles: int, rate: float, baud_rate: int, in_process: bool,
+        sdk_port: bool = False) -> tuple[list[float], list[float], list[float]]:
+    """(cycle durations, command-to-write latencies, CPU time per period) in seconds."""
     ids = list(range(1, n_servos + 1))
     with emulator_port(ids, in_process) as port:
         config = DriverConfig.from_mapping({
@@ -73,16 +81,26 @@ def run(n_servos: int, cycles: int, rate: float, baud_rate: int,
             "rate": rate if rate > 0 else 25.0,
             "command_timeout": 1.0,
         })
-        driver = TendonDriver(config)
+        if sdk_port:
+            driver = TendonDriver(config, bus_factory=lambda port, baud: DxlBus(
+                port, baud, port_factory=sdk.PortHandler))
+        else:
+            driver = TendonDriver(config)
         driver.start()
         try:
-            durations = []
+            durations, latencies, cpu = [], [], []
             period = 1.0 / rate if rate > 0 else 0.0
             next_t = time.monotonic()
             for k in range(cycles):
                 s = 0.002 * math.sin(2.0 * math.pi * 0.5 * k * period)
-                driver.set_command([s * (1 + i % 2) for i in range(n_servos)])
+                cpu0 = time.thread_time()
+                now_ns = time.time_ns()
+                offer = driver.offer_command([s * (1 + i % 2) for i in range(n_servos)], now_ns,
+                                             now_ns)
+                if offer.applied is not None:
+                    latencies.append(offer.applied.latency)
                 report = driver.cycle()
+                cpu.append(time.thread_time() - cpu0)
                 durations.append(report.duration)
                 if period:
                     next_t += period
@@ -95,7 +113,7 @@ def run(n_servos: int, cycles: int, rate: float, baud_rate: int,
                 print(f"  note: failed reads (id, timeouts, corrupt): {faults}")
         finally:
             driver.shutdown()
-    return durations
+    return durations, latencies, cpu
 
 
 def percentile(values: Sequence[float], q: float) -> float:
@@ -115,23 +133,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--in-process", action="store_true",
                     help="emulator as a thread of this process (shares the GIL) instead of "
                          "its own process")
+    ap.add_argument("--sdk-port", action="store_true",
+                    help="the SDK's own PortHandler (busy-waits for replies) instead of the "
+                         "driver's, which sleeps on the port")
     ap.add_argument("--max-median-ms", type=float, default=None,
                     help="exit 1 if a median exceeds this")
     args = ap.parse_args(argv)
     where = "thread in this process" if args.in_process else "own process"
+    handler = "the SDK's PortHandler" if args.sdk_port else "BlockingPortHandler"
     print(f"driver cycle on the AX-12A emulator ({where}), {args.cycles} cycles at "
-          f"{args.rate:g} Hz, baud {args.baud_rate}")
+          f"{args.rate:g} Hz, baud {args.baud_rate}, through {handler}")
     print("a pty has no baud limit: 'with wire' adds the cycle's bytes at that baud rate")
     print(f"{'servos':>6} {'median_ms':>10} {'p90_ms':>8} {'max_ms':>8} {'wire_ms':>8} "
-          f"{'median_with_wire_ms':>20}")
+          f"{'median_with_wire_ms':>20} {'write_median_ms':>16} {'write_max_ms':>13} "
+          f"{'cpu_median_ms':>14}")
     worst = 0.0
     for n in args.servos:
-        d = run(n, args.cycles, args.rate, args.baud_rate, args.in_process)
+        d, w, c = run(n, args.cycles, args.rate, args.baud_rate, args.in_process,
+                      args.sdk_port)
         med, p90, mx = statistics.median(d), percentile(d, 0.9), max(d)
         wire = wire_time(n, args.baud_rate)
         worst = max(worst, med)
         print(f"{n:>6} {med * 1e3:>10.3f} {p90 * 1e3:>8.3f} {mx * 1e3:>8.3f} "
-              f"{wire * 1e3:>8.3f} {(med + wire) * 1e3:>20.3f}", flush=True)
+              f"{wire * 1e3:>8.3f} {(med + wire) * 1e3:>20.3f} "
+              f"{statistics.median(w) * 1e3:>16.3f} {max(w) * 1e3:>13.3f} "
+              f"{statistics.median(c) * 1e3:>14.3f}", flush=True)
     if args.max_median_ms is not None and worst * 1e3 > args.max_median_ms:
         print(f"median {worst * 1e3:.3f} ms above {args.max_median_ms} ms")
         return 1
