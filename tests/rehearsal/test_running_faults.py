@@ -2,7 +2,8 @@
 
 The tests run in file order, each on the graph the previous one left: marker dropouts and an
 occlusion (1), the serial link gone (2), an overload alarm (3), a hung controller (the
-driver's hold and torque-off timeouts), malformed messages on every input topic (7), and last
+driver's hold and torque-off timeouts), malformed messages on every input topic (7; the peer
+publishing commands is a second command publisher to the driver), and last
 SIGINT to ccr-launch (5), which ends the graph and completes the bag. Each fault test checks
 that the bag holds every message the peer heard before the fault. Times measured are printed
 (pytest -s shows them).
@@ -80,6 +81,8 @@ def _error_mm(g: Rehearsal, since: float) -> float:
 def test_marker_dropouts_then_tip_occlusion_hold_and_recover(graph: Rehearsal) -> None:
     g = graph
     t_fault = time.monotonic()
+    bus0 = _driver_bus(g, t_fault - 1.0)
+    assert bus0 is not None
     g.set_parameters(SIM, marker_occlusion_probability=0.2)
     g.wait_sim(5.0, 30.0)
     g.set_parameters(SIM, occluded_markers=TIP1)
@@ -115,6 +118,13 @@ def test_marker_dropouts_then_tip_occlusion_hold_and_recover(graph: Rehearsal) -
                    g.statuses(f"/{CONTROLLER}: control", r_last) if t <= r_next), gap
     print(f"\n[rehearsal] markers: the controller went {gap:.2f} s without a midpoint "
           f"({len(held)} held commands)")
+    # the driver refuses the re-sent commands (stamped as the last one it took): it holds by
+    # itself once they outlast its command_timeout (one of them may be replaced in its
+    # keep-last-1 queue by the next, fresh, command before it is taken)
+    if len(held) >= 2:
+        g.wait(lambda: (b := _driver_bus(g, r_next)) is not None
+               and int(b["commands_refused_repeated"]) > int(bus0["commands_refused_repeated"]),
+               5.0, "the driver counting the re-sent commands")
     # both recover
     t_ctl = g.wait(lambda: any(st.message == "running" for _, st in
                                g.statuses(f"/{CONTROLLER}: control", r_next)), 5.0,
@@ -316,6 +326,16 @@ def test_malformed_messages_dropped_with_throttled_warning(graph: Rehearsal) -> 
         assert all(all(math.isfinite(x) for x in (m.position if hasattr(m, "position")
                                                   else m.q))
                    for _, m in g.got(topic, t0)), topic
+    # the peer's publisher made it a second commander of the servos: the driver named both
+    # and applied no command meanwhile; with the peer's publisher gone it resumes
+    fault = (f"more than one publisher on /{topics.TENDON_COMMAND}: /{CONTROLLER}, "
+             "/rehearsal_peer; applying no command until one is left")
+    assert any(_level(st) == 2 and st.message.startswith(fault)
+               for _, st in g.statuses(f"/{DRIVER}: bus", t0)), "the second publisher"
+    g.peer.node.destroy_publisher(pubs.pop(topics.TENDON_COMMAND))
+    t2 = time.monotonic()
+    g.wait(lambda: (b := _driver_bus(g, t2)) is not None and b["_level"] != "2"
+           and b["holding"] == "False", 15.0, "the driver commanding again")
     n = g.assert_bag_holds_until(t0)
     print(f"\n[rehearsal] malformed messages: bag holds all {n} checked messages before them")
 
