@@ -30,7 +30,7 @@ NODES: tuple[NodeEntry, ...] = (
               SRC / "ccr_vicon_bridge/config/bridge.yaml"),
     NodeEntry("ccr_vicon_source_node", "ccr_vicon_bridge.source_params",
               SRC / "ccr_vicon_bridge/config/source.yaml"),
-    NodeEntry("ccr_dynamixel_driver_node", "ccr_dynamixel_driver.driver",
+    NodeEntry("ccr_dynamixel_driver_node", "ccr_dynamixel_driver.config",
               SRC / "ccr_dynamixel_driver/config/driver.yaml"),
     NodeEntry("ccr_recorder", "ccr_bringup.recording", SRC / "ccr_bringup/config/recorder.yaml"),
     NodeEntry("ccr_player", "ccr_bringup.replay", SRC / "ccr_bringup/config/player.yaml"),
