@@ -19,7 +19,7 @@ Three measurements, one command, each executor in turn where ROS is involved:
    graph's parameters, run for ``--seconds`` of wall time after the sim is unpaused; the
    real-time factor from the sim's /diagnostics (sim time against this process's wall clock,
    nothing else subscribed to the per-period topics), and with --record also from the bag as
-   the issue measures it (/clock's sim time against its publish times). The executor of every
+   ccr-experiment measures it (/clock's sim time against its publish times). The executor of every
    node is the run's kind (CCR_EXECUTOR, ccr_common.runner; the recorder keeps its own). Each
    layout in turn: ``composed``, the graph file's (the sim and the controller in one
    ccr_container process), and ``separate``, each node in a process of its own.
@@ -92,9 +92,10 @@ def bench_compute(periods: int) -> dict[str, Any]:
     from ccr_controller.core import ControllerCore
     from ccr_controller.node import ControllerNode
     from ccr_controller.params import validate
-    from ccr_sim.node import plant_state_msg
-    from ccr_sim.simulation import SCHEMA as SIM_SCHEMA
-    from ccr_sim.simulation import SimParams, Simulation
+    from ccr_sim.messages import plant_state_msg
+    from ccr_sim.params import SCHEMA as SIM_SCHEMA
+    from ccr_sim.params import SimParams
+    from ccr_sim.simulation import Simulation
 
     desc = graph_description(record=False)
     sim_values = {k: v for k, v in _node_parameters(desc, "sim", SIM_NODE).items()

@@ -34,7 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from ccr_sim.simulation import SimParams, Simulation
+from ccr_common.stamps import to_seconds
+from ccr_model.rig import REGULATION_DT
+from ccr_sim.params import SimParams
+from ccr_sim.simulation import Simulation
 
 # FastDDS ports of ids 102..214 fall into Linux's ephemeral range; 0 is everyone's default.
 _DOMAIN_IDS = [*range(1, 102), *range(215, 233)]
@@ -126,9 +129,9 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
         frames: list[tuple[float, int]] = []  # (sim stamp, frame number)
         diags: list[dict[str, str]] = []
         node.create_subscription(Clock, topics.CLOCK, lambda m: clock.append(
-            (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), reliable)
+            (time.monotonic(), to_seconds(m.clock))), reliable)
         node.create_subscription(MarkerArray, topics.MARKERS, lambda m: frames.append(
-            (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.frame_number)), reliable)
+            (to_seconds(m.header.stamp), m.frame_number)), reliable)
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: diags.append(
             {kv.key: kv.value for kv in m.status[0].values}), 10)
         try:
@@ -180,7 +183,7 @@ def bench_node(overrides: dict[str, Any], duration: float, ready_timeout: float 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench_sim", description=__doc__.split(
         "\n\n")[0])
-    ap.add_argument("--dt", type=float, default=3.5e-4)
+    ap.add_argument("--dt", type=float, default=REGULATION_DT)
     ap.add_argument("--marker-rate", type=float, default=250.0)
     ap.add_argument("--plant-state-rate", type=float, default=100.0)
     ap.add_argument("--duration", type=float, default=20.0, help="node run, wall seconds")

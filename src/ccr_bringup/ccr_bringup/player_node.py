@@ -21,7 +21,6 @@ from collections.abc import Callable
 from typing import Any
 
 import yaml
-from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -32,8 +31,9 @@ from ccr_common import node as ccr_node
 from ccr_common import topics as ccr_topics
 from ccr_common.params import ParameterError
 from ccr_common.runner import EXIT_CONFIG, run_node
+from ccr_common.stamps import set_ns
 
-from . import bag
+from .bag_format import BagError
 from .replay import (
     NODE_NAME,
     SCHEMA,
@@ -98,14 +98,14 @@ class PlayerNode(Node):
 
     def _send_clock(self, ns: int) -> None:
         msg = ClockMsg()
-        msg.clock = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        set_ns(msg.clock, ns)
         self.clock_pub.publish(msg)
 
     def run(self, ok: Callable[[], bool]) -> int:
         """Play (run_node's blocking body); a bag torn past its summary: exit 2."""
         try:
             return self._play(ok)
-        except bag.BagError as exc:
+        except BagError as exc:
             print(f"{NODE_NAME}: {exc}", file=sys.stderr)
             return EXIT_CONFIG
 
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_CONFIG
     return run_node(NODE_NAME, lambda: PlayerNode(rest[0] if rest else None), args,
-                    config_errors=(bag.BagError,))
+                    config_errors=(BagError,))
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import Executor
@@ -47,9 +47,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ccr_common import node as ccr_node
 from ccr_common import topics as ccr_topics
+from ccr_common.diagnostics import kv
 from ccr_common.runner import run_node
 
-from . import bag, msgdefs
+from . import msgdefs
+from .bag_format import BagError
+from .bag_writer import open_writer
 from .recording import (
     NODE_NAME,
     SCHEMA,
@@ -65,10 +68,6 @@ from .rosutil import import_message_type, take_serialized
 
 _DRAIN_S = 0.3  # s spent taking what DDS already delivered, after a stop signal
 _BATCH = 500  # messages taken per callback at most (timers must still get their turn)
-
-
-def _kv(key: str, value: object) -> KeyValue:
-    return KeyValue(key=key, value=str(value))
 
 
 class _Recorded:
@@ -98,9 +97,9 @@ class RecorderNode(Node):
             return resolve_patterns(given, self.get_namespace(), self.resolve_topic_name)
         self.filter = TopicFilter(patterns(p.topics), patterns(p.exclude))
         self.path = p.output_path()
-        self.writer = bag.open_writer(self.path, compression=p.compression,
-                                      chunk_size=p.chunk_size, flush_period=p.flush_period,
-                                      flush_messages=p.flush_messages)
+        self.writer = open_writer(self.path, compression=p.compression,
+                                  chunk_size=p.chunk_size, flush_period=p.flush_period,
+                                  flush_messages=p.flush_messages)
         self.writer.metadata("ccr_recorder", {
             "topics": ",".join(self.filter.include), "exclude": ",".join(self.filter.exclude),
             "namespace": self.get_namespace(),
@@ -163,7 +162,7 @@ class RecorderNode(Node):
                 # after writing what the old subscription has queued already
                 try:
                     have.sub.callback.drain(10 * self.params.depth)
-                except (bag.BagError, OSError):
+                except (BagError, OSError):
                     self.errors += 1
                 (self._taker or self).destroy_subscription(have.sub)
                 self.get_logger().info(f"{topic}: publishers changed QoS, re-subscribing "
@@ -174,7 +173,7 @@ class RecorderNode(Node):
                 if have is None:
                     self._offered(topic, type_name, infos, held)
             except (ImportError, AttributeError, ValueError, msgdefs.DefinitionNotFoundError,
-                    bag.BagError) as exc:
+                    BagError) as exc:
                 self._skip(topic, str(exc))
                 continue
             qos = QoSProfile(
@@ -258,7 +257,7 @@ class RecorderNode(Node):
                 # The executor takes one message per wake-up and its wake-ups cost far more
                 # than writing; under load, take what else is queued on this topic right here.
                 drain(_BATCH)
-            except bag.BagError:
+            except BagError:
                 self.errors += 1  # closed under us at shutdown
             except OSError as exc:  # disk full, file gone: say so, keep the node alive
                 self.errors += 1
@@ -299,7 +298,7 @@ class RecorderNode(Node):
         try:
             for received, _, write, data, info in batch:
                 write(data, info, now if sim_time or received <= 0 else min(received, now))
-        except bag.BagError:
+        except BagError:
             self.errors += 1
         except OSError as exc:
             self.errors += 1
@@ -331,16 +330,16 @@ class RecorderNode(Node):
             st.level = DiagnosticStatus.OK
             st.message = f"recording {len(self.recorded)} topics"
         st.values = [
-            _kv("output", self.path),
-            _kv("messages", self.writer.message_count),
-            _kv("bytes", self.writer.bytes_in),
-            _kv("flushes", self.writer.flushes),
-            _kv("unflushed", self.writer.unflushed),
-            _kv("topics", len(self.recorded)),
-            *[_kv(f"count {t}", n) for t, n in sorted(counts.items())],
-            *[_kv(f"publishers {t}", r.sub.get_publisher_count())
+            kv("output", self.path),
+            kv("messages", self.writer.message_count),
+            kv("bytes", self.writer.bytes_in),
+            kv("flushes", self.writer.flushes),
+            kv("unflushed", self.writer.unflushed),
+            kv("topics", len(self.recorded)),
+            *[kv(f"count {t}", n) for t, n in sorted(counts.items())],
+            *[kv(f"publishers {t}", r.sub.get_publisher_count())
               for t, r in sorted(self.recorded.items())],
-            *[_kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
+            *[kv(f"skipped {t}", why) for t, why in sorted(self.skipped.items())],
         ]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -377,7 +376,7 @@ class RecorderNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     # its raw two-argument callbacks (data, message info) fail in rclpy's EventsExecutor
-    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(bag.BagError, ValueError),
+    return run_node(NODE_NAME, RecorderNode, argv, config_errors=(BagError, ValueError),
                     executor="single")
 
 

@@ -1,8 +1,11 @@
-"""Compiled kernels (numba) for the hot path: body kinematics and the per-body dynamic terms.
+"""Compiled kernels (numba) for the hot path: SE(3), a body's Magnus kinematics, the per-body
+dynamic terms and regressor, their assembly over a packed chain (ClosedChain.pack()), the tendon
+and constraint terms, and the Cholesky and KKT solves with the plant's step.
 
-Each kernel computes exactly what its plain-numpy counterpart in kinematics.py / chain.py computes
-(that implementation is the test oracle); only the loops are compiled. Compilation is cached on
-disk, so the first import in a fresh environment pays it once.
+The kinematics and the terms compute exactly what their plain-numpy counterparts compute (se3.py,
+kinematics.py, backend_reference.py; state.py for the chain's terms), which stay the test oracle;
+only the loops are compiled. The KKT solve and the step exist only here (plant.py calls them).
+Compilation is cached on disk (`make setup` fills the cache), so no node compiles at run time.
 """
 
 from __future__ import annotations
@@ -976,6 +979,25 @@ def kkt_accelerations(M, f, A, Adot_qd, e, qd, baumgarte_time):
         y[i] = s
     _backward_envelope_into(L, start, y)
     return y, lam
+
+
+@njit(cache=True)
+def kkt_accelerations_general(Mp, f, A, Adot_qd, e, qd, baumgarte_time):
+    """qdd of Mp qdd = f + A^T lambda under kkt_accelerations' Baumgarte closure, for an Mp that
+    need not be symmetric: the linearly implicit step's M - h dF/dqdot, whose damping and
+    control parts are not. The whole saddle-point system [Mp A^T; A 0] by LU with partial
+    pivoting (n + nc = 28 unknowns on the rig, a few microseconds)."""
+    T = baumgarte_time
+    n = Mp.shape[0]
+    nc = A.shape[0]
+    K = np.zeros((n + nc, n + nc))
+    rhs = np.empty(n + nc)
+    K[:n, :n] = Mp
+    K[:n, n:] = A.T
+    K[n:, :n] = A
+    rhs[:n] = f
+    rhs[n:] = -Adot_qd - (2.0 / T) * (A @ qd) - e / (T * T)
+    return np.linalg.solve(K, rhs)[:n].copy()
 
 
 @njit(cache=True)
