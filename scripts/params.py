@@ -74,7 +74,7 @@ FILES: tuple[ParamFile, ...] = (
         Path("src/ccr_vicon_bridge/config/source.yaml"),
         "The capture-system source of the hardware graph (markers or rigid-body poses)."),
     ParamFile(
-        "ccr_dynamixel_driver_node", "ccr_dynamixel_driver.driver",
+        "ccr_dynamixel_driver_node", "ccr_dynamixel_driver.config",
         Path("src/ccr_dynamixel_driver/config/driver.yaml"),
         "One AX-12A per actuated tendon pair; every list is parallel to `ids`.",
         "Every list is parallel to `ids`; `shaft_diameter` and the tick limits are placeholders "

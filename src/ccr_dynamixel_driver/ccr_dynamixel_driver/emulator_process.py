@@ -10,6 +10,7 @@ register access, counters) with plain-data results.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import multiprocessing.connection as mpc
 import signal
@@ -111,6 +112,11 @@ class EmulatorProcess:
                 self._proc.join(timeout=5.0)
             self._proc = None
 
+    @property
+    def pid(self) -> int | None:
+        """The child process's id while it runs."""
+        return None if self._proc is None else self._proc.pid
+
     def _call(self, name: str, *args: Any, **kw: Any) -> Any:
         if self._conn is None:
             raise RuntimeError("emulator process not running")
@@ -176,3 +182,6 @@ class EmulatorProcess:
 
     def instructions(self) -> list[tuple[int, int]]:
         return [tuple(x) for x in self._call("instructions")]
+
+    def packets(self, since: float = -math.inf) -> list[tuple[float, int, int, bytes]]:
+        return [tuple(x) for x in self._call("packets", since)]

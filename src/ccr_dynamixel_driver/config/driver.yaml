@@ -1,5 +1,5 @@
 # ccr_dynamixel_driver_node parameters (--ros-args --params-file driver.yaml), written by `make
-# params` from SCHEMA in ccr_dynamixel_driver/driver.py: change the schema, not this file. One
+# params` from SCHEMA in ccr_dynamixel_driver/config.py: change the schema, not this file. One
 # AX-12A per actuated tendon pair; every list is parallel to `ids`.
 /**:  # any node name, any namespace (ccr-launch GRAPH namespace:=/NS)
   ros__parameters:
@@ -25,3 +25,7 @@
                                  # 0..1023
     torque_limit: 512            # 0.1 % units of max torque; 1..1023
     return_delay: 0              # 2 us units; 0..254
+    check_stamp_age: true        # refuse a command stamped more than command_timeout before or
+                                 # after the driver's clock (the stamps must be on that clock:
+                                 # system time on the rig and in the rehearsal graph); the stamps'
+                                 # order is checked either way

@@ -1,17 +1,16 @@
-"""ROS-free core of the AX-12A tendon driver.
+"""The driver's bus state machine: TendonDriver connects, engages, cycles, reconnects and shuts
+down one Protocol 1.0 bus of AX-12A servos through the real dynamixel-sdk (bus.py).
 
-Tendon displacement S (m, positive = tendon shortened/pulled by this servo's pair) becomes a
-motor angle theta = S / (shaft_diameter / 2) (docs/hardware.md: motor angle = S / shaft
-radius), then goal ticks = zero_ticks + direction * theta / RAD_PER_TICK (0..1023 over 300
-degrees), rounded and clamped to [min_ticks, max_ticks] (a clamp is flagged).
-
-One cycle: choose targets (the latest command if younger than command_timeout, else hold
-the position read when the command went stale; after torque_off_timeout without a command,
-once there was one, torque goes off on every servo and comes back, at the present positions,
-with the next fresh command), one SYNC_WRITE of the goals of every servo
-that is not in alarm, then one READ per servo of the feedback block (position, speed, load,
-voltage, temperature). A hardware alarm bit (overload, overheating, input voltage) in any
-status packet latches that servo as faulted and it is no longer commanded.
+A fresh command is written when it is offered (``offer_command``: one SYNC_WRITE of the goals
+of every servo that is not in alarm, no read), so it waits for no cycle; which command is
+fresh, when the servos hold and when torque goes off are command_timing.py's rules. One cycle
+(the node's timer): the holds (a command gone stale: hold the position read then), torque off
+after torque_off_timeout without a command (once there was one) and on again, at the present
+positions, with the next fresh command, a command that could not be written when it came (a
+torque release: the re-arm's writes wait for replies, which the cycle's time is for), then one
+READ per servo of the feedback block (position, speed, load, voltage, temperature). A hardware
+alarm bit (overload, overheating, input voltage) in any status packet latches that servo as
+faulted and it is no longer commanded.
 
 Serial loss (an I/O exception from the port, or no servo answering for several cycles)
 switches to reconnecting: the port is reopened with exponential backoff through a new
@@ -34,12 +33,10 @@ import contextlib
 import enum
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ccr_common.params import Param, ParameterError, Schema, load_param_file
 from ccr_dynamixel_driver import protocol as p
 from ccr_dynamixel_driver.bus import (
     COMM_RX_CORRUPT,
@@ -49,9 +46,8 @@ from ccr_dynamixel_driver.bus import (
     Reply,
     usb_latency_timer_ms,
 )
-
-#: Baud rates both the AX-12A and the SDK's PortHandler accept.
-SUPPORTED_BAUD_RATES = (9600, 19200, 57600, 115200, 500000, 1000000)
+from ccr_dynamixel_driver.command_timing import CommandTiming, ResumeRamp, Verdict
+from ccr_dynamixel_driver.config import DriverConfig
 
 #: Consecutive cycles in which no servo answered before the bus counts as lost.
 SILENT_CYCLES_BEFORE_LOST = 5
@@ -61,168 +57,12 @@ SILENT_CYCLES_BEFORE_LOST = 5
 HANDSHAKE_ATTEMPTS = 3
 
 
-NODE_NAME = "ccr_dynamixel_driver"
-
-#: The driver's parameters (config/driver.yaml lists the same values; a test keeps them
-#: equal). Every list is parallel to ``ids``; the rig-specific ones are required in a mapping
-#: given to DriverConfig.from_mapping (the node always has the defaults).
-SCHEMA = Schema(NODE_NAME, [
-    Param("port", "string", "/dev/ttyUSB0", "serial adapter (or the emulator's printed path)",
-          required=True),
-    Param("baud_rate", "integer", 1000000,
-          f"bit/s, one of {list(SUPPORTED_BAUD_RATES)} (AX-12A factory default 1000000)"),
-    Param("ids", "integer_array", [1, 2, 3], "servo ids, one per actuated tendon pair",
-          minimum=0, maximum=p.MAX_SERVO_ID, required=True),
-    Param("tendons", "string_array", ["u1", "u2", "u3"],
-          "TendonCommand names, same order as ids", required=True),
-    Param("directions", "integer_array", [1, 1, 1],
-          "+1: pulling the '+' tendon in raises the ticks; -1: lowers them",
-          minimum=-1, maximum=1, required=True),
-    Param("zero_ticks", "integer_array", [512, 512, 512],
-          "servo position at zero tendon displacement", minimum=0, maximum=p.TICKS_MAX,
-          required=True),
-    Param("min_ticks", "integer_array", [212, 212, 212], "also written as CW Angle Limit",
-          minimum=0, maximum=p.TICKS_MAX, required=True),
-    Param("max_ticks", "integer_array", [812, 812, 812], "also written as CCW Angle Limit",
-          minimum=0, maximum=p.TICKS_MAX, required=True),
-    Param("shaft_diameter", "double", 0.01, "m, of the tendon shaft (placeholder until "
-          "measured on the rig)", required=True),
-    Param("rate", "double", 25.0, "Hz, command/feedback cycles", positive=True,
-          maximum=1000.0),
-    Param("command_timeout", "double", 0.25, "s; an older command holds position",
-          positive=True),
-    Param("torque_off_timeout", "double", 2.0,
-          "s without a fresh command (after a first one) before torque goes off on every "
-          "servo; above command_timeout", positive=True),
-    Param("resume_ramp_time", "double", 1.0,
-          "s over which the goals move from where the servos held to the commands, after a "
-          "reconnect or a torque release (the controller ran on meanwhile: no jump)",
-          minimum=0.0),
-    Param("moving_speed", "integer", 300,
-          "0.111 rpm units (300: about 3.5 rad/s); 0 = no speed limit", minimum=0,
-          maximum=1023),
-    Param("torque_limit", "integer", 512, "0.1 % units of max torque", minimum=1,
-          maximum=1023),
-    Param("return_delay", "integer", 0, "2 us units", minimum=0, maximum=254),
-])
-DEFAULT_PARAMETERS: dict[str, Any] = SCHEMA.defaults()
-
-#: a driver parameter is missing or invalid; ``key`` names it
-ConfigError = ParameterError
-
-
 class StartupError(RuntimeError):
     """The bus handshake failed (no answer, wrong model, register not taking a value)."""
 
 
 class CommandError(ValueError):
     """A TendonCommand that the driver cannot use."""
-
-
-@dataclass(frozen=True)
-class DriverConfig:
-    """Parameters of the driver node; names are exactly the ROS parameter names."""
-
-    port: str
-    ids: tuple[int, ...]
-    tendons: tuple[str, ...]
-    directions: tuple[int, ...]
-    zero_ticks: tuple[int, ...]
-    min_ticks: tuple[int, ...]
-    max_ticks: tuple[int, ...]
-    shaft_diameter: float
-    baud_rate: int
-    rate: float
-    command_timeout: float
-    torque_off_timeout: float
-    resume_ramp_time: float
-    moving_speed: int
-    torque_limit: int
-    return_delay: int
-
-    @classmethod
-    def names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> DriverConfig:
-        """Validate raw parameter values; ConfigError names the first bad key."""
-        v = SCHEMA.validate(values)
-        if not v["port"]:
-            raise ConfigError("port", f"must be a non-empty string, got {v['port']!r}")
-        if v["baud_rate"] not in SUPPORTED_BAUD_RATES:
-            raise ConfigError("baud_rate", f"{v['baud_rate']} not one of {SUPPORTED_BAUD_RATES}")
-        ids = tuple(v["ids"])
-        if not ids:
-            raise ConfigError("ids", "needs at least one servo id")
-        if len(set(ids)) != len(ids):
-            raise ConfigError("ids", f"duplicate ids in {list(ids)}")
-        n = len(ids)
-        tendons = tuple(v["tendons"])
-        if not all(tendons):
-            raise ConfigError("tendons", f"must be a list of non-empty names, got {v['tendons']!r}")
-        _same_length("tendons", tendons, n)
-        if len(set(tendons)) != n:
-            raise ConfigError("tendons", f"duplicate names in {list(tendons)}")
-        directions = tuple(v["directions"])
-        _same_length("directions", directions, n)
-        if any(d not in (-1, 1) for d in directions):
-            raise ConfigError("directions", f"each must be +1 or -1, got {list(directions)}")
-        lists = {}
-        for key in ("zero_ticks", "min_ticks", "max_ticks"):
-            lists[key] = tuple(v[key])
-            _same_length(key, lists[key], n)
-        for k in range(n):
-            lo, zero, hi = (lists[key][k] for key in ("min_ticks", "zero_ticks", "max_ticks"))
-            if not lo < hi:
-                raise ConfigError("min_ticks", f"servo {ids[k]}: min_ticks {lo} must be below "
-                                  f"max_ticks {hi}")
-            if not lo <= zero <= hi:
-                raise ConfigError("zero_ticks", f"servo {ids[k]}: zero_ticks {zero} outside "
-                                  f"[{lo}, {hi}]")
-        if not v["torque_off_timeout"] > v["command_timeout"]:
-            raise ConfigError("torque_off_timeout", f"{v['torque_off_timeout']} s must be above "
-                              f"command_timeout {v['command_timeout']} s (hold first)")
-        if not 0.0 < v["shaft_diameter"] < 1.0:
-            raise ConfigError("shaft_diameter",
-                              f"{v['shaft_diameter']} m is not a plausible diameter")
-        return cls(**{**v, "ids": ids, "tendons": tendons, "directions": directions, **lists})
-
-    @property
-    def shaft_radius(self) -> float:
-        return self.shaft_diameter / 2.0
-
-    def goal_ticks(self, index: int, displacement: float) -> tuple[int, bool]:
-        """(clamped goal ticks, clamped?) for a tendon displacement S in metres."""
-        angle = displacement / self.shaft_radius
-        raw = self.zero_ticks[index] + self.directions[index] * p.rad_to_ticks(angle)
-        lo, hi = self.min_ticks[index], self.max_ticks[index]
-        ticks = round(raw)
-        if ticks < lo:
-            return lo, True
-        if ticks > hi:
-            return hi, True
-        return ticks, False
-
-    def angle_of(self, index: int, ticks: float) -> float:
-        """Motor angle (rad) from zero in the tendon's sign convention: S = angle * radius."""
-        return self.directions[index] * p.ticks_to_rad(ticks - self.zero_ticks[index])
-
-
-def _same_length(key: str, value: Sequence[Any], n: int) -> None:
-    if len(value) != n:
-        raise ConfigError(key, f"has {len(value)} entries, expected {n} (one per id)")
-
-
-def load_parameters(path: str | Path) -> dict[str, Any]:
-    """What a ROS parameter file gives the driver node."""
-    return load_param_file(path, NODE_NAME)
-
-
-def load_config(path: str | Path, **overrides: Any) -> DriverConfig:
-    values = load_parameters(path)
-    values.update(overrides)
-    return DriverConfig.from_mapping(values)
 
 
 class DriverState(enum.Enum):
@@ -261,6 +101,30 @@ class ServoStatus:
 
 
 @dataclass(frozen=True)
+class Applied:
+    """A fresh command as the bus got it."""
+
+    stamp_ns: int | None  # the command's own stamp (None: taken without one)
+    receipt: float  # clock when the command was taken
+    written: float  # clock right after its SYNC_WRITE
+    applied_ns: int  # the stamp clock right after it
+    goal_ticks: tuple[int | None, ...]  # every servo's goal after the write, in config order
+
+    @property
+    def latency(self) -> float:
+        """Seconds from the command's receipt to the end of its bus write."""
+        return self.written - self.receipt
+
+
+@dataclass(frozen=True)
+class Offer:
+    """What became of a command offered to the driver."""
+
+    verdict: Verdict
+    applied: Applied | None = None  # written at once (else the next cycle writes it, or not)
+
+
+@dataclass(frozen=True)
 class CycleReport:
     state: DriverState
     holding: bool
@@ -269,10 +133,15 @@ class CycleReport:
     cycle_index: int
     message: str
     servos: tuple[ServoStatus, ...] = field(default_factory=tuple)
+    applied: Applied | None = None  # a command this cycle wrote (one that waited for it)
 
 
 class TendonDriver:
-    """The driver core; ``bus_factory(port, baud_rate)`` makes the bus (DxlBus by default)."""
+    """The driver core; ``bus_factory(port, baud_rate)`` makes the bus (DxlBus by default).
+
+    ``clock``: monotonic seconds (receipts, timeouts, the ramp); ``stamp_clock``: integer
+    nanoseconds on the clock of the command stamps (the node's), read right after a write.
+    """
 
     def __init__(
         self,
@@ -282,10 +151,12 @@ class TendonDriver:
         reconnect_initial: float = 0.1,
         reconnect_max: float = 2.0,
         log: Callable[[str], None] | None = None,
+        stamp_clock: Callable[[], int] = time.time_ns,
     ) -> None:
         self.config = config
         self.bus = bus_factory(config.port, config.baud_rate)
         self.clock = clock
+        self.stamp_clock = stamp_clock
         self.reconnect_initial = reconnect_initial
         self.reconnect_max = reconnect_max
         self.log = log or (lambda _msg: None)
@@ -296,7 +167,12 @@ class TendonDriver:
         self.holding = True
         self._command: tuple[int, ...] | None = None
         self._command_clamped: tuple[bool, ...] = ()
-        self._command_time = -math.inf
+        self._command_stamp: int | None = None
+        self._command_receipt = -math.inf
+        self._pending = False  # the command taken has not been written yet
+        self.timing = CommandTiming(config.command_timeout, config.torque_off_timeout,
+                                    config.check_stamp_age)
+        self.ramp = ResumeRamp(config.resume_ramp_time)
         self._hold_goals: list[int | None] = [None] * len(self.servos)
         self._backoff = reconnect_initial
         self._next_attempt = 0.0
@@ -305,16 +181,13 @@ class TendonDriver:
         self.sync_writes = 0
         self.commands_accepted = 0
         self.commands_rejected = 0
+        self.commands_applied = 0  # fresh commands written to the bus
         self.reconnects = 0
         self.bus_losses = 0
         self.shutdown_results: dict[int, str] = {}
         self._configured = False  # a register was written: shutdown must torque off
         self.torque_released = False  # torque off after torque_off_timeout without commands
         self.torque_releases = 0
-        self._resumed_at = -math.inf  # commands received before this are not applied
-        self._ramp_pending = False  # the next fresh command starts a resume ramp
-        self._ramp_start = -math.inf
-        self._ramp_from: list[int | None] = [None] * len(self.servos)
 
     # --- start-up --------------------------------------------------------------------
     def start(self) -> None:
@@ -378,6 +251,8 @@ class TendonDriver:
         results = {s.servo_id: self._torque_off(s.servo_id) for s in self.servos}
         self.state = DriverState.IDLE
         self._command = None
+        self._pending = False
+        self.timing.forget()
         self.holding = True
         failed = {i: r for i, r in results.items() if r != "ok"}
         self.message = ("not commanding (torque off)" if not failed else
@@ -428,7 +303,7 @@ class TendonDriver:
             self._require(s, reply, "read Present Position")
             s.present_ticks = present
             # goal = where it is, before torque comes on: no jump to a stale goal
-            hold = min(max(present, cfg.min_ticks[k]), cfg.max_ticks[k])
+            hold = cfg.clamp(k, present)
             self._set(s, p.ADDR_GOAL_POSITION, 2, hold, "Goal Position")
             s.goal_ticks = hold
             self._hold_goals[k] = hold
@@ -482,9 +357,10 @@ class TendonDriver:
                                f"{got} after writing {value}")
 
     # --- commands --------------------------------------------------------------------
-    def set_command(self, displacement: Sequence[float], names: Sequence[str] = (),
-                    now: float | None = None) -> None:
-        """Accept tendon displacements (m), matched by name (or by order if names is empty)."""
+    def parse_command(self, displacement: Sequence[float],
+                      names: Sequence[str] = ()) -> tuple[float, ...]:
+        """Tendon displacements (m) in the configured order, matched by name (or by order if
+        names is empty); CommandError (counted in commands_rejected) if they cannot be used."""
         n = len(self.servos)
         values = [float(v) for v in displacement]
         if names:
@@ -505,66 +381,60 @@ class TendonDriver:
         if not all(math.isfinite(v) for v in ordered):
             self.commands_rejected += 1
             raise CommandError(f"non-finite displacement in {ordered}")
+        return tuple(ordered)
+
+    def offer_command(self, ordered: Sequence[float], stamp_ns: int, clock_ns: int,
+                      now: float | None = None) -> Offer:
+        """A parsed command stamped ``stamp_ns``, offered at ``clock_ns`` on the stamps' clock
+        (``now``: its receipt on ``clock``). Taken if fresh, and then written at once when the
+        servos are under torque and the bus is up (one SYNC_WRITE, no read)."""
+        verdict = self.timing.judge(stamp_ns, clock_ns)
+        if verdict is not Verdict.FRESH:
+            return Offer(verdict)
+        self._take(ordered, stamp_ns, self.clock() if now is None else now)
+        if self.state is not DriverState.RUNNING or self.torque_released:
+            return Offer(verdict)  # the cycle re-arms and writes it, or a reconnect drops it
+        try:
+            return Offer(verdict, self._write_command(self.clock()))
+        except BusLostError as exc:
+            self._lost(f"serial I/O failed: {exc}", self.clock())
+            return Offer(verdict)
+
+    def set_command(self, displacement: Sequence[float], names: Sequence[str] = (),
+                    now: float | None = None) -> None:
+        """Take a command without a stamp (no freshness check); the next cycle() writes it."""
+        self._take(self.parse_command(displacement, names), None,
+                   self.clock() if now is None else now)
+
+    def hold_now(self) -> None:
+        """The command taken so far applies no more: the next cycle holds position (torque
+        goes off torque_off_timeout after that command, unless a fresh one comes)."""
+        self.timing.expire()
+
+    def _take(self, ordered: Sequence[float], stamp_ns: int | None, now: float) -> None:
         goals = [self.config.goal_ticks(k, v) for k, v in enumerate(ordered)]
         self._command = tuple(g for g, _ in goals)
         self._command_clamped = tuple(c for _, c in goals)
-        self._command_time = self.clock() if now is None else now
+        self._command_stamp = stamp_ns
+        self._command_receipt = now
+        self._pending = True
+        self.timing.take(now, stamp_ns)
         self.commands_accepted += 1
 
-    def command_age(self, now: float) -> float | None:
-        return None if self._command is None else now - self._command_time
+    def _write_command(self, now: float) -> Applied:
+        """The command taken, through any resume ramp, in one SYNC_WRITE."""
+        assert self._command is not None
+        targets = self.ramp.goals(self._command, [s.goal_ticks for s in self.servos], now)
+        self._write_goals(targets, self._command_clamped)
+        applied = Applied(self._command_stamp, self._command_receipt, self.clock(),
+                          self.stamp_clock(), tuple(s.goal_ticks for s in self.servos))
+        self._pending = False
+        self.holding = False
+        self.commands_applied += 1
+        return applied
 
-    # --- the cycle -------------------------------------------------------------------
-    def cycle(self, now: float | None = None) -> CycleReport:
-        t0 = time.perf_counter()
-        now = self.clock() if now is None else now
-        self.cycles += 1
-        if self.state is DriverState.RECONNECTING:
-            self._try_reconnect(now)
-        elif self.state is DriverState.RUNNING:
-            try:
-                self._run_cycle(now)
-            except BusLostError as exc:
-                self._lost(f"serial I/O failed: {exc}", now)
-        return CycleReport(self.state, self.holding, self.command_age(now),
-                           time.perf_counter() - t0, self.cycles, self.message,
-                           tuple(replace(s) for s in self.servos))  # snapshots
-
-    def _run_cycle(self, now: float) -> None:
-        age = self.command_age(now)
-        # a command that came while the bus was down is not replayed once it is back
-        fresh = (age is not None and age <= self.config.command_timeout
-                 and self._command_time >= self._resumed_at)
-        if self.torque_released:
-            if not fresh:
-                self._read_all(now)
-                return
-            self._rearm()
-        elif age is not None and age > self.config.torque_off_timeout:
-            self._release_torque(age)
-            self._read_all(now)
-            return
-        if fresh:
-            assert self._command is not None
-            targets: list[int | None] = self._ramped(list(self._command), now)
-            clamped = list(self._command_clamped)
-            self.holding = False
-        else:
-            if not self.holding:
-                # stale or no command: freeze where the servos are now
-                for s in self.servos:
-                    if s.present_ticks is not None:
-                        k = s.index
-                        self._hold_goals[k] = min(max(s.present_ticks, self.config.min_ticks[k]),
-                                                  self.config.max_ticks[k])
-                    else:
-                        self._hold_goals[s.index] = s.goal_ticks
-                self.holding = True
-                if age is not None:
-                    self.log(f"command is {age:.3f} s old (timeout "
-                             f"{self.config.command_timeout} s): holding position")
-            targets = list(self._hold_goals)
-            clamped = [False] * len(self.servos)
+    def _write_goals(self, targets: Sequence[int | None], clamped: Sequence[bool]) -> None:
+        """One SYNC_WRITE of the targets of the servos not in alarm."""
         goals: dict[int, int] = {}
         for s in self.servos:
             target = targets[s.index]
@@ -580,20 +450,62 @@ class TendonDriver:
             for s in self.servos:
                 if s.servo_id in goals:
                     s.goal_ticks = goals[s.servo_id]
-        self._read_all(now)
 
-    def _ramped(self, goals: list[int | None], now: float) -> list[int | None]:
-        """During a resume ramp, the goals part of the way from the held positions."""
-        if self._ramp_pending:
-            self._ramp_pending = False
-            self._ramp_start = now
-            self._ramp_from = [s.goal_ticks for s in self.servos]
-        ramp = self.config.resume_ramp_time
-        if ramp <= 0.0 or now - self._ramp_start >= ramp:
-            return goals
-        alpha = (now - self._ramp_start) / ramp
-        return [g if g is None or h is None else round(h + alpha * (g - h))
-                for g, h in zip(goals, self._ramp_from, strict=True)]
+    def command_age(self, now: float) -> float | None:
+        return self.timing.age(now)
+
+    # --- the cycle -------------------------------------------------------------------
+    def cycle(self, now: float | None = None) -> CycleReport:
+        t0 = time.perf_counter()
+        now = self.clock() if now is None else now
+        self.cycles += 1
+        applied = None
+        if self.state is DriverState.RECONNECTING:
+            self._try_reconnect(now)
+        elif self.state is DriverState.RUNNING:
+            try:
+                applied = self._run_cycle(now)
+            except BusLostError as exc:
+                self._lost(f"serial I/O failed: {exc}", now)
+        return CycleReport(self.state, self.holding, self.command_age(now),
+                           time.perf_counter() - t0, self.cycles, self.message,
+                           tuple(replace(s) for s in self.servos), applied)  # snapshots
+
+    def _run_cycle(self, now: float) -> Applied | None:
+        age = self.command_age(now)
+        fresh = self.timing.fresh(now)
+        if self.torque_released:
+            if not fresh:
+                self._read_all(now)
+                return None
+            self._rearm()
+        elif self.timing.torque_off_due(now):
+            assert age is not None
+            self._release_torque(age)
+            self._read_all(now)
+            return None
+        applied = None
+        if fresh:
+            if self._pending:
+                applied = self._write_command(now)
+        else:
+            if not self.holding:
+                # stale or no command: freeze where the servos are now
+                for s in self.servos:
+                    if s.present_ticks is not None:
+                        self._hold_goals[s.index] = self.config.clamp(s.index, s.present_ticks)
+                    else:
+                        self._hold_goals[s.index] = s.goal_ticks
+                self.holding = True
+                if age is not None:
+                    why = (f"no fresh command for {age:.3f} s (command_timeout "
+                           f"{self.config.command_timeout:g} s)"
+                           if age > self.config.command_timeout
+                           else "the last command applies no more")
+                    self.log(f"{why}: holding position")
+            self._write_goals(self._hold_goals, [False] * len(self.servos))
+        self._read_all(now)
+        return applied
 
     def _read_all(self, now: float) -> None:
         """The feedback read of every servo; the bus counts as lost after silent cycles."""
@@ -624,7 +536,7 @@ class TendonDriver:
             self._write(s, p.ADDR_TORQUE_ENABLE, 0, 1)
         self.torque_released = True
         self.torque_releases += 1
-        self.log(f"command is {age:.3f} s old (torque_off_timeout "
+        self.log(f"no fresh command for {age:.3f} s (torque_off_timeout "
                  f"{self.config.torque_off_timeout} s): torque off on every servo")
 
     def _write(self, s: ServoStatus, address: int, value: int, size: int) -> None:
@@ -640,13 +552,12 @@ class TendonDriver:
         for s in self.servos:
             if s.faulted or s.present_ticks is None:
                 continue
-            k = s.index
-            hold = min(max(s.present_ticks, self.config.min_ticks[k]), self.config.max_ticks[k])
+            hold = self.config.clamp(s.index, s.present_ticks)
             self._write(s, p.ADDR_GOAL_POSITION, hold, 2)
             self._write(s, p.ADDR_TORQUE_ENABLE, 1, 1)
             s.goal_ticks = hold
         self.torque_released = False
-        self._ramp_pending = True
+        self.ramp.arm()
         self.log("fresh command: torque on again at the present positions")
 
     def _read_feedback(self, s: ServoStatus) -> bool:
@@ -708,8 +619,8 @@ class TendonDriver:
                 self._configure()
                 self.state = DriverState.RUNNING
                 self.torque_released = False  # _configure turned torque on
-                self._resumed_at = self.clock()
-                self._ramp_pending = True
+                self.timing.expire()  # what came while the bus was down is not replayed
+                self.ramp.arm()
                 self.reconnects += 1
                 self.message = "running (reconnected)"
                 self.log(f"bus {self.config.port} back; every id answered; resuming")
