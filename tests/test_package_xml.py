@@ -60,10 +60,6 @@ PIP_ONLY: dict[str, str] = {
 
 #: modules of this repository outside src/ that tests import (run from the source tree only)
 REPO_LOCAL = {"ros_helpers", "ccr_nodes", "studies"}
-#: package tests that still import studies/, each to move to tests/ with the study it tests: a
-#: package's tests also run from an install (colcon test), where studies/ is not
-STUDIES_IMPORTERS_TO_MOVE = {"src/ccr_controller/test/test_stability.py",
-                             "src/ccr_dynamixel_driver/test/test_bench.py"}
 
 DEPEND_TAGS = {"depend", "build_depend", "build_export_depend", "buildtool_depend",
                "buildtool_export_depend", "exec_depend", "test_depend", "doc_depend"}
@@ -176,8 +172,7 @@ def import_problems(pkg: Path, manifest_path: Path | None = None) -> list[str]:
                 if not test:
                     problems.append(f"{where}: imports {module}, which only the source tree "
                                     "has (a test helper), outside test/")
-                elif (module.split(".")[0] == "studies"
-                      and where.as_posix() not in STUDIES_IMPORTERS_TO_MOVE):
+                elif module.split(".")[0] == "studies":
                     problems.append(f"{where}: imports {module}: a package's tests run where "
                                     "studies/ is not (an install); test a study in tests/")
                 continue
@@ -260,12 +255,6 @@ def test_pip_only_names_come_from_requirements(pkg: Path) -> None:
 def test_every_import_is_declared(pkg: Path) -> None:
     problems = import_problems(pkg)
     assert not problems, "\n".join(problems)
-
-
-def test_the_package_tests_still_to_move_do_import_studies() -> None:
-    """The list of package tests allowed to import studies/ only shrinks."""
-    for rel in sorted(STUDIES_IMPORTERS_TO_MOVE):
-        assert any(m.split(".")[0] == "studies" for m in imports(ROOT / rel)), rel
 
 
 def test_message_package_depends_on_its_field_types() -> None:

@@ -32,7 +32,7 @@ from typing import Any
 import yaml
 from netns import Network
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
 from ccr_model.paths import package_share_file
 from rehearsal_graph import CHECKED_TOPICS, finite, stamp_ns, values

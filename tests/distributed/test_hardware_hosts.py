@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from netns import Network, unavailable
 
-from ccr_bringup.bag import BagReader
+from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
 from ros_helpers import console_script
 

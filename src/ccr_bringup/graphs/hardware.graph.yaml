@@ -24,9 +24,9 @@ arguments:
   mocap_options: '[""]'     # the capture system's options (e.g. the `mock` system's bodies)
   # real-time scheduling (docs/hardware.md, "Preparing a lab PC"); refused: a WARN, normal run
   rt_priority: "50"         # SCHED_FIFO priority of the bridge and the controller (0: none)
-  # the driver's (0: none): dynamixel-sdk busy-waits for the servos' replies, which a
-  # real-time process must not do
-  driver_rt_priority: "0"
+  # the driver's (0: none): its port handler sleeps on the port while a status packet is
+  # on its way (ccr_dynamixel_driver/blocking_port.py), so it leaves the core to the others
+  driver_rt_priority: "50"
   rt_cpus: ""               # CPUs of the real-time nodes, e.g. [1] (a core kept by isolcpus)
   lock_memory: "false"      # mlockall in the real-time nodes
 ready:                      # ccr-experiment and the hosts' launchers wait for these

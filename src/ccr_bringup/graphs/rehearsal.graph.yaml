@@ -33,9 +33,9 @@ arguments:
   driver_params: package://ccr_dynamixel_driver/config/driver.yaml
   # real-time scheduling (docs/hardware.md, "Preparing a lab PC"); refused: a WARN, normal run
   rt_priority: "50"         # SCHED_FIFO priority of the bridge and the controller (0: none)
-  # the driver's (0: none): dynamixel-sdk busy-waits for the servos' replies, and a spinning
-  # real-time driver starves the emulator that answers it on the same machine
-  driver_rt_priority: "0"
+  # the driver's (0: none): its port handler sleeps on the port while a status packet is
+  # on its way (ccr_dynamixel_driver/blocking_port.py), so it leaves the core to the others
+  driver_rt_priority: "50"
   rt_cpus: ""               # CPUs of the real-time nodes, e.g. [1] (a core kept by isolcpus)
   lock_memory: "false"      # mlockall in the real-time nodes
 ready:                      # ccr-experiment starts the run once these exist

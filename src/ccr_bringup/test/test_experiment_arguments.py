@@ -100,7 +100,7 @@ def test_a_short_sim_rig_run_takes_the_trajectory_and_the_passed_arguments(
         spawn, tmp_path: Path) -> None:
     """2 s on sim_rig with the example trajectory and a 1 ms plant step passed through: the
     controller followed the file's reference, and the sim stepped at 1 ms."""
-    from ccr_bringup.bag import BagReader
+    from ccr_bringup.bag_reader import BagReader
     from ccr_bringup.run_record import from_bag
     from ccr_controller.reference import load_reference
 
