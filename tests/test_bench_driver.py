@@ -1,4 +1,5 @@
-"""studies/bench_driver: the cycle-time benchmark runs and prints its table (the figures are not judged here)."""
+"""studies/bench_driver: the cycle-time benchmark runs and prints its table (the figures are
+not judged here)."""
 
 from __future__ import annotations
 
