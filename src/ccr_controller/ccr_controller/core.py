@@ -24,9 +24,10 @@ import numpy as np
 from ccr_model import config as model_config
 from ccr_model import statics
 from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.held_modes import held_modes
 
 from .law import ControllerFaultError, ControlStep, ProjectedController
-from .model_source import DelayEstimate, ModelPropagator, ModelSource
+from .model_source import DelayEstimate, ModelPropagator, ModelSource, Shaper
 from .params import ControllerParameters
 from .plant_update import CompiledPlantUpdate, supported
 from .reference import Reference, load_reference, scenario_reference
@@ -91,7 +92,8 @@ class ControllerCore:
                 propagator, params.measurement_period, params.max_period,
                 compensate=params.compensate_delay, servo_lag=v["delay.servo_lag"],
                 delay=DelayEstimate(v["delay.initial"], v["delay.window"]),
-                tendon_stiffness=v["tendon_stiffness"])
+                tendon_stiffness=v["tendon_stiffness"],
+                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None)
         elif supported(ch):
             self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)
@@ -100,6 +102,20 @@ class ControllerCore:
         self.fault: str | None = None
         self.restarts = 0
         self.reset()
+
+    def _shaper(self, theta: np.ndarray) -> Shaper | None:
+        """The ZVD shaper of shaper.frequency, or of the model's own held mode at rest (None
+        when the model keeps no such mode)."""
+        v = self.params.values
+        frequency, zeta = v["shaper.frequency"], v["shaper.damping_ratio"]
+        if frequency == 0.0:
+            modes = held_modes(self.chain, self.q_rest, theta)
+            if not modes:
+                return None
+            frequency = modes[0].frequency
+            zeta = modes[0].damping_ratio if zeta is None else zeta
+        make = Shaper.zvd if v["shaper.kind"] == "zvd" else Shaper.zv
+        return make(frequency, 0.0 if zeta is None else zeta)
 
     def _reference(self) -> Reference:
         p = self.params

@@ -21,7 +21,7 @@ euler and semi_implicit remain.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -113,16 +113,19 @@ class ModelPropagator:
         self._hist_x = np.concatenate([self._hist_x[keep], x_model])
 
     def advance(self, t0: float, t1: float, x_measured: np.ndarray, reference: Reference,
-                t_measured: float | None = None) -> ControlStep:
+                t_measured: float | None = None, t_model: float | None = None) -> ControlStep:
         """Integrate the model from t0 to t1 (substeps of at most dt) after the measurement
         x_measured taken at t_measured (default t0).
 
+        The observer compares the measurement with the model's midpoint at t_model (default
+        t_measured): the model time whose displacements the plant shows when it is measured.
         Returns the last control update, reported against the measurement: x the measured
         midpoint and x_d the reference at t_measured (what the law uses inside stays its own);
         the model state then sits at t1. On a non-finite model state the model is left where it
         was at t0 and ControllerFaultError is raised.
         """
         t_meas = float(t0 if t_measured is None else t_measured)
+        t_seen = t_meas if t_model is None else float(t_model)
         span = float(t1) - float(t0)
         if span <= 0.0:
             raise ValueError(f"measurement period must be positive, got {span}")
@@ -132,7 +135,7 @@ class ModelPropagator:
         h = span / n_sub
         offset = None
         if self.observer.config.active:
-            offset = self.observer.update(x_measured, self.midpoint_at(t_meas), t_meas)
+            offset = self.observer.update(x_measured, self.midpoint_at(t_seen), t_meas)
         if self._fused:
             step = self._advance_fused(float(t0), h, n_sub, x_measured, reference, offset)
         else:
@@ -221,7 +224,9 @@ class ModelPropagator:
 
 class DelayEstimate:
     """The loop's delay from capture to actuation: the median of the last ``window`` delays
-    reported (ccr/command_applied: applied - stamp), ``initial`` until the first."""
+    reported (ccr/command_applied: applied - stamp), the places of samples not reported yet
+    held by ``initial``: the first few, which a graph's start makes late (a node's first
+    messages), move it only once they are the window's majority."""
 
     def __init__(self, initial: float = 0.0, window: int = 25) -> None:
         if not (np.isfinite(initial) and initial >= 0.0):
@@ -244,28 +249,75 @@ class DelayEstimate:
         self._samples.append(float(delay))
         if len(self._samples) > self.window:
             del self._samples[0]
-        self.value = float(np.median(self._samples))
+        prior = [self.initial] * (self.window - len(self._samples))
+        self.value = float(np.median(self._samples + prior))
 
     @property
     def samples(self) -> int:
         return len(self._samples)
 
 
+@dataclass(frozen=True)
+class Shaper:
+    """An input shaper: impulses of ``weights`` (summing to 1) at ``delays`` [s]; a command
+    shaped by it is the weighted sum of the command at those delays. ``zvd`` is the zero
+    vibration and derivative shaper of one mode: three impulses half a damped period apart,
+    which leave no residual vibration of that mode and little of one 20 % away
+    (cos^2(pi r / 2) of it undamped, r the frequency ratio: under 10 % for r = 0.8 to 1.2)."""
+
+    delays: tuple[float, ...] = (0.0,)
+    weights: tuple[float, ...] = (1.0,)
+
+    @classmethod
+    def zvd(cls, frequency: float, damping_ratio: float = 0.0) -> Shaper:
+        """ZVD of a mode of ``frequency`` [Hz] and ``damping_ratio`` (0 <= zeta < 1)."""
+        period, K = cls._mode(frequency, damping_ratio)
+        w = np.array([1.0, 2.0 * K, K * K]) / (1.0 + K) ** 2
+        return cls((0.0, 0.5 * period, period), tuple(float(v) for v in w))
+
+    @classmethod
+    def zv(cls, frequency: float, damping_ratio: float = 0.0) -> Shaper:
+        """ZV of that mode: two impulses half a damped period apart, half as long as ZVD and
+        less robust (|cos(pi r / 2)| of the vibration left undamped: 30 % at r = 0.8)."""
+        period, K = cls._mode(frequency, damping_ratio)
+        return cls((0.0, 0.5 * period), (1.0 / (1.0 + K), K / (1.0 + K)))
+
+    @staticmethod
+    def _mode(frequency: float, damping_ratio: float) -> tuple[float, float]:
+        """(damped period [s], the ratio K of two half-periods' amplitudes)."""
+        if not (np.isfinite(frequency) and frequency > 0.0):
+            raise ValueError(f"shaper frequency must be positive, got {frequency}")
+        if not 0.0 <= damping_ratio < 1.0:
+            raise ValueError(f"shaper damping ratio must be in [0, 1), got {damping_ratio}")
+        root = np.sqrt(1.0 - damping_ratio ** 2)
+        return 1.0 / (frequency * root), float(np.exp(-damping_ratio * np.pi / root))
+
+    @property
+    def mean_delay(self) -> float:
+        """s, the weighted mean of the delays: the lag the shaping adds to a ramp."""
+        return float(np.dot(self.weights, self.delays))
+
+
 class ModelSource:
     """The `model` state source's update per measurement: the model clock, the horizon and the
     delay estimate around a ModelPropagator (shared by the node's core and the offline loop).
 
-    Each measurement (t, x) integrates the model from where it stands to t + horizon, horizon =
-    T (the measurement period: the model's displacements at the end of the period are sent, as
-    in the paper's scheme) plus, with ``compensate``, the measured delay from capture to
-    actuation and the servos' lag: the displacement sent is the one the model has when the
-    servos will have reached it, and the reference is previewed that far. A gap of more than
-    ``max_period`` (or the first sample) restarts the model clock at the sample.
+    Each measurement (t, x) integrates the model from where it stands to past t + aim, aim = T
+    (the measurement period: the model's displacements at the end of the period are sent, as in
+    the paper's scheme) plus, with ``compensate``, the measured delay from capture to actuation
+    and the servos' lag: the displacement sent is the one the model has when the servos will
+    have reached it, and the reference is previewed that far. With a ``shaper`` the
+    displacement sent is the shaped one, centred on t + aim (the model integrated further by the
+    shaper's mean delay), so that the plant's own mode with the displacements held
+    (ccr_model.held_modes) is not rung by fast commands, the first step from rest included.
+    A gap of more than ``max_period`` (or the first sample) restarts the model clock at the
+    sample.
     """
 
     def __init__(self, propagator: ModelPropagator, measurement_period: float = 0.04,
                  max_period: float = 0.2, compensate: bool = False, servo_lag: float = 0.0,
-                 delay: DelayEstimate | None = None, tendon_stiffness: float = 0.0) -> None:
+                 delay: DelayEstimate | None = None, tendon_stiffness: float = 0.0,
+                 shaper: Shaper | None = None) -> None:
         if not measurement_period > 0.0:
             raise ValueError(f"measurement_period must be positive, got {measurement_period}")
         if not max_period >= measurement_period:
@@ -282,28 +334,64 @@ class ModelSource:
         if not (np.isfinite(tendon_stiffness) and tendon_stiffness >= 0.0):
             raise ValueError(f"tendon stiffness must be >= 0 N/m, got {tendon_stiffness}")
         self.tendon_stiffness = float(tendon_stiffness)
+        self.shaper = shaper if shaper is not None else Shaper()
         self.reset()
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         if q0 is not None:
             self.propagator.reset(q0)
         self.t_model: float | None = None
+        # the model's displacements at each measurement's aim plus the shaper's mean delay
+        # (what is sent unshaped), by measurement time, as far back as the shaper reaches
+        self._previews: list[tuple[float, np.ndarray]] = []
+        self.t_aim: float | None = None  # the model time the last preview was taken at, less
+        # the shaper's mean delay
         self.delay.reset()
 
     @property
     def horizon(self) -> float:
-        """s past a measurement's stamp at which the displacements sent are the model's."""
+        """s past a measurement's stamp at which the displacements sent are the model's (the
+        shaped displacements' centre)."""
         if not self.compensate:
             return self.period
         return self.period + self.delay.value + self.servo_lag
 
     @property
+    def plant_lead(self) -> float:
+        """s by which the plant, when measured, is ahead of the model: a command computed for
+        t + horizon acts from t + delay, reached after the servos' lag, and is held for a
+        period (half of it on average), so the plant at t shows the model at t + horizon -
+        delay - servo lag - T/2 (t + T/2 with the compensation, t - delay - lag + T/2
+        without; the lag and the delay are the assumed ones either way)."""
+        return self.horizon - self.delay.value - self.servo_lag - 0.5 * self.period
+
+    def _preview_at(self, t: float) -> np.ndarray:
+        """The unshaped displacement sent at measurement time t, linearly between
+        measurements; the rest (zero) before the first."""
+        times = [tk for tk, _ in self._previews]
+        if t < times[0]:
+            return np.zeros_like(self._previews[0][1])
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        if k >= len(times) - 1:
+            return self._previews[-1][1]
+        (ta, Sa), (tb, Sb) = self._previews[k], self._previews[k + 1]
+        return Sa + (t - ta) / (tb - ta) * (Sb - Sa)
+
+    @property
     def displacement(self) -> np.ndarray:
-        """The displacements to send: the model's S(q) plus, with a tendon stiffness k, the
-        stretch u / k of the tendons under the model's tensions u (the servo must pull that
-        much more for the backbone to take S(q); 0: inextensible tendons)."""
-        S = self.propagator.displacement
-        last = self.propagator.controller.last
+        """The displacements to send: the model's S(q) at the aim, shaped (the previews of the
+        last measurements, each the model's S at its aim plus the shaper's mean delay, summed
+        at the shaper's delays), plus, with a tendon stiffness k, the stretch u / k of the
+        tendons under the model's tensions u (the servo must pull that much more for the
+        backbone to take S(q); 0: inextensible)."""
+        prop = self.propagator
+        if not self._previews:
+            S = prop.displacement
+        else:
+            t = self._previews[-1][0]
+            S = sum(w * self._preview_at(t - d)
+                    for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+        last = prop.controller.last
         if self.tendon_stiffness > 0.0 and last is not None:
             S = S + last.u / self.tendon_stiffness
         return S
@@ -311,12 +399,22 @@ class ModelSource:
     def update(self, t: float, x: np.ndarray, reference: Reference) -> ControlStep:
         """The model integrated after the measurement x taken at t (reference time, s)."""
         dt = self.propagator.dt
-        target = t + self.horizon
+        # the aim moves on with the measurements, never back: a horizon that shrinks (a
+        # smaller delay estimate) slows it down instead of sending an earlier state again
+        aim = t + self.horizon
+        if self._previews and self.t_aim is not None:
+            aim = max(aim, self.t_aim)
+        target = aim + self.shaper.mean_delay
         if self.t_model is None or target - self.t_model > self.max_period:
             # first sample or a long gap: start the model clock at the sample
             self.t_model = t
         if target - self.t_model < 0.5 * dt:
             target = self.t_model + dt
-        step = self.propagator.advance(self.t_model, target, x, reference, t_measured=t)
+        step = self.propagator.advance(self.t_model, target, x, reference, t_measured=t,
+                                       t_model=min(t + self.plant_lead, self.t_model))
         self.t_model = target
+        self.t_aim = aim
+        reach = self.shaper.delays[-1] + self.period
+        self._previews = [(tk, S) for tk, S in self._previews if tk >= t - reach]
+        self._previews.append((t, self.propagator.displacement))
         return step

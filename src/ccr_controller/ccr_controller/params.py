@@ -48,9 +48,10 @@ LINEAR_IMPLICIT_DT = 4e-3
 #: whether the delay is compensated
 SCHEME_DEFAULTS = {
     "two_dof": {"observer.time_constant": 0.5, "delay.compensate": True,
-                "task_inverse": "constrained", "tendon_stiffness": DEFAULT_STIFFNESS},
+                "task_inverse": "constrained", "tendon_stiffness": DEFAULT_STIFFNESS,
+                "shaper.enabled": True},
     "paper": {"observer.time_constant": 0.0, "delay.compensate": False,
-              "task_inverse": "projected", "tendon_stiffness": 0.0},
+              "task_inverse": "projected", "tendon_stiffness": 0.0, "shaper.enabled": False},
 }
 
 #: The node's parameters. A default of None means "not set": a gain then takes the default of
@@ -113,6 +114,20 @@ SCHEMA = Schema(NODE_NAME, [
           "displacements sent add the stretch u / k under the model's tensions (0: "
           f"inextensible); unset: the scheme's (two_dof {DEFAULT_STIFFNESS:g}, the simulated "
           "rig's, paper 0)", minimum=0.0),
+    Param("shaper.enabled", "bool", None,
+          "model source: shape the displacements sent (a ZVD shaper) not to ring the plant's "
+          "own mode with the displacements held; unset: the scheme's (two_dof true, paper "
+          "false)"),
+    Param("shaper.kind", "string", "zvd",
+          "model source: zvd (three impulses over a period of the mode: robust to 20 % off its "
+          "frequency) | zv (two, over half a period: a faster start, less robust)",
+          choices=("zvd", "zv")),
+    Param("shaper.frequency", "double", 0.0,
+          "Hz, model source: the mode the shaper is for; 0 = the controller's model's own with "
+          "the displacements held, at its rest state (ccr_model/held_modes.py)", minimum=0.0),
+    Param("shaper.damping_ratio", "double", None,
+          "model source: that mode's damping ratio; unset: the model's (with shaper.frequency "
+          "0) or 0", minimum=0.0, maximum=0.99),
     Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
     Param("model_integrator", "string", "linear_implicit",
           "model source: linear_implicit (the law's velocity feedback at the new velocity, "

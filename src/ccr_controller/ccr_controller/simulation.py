@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ccr_model import fast, plant_run
+from ccr_model import fast, plant_run, statics
 from ccr_model.chain import ClosedChain, ConstraintRankError
 from ccr_model.plant import INTEGRATORS, SINGLE_STAGE, integrate
 from ccr_model.rig import (
@@ -282,7 +282,13 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     rec = max(1, int(cfg.record_every))
     out, sat = _recording(chain, n_steps // rec + 1)
     m = len(chain.actuated)
-    q, qd = np.array(q0, dtype=float), np.zeros(chain.n)
+    # the rig at rest before the run: the plant's own equilibrium (its inertia's weight), as the
+    # simulated rig's node starts; the controller's model starts at q0, its nominal one
+    q = statics.solve_equilibrium(chain, q0=q0, theta=theta_p).q
+    qd = np.zeros(chain.n)
+    # the servos' zero is that rest (their zero ticks are set on the rig at rest), not the
+    # controller model's: a plant heavier than the model needs other displacements
+    S_zero = fast.tendon_terms(pk, q, np.ones(m))[0]
     goal = np.zeros(m)  # what the servos are told, relative to the rest (S_rest)
     position = np.zeros(m)  # where they are
     pending: list[tuple[int, float, np.ndarray]] = []  # (step it takes effect, stamp, goal)
@@ -306,7 +312,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 _, stamp, goal = pending.pop(0)
                 core.on_command_applied(stamp, t)
             if k % rec == 0 and r < len(out["t"]):
-                S_now = fast.tendon_terms(pk, q, np.ones(m))[0] - core.S_rest
+                S_now = fast.tendon_terms(pk, q, np.ones(m))[0] - S_zero
                 _record(out, sat, r, t, x, core.reference(t).x, step_info.u,
                         step_info.saturated, S_now, step_info.theta_hat, step_info.V)
                 r += 1
@@ -317,7 +323,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 break
             q, qd, position = plant_run.run_steps(
                 pk, q, qd, theta_p, cfg.baumgarte_time, code, dt, 1, True, no_u, position,
-                core.S_rest, servo.stiffness, servo.damping, servo.bound, True, goal, tau, speed)
+                S_zero, servo.stiffness, servo.damping, servo.bound, True, goal, tau, speed)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
                 failure = f"plant state became non-finite at t = {t + dt:.6f} s"
                 break

@@ -55,6 +55,18 @@
                                  # backbone; the displacements sent add the stretch u / k under the
                                  # model's tensions (0: inextensible); unset: the scheme's (two_dof
                                  # 3e+06, the simulated rig's, paper 0); >= 0
+    shaper:
+      # enabled:                 # model source: shape the displacements sent (a ZVD shaper) not to
+                                 # ring the plant's own mode with the displacements held; unset: the
+                                 # scheme's (two_dof true, paper false)
+      kind: zvd                  # model source: zvd (three impulses over a period of the mode:
+                                 # robust to 20 % off its frequency) | zv (two, over half a period:
+                                 # a faster start, less robust)
+      frequency: 0.0             # Hz, model source: the mode the shaper is for; 0 = the
+                                 # controller's model's own with the displacements held, at its rest
+                                 # state (ccr_model/held_modes.py); >= 0
+      # damping_ratio:           # model source: that mode's damping ratio; unset: the model's (with
+                                 # shaper.frequency 0) or 0; [0, 0.99]
     tension_bound: 20.0          # N, per tendon pair; > 0
     model_integrator: linear_implicit # model source: linear_implicit (the law's velocity feedback
                                  # at the new velocity, stable to 8 ms) | semi_implicit | euler (the
