@@ -122,6 +122,9 @@ class ChordEstimator:
     def clamp_poses(self, tips: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         return tips[self.base.body] @ self.base.offset, tips[self.tip.body] @ self.tip.offset
 
+    def warm_up(self) -> None:
+        """Nothing to load before the first frame (the chain estimator has)."""
+
     def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None,
                  restart: bool = False) -> Estimate:
         """The frame's estimate (stamp and restart concern the chain estimator only)."""
@@ -296,6 +299,19 @@ class ChainEstimator(ChordEstimator):
     def reset(self) -> None:
         self.state.configuration.reset()
         self.state.filter.reset()
+
+    def warm_up(self) -> None:
+        """One fit of the tips as they are at the start configuration, then reset(): the first
+        frame of a run is then as fast as the others (its kernels loaded, its paths taken once)
+        instead of several times slower, at the moment the controller's first answer waits
+        for it."""
+        kin = self.chain.kinematics(self.state.configuration.q_start)
+        names = [b.name for b in self.chain.bodies]
+        tips = {name: bk.tip.g for name, bk in zip(names, kin.bodies, strict=True)
+                if name in (self.base.body, self.tip.body)}
+        self.estimate(tips, stamp=0.0)
+        self.reset()
+        self._last_stamp = 0.0
 
     def estimate(self, tips: dict[str, np.ndarray], stamp: float | None = None,
                  restart: bool = False) -> Estimate:

@@ -78,6 +78,7 @@ class BridgeNode(Node):
         super().__init__(NODE_NAME, **options)
         self.params: BridgeParams = ccr_node.declare(self, SCHEMA, BridgeParams.from_mapping)
         self.core = BridgeCore(self.params)
+        self.core.estimator.warm_up()  # the first frame as fast as the others
         p = self.params
         self.pub_mid = self.create_publisher(PointStamped, topics.MIDPOINT,
                                              qos.sensor_publisher())

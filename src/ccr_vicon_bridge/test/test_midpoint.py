@@ -188,3 +188,17 @@ def test_why_least_squares_solve_equilibrium_refuses_measured_clamps(chain, rest
     rod = model.chain  # the rod between this frame's (measured) clamps
     with pytest.raises(EquilibriumError):
         solve_equilibrium(rod, q0=q0)
+
+
+def test_a_warmed_up_chain_estimator_answers_as_a_fresh_one(chain, rest, tensioned) -> None:
+    """warm_up leaves nothing behind: the frames after it give what a fresh estimator gives
+    (the same fit and the same filtered velocity), and the fit started from the start
+    configuration again."""
+    fresh, warmed = ChainEstimator(chain), ChainEstimator(chain)
+    warmed.warm_up()
+    assert not warmed.state.configuration.warm
+    for k, pose in enumerate((rest, tensioned, tensioned)):
+        a = fresh.estimate(pose.tips, 0.04 * (k + 1))
+        b = warmed.estimate(pose.tips, 0.04 * (k + 1))
+        np.testing.assert_allclose(b.point, a.point, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.chain_state.qdot, a.chain_state.qdot, rtol=0, atol=1e-9)
