@@ -21,6 +21,8 @@ arguments:
   plant_dt: $(scenario_dt)
   plant_integrator: semi_implicit
   sim_params: package://ccr_sim/config/sim.yaml   # the sim's parameter file (a lab's own)
+  bridge_params: package://ccr_vicon_bridge/config/bridge.yaml
+  controller_params: package://ccr_controller/config/controller.yaml
   # the simulated rig's timing: the servos' motion (AX-12A, below) and the capture system's
   # processing delay of each marker frame (s; mean and frame-to-frame spread)
   servo_motion: "true"
@@ -70,13 +72,13 @@ nodes:
   - name: bridge
     package: ccr_vicon_bridge
     executable: ccr_vicon_bridge_node
-    params_files: [package://ccr_vicon_bridge/config/bridge.yaml]
+    params_files: [$(bridge_params)]
     parameters: {use_sim_time: true}
     required: true
   - name: controller
     package: ccr_controller
     executable: ccr_controller_node
-    params_files: [package://ccr_controller/config/controller.yaml]
+    params_files: [$(controller_params)]
     parameters:
       use_sim_time: true
       state_source: model
