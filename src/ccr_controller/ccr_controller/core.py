@@ -253,11 +253,12 @@ class ControllerCore:
             return self._latch(f"{type(exc).__name__}: {exc}")
         return self._emit(t, step, S)
 
-    def on_command_applied(self, stamp: float, applied: float) -> None:
-        """A command stamped ``stamp`` took effect at ``applied`` (ccr/command_applied, s on the
-        stamps' clock): one sample of the model source's delay estimate."""
+    def on_command_applied(self, delay: float) -> None:
+        """A command took effect ``delay`` s after the stamp it answers (ccr/command_applied:
+        applied - stamp, on the stamps' clock): one sample of the model source's delay
+        estimate."""
         if self.model is not None:
-            self.model.delay.add(float(applied) - float(stamp))
+            self.model.delay.add(float(delay))
 
     @property
     def horizon(self) -> float:

@@ -143,8 +143,9 @@ class ControllerNode(Node):
 
     def _on_command_applied(self, msg: CommandApplied) -> None:
         """A delay sample from capture to actuation (model source)."""
-        self.core.on_command_applied(stamps.to_seconds(msg.header.stamp),
-                                     stamps.to_seconds(msg.applied))
+        # in integer nanoseconds: epoch times in float seconds lose tens of nanoseconds
+        self.core.on_command_applied(
+            1e-9 * (stamps.to_ns(msg.applied) - stamps.to_ns(msg.header.stamp)))
 
     def _refuse(self, exc: Exception) -> None:
         self.refused += 1

@@ -310,7 +310,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 pending.append((k + late, t, answer.command.displacement.copy()))
             while pending and pending[0][0] <= k:
                 _, stamp, goal = pending.pop(0)
-                core.on_command_applied(stamp, t)
+                core.on_command_applied(t - stamp)
             if k % rec == 0 and r < len(out["t"]):
                 S_now = fast.tendon_terms(pk, q, np.ones(m))[0] - S_zero
                 _record(out, sat, r, t, x, core.reference(t).x, step_info.u,

@@ -247,3 +247,67 @@ def test_sigint_while_updating_ends_cleanly(spawn, probe, tmp_path: Path) -> Non
     out = proc.output()
     assert rc == 0, out[-3000:]
     assert "Traceback" not in out and "SystemError" not in out, out[-3000:]
+
+
+def test_model_source_measures_its_delay_and_reports_its_timing(spawn, probe,
+                                                               tmp_path: Path) -> None:
+    """The shipped scheme (two_dof): each command answers its midpoint with the same stamp,
+    to the nanosecond at epoch stamps; the applier's ccr/command_applied reports (here 50 ms
+    after each stamp) become the delay estimate, and the horizon is the period plus it plus
+    the servo lag; ccr/loop_timing says so per update and counts a midpoint that never came;
+    /diagnostics carries the update times."""
+    import rclpy  # noqa: F401 - the probe's context
+
+    from ccr_common import stamps, topics
+    from ccr_msgs.msg import CommandApplied, LoopTiming
+
+    params = tmp_path / "two_dof.yaml"
+    params.write_text(yaml.safe_dump({"ccr_controller": {"ros__parameters": {
+        "state_source": "model", "scenario": "regulation", "mode": "nominal",
+        "delay": {"window": 3, "initial": 0.02, "servo_lag": 0.03},
+        "midpoint_timeout": 5.0, "watchdog_rate": 20.0}}}))
+    timings: list = []
+    probe.node.create_subscription(LoopTiming, topics.LOOP_TIMING, timings.append, 50)
+    applied = probe.node.create_publisher(CommandApplied, topics.COMMAND_APPLIED, 10)
+    proc = spawn(node_cmd(params), name="controller")
+    proc.wait_for_output(r"ccr_controller_node ready", timeout=READY_TIMEOUT)
+    probe.spin_until(lambda: probe.pub_mid.get_subscription_count() > 0
+                     and applied.get_subscription_count() > 0, 20, "discovery")
+    base = 1_795_000_000_123_456_789  # ns: a system-clock stamp, beyond float seconds' ns
+    sent = []
+    for k in range(12):
+        if k == 8:
+            continue  # a midpoint that never comes: skipped
+        ns = base + 40_000_000 * k
+        from geometry_msgs.msg import PointStamped
+
+        m = PointStamped()
+        stamps.set_ns(m.header.stamp, ns)
+        m.point.x, m.point.y, m.point.z = (float(v) for v in REST)
+        probe.pub_mid.publish(m)
+        sent.append(ns)
+        probe.spin_until(lambda ns=ns: any(stamps.to_ns(c.header.stamp) == ns
+                                           for _, c in probe.commands), 10,
+                         f"the command of stamp {ns}")
+        report = CommandApplied()
+        stamps.set_ns(report.header.stamp, ns)
+        stamps.set_ns(report.applied, ns + 50_000_000)
+        applied.publish(report)
+        probe.spin(0.02)
+    answered = {stamps.to_ns(c.header.stamp) for _, c in probe.commands}
+    assert set(sent) <= answered  # every stamp copied exactly
+    probe.spin_until(lambda: len(timings) >= len(sent), 10, "a loop timing per update")
+    last = timings[-1]
+    assert stamps.to_ns(last.header.stamp) == sent[-1]
+    assert last.delay_estimate == pytest.approx(0.05, abs=1e-9)
+    assert last.horizon == pytest.approx(0.04 + 0.05 + 0.03, abs=1e-9)
+    assert last.skipped_inputs == 1
+    assert 0.0 < last.compute_time < 1.0
+    probe.spin_until(lambda: any(d.status and any(kv.key == "update_median_ms"
+                                                  for kv in d.status[0].values)
+                                 for d in probe.diags), 5, "update times on /diagnostics")
+    values = {kv.key: kv.value for kv in next(
+        d for d in reversed(probe.diags)
+        if d.status and any(kv.key == "skipped_inputs" for kv in d.status[0].values)
+    ).status[0].values}
+    assert values["skipped_inputs"] == "1" and float(values["delay_estimate_s"]) == 0.05

@@ -14,8 +14,9 @@ float64 compute_time
 # The delay estimate from capture to actuation, from the appliers' ccr/command_applied.
 float64 delay_estimate
 
-# How far past the stamp the displacements sent were computed (the compensation's horizon;
-# 0 when the displacements are the model's at the end of the period without compensation).
+# How far past the stamp the displacements sent were computed: the measurement period, plus
+# with the delay compensation the delay estimate and the servos' lag (the centre of the
+# shaped displacements).
 float64 horizon
 
 # Measurements skipped so far (gaps in the stamps of more than one period, and samples
