@@ -48,3 +48,9 @@ def test_a_delay_estimate_that_ignores_the_reports_aims_wrong(rig, compensated,
                                                               monkeypatch) -> None:
     monkeypatch.setattr(model_source.DelayEstimate, "add", lambda self, delay: None)
     assert _tail(rig) >= 1.5 * compensated
+
+
+def test_the_servos_inverse_takes_their_lag_better_than_a_later_aim(rig, compensated) -> None:
+    """delay.servo_inverse: the goal that brings a first-order servo to the displacement by
+    the period's end, instead of aiming servo_lag further ahead (the AX-12A's 30 ms)."""
+    assert _tail(rig, **{"delay.servo_inverse": True}) <= 0.8 * compensated

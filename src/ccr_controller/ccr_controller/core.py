@@ -93,7 +93,8 @@ class ControllerCore:
                 compensate=params.compensate_delay, servo_lag=v["delay.servo_lag"],
                 delay=DelayEstimate(v["delay.initial"], v["delay.window"]),
                 tendon_stiffness=v["tendon_stiffness"],
-                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None)
+                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None,
+                servo_inverse=v["delay.servo_inverse"])
         elif supported(ch):
             self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)

@@ -91,6 +91,12 @@ class ModelPropagator:
             self._terms = StepTerms.at(self.chain, self.q, self.qd)
         return self._terms
 
+    def _shaped(self, t: float) -> np.ndarray:
+        """The shaped displacement at measurement time t: the previews at the shaper's
+        delays, weighted."""
+        return sum(w * self._preview_at(t - d)
+                   for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+
     @property
     def displacement(self) -> np.ndarray:
         """S(q_model) relative to the controller's displacement reference [m]."""
@@ -317,7 +323,7 @@ class ModelSource:
     def __init__(self, propagator: ModelPropagator, measurement_period: float = 0.04,
                  max_period: float = 0.2, compensate: bool = False, servo_lag: float = 0.0,
                  delay: DelayEstimate | None = None, tendon_stiffness: float = 0.0,
-                 shaper: Shaper | None = None) -> None:
+                 shaper: Shaper | None = None, servo_inverse: bool = False) -> None:
         if not measurement_period > 0.0:
             raise ValueError(f"measurement_period must be positive, got {measurement_period}")
         if not max_period >= measurement_period:
@@ -335,6 +341,7 @@ class ModelSource:
             raise ValueError(f"tendon stiffness must be >= 0 N/m, got {tendon_stiffness}")
         self.tendon_stiffness = float(tendon_stiffness)
         self.shaper = shaper if shaper is not None else Shaper()
+        self.servo_inverse = bool(servo_inverse) and self.servo_lag > 0.0
         self.reset()
 
     def reset(self, q0: np.ndarray | None = None) -> None:
@@ -354,16 +361,22 @@ class ModelSource:
         shaped displacements' centre)."""
         if not self.compensate:
             return self.period
-        return self.period + self.delay.value + self.servo_lag
+        return self.period + self.delay.value + self._lag_shift
+
+    @property
+    def _lag_shift(self) -> float:
+        """s the servos' lag shifts the aim by: none where their inverse takes the lag."""
+        return 0.0 if (self.servo_inverse and self.compensate) else self.servo_lag
 
     @property
     def plant_lead(self) -> float:
         """s by which the plant, when measured, is ahead of the model: a command computed for
-        t + horizon acts from t + delay, reached after the servos' lag, and is held for a
-        period (half of it on average), so the plant at t shows the model at t + horizon -
-        delay - servo lag - T/2 (t + T/2 with the compensation, t - delay - lag + T/2
-        without; the lag and the delay are the assumed ones either way)."""
-        return self.horizon - self.delay.value - self.servo_lag - 0.5 * self.period
+        t + horizon acts from t + delay, reached after the servos' lag (or at the end of its
+        period with their inverse), and is held for a period (half of it on average), so the
+        plant at t shows the model at t + horizon - delay - servo lag - T/2 (t + T/2 with
+        the compensation, t - delay - lag + T/2 without; the lag and the delay are the
+        assumed ones either way)."""
+        return self.horizon - self.delay.value - self._lag_shift - 0.5 * self.period
 
     def _preview_at(self, t: float) -> np.ndarray:
         """The unshaped displacement sent at measurement time t, linearly between
@@ -377,6 +390,12 @@ class ModelSource:
         (ta, Sa), (tb, Sb) = self._previews[k], self._previews[k + 1]
         return Sa + (t - ta) / (tb - ta) * (Sb - Sa)
 
+    def _shaped(self, t: float) -> np.ndarray:
+        """The shaped displacement at measurement time t: the previews at the shaper's
+        delays, weighted."""
+        return sum(w * self._preview_at(t - d)
+                   for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+
     @property
     def displacement(self) -> np.ndarray:
         """The displacements to send: the model's S(q) at the aim, shaped (the previews of the
@@ -389,8 +408,13 @@ class ModelSource:
             S = prop.displacement
         else:
             t = self._previews[-1][0]
-            S = sum(w * self._preview_at(t - d)
-                    for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+            S = self._shaped(t)
+            if self.servo_inverse and self.compensate:
+                # the servo follows a held goal g as x' = a x + (1 - a) g over a period
+                # (a = exp(-T / lag)): the goal that brings it from the last displacement
+                # to this one by the period's end
+                a = float(np.exp(-self.period / self.servo_lag))
+                S = S + a / (1.0 - a) * (S - self._shaped(t - self.period))
         last = prop.controller.last
         if self.tendon_stiffness > 0.0 and last is not None:
             S = S + last.u / self.tendon_stiffness
@@ -414,7 +438,7 @@ class ModelSource:
                                        t_model=min(t + self.plant_lead, self.t_model))
         self.t_model = target
         self.t_aim = aim
-        reach = self.shaper.delays[-1] + self.period
+        reach = self.shaper.delays[-1] + 2.0 * self.period
         self._previews = [(tk, S) for tk, S in self._previews if tk >= t - reach]
         self._previews.append((t, self.propagator.displacement))
         return step

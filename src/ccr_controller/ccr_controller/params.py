@@ -49,9 +49,10 @@ LINEAR_IMPLICIT_DT = 4e-3
 SCHEME_DEFAULTS = {
     "two_dof": {"observer.time_constant": 0.5, "delay.compensate": True,
                 "task_inverse": "constrained", "tendon_stiffness": DEFAULT_STIFFNESS,
-                "shaper.enabled": True},
+                "shaper.enabled": True, "delay.servo_inverse": False},
     "paper": {"observer.time_constant": 0.0, "delay.compensate": False,
-              "task_inverse": "projected", "tendon_stiffness": 0.0, "shaper.enabled": False},
+              "task_inverse": "projected", "tendon_stiffness": 0.0, "shaper.enabled": False,
+              "delay.servo_inverse": False},
 }
 
 #: The node's parameters. A default of None means "not set": a gain then takes the default of
@@ -99,6 +100,10 @@ SCHEMA = Schema(NODE_NAME, [
     Param("delay.servo_lag", "double", SERVO_TIME_CONSTANT,
           "s, model source: how long the servos take to follow a goal, added to the measured "
           "delay (the AX-12A's position loop: about 30 ms)", minimum=0.0),
+    Param("delay.servo_inverse", "bool", None,
+          "model source, with the compensation: the servos' lag taken by sending the goal that "
+          "brings a first-order servo of that lag to the displacement by the period's end, "
+          "instead of aiming servo_lag further ahead; unset: the scheme's (false in both)"),
     Param("delay.initial", "double", 0.02,
           "s, model source: the delay from capture to actuation assumed until ccr/"
           "command_applied reports one", minimum=0.0),

@@ -43,6 +43,10 @@
       servo_lag: 0.03            # s, model source: how long the servos take to follow a goal, added
                                  # to the measured delay (the AX-12A's position loop: about 30 ms);
                                  # >= 0
+      # servo_inverse:           # model source, with the compensation: the servos' lag taken by
+                                 # sending the goal that brings a first-order servo of that lag to
+                                 # the displacement by the period's end, instead of aiming servo_lag
+                                 # further ahead; unset: the scheme's (false in both)
       initial: 0.02              # s, model source: the delay from capture to actuation assumed
                                  # until ccr/command_applied reports one; >= 0
       window: 25                 # model source: reported delays in the median of the delay
