@@ -99,13 +99,8 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
 
 def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
     """No graph runs: what ccr-experiment derives from its flags and the launch file."""
-    from ccr_bringup.experiment_cli import (
-        bag_path,
-        graph_truth,
-        launch_arguments,
-        main,
-        study_modes,
-    )
+    from ccr_bringup.experiment_cli import main
+    from ccr_bringup.experiment_plan import bag_path, graph_truth, launch_arguments, study_modes
     from ccr_bringup.launch_cli import resolve_launch_file
     from ccr_bringup.launch_file import LaunchFileError, load_launch
     from ccr_bringup.report import true_parameters
@@ -189,7 +184,7 @@ def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path
 
 def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
     """No sim starts (no run counts) before every lifecycle node is active."""
-    from ccr_bringup.experiment_cli import RunGate
+    from ccr_bringup.graph_run import RunGate
 
     class Watch:
         started = 0
@@ -214,7 +209,8 @@ def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
 def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> None:
     """A subscription in the ROS graph is not yet matched to its publishers: with the bag
     given, the wiring also wants the recorder's status (of that bag) to show the matches."""
-    from ccr_bringup.experiment_cli import GraphWatch, RunGate
+    from ccr_bringup.graph_run import RunGate
+    from ccr_bringup.graph_watch import GraphWatch
 
     bag = tmp_path / "run.mcap"
     watch = GraphWatch("/")
@@ -258,7 +254,8 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from ccr_bringup.experiment_cli import STATE_QUEUE, GraphWatch, RunGate
+    from ccr_bringup.graph_run import RunGate
+    from ccr_bringup.graph_watch import STATE_QUEUE, GraphWatch
     from ccr_common import topics
     from ccr_msgs.msg import ControllerState
 
@@ -305,7 +302,7 @@ def test_a_closed_watch_leaves_the_graph_of_a_peer_that_saw_it(ros_domain_id) ->
     on the un-namespaced controller states)."""
     import time
 
-    from ccr_bringup.experiment_cli import WATCH_NODE, GraphWatch
+    from ccr_bringup.graph_watch import WATCH_NODE, GraphWatch
     from ccr_bringup.recording import TAKER_SUFFIX
     from ccr_common import topics
     from ros_helpers import RosPeer
@@ -337,7 +334,8 @@ def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> N
     from concurrent.futures import Future
     from concurrent.futures.process import BrokenProcessPool
 
-    from ccr_bringup.experiment_cli import job_result, missed_start
+    from ccr_bringup.analysis_pool import job_result
+    from ccr_bringup.graph_run import missed_start
 
     assert missed_start(0.36, 0.36) == "" and missed_start(0.36, None) == ""
     assert missed_start(0.30, 0.36) == ""  # this node missed one the recorder has
@@ -355,7 +353,7 @@ def test_a_run_is_stopped_only_after_the_drain_time_past_its_duration() -> None:
     """Reaching `duration` does not stop the graph at once: the recorder gets DRAIN s more."""
     import time
 
-    from ccr_bringup.experiment_cli import RunGate
+    from ccr_bringup.graph_run import RunGate
 
     class Watch:
         t = 0.0

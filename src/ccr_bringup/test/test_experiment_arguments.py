@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ccr_bringup.experiment_cli import (
+from ccr_bringup.experiment_cli import main
+from ccr_bringup.experiment_plan import (
     check_passed_arguments,
     launch_arguments,
-    main,
     split_passed_arguments,
 )
 from ccr_bringup.launch_cli import resolve_launch_file
