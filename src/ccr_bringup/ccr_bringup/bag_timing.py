@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from ccr_common import topics
+from ccr_bringup.bag_clock import sim_lag_ms, stamps_on_system_clock
+from ccr_common import stamps, topics
 
 
 @dataclass(frozen=True)
@@ -71,10 +72,6 @@ class RunTiming:
         return text
 
 
-def _seconds(stamp: Any) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
 def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> RunTiming:
     """The bag's timing over stamp time [t0, t1]; BagError on an unreadable bag, ValueError when
     it holds fewer than two /clock messages in the window."""
@@ -90,9 +87,9 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
     stamped: list[tuple[str, int, float]] = []  # (topic, publish time ns, stamp s)
     for m in reader.messages(wanted):
         if m.topic == clock:
-            ticks.append((m.publish_time, _seconds(m.message.clock)))
+            ticks.append((m.publish_time, stamps.to_seconds(m.message.clock)))
         else:
-            stamped.append((m.topic, m.publish_time, _seconds(m.message.header.stamp)))
+            stamped.append((m.topic, m.publish_time, stamps.to_seconds(m.message.header.stamp)))
     ticks.sort()
     system = _on_system_clock(ticks, stamped)
     in_window = [(topic, ns, stamp) for topic, ns, stamp in stamped if t0 <= stamp <= t1]
@@ -110,35 +107,27 @@ def run_timing(path: str | Path, t0: float = 0.0, t1: float = float("inf")) -> R
                      stamp_clock="system" if system else "sim", **lags)
 
 
-def _sim_at(ticks: list[tuple[int, float]], published: np.ndarray) -> np.ndarray:
-    """The sim time /clock had at publish times [ns] (between its first and last message)."""
-    clock_ns = np.array([ns for ns, _ in ticks], dtype=np.int64)
-    clock_sim = np.array([t for _, t in ticks])
-    # times from the first tick: seconds since the epoch lose the microseconds
-    return np.interp(1e-9 * (published - clock_ns[0]), 1e-9 * (clock_ns - clock_ns[0]),
-                     clock_sim)
-
-
 def _on_system_clock(ticks: list[tuple[int, float]],
                      stamped: list[tuple[str, int, float]]) -> bool:
-    """True when the stamps are nearer their publish times than /clock's sim time then."""
+    """True when the stamps are on the system clock (bag_clock.py); False where the bag
+    cannot tell."""
     if not ticks or not stamped:
         return False
-    published = np.array([ns for _, ns, _ in stamped], dtype=np.int64)
-    stamps = np.array([stamp for _, _, stamp in stamped])
-    to_system = np.abs(1e-9 * published - stamps)
-    to_sim = np.abs(_sim_at(ticks, published) - stamps)
-    return bool(np.median(to_system) < np.median(to_sim))
+    return stamps_on_system_clock(ticks, np.array([ns for _, ns, _ in stamped], dtype=np.int64),
+                                  np.array([stamp for _, _, stamp in stamped]))
+
+
+def _lag_figures(ms: np.ndarray) -> dict[str, float | None]:
+    if ms.size == 0:
+        return {}
+    return {"update_lag_median_ms": float(np.median(ms)),
+            "update_lag_p90_ms": float(np.percentile(ms, 90)),
+            "update_lag_max_ms": float(ms.max())}
 
 
 def _system_lags(updates: list[tuple[int, float]]) -> dict[str, float | None]:
     """Median, p90 and max of the updates' publish time minus stamp, ms (system stamps)."""
-    if not updates:
-        return {}
-    ms = np.array([1e-6 * ns - 1e3 * stamp for ns, stamp in updates])
-    return {"update_lag_median_ms": float(np.median(ms)),
-            "update_lag_p90_ms": float(np.percentile(ms, 90)),
-            "update_lag_max_ms": float(ms.max())}
+    return _lag_figures(np.array([1e-6 * ns - 1e3 * stamp for ns, stamp in updates]))
 
 
 def _update_lags(ticks: list[tuple[int, float]], updates: list[tuple[int, float]]
@@ -147,12 +136,5 @@ def _update_lags(ticks: list[tuple[int, float]], updates: list[tuple[int, float]
     between the first and the last /clock message (outside them the sim time is not known)."""
     if not updates:
         return {}
-    published = np.array([ns for ns, _ in updates], dtype=np.int64)
-    stamps = np.array([stamp for _, stamp in updates])
-    inside = (ticks[0][0] <= published) & (published <= ticks[-1][0])
-    if not inside.any():
-        return {}
-    ms = 1e3 * (_sim_at(ticks, published[inside]) - stamps[inside])
-    return {"update_lag_median_ms": float(np.median(ms)),
-            "update_lag_p90_ms": float(np.percentile(ms, 90)),
-            "update_lag_max_ms": float(ms.max())}
+    return _lag_figures(sim_lag_ms(ticks, np.array([ns for ns, _ in updates], dtype=np.int64),
+                                   np.array([stamp for _, stamp in updates])))

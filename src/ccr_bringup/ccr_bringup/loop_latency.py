@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ccr_bringup.bag_clock import sim_lag_ms, stamps_on_system_clock
 from ccr_common import stamps, topics
 
 #: (label, from, to) of the hops matched by stamp; "capture" is the stamp itself
@@ -167,7 +168,7 @@ def loop_latency(path: str | Path) -> LoopLatency | None:
             pub = np.array([ends[s] for s in keys], dtype=np.int64)
             st = np.array(keys, dtype=np.int64)
             ms = (1e-6 * (pub - st) if system else
-                  _capture_ms_on_sim_time(ticks, pub, st))
+                  sim_lag_ms(ticks, pub, 1e-9 * st))
         else:
             starts = published[a]
             keys = sorted(s for s in starts if s in ends)
@@ -189,32 +190,13 @@ def _key(ns: int) -> int:
 
 
 def _on_system_clock(ticks: list[tuple[int, float]], mids: dict[int, int]) -> bool:
-    """True when the midpoints' stamps lie nearer their publish times than /clock's sim time
-    (bag_timing's test, on the midpoints)."""
+    """True when the midpoints' stamps are on the system clock (bag_clock.py); True where the
+    bag cannot tell (no /clock: the rig's)."""
     if not ticks or not mids:
         return True
     keys = np.array(sorted(mids), dtype=np.int64)
-    pub = np.array([mids[s] for s in keys], dtype=np.int64)
-    to_system = np.abs(1e-9 * (pub - keys))
-    to_sim = np.abs(_sim_at(ticks, pub) - 1e-9 * keys)
-    return bool(np.median(to_system) < np.median(to_sim))
-
-
-def _sim_at(ticks: list[tuple[int, float]], published: np.ndarray) -> np.ndarray:
-    """The sim time /clock had at the publish times [ns], linearly between its messages."""
-    clock_ns = np.array([ns for ns, _ in ticks], dtype=np.int64)
-    clock_sim = np.array([t for _, t in ticks])
-    return np.interp(1e-9 * (published - clock_ns[0]), 1e-9 * (clock_ns - clock_ns[0]),
-                     clock_sim)
-
-
-def _capture_ms_on_sim_time(ticks: list[tuple[int, float]], published: np.ndarray,
-                            stamp_ns: np.ndarray) -> np.ndarray:
-    """publish time on /clock's sim time minus the stamp [ms], where /clock covers it."""
-    if len(ticks) < 2:
-        return np.zeros(0)
-    inside = (ticks[0][0] <= published) & (published <= ticks[-1][0])
-    return 1e3 * (_sim_at(ticks, published[inside]) - 1e-9 * stamp_ns[inside])
+    return stamps_on_system_clock(ticks, np.array([mids[s] for s in keys], dtype=np.int64),
+                                  1e-9 * keys)
 
 
 def latency_table(latencies: dict[str, LoopLatency]) -> str:
