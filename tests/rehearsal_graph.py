@@ -12,7 +12,7 @@ import os
 import re
 import signal
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,32 @@ def stamp_ns(msg: Any) -> int:
 
 def values(status: Any) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
+
+
+def level(status: Any) -> int:
+    """A DiagnosticStatus's level as a number (rclpy gives it as one byte)."""
+    return status.level[0] if isinstance(status.level, bytes) else int(status.level)
+
+
+#: s of normal running on the record before a module's first fault
+SETTLE_BEFORE_FAULTS = 3.0
+
+
+def running(graph: Any) -> Iterator[Any]:
+    """A module fixture's body: the graph (a Rehearsal, a SplitRehearsal) once running and
+    SETTLE_BEFORE_FAULTS on the record, closed after the module's tests, also when the start
+    fails."""
+    try:
+        graph.wait_running()
+        time.sleep(SETTLE_BEFORE_FAULTS)
+        yield graph
+    finally:
+        graph.close()
+
+
+def report_times(tag: str, what: str, **times: float) -> None:
+    """One line of a fault test's figures (pytest -s shows them)."""
+    print(f"\n[{tag}] {what}: " + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
 
 
 def finite(xs: Iterable[float]) -> bool:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import random
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -53,6 +54,25 @@ def console_script(name: str) -> Path:
     path = venv_bin() / name
     if not path.exists():
         raise FileNotFoundError(f"console script {name!r} not installed at {path} (make setup)")
+    return path
+
+
+def node_command(name: str, module: str) -> list[str]:
+    """The command of an executable: its console script (this venv's, else one on PATH, as
+    on a colcon install), else ``python -m module`` (a package not installed yet)."""
+    path = venv_bin() / name
+    if path.exists():
+        return [str(path)]
+    found = shutil.which(name)
+    return [found] if found else [sys.executable, "-m", module]
+
+
+def params_file(path: Path, params: Mapping[str, Any], node: str = "/**") -> Path:
+    """A ROS 2 params file at path setting ``params`` for ``node`` (``/**``: any node, in any
+    namespace, as a launch file passes them); the path."""
+    import yaml
+
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": dict(params)}}))
     return path
 
 

@@ -35,7 +35,7 @@ from netns import Network
 from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
 from ccr_model.paths import package_share_file
-from rehearsal_graph import CHECKED_TOPICS, finite, stamp_ns, values
+from rehearsal_graph import CHECKED_TOPICS, finite, level, stamp_ns, values
 from ros_helpers import NodeProcess, console_script
 
 HOSTS = ("capture", "control", "bus")
@@ -83,10 +83,6 @@ class Observer:
     def got(self, topic: str) -> list[tuple[float, Any]]:
         self._read()
         return list(self.messages.get(topic, []))
-
-
-def level(st: Any) -> int:
-    return st.level[0] if isinstance(st.level, bytes) else int(st.level)
 
 
 def driver_params(folder: Path) -> Path:

@@ -25,7 +25,7 @@ from split_graph import (
 )
 
 from ccr_common import topics
-from rehearsal_graph import stamp_ns
+from rehearsal_graph import report_times, running, stamp_ns
 
 REASON = unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
@@ -45,17 +45,11 @@ def net() -> Iterator[Network]:
 @pytest.fixture(scope="module")
 def graph(net: Network, tmp_path_factory: pytest.TempPathFactory,
           ros_domain_id: int) -> Iterator[SplitRehearsal]:
-    g = SplitRehearsal(net, tmp_path_factory.mktemp("split"))
-    try:
-        g.wait_running()
-        time.sleep(3.0)  # normal running on the record before the first fault
-        yield g
-    finally:
-        g.close()
+    yield from running(SplitRehearsal(net, tmp_path_factory.mktemp("split")))
 
 
 def _report(what: str, **times: float) -> None:
-    print(f"\n[distributed] {what}: " + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
+    report_times("distributed", what, **times)
 
 
 def _increasing(stamps: list[int]) -> None:

@@ -29,6 +29,9 @@ from rehearsal_graph import (
     EMULATOR,
     SIM,
     Rehearsal,
+    level,
+    report_times,
+    running,
     stamp_ns,
     values,
 )
@@ -48,27 +51,17 @@ STALE_NS = round((0.2 + 0.04) * 1e9)
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory: pytest.TempPathFactory, ros_domain_id: int) -> Iterator[Rehearsal]:
-    g = Rehearsal(tmp_path_factory.mktemp("rehearsal"))
-    try:
-        g.wait_running()
-        time.sleep(3.0)  # normal running on the record before the first fault
-        yield g
-    finally:
-        g.close()
+    yield from running(Rehearsal(tmp_path_factory.mktemp("rehearsal")))
 
 
 def _report(what: str, **times: float) -> None:
-    print(f"\n[rehearsal] {what}: " + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
-
-
-def _level(st) -> int:
-    return st.level[0] if isinstance(st.level, bytes) else int(st.level)
+    report_times("rehearsal", what, **times)
 
 
 def _driver_bus(g: Rehearsal, since: float) -> dict[str, str] | None:
     """The driver's latest bus status since `since`: its values, plus _level and _message."""
     st = g.latest(f"/{DRIVER}: bus", since)
-    return None if st is None else {**values(st), "_level": str(_level(st)),
+    return None if st is None else {**values(st), "_level": str(level(st)),
                                     "_message": st.message}
 
 
@@ -193,7 +186,7 @@ def test_overloaded_servo_flagged_and_no_longer_commanded(graph: Rehearsal) -> N
     t_fault = time.monotonic()
     g.call_set_bool(f"/{EMULATOR}/overload", True)
     name = f"/{DRIVER}: u{OVERLOADED} (id {OVERLOADED})"
-    t_flag = g.wait(lambda: (st := g.latest(name, t_fault)) is not None and _level(st) == 2
+    t_flag = g.wait(lambda: (st := g.latest(name, t_fault)) is not None and level(st) == 2
                     and "no longer commanded" in st.message, 5.0,
                     "the driver flagging the overloaded servo")
     t1 = time.monotonic()
@@ -210,7 +203,7 @@ def test_overloaded_servo_flagged_and_no_longer_commanded(graph: Rehearsal) -> N
         if i != OVERLOADED:  # the policy: the others go on following the commands
             assert w2[i] - w1[i] >= 20, (i, w1[i], w2[i])
             st = g.latest(f"/{DRIVER}: u{i} (id {i})", t2 - 0.5)
-            assert st is not None and _level(st) < 2, st
+            assert st is not None and level(st) < 2, st
     bus = _driver_bus(g, t2 - 0.5)
     assert bus is not None and bus["state"] == "running" and bus["holding"] == "False"
     n = g.assert_bag_holds_until(t_fault)
@@ -330,7 +323,7 @@ def test_malformed_messages_dropped_with_throttled_warning(graph: Rehearsal) -> 
     # and applied no command meanwhile; with the peer's publisher gone it resumes
     fault = (f"more than one publisher on /{topics.TENDON_COMMAND}: /{CONTROLLER}, "
              "/rehearsal_peer; applying no command until one is left")
-    assert any(_level(st) == 2 and st.message.startswith(fault)
+    assert any(level(st) == 2 and st.message.startswith(fault)
                for _, st in g.statuses(f"/{DRIVER}: bus", t0)), "the second publisher"
     g.peer.node.destroy_publisher(pubs.pop(topics.TENDON_COMMAND))
     t2 = time.monotonic()

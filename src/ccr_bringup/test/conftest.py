@@ -9,29 +9,15 @@ bounded.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
-from ros_helpers import RosPeer
+from ros_helpers import RosPeer, node_command, params_file
 
 #: rclpy import + node creation take ~0.4 s idle; a loaded 2-core machine is much slower
 READY_TIMEOUT = 30.0
-
-
-def node_command(name: str, module: str) -> list[str]:
-    """The installed console script, else the module (before the entry point is installed)."""
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
-
-
-def params_file(path: Path, node: str, params: dict[str, Any]) -> Path:
-    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
-    return path
 
 
 @pytest.fixture
@@ -47,7 +33,7 @@ def launch(spawn, tmp_path) -> Callable[..., Any]:
     def start(exe: str, params: dict[str, Any], ready: bool = True, args: tuple[str, ...] = ()):
         nonlocal count
         count += 1
-        cfg = params_file(tmp_path / f"{exe}-{count}.yaml", exe, params)
+        cfg = params_file(tmp_path / f"{exe}-{count}.yaml", params, exe)
         proc = spawn([*node_command(exe, modules[exe]), *args, "--ros-args", "--params-file",
                       str(cfg)], name=f"{exe}-{count}")
         if ready:

@@ -10,12 +10,9 @@ from rclpy.serialization import serialize_message
 
 from ccr_bringup.bag_timing import run_timing
 from ccr_bringup.bag_writer import BagWriter
+from ccr_common.stamps import set_ns
 
 WALL0 = 1_700_000_000_000_000_000  # ns, the publishers' wall clock at the bag's start
-
-
-def _stamp(msg, ns: int) -> None:
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 def _write(path: Path, rtf: float, seconds: float, answered_every: int,
@@ -34,19 +31,19 @@ def _write(path: Path, rtf: float, seconds: float, answered_every: int,
             sim_ns = 10_000_000 * k
             wall = WALL0 + round(sim_ns / rtf)
             c = Clock()
-            c.clock.sec, c.clock.nanosec = divmod(sim_ns, 1_000_000_000)
+            set_ns(c.clock, sim_ns)
             w.write("/clock", "rosgraph_msgs/msg/Clock", serialize_message(c), wall + 50, wall)
             if k % 4:
                 continue
             stamp_ns = wall if system_stamps else sim_ns
             m = PointStamped()
-            _stamp(m, stamp_ns)
+            set_ns(m.header.stamp, stamp_ns)
             w.write(f"{namespace}/ccr/midpoint", "geometry_msgs/msg/PointStamped",
                     serialize_message(m), wall + 100, wall + 90)
             if answered_every and (k // 4) % answered_every == answered_every - 1:
                 continue
             s = ControllerState()
-            _stamp(s, stamp_ns)
+            set_ns(s.header.stamp, stamp_ns)
             w.write(f"{namespace}/ccr/controller_state", "ccr_msgs/msg/ControllerState",
                     serialize_message(s), wall + lag_wall_ns + 10, wall + lag_wall_ns)
 

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from ccr_bringup.bag_reader import BagReader
+from ccr_common.stamps import to_seconds
+from ros_helpers import node_command
 
 
 def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None:
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "adaptive", "--duration", "4", "--out", str(out),
                   "--quiet", "--timeout", "300"], name="ccr-experiment")
@@ -51,7 +52,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
 
     run = from_bag(out / "regulation_adaptive.mcap")
     mids = [m for m in BagReader(out / "regulation_adaptive.mcap").messages(["/ccr/midpoint"])
-            if run.t[0] <= m.message.header.stamp.sec + 1e-9 * m.message.header.stamp.nanosec
+            if run.t[0] <= to_seconds(m.message.header.stamp)
             <= run.t[-1]]
     assert run.t[-1] - run.t[0] >= 4.0 and len(mids) >= 95, (len(mids), run.t[[0, -1]])
     # (on a quiet machine all but a few; with /clock at 1 kHz it was half; two test suites at
@@ -60,8 +61,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
 
 
 def test_forced_progress_shows_the_sim_time_of_control_done(spawn, tmp_path: Path) -> None:
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     proc = spawn([*cmd, "--controller", "nominal", "--duration", "1.5", "--out",
                   str(tmp_path / "runs"), "--quiet", "--timeout", "300", "--progress", "always"],
                  name="ccr-experiment")
@@ -81,8 +81,7 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
                              capture_output=True, text=True, timeout=300, check=False)
     assert offline.returncode == 0, offline.stderr[-2000:]
     want = json.loads(offline.stdout)
-    exe = bindir / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--graph", "sim", "--controller", "adaptive", "--duration", "0.3",
                   "--out", str(out), "--quiet", "--timeout", "300"], name="ccr-experiment")
@@ -149,8 +148,7 @@ def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path
     marker noise), mean ± std and the true midpoint's errors in the summary, the figure."""
     from ccr_bringup.bag_reader import BagReader
 
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "nominal", "--trials", "2", "--seed", "5",
                   "--duration", "2.5", "--out", str(out), "--quiet", "--timeout", "300"],

@@ -18,6 +18,7 @@ from ccr_bringup.experiment_plan import (
 )
 from ccr_bringup.launch_cli import resolve_launch_file
 from ccr_bringup.launch_file import LaunchFileError, load_launch
+from ros_helpers import node_command
 
 REPO = Path(__file__).resolve().parents[3]
 EXAMPLE = REPO / "src" / "ccr_controller" / "config" / "trajectory_example.yaml"
@@ -104,8 +105,7 @@ def test_a_short_sim_rig_run_takes_the_trajectory_and_the_passed_arguments(
     from ccr_bringup.run_record import from_bag
     from ccr_controller.reference import load_reference
 
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "nominal", "--duration", "2", "--trajectory",
                   str(EXAMPLE), "--out", str(out), "--quiet", "--timeout", "300", "--",

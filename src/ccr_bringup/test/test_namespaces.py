@@ -14,14 +14,14 @@ import pytest
 
 from ccr_bringup.bag_reader import BagReader
 from ccr_bringup.launch_cli import main as launch_main
-from ros_helpers import RosPeer
+from ccr_common.stamps import to_seconds
+from ros_helpers import RosPeer, node_command
 
 RIGS = {"/rig_a": "adaptive", "/rig_b": "nominal"}
 
 
 def experiment(out: Path, namespace: str, mode: str) -> list[str]:
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     return [*cmd, "--namespace", namespace, "--controller", mode, "--duration", "4",
             "--out", str(out), "--quiet", "--timeout", "300"]
 
@@ -91,7 +91,7 @@ def test_two_namespaced_rigs_share_a_domain_without_hearing_each_other(
         assert all(t.startswith(ns + "/") or t == "/diagnostics" for t in topics), topics
         modes = {m.message.mode for m in bag.messages([f"{ns}/ccr/controller_state"])}
         assert modes == {mode}, (ns, modes)  # no state of the other rig's controller
-        clock = [m.message.clock.sec + 1e-9 * m.message.clock.nanosec
+        clock = [to_seconds(m.message.clock)
                  for m in bag.messages([f"{ns}/clock"], file_order=True)]
         assert clock == sorted(clock) and clock[-1] - clock[0] > 4.0  # one sim's time
         names = {st.name for m in bag.messages(["/diagnostics"]) for st in m.message.status}

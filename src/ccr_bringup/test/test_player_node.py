@@ -11,6 +11,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from ccr_bringup.bag_writer import BagWriter
+from ccr_common.stamps import to_ns
 
 T0 = 1_800_000_000_000_000_000  # log times in ns (a system-time recording)
 N = 11
@@ -76,9 +77,9 @@ def test_publish_clock_follows_the_log_times(launch, peer, bag) -> None:
     peer.record(PointStamped, "/ccr/midpoint")
     peer.record(Clock, "/clock")
     replay(launch, peer, bag, publish_clock=True)
-    peer.wait_for(lambda: any(c.clock.sec * 10**9 + c.clock.nanosec == T0 + (N - 1) * STEP_NS
+    peer.wait_for(lambda: any(to_ns(c.clock) == T0 + (N - 1) * STEP_NS
                               for _, c in peer.got("/clock")), 10.0, "the last clock tick")
-    ns = [c.clock.sec * 10**9 + c.clock.nanosec for _, c in peer.got("/clock")]
+    ns = [to_ns(c.clock) for _, c in peer.got("/clock")]
     assert all(v >= T0 for v in ns), "a recorded /clock (42 s) was replayed"
     assert ns == sorted(ns) and ns[0] == T0 and ns[-1] == T0 + (N - 1) * STEP_NS
     assert len(ns) >= 30  # ticks between the messages too (clock_period 0.01 s)

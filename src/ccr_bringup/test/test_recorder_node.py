@@ -14,6 +14,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from ccr_bringup.bag_reader import BagReader
+from ccr_common.stamps import set_ns
 from ccr_msgs.msg import PlantState, TendonCommand
 
 READY_TIMEOUT = 30.0
@@ -200,7 +201,7 @@ def test_use_sim_time_logs_the_clock_time(launch, peer, tmp_path, take_period) -
 
     def tick(k: int) -> None:
         c = Clock()
-        c.clock.sec, c.clock.nanosec = divmod(sim_ns[k], 1_000_000_000)
+        set_ns(c.clock, sim_ns[k])
         clock.publish(c)
 
     for k in range(5):  # the recorder's clock is running before the first midpoint

@@ -14,11 +14,8 @@ import pytest
 
 from ccr_bringup.figures import plot_runs
 from ccr_bringup.run_record import RunRecordError, from_messages, from_npz
+from ccr_common.stamps import set_ns, set_seconds
 from ccr_controller.metrics import run_metrics
-
-
-def _stamp(msg, ns: int) -> None:
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 def _messages(n: int):
@@ -34,14 +31,14 @@ def _messages(n: int):
         x_d = np.array([0.3145, 0.0182, 0.3316])
         x = x_d - e
         st = ControllerState()
-        _stamp(st, ns)
+        set_ns(st.header.stamp, ns)
         st.mode = "adaptive"
         st.x, st.x_desired = Point(x=x[0], y=x[1], z=x[2]), Point(x=x_d[0], y=x_d[1], z=x_d[2])
         st.error = Vector3(x=e[0], y=e[1], z=e[2])
         st.theta_hat = [1.0 + 0.01 * k, 2.0]
         st.lyapunov = 1.0 / (k + 1)
         c = TendonCommand()
-        _stamp(c, ns)
+        set_ns(c.header.stamp, ns)
         c.names = ["u1", "u2", "u3"]
         c.tension = [float(k), 20.0, -1.0]
         c.displacement = [1e-4 * k, 2e-4, 0.0]
@@ -59,7 +56,7 @@ def test_messages_pair_by_stamp_and_held_repeats_count_once() -> None:
     from ccr_msgs.msg import TendonCommand
 
     stray = TendonCommand()
-    _stamp(stray, 1)
+    set_ns(stray.header.stamp, 1)
     stray.tension, stray.displacement, stray.saturated = [9.0] * 3, [9.0] * 3, [True] * 3
     run = from_messages(states[::-1], [stray, *commands[:6], *held, *commands[6:]], "r")
     assert len(run.t) == 12 and np.all(np.diff(run.t) > 0)
@@ -189,7 +186,7 @@ def _plant_states(t: np.ndarray, midpoints: np.ndarray) -> list:
     out = []
     for tk, xk in zip(t, midpoints, strict=True):
         ps = PlantState()
-        _stamp(ps, int(round(tk * 1e9)))
+        set_seconds(ps.header.stamp, tk)
         ps.midpoint = Point(x=float(xk[0]), y=float(xk[1]), z=float(xk[2]))
         ps.q, ps.qdot = [0.0] * 4, [0.0] * 4
         out.append(ps)

@@ -17,16 +17,13 @@ from ccr_bringup.run_record import RunRecordError
 from ccr_bringup.shape_record import snapshots
 from ccr_common import topics
 from ccr_common.shape_markers import shape_markers
+from ccr_common.stamps import set_ns
 from ccr_model.backbone import chain_shape
 from ccr_model.config import default_system_path, load_system
 from ccr_model.statics import solve_equilibrium
 from ccr_msgs.msg import ControllerState, TendonCommand
 
 SHAPES = 9  # one per 0.1 s
-
-
-def _stamp(msg, ns: int) -> None:
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 @pytest.fixture(scope="module")
@@ -45,20 +42,20 @@ def bag(tmp_path_factory) -> tuple[Path, list[np.ndarray], list[np.ndarray]]:
             tips.append(shape.bodies[0].tip)
             ns = 2_000_000_000 + 100_000_000 * k
             stamp = PointStamped().header.stamp
-            stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+            set_ns(stamp, ns)
             w.write(topics.resolve(topics.SHAPE), "visualization_msgs/msg/MarkerArray",
                     serialize_message(shape_markers(shape, stamp, "world")), ns, ns)
             for j in range(4):
                 t = ns + 25_000_000 * j
                 ref = PointStamped()
-                _stamp(ref, t)
+                set_ns(ref.header.stamp, t)
                 ref.point = Point(x=0.3, y=0.001 * k, z=0.35)
                 st = ControllerState(mode="adaptive", error_norm=1e-3)
-                _stamp(st, t)
+                set_ns(st.header.stamp, t)
                 st.x, st.x_desired, st.error = Point(), ref.point, Vector3()
                 cmd = TendonCommand(names=["u1", "u2", "u3"], tension=[1.5 * k, 0.0, 0.0],
                                     displacement=[0.0] * 3, saturated=[False] * 3)
-                _stamp(cmd, t)
+                set_ns(cmd.header.stamp, t)
                 for topic, type_name, msg in (
                         (topics.REFERENCE, "geometry_msgs/msg/PointStamped", ref),
                         (topics.CONTROLLER_STATE, "ccr_msgs/msg/ControllerState", st),

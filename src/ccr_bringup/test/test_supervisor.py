@@ -14,6 +14,7 @@ import pytest
 
 from ccr_bringup.launch_file import NodeSpec
 from ccr_bringup.supervisor import Supervisor
+from ros_helpers import node_command
 
 PY = sys.executable
 
@@ -148,8 +149,7 @@ def test_ccr_launch_runs_the_simulated_graph_and_stops_it_cleanly(spawn) -> None
     """`ccr-launch sim`: the sim and the controller (one process, the graph's container
     `loop`) come up, run, and end with code 0 on SIGINT (the launcher forwards it to each
     process group)."""
-    exe = Path(sys.executable).parent / "ccr-launch"
-    cmd = [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
+    cmd = node_command("ccr-launch", "ccr_bringup.launch_cli")
     proc = spawn([*cmd, "sim", "--grace", "10"], name="ccr-launch")
     proc.wait_for_output(r"\[loop *\] .*ccr_controller_node ready", timeout=180)
     proc.wait_for_output(r"\[loop *\] .*ready: timing_mode=lockstep", timeout=30)
@@ -177,8 +177,7 @@ nodes:
 
 
 def _ccr_launch() -> list[str]:
-    exe = Path(sys.executable).parent / "ccr-launch"
-    return [str(exe)] if exe.exists() else [PY, "-m", "ccr_bringup.launch_cli"]
+    return node_command("ccr-launch", "ccr_bringup.launch_cli")
 
 
 def test_ccr_launch_configures_and_activates_a_lifecycle_driver(spawn, tmp_path: Path) -> None:

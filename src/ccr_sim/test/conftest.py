@@ -8,18 +8,14 @@ collecting messages under a lock. Every wait is bounded.
 
 from __future__ import annotations
 
-import shutil
-import sys
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 
 from ccr_model.config import default_system_path, load_system
-from ros_helpers import RosPeer
+from ros_helpers import RosPeer, node_command, params_file
 
 #: The first start in a fresh environment compiles the model's numba kernels.
 NODE_READY_TIMEOUT = 180.0
@@ -39,15 +35,6 @@ def true_start(chain) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- ROS side
-def sim_command() -> list[str]:
-    """The installed console script, else the module (before the entry point is installed)."""
-    exe = Path(sys.executable).parent / "ccr_sim_node"
-    if exe.exists():
-        return [str(exe)]
-    found = shutil.which("ccr_sim_node")
-    return [found] if found else [sys.executable, "-m", "ccr_sim.node"]
-
-
 @pytest.fixture
 def start_sim(spawn, tmp_path) -> Callable[..., Any]:
     """start_sim(name, **params) -> NodeProcess once it logged 'ready' (root ``spawn`` kills it).
@@ -56,10 +43,9 @@ def start_sim(spawn, tmp_path) -> Callable[..., Any]:
     """
 
     def start(name: str = "sim", **params: Any):
-        path = tmp_path / f"{name}.yaml"
-        path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-        proc = spawn([*sim_command(), "--ros-args", "--params-file", str(path)],
-                     name=f"ccr_sim_node-{name}")
+        path = params_file(tmp_path / f"{name}.yaml", params)
+        proc = spawn([*node_command("ccr_sim_node", "ccr_sim.node"), "--ros-args",
+                      "--params-file", str(path)], name=f"ccr_sim_node-{name}")
         proc.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
         return proc
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from ccr_common import topics
+from ccr_common.stamps import set_ns, to_ns
 from ccr_sim.engine import Hooks
 from ccr_sim.lockstep import LockstepEngine
 from ccr_sim.params import SimParams
@@ -46,10 +47,6 @@ def _hooks(applied: _Applied) -> Hooks:
                  applied=applied)
 
 
-def _ns(stamp: Stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def test_lockstep_reports_each_matched_displacement_command_at_its_boundary(
         chain, true_start) -> None:
     p = SimParams.from_mapping({"timing_mode": "lockstep", "dt": 1e-3, "control_period": 0.01,
@@ -66,7 +63,7 @@ def test_lockstep_reports_each_matched_displacement_command_at_its_boundary(
         assert engine.offer(stamp, lambda g=goal: g) == "match"
         assert engine.offer(stamp, lambda g=goal: g) == "stale"  # the period ran on
     rows = applied.taken()
-    assert [(_ns(s), a) for s, a, _ in rows] == [(10_000_000 * k,) * 2 for k in range(3)]
+    assert [(to_ns(s), a) for s, a, _ in rows] == [(10_000_000 * k,) * 2 for k in range(3)]
     np.testing.assert_array_equal(rows[2][2], rest + 1e-4 * 3)
     assert engine.applied == 3
     # a refused command ends the wait but holds nothing: nothing applied
@@ -105,7 +102,7 @@ def test_realtime_applied_is_when_the_plant_took_it(chain, true_start, stamp_clo
         held_at = sim.stamps.stamp_ns(k_paused)  # no step until the resume
         waited = 123_456_789  # ns from the command's measurement to the plant's step
         stamp_ns = held_at - waited
-        stamp = Stamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+        stamp = set_ns(Stamp(0, 0), stamp_ns)
         goal = sim.actuator.displacement_cmd + 2e-4
         engine.offer("displacement", goal, stamp)
         engine.set_paused(False)
@@ -117,8 +114,8 @@ def test_realtime_applied_is_when_the_plant_took_it(chain, true_start, stamp_clo
     finally:
         engine.stop()
     (got, applied_ns, values), = applied.taken()
-    assert got is stamp and (got.sec, got.nanosec) == divmod(stamp_ns, 1_000_000_000)
-    assert applied_ns == held_at and applied_ns - _ns(got) == waited
+    assert got is stamp and to_ns(got) == stamp_ns
+    assert applied_ns == held_at and applied_ns - to_ns(got) == waited
     np.testing.assert_array_equal(values, goal)
     assert engine.applied == 1 and engine.ignored == 1
 
@@ -153,7 +150,7 @@ def test_the_node_publishes_each_applied_command(start_sim, ros_peer) -> None:
     for i in range(8):
         cmd = TendonCommand()
         stamp_ns = time.time_ns() - 7_000_000 + 17  # a measurement 7 ms old, odd nanoseconds
-        cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        set_ns(cmd.header.stamp, stamp_ns)
         cmd.names = ["u3", "u1", "u2"]
         cmd.displacement = [1e-5 * i, 2e-5 * i, -1e-5 * i]
         pub.publish(cmd)
@@ -166,8 +163,7 @@ def test_the_node_publishes_each_applied_command(start_sim, ros_peer) -> None:
     for msg in got:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         assert key in sent, key  # copied exactly
-        applied_ns = msg.applied.sec * 1_000_000_000 + msg.applied.nanosec
-        assert applied_ns >= key[0] * 1_000_000_000 + key[1]
+        assert to_ns(msg.applied) >= to_ns(msg.header.stamp)
         assert list(msg.names) == ["u1", "u2", "u3"] and msg.header.frame_id == "ccr_sim"
         assert list(msg.displacement) == pytest.approx(sent[key], abs=0)
     stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in got]

@@ -13,7 +13,6 @@ import json
 import math
 import re
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -22,16 +21,16 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from ccr_common import topics
+from ccr_common import stamps, topics
 from ccr_model.statics import solve_equilibrium
 from ccr_msgs.msg import ControllerState, MarkerArray, PlantState, TendonCommand
+from ros_helpers import node_command, params_file
 
 REPO = Path(__file__).resolve().parents[3]
 CONTROLLER_NODE = REPO / "src" / "ccr_controller" / "ccr_controller" / "node.py"
@@ -42,7 +41,7 @@ LOCKSTEP = {"timing_mode": "lockstep", "dt": 1e-3, "control_period": 0.01,
 
 
 def ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    return stamps.to_ns(msg.header.stamp)
 
 
 def diag(msg: DiagnosticArray) -> dict[str, str]:
@@ -104,7 +103,7 @@ def paused_at(message: str) -> int:
     """The sim time [ns] of a ~/pause reply ("paused at t = 1.230000 s")."""
     match = re.fullmatch(r"(?:paused|running) at t = ([0-9.]+) s", message)
     assert match, message
-    return round(float(match.group(1)) * 1e9)
+    return stamps.seconds_to_ns(float(match.group(1)))
 
 
 def set_parameter(peer, name: str, value: str | float):
@@ -232,7 +231,7 @@ def test_realtime_clock_keeps_time_and_stops_while_paused(start_sim, ros_peer) -
 
     def clock() -> float:
         msgs = ros_peer.got("clock")
-        return max((m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs), default=-1.0)
+        return max((stamps.to_seconds(m.clock) for m in msgs), default=-1.0)
 
     ros_peer.wait_for(lambda: clock() > 0.5, 30, "/clock past 0.5 s")
     c0, w0 = clock(), time.monotonic()
@@ -306,7 +305,7 @@ def test_system_stamps_with_sim_time_on_clock(start_sim, ros_peer) -> None:
     frames = [m for _, m in got["markers"]]
     offsets = {ns(m) - m.frame_number * 40_000_000 for m in frames[1:]}
     assert len(offsets) == 1  # frames 40 ms apart on the stamps, as in sim time
-    clock = max(m.clock.sec + 1e-9 * m.clock.nanosec for m in ros_peer.got("clock"))
+    clock = max(stamps.to_seconds(m.clock) for m in ros_peer.got("clock"))
     assert 0.0 < clock < 3600.0  # sim time, not the epoch
 
 
@@ -349,7 +348,7 @@ def test_start_paused_waits_for_the_pause_service(start_sim, ros_peer) -> None:
 
     def clock() -> float:
         msgs = ros_peer.got("clock")
-        return max((m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs), default=-1.0)
+        return max((stamps.to_seconds(m.clock) for m in msgs), default=-1.0)
 
     time.sleep(1.5)
     assert clock() <= 0.0 and len(ros_peer.got("markers")) <= 1
@@ -468,10 +467,8 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
     # answer, whatever the wall-clock pace)
     params.update({"use_sim_time": True, "mode": "adaptive", "state_source": "plant",
                    "scenario": "regulation"})
-    cfg = tmp_path / "controller.yaml"
-    cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    exe = Path(sys.executable).parent / "ccr_controller_node"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_controller.node"]
+    cfg = params_file(tmp_path / "controller.yaml", params)
+    cmd = node_command("ccr_controller_node", "ccr_controller.node")
     ctrl = spawn([*cmd, "--ros-args", "--params-file", str(cfg)], name="ccr_controller_node")
     # the run starts only once this test hears the controller and the controller hears the
     # sim: a lockstep run needs no more than that to go, and its first states would be lost
@@ -504,9 +501,8 @@ def test_closed_loop_over_topics_matches_the_offline_run(start_sim, spawn, ros_p
 def test_a_bad_parameter_file_is_refused_with_the_key_named(spawn, tmp_path) -> None:
     from ros_helpers import console_script
 
-    cfg = tmp_path / "bad.yaml"
-    cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "timing_mode": "lockstep", "dt": 1e-3, "control_period": 0.0015}}}))
+    cfg = params_file(tmp_path / "bad.yaml", {
+        "timing_mode": "lockstep", "dt": 1e-3, "control_period": 0.0015})
     proc = spawn([console_script("ccr_sim_node"), "--ros-args", "--params-file", str(cfg)],
                  name="ccr_sim_node-bad-params")
     assert proc.wait(timeout=60) == 2

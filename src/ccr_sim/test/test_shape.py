@@ -11,12 +11,9 @@ from visualization_msgs.msg import MarkerArray
 
 from ccr_common import topics
 from ccr_common.shape_markers import shape_of
+from ccr_common.stamps import to_seconds
 from ccr_model.backbone import chain_shape
 from ccr_msgs.msg import PlantState
-
-
-def _t(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def test_shape_comes_at_the_set_rate_in_realtime_and_is_the_plant_state(
@@ -30,23 +27,23 @@ def test_shape_comes_at_the_set_rate_in_realtime_and_is_the_plant_state(
     assert "shape_rate=5 Hz" in proc.output()
 
     def sim_time() -> float:
-        return max((_t(m.clock) for m in ros_peer.got("clock")), default=-1.0)
+        return max((to_seconds(m.clock) for m in ros_peer.got("clock")), default=-1.0)
 
     ros_peer.wait_for(lambda: sim_time() > 0.3, 60, "/clock past 0.3 s")
     t0 = sim_time()
     ros_peer.wait_for(lambda: sim_time() > t0 + 3.0, 30, "3 s of sim time")
     t1 = sim_time()
-    stamps = [_t(m.markers[0].header.stamp) for m in ros_peer.got("shape")]
+    stamps = [to_seconds(m.markers[0].header.stamp) for m in ros_peer.got("shape")]
     inside = [s for s in stamps if t0 <= s < t1]
     # 5 Hz of sim time over 3 s: 15 messages, one either way at the window's ends
     assert 14 <= len(inside) <= 16, (len(inside), t0, t1)
     gaps = np.diff(sorted(stamps))
     np.testing.assert_allclose(gaps, 0.2, atol=2.5e-3)  # on the 2 ms step grid
     # the shape is the model's at the plant state of the same stamp
-    states = {round(_t(m.header.stamp), 6): m for m in ros_peer.got("state")}
+    states = {round(to_seconds(m.header.stamp), 6): m for m in ros_peer.got("state")}
     checked = 0
     for msg in ros_peer.got("shape"):
-        st = states.get(round(_t(msg.markers[0].header.stamp), 6))
+        st = states.get(round(to_seconds(msg.markers[0].header.stamp), 6))
         if st is None:
             continue
         want = chain_shape(chain.kinematics(np.array(st.q)))

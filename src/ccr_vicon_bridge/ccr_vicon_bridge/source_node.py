@@ -21,13 +21,14 @@ import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, Pose, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ccr_common import node as ccr_node
 from ccr_common import qos, topics
+from ccr_common.diagnostics import kv
 from ccr_common.poses import pose_msg
 from ccr_common.runner import NodeProgram
 from ccr_msgs.msg import MarkerArray
@@ -138,15 +139,12 @@ class SourceNode(Node):
         else:
             s.level = DiagnosticStatus.OK
             s.message = "replay finished" if self.done else "streaming"
-        s.values = [KeyValue(key="frames_published", value=str(self.published)),
-                    KeyValue(key="connected", value=str(connected))]
+        s.values = [kv("frames_published", self.published), kv("connected", connected)]
         if isinstance(src, MotionCaptureSource):
             # frames the library delivered (more than published when it outpaces ``rate``)
-            s.values += [KeyValue(key="mocap_type", value=src.mocap_type),
-                         KeyValue(key="frames_received", value=str(src.frames)),
-                         KeyValue(key="connects", value=str(src.connects)),
-                         KeyValue(key="failures", value=str(src.failures)),
-                         KeyValue(key="last_error", value=src.last_error or "none")]
+            s.values += [kv("mocap_type", src.mocap_type), kv("frames_received", src.frames),
+                         kv("connects", src.connects), kv("failures", src.failures),
+                         kv("last_error", src.last_error or "none")]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [s]

@@ -7,13 +7,10 @@ base plate's subject at the world frame, each tip's subject at that body's tip f
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseArray
 from visualization_msgs.msg import MarkerArray as ShapeMarkers
@@ -25,6 +22,7 @@ from ccr_vicon_bridge.core import BridgeCore
 from ccr_vicon_bridge.params import BridgeParams
 from ccr_vicon_bridge.source_params import validate
 from ccr_vicon_bridge.sources import MotionCaptureSource, SourceError
+from ros_helpers import node_command, params_file
 
 NODE_READY_TIMEOUT = 120.0
 
@@ -32,21 +30,9 @@ T_CW = se3.pose(np.array([0.4, -0.25, 0.05]), se3.rpy_to_rotation(np.array([0.1,
 SUBJECTS = ["base_plate", "arm1_tip", "arm2_tip"]
 
 
-def console(name: str, module: str) -> list[str]:
-    """The installed console script, else the module."""
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
-
-
-def params_file(tmp_path, name: str, **params) -> str:
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    return str(path)
-
-
 def start_bridge(spawn, tmp_path, name: str, **params):
-    proc = spawn([*console("ccr_vicon_bridge_node", "ccr_vicon_bridge.node"), "--ros-args",
-                  "--params-file", params_file(tmp_path, name, **params)],
+    proc = spawn([*node_command("ccr_vicon_bridge_node", "ccr_vicon_bridge.node"), "--ros-args",
+                  "--params-file", str(params_file(tmp_path / f"{name}.yaml", params))],
                  name=f"ccr_vicon_bridge_node-{name}")
     proc.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
     return proc
@@ -152,11 +138,11 @@ def test_mock_capture_source_to_bridge_to_midpoint(spawn, tmp_path, peer, rest, 
     shape_key = peer.record(ShapeMarkers, topics.SHAPE_ESTIMATE)
     diag_key = peer.record(DiagnosticArray, topics.DIAGNOSTICS)
     start_bridge(spawn, tmp_path, name="mocap", input="subject_poses")
-    cfg = params_file(tmp_path, "src", backend="motioncapture",
-                      mocap_type="mock", host="", subjects=SUBJECTS, rate=100.0,
-                      mocap_options=[f"rigid_bodies={mock_bodies(rest.tips)}", "frequency=50"])
-    src = spawn([*console("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
-                 "--ros-args", "--params-file", cfg], name="ccr_vicon_source_node-mocap")
+    cfg = params_file(tmp_path / "src.yaml", dict(
+        backend="motioncapture", mocap_type="mock", host="", subjects=SUBJECTS, rate=100.0,
+        mocap_options=[f"rigid_bodies={mock_bodies(rest.tips)}", "frequency=50"]))
+    src = spawn([*node_command("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
+                 "--ros-args", "--params-file", str(cfg)], name="ccr_vicon_source_node-mocap")
     peer.wait_for(lambda: len(peer.got(mid_key)) >= 10, 60, "midpoints from the mock capture")
     # the test's own subscription to the source is matched on its own schedule
     peer.wait_for(lambda: len(peer.got(poses_key)) >= 1, 30, "the source's pose arrays")

@@ -6,53 +6,39 @@ nothing asserts on wall-clock timing.
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseArray
 
 from ccr_common import topics
+from ccr_common.stamps import set_ns
 from ccr_model import se3
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
+from ros_helpers import node_command, params_file
 
 #: the first node start in a fresh environment compiles the model's numba kernels
 NODE_READY_TIMEOUT = 120.0
 T_VW = se3.pose(np.array([0.4, -0.2, 1.1]), se3.rpy_to_rotation(np.array([0.05, -0.1, 0.8])))
 
 
-def console(name: str, module: str) -> list[str]:
-    """The installed console script, else the module."""
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
-
-
 def ns(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def params_file(tmp_path, name: str, node: str, **params) -> str:
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
-    return str(path)
-
-
 def start_bridge(spawn, tmp_path, name="bridge", **params):
-    cfg = params_file(tmp_path, name, "ccr_vicon_bridge", **params)
-    proc = spawn([*console("ccr_vicon_bridge_node", "ccr_vicon_bridge.node"), "--ros-args",
-                  "--params-file", cfg], name=f"ccr_vicon_bridge_node-{name}")
+    cfg = params_file(tmp_path / f"{name}.yaml", params)
+    proc = spawn([*node_command("ccr_vicon_bridge_node", "ccr_vicon_bridge.node"), "--ros-args",
+                  "--params-file", str(cfg)], name=f"ccr_vicon_bridge_node-{name}")
     proc.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
     return proc
 
 
 def marker_msg(ms, positions, occluded, stamp_ns: int, number: int) -> MarkerArray:
     msg = MarkerArray()
-    msg.header.stamp.sec = stamp_ns // 1_000_000_000
-    msg.header.stamp.nanosec = stamp_ns % 1_000_000_000
+    set_ns(msg.header.stamp, stamp_ns)
     msg.header.frame_id = "vicon"
     msg.names = list(ms.names)
     pos = np.where(occluded[:, None], 0.0, positions)
@@ -83,8 +69,8 @@ def test_bad_parameter_files_are_refused_naming_the_parameter(spawn, tmp_path) -
     ]
     procs = []
     for i, (exe, params, _) in enumerate(cases):
-        cfg = params_file(tmp_path, f"bad{i}", "", **params)
-        procs.append(spawn([*console(*exe), "--ros-args", "--params-file", cfg],
+        cfg = params_file(tmp_path / f"bad{i}.yaml", params)
+        procs.append(spawn([*node_command(*exe), "--ros-args", "--params-file", str(cfg)],
                            name=f"bad-{i}"))
     for proc, (_, _, expected) in zip(procs, cases, strict=True):
         assert proc.wait(timeout=90) == 2, proc.output()[-2000:]
@@ -180,12 +166,12 @@ def test_simulated_rig_end_to_end(spawn, tmp_path, peer, estimator) -> None:
     mid_key = peer.record(PointStamped, topics.MIDPOINT)
     state_key = peer.record(PlantState, topics.PLANT_STATE, depth=500)
     chain_key = peer.record(PlantState, topics.CHAIN_ESTIMATE, depth=500)
-    sim_cfg = params_file(tmp_path, "sim", "ccr_sim", timing_mode="realtime", dt=1e-3,
-                          marker_rate=25.0, plant_state_rate=100.0, marker_noise_mm=0.5,
-                          publish_midpoint=False, seed=3,
-                          world_to_vicon=[0.4, -0.2, 1.1, 0.05, -0.1, 0.8])
-    sim = spawn([*console("ccr_sim_node", "ccr_sim.node"), "--ros-args", "--params-file",
-                 sim_cfg], name="ccr_sim_node-e2e")
+    sim_cfg = params_file(tmp_path / "sim.yaml", dict(
+        timing_mode="realtime", dt=1e-3, marker_rate=25.0, plant_state_rate=100.0,
+        marker_noise_mm=0.5, publish_midpoint=False, seed=3,
+        world_to_vicon=[0.4, -0.2, 1.1, 0.05, -0.1, 0.8]))
+    sim = spawn([*node_command("ccr_sim_node", "ccr_sim.node"), "--ros-args", "--params-file",
+                 str(sim_cfg)], name="ccr_sim_node-e2e")
     start_bridge(spawn, tmp_path, name=f"e2e-{estimator}", estimator=estimator)
     sim.wait_for_output(r"\]: ready: ", timeout=NODE_READY_TIMEOUT)
     cmd_pub = peer.publisher(TendonCommand, topics.TENDON_COMMAND)
@@ -283,11 +269,11 @@ def test_csv_source_replays_a_capture_into_the_bridge(spawn, tmp_path, peer, mar
                                      for i in range(150)])
     mid_key = peer.record(PointStamped, topics.MIDPOINT)
     start_bridge(spawn, tmp_path, name="csv")
-    cfg = params_file(tmp_path, "src", "ccr_vicon_source", backend="csv",
-                      csv_file=str(tmp_path / "cap.csv"), rate=50.0, loop=loop,
-                      wait_for_subscribers=1)
-    src = spawn([*console("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
-                 "--ros-args", "--params-file", cfg], name="ccr_vicon_source_node-csv")
+    cfg = params_file(tmp_path / "src.yaml", dict(
+        backend="csv", csv_file=str(tmp_path / "cap.csv"), rate=50.0, loop=loop,
+        wait_for_subscribers=1))
+    src = spawn([*node_command("ccr_vicon_source_node", "ccr_vicon_bridge.source_node"),
+                 "--ros-args", "--params-file", str(cfg)], name="ccr_vicon_source_node-csv")
     peer.wait_for(lambda: len(peer.got(mid_key)) >= 5, 60, "midpoints from the replay")
     m = peer.got(mid_key)[-1]
     assert np.linalg.norm(np.array([m.point.x, m.point.y, m.point.z]) - rest.midpoint) < 1e-6
