@@ -22,8 +22,8 @@ SUPPORTED_BAUD_RATES = (9600, 19200, 57600, 115200, 500000, 1000000)
 
 NODE_NAME = "ccr_dynamixel_driver"
 
-#: The driver's parameters (config/driver.yaml lists the same values; a test keeps them
-#: equal). Every list is parallel to ``ids``; the rig-specific ones are required in a mapping
+#: The driver's parameters (config/driver.yaml is written from it by `make params`). Every
+#: list is parallel to ``ids``; the rig-specific ones are required in a mapping
 #: given to DriverConfig.from_mapping (the node always has the defaults).
 SCHEMA = Schema(NODE_NAME, [
     Param("port", "string", "/dev/ttyUSB0", "serial adapter (or the emulator's printed path)",
@@ -46,8 +46,8 @@ SCHEMA = Schema(NODE_NAME, [
           minimum=0, maximum=p.TICKS_MAX, required=True),
     Param("shaft_diameter", "double", 0.01, "m, of the tendon shaft (placeholder until "
           "measured on the rig)", required=True),
-    Param("rate", "double", 25.0, "Hz, command/feedback cycles", positive=True,
-          maximum=1000.0),
+    Param("rate", "double", 25.0, "Hz, command/feedback cycles (the paper's actuation rate)",
+          positive=True, maximum=1000.0),
     Param("command_timeout", "double", 0.25, "s; an older command holds position",
           positive=True),
     Param("torque_off_timeout", "double", 2.0,

@@ -51,7 +51,7 @@ CENTRE_TICKS = 512
 SCHEMA = Schema(NODE_NAME, [
     Param("link", "string", "/tmp/ccr_ttyDXL",
           "path of the port symlink the driver opens (its `port` parameter)"),
-    Param("ids", "integer_array", [1, 2, 3], "emulated servo ids", minimum=0,
+    Param("ids", "integer_array", [1, 2, 3], "emulated servo ids (the driver's ids)", minimum=0,
           maximum=p.MAX_SERVO_ID),
     Param("position", "integer", CENTRE_TICKS, "initial position of every servo, ticks",
           minimum=0, maximum=p.TICKS_MAX),

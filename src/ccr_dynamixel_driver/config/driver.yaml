@@ -14,7 +14,8 @@
     min_ticks: [212, 212, 212]   # also written as CW Angle Limit; each 0..1023
     max_ticks: [812, 812, 812]   # also written as CCW Angle Limit; each 0..1023
     shaft_diameter: 0.01         # m, of the tendon shaft (placeholder until measured on the rig)
-    rate: 25.0                   # Hz, command/feedback cycles; (0, 1000]
+    rate: 25.0                   # Hz, command/feedback cycles (the paper's actuation rate);
+                                 # (0, 1000]
     command_timeout: 0.25        # s; an older command holds position; > 0
     torque_off_timeout: 2.0      # s without a fresh command (after a first one) before torque goes
                                  # off on every servo; above command_timeout; > 0

@@ -4,7 +4,7 @@
 /**:  # any node name, any namespace (ccr-launch GRAPH namespace:=/NS)
   ros__parameters:
     link: /tmp/ccr_ttyDXL        # path of the port symlink the driver opens (its `port` parameter)
-    ids: [1, 2, 3]               # emulated servo ids; each 0..253
+    ids: [1, 2, 3]               # emulated servo ids (the driver's ids); each 0..253
     position: 512                # initial position of every servo, ticks; 0..1023
     time_constant: 0.03          # s, first-order lag of the emulated position loop; (0, 10]
     publish_rate: 50.0           # Hz of /ccr/servo_states and /ccr/servo_goals; (0, 1000]

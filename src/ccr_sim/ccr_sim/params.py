@@ -2,7 +2,7 @@
 description), and ``SimParams``, the validated set, with the checks that involve several
 parameters; every error names its key.
 
-``config/sim.yaml`` lists the same values (a test keeps them equal); the marker layout is
+``config/sim.yaml`` is written from the schema (`make params`); the marker layout is
 ccr_model's marker-set file (``marker_set_file``). No ROS here.
 """
 
@@ -35,24 +35,27 @@ NODE_NAME = "ccr_sim"
 SCHEMA = Schema(NODE_NAME, [
     # --- plant
     Param("system_file", "string", "", "system YAML; '' = ccr_model's config/ccr_two_arm.yaml"),
-    Param("inertia_scale", "double", 0.7, "true screw inertia = scale x nominal",
-          positive=True),
+    Param("inertia_scale", "double", 0.7,
+          "true screw inertia = scale x nominal (mass and gravity)", positive=True),
     Param("start_state", "string", "equilibrium",
-          "equilibrium: the true plant's rest point | nominal_equilibrium: ccr_model's",
+          "equilibrium: the true plant's rest point | nominal_equilibrium: ccr_model's (as "
+          "ccr-simulate starts)",
           choices=START_STATES),
-    Param("dt", "double", 3.5e-4, "s, integration step", minimum=1e-6, maximum=0.05),
-    Param("integrator", "string", "semi_implicit", "plant integrator", choices=INTEGRATORS),
+    Param("dt", "double", 3.5e-4, "s, integration step (the paper's)", minimum=1e-6,
+          maximum=0.05),
+    Param("integrator", "string", "semi_implicit", "plant integrator (euler: the paper's)",
+          choices=INTEGRATORS),
     Param("baumgarte_time", "double", 0.01, "s, loop-closure stabilisation time constant",
           positive=True),
     # --- actuation
     Param("actuation_mode", "string", "tension",
           "tension (force-driven) | displacement (position-controlled)", choices=MODES,
           dynamic=True),
-    Param("tension_bound", "double", DEFAULT_BOUND, "N, |u| is clipped to this",
-          positive=True),
-    Param("tendon_stiffness", "double", DEFAULT_STIFFNESS, "N/m, displacement mode",
-          positive=True),
-    Param("tendon_damping", "double", DEFAULT_DAMPING, "N s/m, displacement mode",
+    Param("tension_bound", "double", DEFAULT_BOUND,
+          "N, |u| is clipped to this in both modes (Table I)", positive=True),
+    Param("tendon_stiffness", "double", DEFAULT_STIFFNESS,
+          "N/m, k of displacement mode's tendon: u = k (S_cmd - S) - c Sdot", positive=True),
+    Param("tendon_damping", "double", DEFAULT_DAMPING, "N s/m, c of that tendon",
           minimum=0.0),
     Param("actuation_source", "string", "command",
           "command: /ccr/tendon_command | servo_states: the servos' shaft angles on "
@@ -80,7 +83,8 @@ SCHEMA = Schema(NODE_NAME, [
     # --- timing
     Param("timing_mode", "string", "realtime",
           "realtime (wall-clock paced) | lockstep (deterministic)", choices=TIMING_MODES),
-    Param("start_paused", "bool", False, "true: wait for ~/pause false"),
+    Param("start_paused", "bool", False,
+          "true: wait for ~/pause false (e.g. until every node of the graph is up)"),
     Param("stamp_clock", "string", "sim",
           "clock of every published stamp (markers, plant state, shape, diagnostics, "
           "command_applied): sim = sim time | system = the system time of that plant instant "
@@ -126,7 +130,8 @@ SCHEMA = Schema(NODE_NAME, [
           positive=True),
     Param("overrun_tolerance", "double", 0.005, "s behind schedule that counts as an overrun",
           positive=True),
-    Param("max_lag", "double", 0.25, "s behind schedule before the schedule slips",
+    Param("max_lag", "double", 0.25,
+          "s behind schedule before the schedule slips (that sim time is lost)",
           positive=True),
     Param("max_chunk", "double", 0.02, "s of sim time stepped per lock hold, at most",
           positive=True),

@@ -4,17 +4,19 @@
 /**:  # any node name, any namespace (ccr-launch GRAPH namespace:=/NS)
   ros__parameters:
     system_file: ""              # system YAML; '' = ccr_model's config/ccr_two_arm.yaml
-    inertia_scale: 0.7           # true screw inertia = scale x nominal; > 0
+    inertia_scale: 0.7           # true screw inertia = scale x nominal (mass and gravity); > 0
     start_state: equilibrium     # equilibrium: the true plant's rest point | nominal_equilibrium:
-                                 # ccr_model's
-    dt: 3.5e-4                   # s, integration step; [1e-06, 0.05]
-    integrator: semi_implicit    # plant integrator; one of: euler | semi_implicit | rk4
+                                 # ccr_model's (as ccr-simulate starts)
+    dt: 3.5e-4                   # s, integration step (the paper's); [1e-06, 0.05]
+    integrator: semi_implicit    # plant integrator (euler: the paper's); one of: euler |
+                                 # semi_implicit | rk4
     baumgarte_time: 0.01         # s, loop-closure stabilisation time constant; > 0
     actuation_mode: tension      # tension (force-driven) | displacement (position-controlled); may
                                  # change while running
-    tension_bound: 20.0          # N, |u| is clipped to this; > 0
-    tendon_stiffness: 3.0e+6     # N/m, displacement mode; > 0
-    tendon_damping: 4000.0       # N s/m, displacement mode; >= 0
+    tension_bound: 20.0          # N, |u| is clipped to this in both modes (Table I); > 0
+    tendon_stiffness: 3.0e+6     # N/m, k of displacement mode's tendon: u = k (S_cmd - S) - c Sdot;
+                                 # > 0
+    tendon_damping: 4000.0       # N s/m, c of that tendon; >= 0
     actuation_source: command    # command: /ccr/tendon_command | servo_states: the servos' shaft
                                  # angles on /ccr/servo_states (servo_coupling.py; displacement
                                  # mode)
@@ -34,7 +36,8 @@
                                  # Moving Speed 300: 300 x 0.111 rpm); tendon speed = this x
                                  # servo_shaft_diameter / 2; 0 = no limit; >= 0
     timing_mode: realtime        # realtime (wall-clock paced) | lockstep (deterministic)
-    start_paused: false          # true: wait for ~/pause false
+    start_paused: false          # true: wait for ~/pause false (e.g. until every node of the graph
+                                 # is up)
     stamp_clock: sim             # clock of every published stamp (markers, plant state, shape,
                                  # diagnostics, command_applied): sim = sim time | system = the
                                  # system time of that plant instant (realtime; nodes without
@@ -66,6 +69,7 @@
                                  # seed; frames keep their order); [0, 1]
     diagnostics_period: 1.0      # s of wall time between /diagnostics; > 0
     overrun_tolerance: 0.005     # s behind schedule that counts as an overrun; > 0
-    max_lag: 0.25                # s behind schedule before the schedule slips; > 0
+    max_lag: 0.25                # s behind schedule before the schedule slips (that sim time is
+                                 # lost); > 0
     max_chunk: 0.02              # s of sim time stepped per lock hold, at most; > 0
     lockstep_resend_period: 0.5  # s of wall time waiting before the boundary is re-sent; > 0

@@ -264,7 +264,7 @@ PROGRAM = NodeProgram("ccr_vicon_bridge_node", BridgeNode,
 
 def main(argv: list[str] | None = None) -> int:
     # a stop never raises inside a midpoint solve (run_node's stop flag): an interrupt in the
-    # middle of scipy's least squares used to end the node with exit 1
+    # middle of scipy's least squares would end the node with exit 1
     return PROGRAM.main(argv)
 
 

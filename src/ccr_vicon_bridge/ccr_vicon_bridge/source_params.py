@@ -28,7 +28,9 @@ SCHEMA = Schema(NODE_NAME, [
     # [""]: none (a ROS list cannot be empty)
     Param("mocap_options", "string_array", [""],
           "motioncapture: extra key=value settings of the library (e.g. mock's rigid_bodies)"),
-    Param("csv_file", "string", "", "backend csv: capture file (mm)"),
+    Param("csv_file", "string", "",
+          "backend csv: capture file, a header row frame_number, <name>_x, <name>_y, <name>_z "
+          "per marker, then one row per frame (mm; an empty or all-zero trio: occluded)"),
     Param("loop", "bool", False, "backend csv: start over at the end (else exit 0)"),
     Param("rate", "double", 250.0, "Hz: DataStream polling rate, or CSV frames per second",
           positive=True),

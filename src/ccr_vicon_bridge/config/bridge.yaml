@@ -10,13 +10,16 @@
     estimator: chain             # chain: the whole chain's configuration fitted to both tip poses
                                  # (also publishes /ccr/chain_estimate) | model: the rod's statics
                                  # between the measured clamps | chord
-    model_fallback: withhold     # when the model solve fails: withhold (no midpoint) | chord (~30
-                                 # mm off)
-    inertia_scale: 1.0           # rod weight = scale x nominal in the model estimator; > 0
+    model_fallback: withhold     # when the model or chain solve fails: withhold (no midpoint: the
+                                 # controller holds) | chord (~30 mm off)
+    inertia_scale: 1.0           # rod weight = scale x nominal in the model estimator (no effect
+                                 # with the rig's rod basis); > 0
     rotation_weight: 0.02        # m/rad: clamp angle errors against clamp position errors in the
                                  # model fit; > 0
-    filter_bandwidth: 2.0        # Hz, chain estimator: bandwidth of the velocity filter; > 0
-    fit_residual_bound: 0.003    # m, RMS residual above which a tip fit is rejected; > 0
+    filter_bandwidth: 2.0        # Hz, chain estimator: bandwidth of the (q, qdot) filter
+                                 # (critically damped alpha-beta); > 0
+    fit_residual_bound: 0.003    # m, RMS residual above which a tip fit is rejected (a swapped or
+                                 # ghost marker); > 0
     base_frame_frames: 10        # frames with all 3 base markers averaged to latch the world frame;
                                  # >= 1
     base_frame_max_frames: 1000  # later frames refine that average up to this many (>=

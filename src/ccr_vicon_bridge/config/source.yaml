@@ -15,7 +15,9 @@
                                  # motionanalysis | fzmotion | mock
     mocap_options: [""]          # motioncapture: extra key=value settings of the library (e.g.
                                  # mock's rigid_bodies)
-    csv_file: ""                 # backend csv: capture file (mm)
+    csv_file: ""                 # backend csv: capture file, a header row frame_number, <name>_x,
+                                 # <name>_y, <name>_z per marker, then one row per frame (mm; an
+                                 # empty or all-zero trio: occluded)
     loop: false                  # backend csv: start over at the end (else exit 0)
     rate: 250.0                  # Hz: DataStream polling rate, or CSV frames per second; > 0
     frame_id: vicon              # frame of the published positions
