@@ -17,9 +17,9 @@ from ccr_model.statics import solve_equilibrium
 
 #: s, from measurement to actuation in these runs (the sim_rig graph's median)
 DELAY = 0.02
-#: s, the start left out of the comparison (the transient from 20 mm, where 1 ms of timing is
-#: 0.2 mm of midpoint)
-SETTLED = 1.0
+#: s, the start left out of the comparison, as the tail metrics do (the transient from 20 mm,
+#: where 1 ms of timing is 0.2 mm of midpoint)
+SETTLED = 2.0
 #: the bounds after SETTLED, per scheme: the midpoint [m] and the displacements [m] sent,
 #: against the reference run's; and the tail's RMSE within 10 % of the reference's
 BOUNDS = {"two_dof": (0.1e-3, 0.5e-6), "paper": (0.4e-3, 3.0e-6)}
