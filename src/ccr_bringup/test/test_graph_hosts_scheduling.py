@@ -85,15 +85,15 @@ def test_a_containers_nodes_ask_for_the_same_scheduling(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("graph", ["hardware", "rehearsal"])
-def test_the_rig_graphs_run_the_bridge_and_controller_at_fifo_50(graph: str) -> None:
+def test_the_rig_graphs_run_the_bridge_controller_and_driver_at_fifo_50(graph: str) -> None:
     desc = load_launch(resolve_launch_file(graph))
     prio = {n.name: n.scheduling.priority for n in desc.nodes}
     assert prio["bridge"] == 50 and prio["controller"] == 50
-    # the driver's is an argument, off while the SDK busy-waits on the port
-    assert prio["driver"] == 0
-    assert load_launch(resolve_launch_file(graph), {"driver_rt_priority": "50"}).spec(
-        "driver").scheduling.priority == 50
-    assert all(p == 0 for n, p in prio.items() if n not in ("bridge", "controller"))
+    # the driver's is an argument of its own (its port handler sleeps on the port)
+    assert prio["driver"] == 50
+    assert load_launch(resolve_launch_file(graph), {"driver_rt_priority": "0"}).spec(
+        "driver").scheduling.priority == 0
+    assert all(p == 0 for n, p in prio.items() if n not in ("bridge", "controller", "driver"))
 
 
 # ---------------------------------------------------------------------------- hosts
