@@ -54,7 +54,8 @@ control`); the description then knows the `peers`: the ready subscriptions and t
 nodes that live on the other hosts, which the launcher waits for. Discovery follows the
 choice (`discovery_environment`): the whole graph on one host keeps DDS to LOCALHOST; a part
 of a split graph discovers its peers on the SUBNET, or only the hosts named in
-ROS_STATIC_PEERS where that is set.
+ROS_STATIC_PEERS where that is set. Either way Fast DDS sends over UDP without blocking (a
+host whose link is down would otherwise stall every node that publishes to another host).
 
 `$(NAME)` in any string is replaced by the argument's value, also in another argument's
 default. A file with a `scenario` argument also has `$(scenario_dt)`: that scenario's time step
@@ -504,29 +505,43 @@ SPLIT_GRAPH_DISCOVERY = "SUBNET"
 DISCOVERY_RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 STATIC_PEERS_ENV = "ROS_STATIC_PEERS"
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
+#: Fast DDS's transports (the rmw's own: shared memory and UDPv4) with non-blocking UDP sends.
+#: When a host's link goes down its kernel drops the neighbours' addresses, and each datagram
+#: to another host waits in the neighbour queue, charged to the sending socket; once the
+#: socket's buffer is taken a blocking send waits for the link (or for the address lookup to
+#: fail, 3 s), and the node's thread with it, also its local publishing and timers (a driver's
+#: torque-off timeout). Non-blocking, such a datagram is dropped and the reliable protocol
+#: sends it again once the link is back.
+TRANSPORTS_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
+NON_BLOCKING_TRANSPORTS = "DEFAULT?non_blocking=true"
 
 
 def discovery_environment(desc: LaunchDescription, environ: Mapping[str, str],
                           override: str | None = None) -> dict[str, str]:
-    """The ROS discovery variables of the launch's processes (and of the launcher).
+    """The ROS discovery variables of the launch's processes (and of the launcher), and
+    their Fast DDS transports.
 
     The whole graph on one host: LOCALHOST and no static peers, so no other computer in the
     domain (a laptop with a second controller) can join the rig's graph. A part of a split
     graph: LOCALHOST plus ROS_STATIC_PEERS where the environment names the peer hosts (only
     they are discovered), else SUBNET (multicast on the lab network). ``override``: a range
-    that replaces the choice (the static peers are kept).
+    that replaces the choice (the static peers are kept). The transports: non-blocking UDP
+    sends (NON_BLOCKING_TRANSPORTS), unless the environment chooses its own.
     """
     peers = environ.get(STATIC_PEERS_ENV, "").strip()
+    transports = {TRANSPORTS_ENV: environ.get(TRANSPORTS_ENV, "").strip()
+                  or NON_BLOCKING_TRANSPORTS}
     if override:
         if override not in DISCOVERY_RANGES:
             raise LaunchFileError(f"discovery range {override!r}: expected one of "
                                   f"{list(DISCOVERY_RANGES)}")
-        return {DISCOVERY_RANGE_ENV: override, STATIC_PEERS_ENV: peers}
+        return {DISCOVERY_RANGE_ENV: override, STATIC_PEERS_ENV: peers, **transports}
     if not desc.split:
-        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: ""}
+        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: "", **transports}
     if peers:
-        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: peers}
-    return {DISCOVERY_RANGE_ENV: SPLIT_GRAPH_DISCOVERY, STATIC_PEERS_ENV: ""}
+        return {DISCOVERY_RANGE_ENV: WHOLE_GRAPH_DISCOVERY, STATIC_PEERS_ENV: peers,
+                **transports}
+    return {DISCOVERY_RANGE_ENV: SPLIT_GRAPH_DISCOVERY, STATIC_PEERS_ENV: "", **transports}
 
 
 def _compose(nodes: list[NodeSpec], stop: tuple[tuple[str, ...], ...], declared: list[Any],

@@ -157,14 +157,19 @@ def test_discovery_follows_the_host_choice(tmp_path: Path) -> None:
     path = split_graph(tmp_path)
     whole, part = load_launch(path), load_launch(path, hosts=["control"])
     peers = {"ROS_STATIC_PEERS": "10.0.0.2;10.0.0.3"}
+    # UDP sends that never wait for a link that is down, in every case
+    sends = {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT?non_blocking=true"}
     # the whole graph: this host only, whatever static peers the shell has
     assert discovery_environment(whole, peers) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                                                   "ROS_STATIC_PEERS": ""}
+                                                   "ROS_STATIC_PEERS": "", **sends}
     assert discovery_environment(part, {}) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
-                                               "ROS_STATIC_PEERS": ""}
+                                               "ROS_STATIC_PEERS": "", **sends}
     # static peers: only those hosts (LOCALHOST drops multicast, the peers are unicast)
     assert discovery_environment(part, peers) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                                                  **peers}
+                                                  **peers, **sends}
+    # a lab's own choice of transports is kept
+    own = {"FASTDDS_BUILTIN_TRANSPORTS": "LARGE_DATA"}
+    assert discovery_environment(part, own)["FASTDDS_BUILTIN_TRANSPORTS"] == "LARGE_DATA"
     assert discovery_environment(whole, {}, "SUBNET")["ROS_AUTOMATIC_DISCOVERY_RANGE"] == \
         "SUBNET"
     with pytest.raises(LaunchFileError, match="discovery range 'WIDE'"):
