@@ -47,9 +47,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--name", default="observer")
     parser.add_argument("--max-seconds", type=float, default=900.0)
-    parser.add_argument("--count-publishers", default="", metavar="TOPIC",
-                        help="also a line {topic: '#publishers', msg: n} whenever the number "
-                             "of TOPIC's publishers in the graph changes")
     parser.add_argument("topics", nargs="+", metavar="TOPIC:TYPE:reliable|best_effort")
     args = parser.parse_args(argv)
     stop: list[int] = []
@@ -73,15 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({"t": time.monotonic(), "topic": "", "msg": "OBSERVING"}), flush=True)
     end = time.monotonic() + args.max_seconds
     last_flush = 0.0
-    publishers = -1
     while not stop and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
-        if args.count_publishers:
-            n = node.count_publishers(node.resolve_topic_name(args.count_publishers))
-            if n != publishers:
-                publishers = n
-                out.write(json.dumps({"t": time.monotonic(), "topic": "#publishers",
-                                      "msg": n}) + "\n")
         if time.monotonic() - last_flush > 0.1:
             out.flush()
             last_flush = time.monotonic()

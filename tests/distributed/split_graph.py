@@ -12,9 +12,11 @@ How the rehearsal's pieces split (graphs/rehearsal.graph.yaml, `host:`):
   device, as a USB adapter is.
 
 Each host runs `ccr-launch rehearsal --host NAME` in its own namespace; the launcher picks
-SUBNET discovery for a part of a split graph. Observers (observer.py, one process per host:
-Fast DDS takes a process's addresses from the namespace of its first participant) watch on
-the control and the bus host, as a person at each PC would.
+SUBNET discovery for a part of a split graph, and non-blocking UDP sends. Observers
+(observer.py, one process per host: Fast DDS takes a process's addresses from the namespace of
+its first participant) watch on the control and the bus host, as a person at each PC would,
+with the launcher's DDS settings: an observer on a host whose link is cut must go on hearing
+that host's nodes.
 """
 
 from __future__ import annotations
@@ -29,11 +31,20 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import yaml
 from netns import Network
 
 from ccr_bringup.bag_reader import BagReader
+from ccr_bringup.launch_file import (
+    DISCOVERY_RANGE_ENV,
+    NON_BLOCKING_TRANSPORTS,
+    SPLIT_GRAPH_DISCOVERY,
+    TRANSPORTS_ENV,
+)
+from ccr_bringup.run_record import from_bag
 from ccr_common import topics
+from ccr_common.stamps import to_ns
 from ccr_model.paths import package_share_file
 from rehearsal_graph import CHECKED_TOPICS, finite, stamp_ns, values
 from ros_helpers import NodeProcess, console_script
@@ -43,6 +54,8 @@ START_TIMEOUT = 180.0
 DRIVER = "ccr_dynamixel_driver"
 EMULATOR = "ccr_dynamixel_emulator"
 CONTROLLER = "ccr_controller"
+#: how the controller's log says it latched a fault (ccr_controller/node.py)
+CONTROLLER_FAULT = "controller fault, commanding zero tension"
 IDS = (1, 2, 3)
 #: the driver's timeouts in these tests: command_timeout as shipped, torque off after 1 s
 #: (shipped: 2 s), shorter than the 2 s capture cut, so that one cut shows both
@@ -51,17 +64,17 @@ TORQUE_OFF_TIMEOUT = 1.0
 
 
 OBSERVER = Path(__file__).resolve().parent / "observer.py"
+#: the observers' DDS settings: those the launcher gives a part of a split graph
+OBSERVER_ENV = {DISCOVERY_RANGE_ENV: SPLIT_GRAPH_DISCOVERY, TRANSPORTS_ENV: NON_BLOCKING_TRANSPORTS}
 
 
 class Observer:
     """observer.py on a host: what it received, by topic, as (monotonic time, message)."""
 
-    def __init__(self, net: Network, host: str, specs: Iterable[str],
-                 count_publishers: str = "") -> None:
-        extra = ["--count-publishers", count_publishers] if count_publishers else []
+    def __init__(self, net: Network, host: str, specs: Iterable[str]) -> None:
         self.proc = net.start(host, [sys.executable, OBSERVER, "--name", f"{host}_observer",
-                                     *extra, *specs], name=f"observer-{host}",
-                              extra_env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
+                                     *specs], name=f"observer-{host}",
+                              extra_env=OBSERVER_ENV)
         self._offset = 0
         self._rest = b""
         self._lock = threading.Lock()
@@ -136,8 +149,7 @@ class SplitRehearsal:
         self.peers = {
             host: Observer(net, host, [f"{t}:{m.__module__.split('.')[0]}/msg/{m.__name__}:"
                                        f"{'best_effort' if t in best_effort else 'reliable'}"
-                                       for m, t in subs],
-                           count_publishers=topics.TENDON_COMMAND if host == "bus" else "")
+                                       for m, t in subs])
             for host, subs in wanted.items()}
         self.recording_since = math.inf
 
@@ -187,6 +199,16 @@ class SplitRehearsal:
         """(receive time, stamp ns) of every command the driver applied, seen on the bus."""
         return [(t, stamp_ns(m)) for t, m in self.got("bus", topics.COMMAND_APPLIED, since)]
 
+    def assert_applied_fresh(self, since: float = -math.inf) -> int:
+        """Every command the driver applied (seen on the bus host) took effect within
+        command_timeout (and the bus write's few ms) of the capture it answers: no stale
+        command was applied, resent or re-sent. Returns how many were checked."""
+        late = [(stamp_ns(m), 1e-9 * (to_ns(m.applied) - stamp_ns(m)))
+                for _, m in self.got("bus", topics.COMMAND_APPLIED, since)]
+        stale = [(s, age) for s, age in late if age > COMMAND_TIMEOUT + 0.05]
+        assert not stale, f"{len(stale)} stale commands applied (stamp ns, age s): {stale[:3]}"
+        return len(late)
+
     def wait(self, predicate: Callable[[], bool], timeout: float, what: str,
              hosts: Iterable[str] = HOSTS) -> float:
         deadline = time.monotonic() + timeout
@@ -196,12 +218,25 @@ class SplitRehearsal:
                     raise AssertionError(f"the {h} host's launch ended "
                                          f"({self.launches[h].returncode}) while waiting for "
                                          f"{what}:\n{self.launches[h].output()[-5000:]}")
+            fault = self.controller_fault()
+            if fault:
+                raise AssertionError(f"the controller latched a fault while waiting for "
+                                     f"{what}: {fault}")
             if time.monotonic() > deadline:
                 raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}\n"
                                    + "\n".join(f"--- {h}:\n{self.launches[h].output()[-3000:]}"
                                                for h in HOSTS))
             time.sleep(0.05)
         return time.monotonic()
+
+    def controller_fault(self) -> str:
+        """The controller's latched fault as its log line says it ("": none). It holds the
+        displacements and answers no midpoint until reset: every later wait of the loop would
+        only time out."""
+        launch = self.launches.get("control")
+        out = launch.output() if launch is not None else ""
+        at = out.find(CONTROLLER_FAULT)
+        return out[at:].splitlines()[0] if at >= 0 else ""
 
     def running(self, since: float) -> bool:
         bus = self.driver_bus(since)
@@ -266,6 +301,56 @@ class SplitRehearsal:
             peer.proc.kill()
         for proc in self.launches.values():
             proc.kill(grace=15.0)
+
+
+def non_finite(bag: Path) -> dict[str, int]:
+    """Every numeric field of every message in the bag that is not finite, counted by
+    topic.field (empty: none)."""
+    out: dict[str, int] = {}
+
+    def walk(value: Any, path: str) -> None:
+        if isinstance(value, SimpleNamespace):
+            for k, v in vars(value).items():
+                walk(v, f"{path}.{k}")
+        elif hasattr(value, "tolist"):
+            walk(value.tolist(), path)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                walk(v, path)
+        elif isinstance(value, float) and not math.isfinite(value):
+            out[path] = out.get(path, 0) + 1
+
+    for m in BagReader(bag).messages():
+        walk(m.message, m.topic)
+    return out
+
+
+def true_error_mm(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The simulated plant's true midpoint error |x_d - x_true| [mm] over the controller's run
+    in the bag (run_record: x_d between the controller's updates), by plant stamp [s, system
+    clock]."""
+    run = from_bag(bag)
+    assert run.plant_t is not None and run.plant_x is not None, "no plant states in the bag"
+    keep = (run.plant_t >= run.t[0]) & (run.plant_t <= run.t[-1])
+    tp, xp = run.plant_t[keep], run.plant_x[keep]
+    desired = np.column_stack([np.interp(tp, run.t, run.x_d[:, k]) for k in range(3)])
+    return tp, 1e3 * np.linalg.norm(desired - xp, axis=1)
+
+
+def rms_over(t: np.ndarray, err: np.ndarray, start: float, width: float = 1.0) -> float:
+    """The RMS of err over the samples with start <= t < start + width (NaN: none)."""
+    k = (t >= start) & (t < start + width)
+    return float(np.sqrt(np.mean(err[k] ** 2))) if k.any() else math.nan
+
+
+def first_rms_below(t: np.ndarray, err: np.ndarray, start: float, level: float,
+                    width: float = 1.0) -> float:
+    """The first sample time s >= start at which the RMS of err over [s, s + width) is below
+    level (inf: never, within the samples)."""
+    for s in t[(t >= start) & (t <= t[-1] - width)]:
+        if rms_over(t, err, s, width) < level:
+            return float(s)
+    return math.inf
 
 
 def answered(bag: Path, since_ns: int, until_ns: int) -> tuple[int, int, list[float]]:
