@@ -110,6 +110,10 @@ def _signal_until_exit(proc: subprocess.Popen[str], sig: signal.Signals,
                 return True
 
 
+#: s the lifecycle client's spinner is given to leave spin_once before its node is destroyed
+SPINNER_STOP_TIMEOUT = 30.0
+
+
 class Supervisor:
     """Starts NodeSpecs as child processes and supervises them until the launch ends."""
 
@@ -230,10 +234,17 @@ class Supervisor:
         finally:
             client.close()
             done.set()
-            spinner.join(timeout=2.0)
-            executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-            rclpy.try_shutdown(context=context)
+            # the node is destroyed only once the spinner is out of spin_once: destroying it
+            # under a wait in progress can hang the process (a busy machine can keep the
+            # spinner from its next check for seconds)
+            spinner.join(timeout=SPINNER_STOP_TIMEOUT)
+            if spinner.is_alive():
+                self.log("launch", f"the lifecycle client's spinner did not stop within "
+                                   f"{SPINNER_STOP_TIMEOUT:g} s; its node is left to exit")
+            else:
+                executor.shutdown(timeout_sec=1.0)
+                node.destroy_node()
+                rclpy.try_shutdown(context=context)
 
     def _transition(self, client: Any, name: str, transition: str) -> None:
         """One bring-up step of a lifecycle node (done already: nothing); LifecycleError."""
