@@ -45,8 +45,11 @@ SHAPE_ESTIMATE = "ccr/shape_estimate"
 #: geometry_msgs/PoseArray of the capture system's rigid bodies (capture frame, source order)
 SUBJECT_POSES = "ccr/vicon/subject_poses"
 
-#: keep-last depth of sensor streams (markers, midpoint) at their publishers and recorders
-SENSOR_DEPTH = 5
+#: keep-last depth of sensor streams (markers, midpoint) at their publishers: what a reliable
+#: reader (the recorder) can fall behind by and still lose nothing, 2 s at the rig's 25 Hz (a
+#: recorder at normal priority beside the loop's SCHED_FIFO nodes on a busy 2-core machine missed
+#: midpoints another reader heard at depth 5)
+SENSOR_DEPTH = 50
 #: keep-last depth of a control path's input (the bridge's markers, the controller's
 #: midpoint, the driver's commands): a sample that waits is worthless, so only the newest
 #: one is ever taken and an older one still queued is replaced
