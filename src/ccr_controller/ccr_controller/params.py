@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ccr_common.params import Param, ParameterError, Schema
-from ccr_model.rig import SERVO_TIME_CONSTANT
+from ccr_model.rig import SERVO_TIME_CONSTANT, TENSION_BOUND
 from ccr_model.tendon_servo import DEFAULT_STIFFNESS
 
 from .adaptation import COMPOSITE, Adaptation, AdaptationConfigError
@@ -35,7 +35,7 @@ from .rig_observer import RigObserver
 NODE_NAME = "ccr_controller"
 STATE_SOURCES = ("plant", "model")
 SCENARIOS = ("regulation", "tracking", "trajectory")
-#: the model source's schemes (docs/adaptive_control.md): the law closed on the model's own
+#: the model source's schemes (docs/rig_loop.md): the law closed on the model's own
 #: midpoint with the measurement as the observer's slow offset and the delay compensated, or the
 #: paper's (the measured midpoint held over each period)
 SCHEMES = ("two_dof", "paper")
@@ -133,7 +133,7 @@ SCHEMA = Schema(NODE_NAME, [
     Param("shaper.damping_ratio", "double", None,
           "model source: that mode's damping ratio; unset: the model's (with shaper.frequency "
           "0) or 0", minimum=0.0, maximum=0.99),
-    Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
+    Param("tension_bound", "double", TENSION_BOUND, "N, per tendon pair", positive=True),
     Param("model_integrator", "string", "linear_implicit",
           "model source: linear_implicit (the law's velocity feedback at the new velocity, "
           "stable to 8 ms) | semi_implicit | euler (the paper's)", choices=MODEL_INTEGRATORS),

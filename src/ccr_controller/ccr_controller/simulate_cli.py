@@ -28,7 +28,7 @@ from ccr_common.progress import RunProgress
 from ccr_model import config as model_config
 from ccr_model import statics
 from ccr_model.plant import INTEGRATORS
-from ccr_model.rig import SAMPLE_PERIOD
+from ccr_model.rig import SAMPLE_PERIOD, TENSION_BOUND
 
 from .adaptation import COMPOSITE, PAPER
 from .gains import GAIN_SETS
@@ -99,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=INTEGRATORS, default="euler")
     p.add_argument("--inertia-scale", type=_positive, default=0.7,
                    help="true screw inertia / nominal (0.7 in the paper)")
-    p.add_argument("--tension-bound", type=_positive, default=20.0, help="N")
+    p.add_argument("--tension-bound", type=_positive, default=TENSION_BOUND, help="N")
     p.add_argument("--output", type=Path, default=None,
                    help="write the time series (t, x, x_d, e, u, S, theta_hat, V) to this .npz; "
                         "with --controller all, one file per controller (name_<controller>.npz)")

@@ -18,7 +18,7 @@ from ccr_model.config import default_system_path
 from ccr_model.marker_set import MarkerSet, default_marker_set_path, load_marker_set
 from ccr_model.paths import package_config_file
 from ccr_model.plant import INTEGRATORS
-from ccr_model.rig import SERVO_SPEED, SERVO_TIME_CONSTANT
+from ccr_model.rig import BAUMGARTE_TIME, SERVO_SPEED, SERVO_TIME_CONSTANT
 
 from .actuation import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, MODES
 from .servo_coupling import ServoCoupling
@@ -45,7 +45,7 @@ SCHEMA = Schema(NODE_NAME, [
           maximum=0.05),
     Param("integrator", "string", "semi_implicit", "plant integrator (euler: the paper's)",
           choices=INTEGRATORS),
-    Param("baumgarte_time", "double", 0.01, "s, loop-closure stabilisation time constant",
+    Param("baumgarte_time", "double", BAUMGARTE_TIME, "s, loop-closure stabilisation time constant",
           positive=True),
     # --- actuation
     Param("actuation_mode", "string", "tension",
