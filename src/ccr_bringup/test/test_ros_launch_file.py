@@ -6,13 +6,20 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import os
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 
 from ccr_bringup.launch_cli import resolve_launch_file, shipped_graph_dir
-from ccr_bringup.launch_file import LaunchFileError, load_launch, ros_launch_entities
+from ccr_bringup.launch_file import (
+    NON_BLOCKING_TRANSPORTS,
+    TRANSPORTS_ENV,
+    LaunchFileError,
+    load_launch,
+    ros_launch_entities,
+)
 
 LAUNCH_FILE = shipped_graph_dir().parent / "launch" / "ccr.launch.py"
 DECLARED = {"graph", "host", "mode", "scenario", "record", "namespace", "port", "vicon_host",
@@ -62,7 +69,10 @@ def test_the_host_argument_starts_one_hosts_part_with_its_discovery() -> None:
     assert discovery["ROS_AUTOMATIC_DISCOVERY_RANGE"] in ("SUBNET", "LOCALHOST")
     desc, discovery = module.launch_plan({"graph": "hardware", "host": ""})
     assert "vicon_source" in {n.name for n in desc.nodes}
-    assert discovery == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": ""}
+    transports = {TRANSPORTS_ENV: os.environ.get(TRANSPORTS_ENV, "").strip()
+                  or NON_BLOCKING_TRANSPORTS}
+    assert discovery == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": "",
+                         **transports}
 
 
 def test_launch_configurations_reach_the_graph_by_name() -> None:
