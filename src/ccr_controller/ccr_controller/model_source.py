@@ -91,12 +91,6 @@ class ModelPropagator:
             self._terms = StepTerms.at(self.chain, self.q, self.qd)
         return self._terms
 
-    def _shaped(self, t: float) -> np.ndarray:
-        """The shaped displacement at measurement time t: the previews at the shaper's
-        delays, weighted."""
-        return sum(w * self._preview_at(t - d)
-                   for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
-
     @property
     def displacement(self) -> np.ndarray:
         """S(q_model) relative to the controller's displacement reference [m]."""
