@@ -137,7 +137,7 @@ MODEL_SOURCE_DEFAULTS: dict[str, ScenarioDefaults] = {
 #: (kernel.CONSTRAINED_INVERSE), so Lambda is the task error's rate in 1/s. 10 1/s keeps the
 #: model's motion well below the plant's own mode with the displacements held (3.8 Hz, 24 rad/s,
 #: at 1.5 x the nominal inertia; higher for a lighter plant), which a faster model excites: at
-#: 100 1/s the 1.5 x plant rings for seconds after the start (docs/adaptive_control.md).
+#: 100 1/s the 1.5 x plant rings for seconds after the start (docs/rig_loop.md).
 TWO_DOF_DEFAULTS: dict[str, ScenarioDefaults] = {
     "regulation": ScenarioDefaults((10.0, 10.0, 10.0), 1e-3, 1e-4, 3.5e-4),
     "tracking": ScenarioDefaults((10.0, 10.0, 10.0), 1e-3, 1e-4, 4e-4),

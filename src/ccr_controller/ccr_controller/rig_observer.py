@@ -1,4 +1,4 @@
-"""The `model` state source's midpoint observer (the rig's case: docs/adaptive_control.md).
+"""The `model` state source's midpoint observer (the rig's case: docs/rig_loop.md).
 
 On the rig only the midpoint is measured, at 25 Hz and with marker noise, and the servos hold
 the tendon displacements the controller's model commands. Held over a period, as in the paper's
