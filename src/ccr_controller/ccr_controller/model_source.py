@@ -310,8 +310,8 @@ class ModelSource:
     displacement sent is the shaped one, centred on t + aim (the model integrated further by the
     shaper's mean delay), so that the plant's own mode with the displacements held
     (ccr_model.held_modes) is not rung by fast commands, the first step from rest included.
-    A gap of more than ``max_period`` (or the first sample) restarts the model clock at the
-    sample.
+    A gap of more than ``max_period`` between measurements (or the first sample) restarts the
+    model clock at the sample, or where the model already is if that is later.
     """
 
     def __init__(self, propagator: ModelPropagator, measurement_period: float = 0.04,
@@ -423,9 +423,14 @@ class ModelSource:
         if self._previews and self.t_aim is not None:
             aim = max(aim, self.t_aim)
         target = aim + self.shaper.mean_delay
-        if self.t_model is None or target - self.t_model > self.max_period:
-            # first sample or a long gap: start the model clock at the sample
-            self.t_model = t
+        last_t = self._previews[-1][0] if self._previews else None
+        if self.t_model is None or last_t is None:
+            self.t_model = t  # the first sample: the model clock starts at it
+        elif t - last_t > self.max_period:
+            # a long gap in the measurements: the model clock restarts at the sample, never
+            # behind where the model already is (the law's time only moves on). A horizon that
+            # grew (a larger delay estimate) is no gap: the model is integrated the longer span
+            self.t_model = max(t, self.t_model)
         if target - self.t_model < 0.5 * dt:
             target = self.t_model + dt
         step = self.propagator.advance(self.t_model, target, x, reference, t_measured=t,
