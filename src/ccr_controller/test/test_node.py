@@ -284,11 +284,22 @@ def test_model_source_measures_its_delay_and_reports_its_timing(spawn, probe,
         m = PointStamped()
         stamps.set_ns(m.header.stamp, ns)
         m.point.x, m.point.y, m.point.z = (float(v) for v in REST)
-        probe.pub_mid.publish(m)
         sent.append(ns)
-        probe.spin_until(lambda ns=ns: any(stamps.to_ns(c.header.stamp) == ns
-                                           for _, c in probe.commands), 10,
-                         f"the command of stamp {ns}")
+
+        def answered(ns=ns) -> bool:
+            return any(stamps.to_ns(c.header.stamp) == ns for _, c in probe.commands)
+        # the first midpoint is sent again while unanswered: a best-effort reader that has not
+        # yet matched the writer the writer already sees drops it (a repeat of one it took
+        # would count as skipped, hence only while nothing came back for seconds)
+        for attempt in range(3 if k == 0 else 1):
+            probe.pub_mid.publish(m)
+            try:
+                probe.spin_until(answered, 3.0 if k == 0 else 10.0,
+                                 f"the command of stamp {ns}")
+                break
+            except TimeoutError:
+                if attempt == 2 or k > 0:
+                    raise
         report = CommandApplied()
         stamps.set_ns(report.header.stamp, ns)
         stamps.set_ns(report.applied, ns + 50_000_000)
