@@ -32,7 +32,7 @@ from split_graph import (
 )
 
 from ccr_common import topics
-from rehearsal_graph import report_times, running, stamp_ns
+from rehearsal_graph import report_times, running
 
 REASON = unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
@@ -44,6 +44,9 @@ CUT = 2.0  # s, the capture link's cut
 BUS_CUT = 5.0
 #: s, the error is back under 2 mm within this of the capture link's return
 RECOVERY = 3.0
+#: ns before the link's return a capture answered after it may have been made (a frame on its
+#: way as the link came up), far below the cut's 2 s
+IN_FLIGHT_NS = 200_000_000
 
 
 @pytest.fixture(scope="module")
@@ -123,13 +126,16 @@ def test_capture_link_cut_for_2_s(graph: SplitRehearsal) -> None:
     g.wait(lambda: time.monotonic() > t_back + RECOVERY + 2.0, 10.0, "the loop after the cut")
     # no stale command replayed. The driver's command_applied stamps are the capture stamps
     # of the midpoints the commands answer (system clock): none applied from the hold to the
-    # return, and each one applied after the return answers a capture made after the cut
-    # ended (the first marker frame the control host heard then), none from before the cut
+    # return, and each one applied after the return answers a capture made once the link was
+    # back, none from before the cut. (Not the first marker frame the control host hears
+    # then: the markers' reliable writer resends what its history kept from before the cut
+    # to the reliable readers, the recorder and the observer; the bridge's best-effort reader
+    # takes none of it.)
     during = [s for t, s in g.applied_stamps(t_hold) if t < t_back]
     assert not during, f"{len(during)} commands applied while the capture link was down"
     after = g.applied_stamps(t_back)
-    fresh = min(stamp_ns(m) for _, m in g.got("control", topics.MARKERS, t_back))
-    assert after and min(s for _, s in after) >= fresh > wall_cut, (after[:1], fresh)
+    assert after and min(s for _, s in after) >= wall_back - IN_FLIGHT_NS, (
+        after[:1], wall_back)
     _increasing([s for _, s in before + after])
     g.assert_applied_fresh(t_cut)
     assert COMMAND_TIMEOUT - 0.05 <= t_hold - t_cut <= COMMAND_TIMEOUT + 1.0
