@@ -31,8 +31,11 @@ from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
 from ccr_controller.simulation import SimulationConfig, simulate
 from ccr_controller.terms import StepTerms, constrained_accelerations
-from ccr_model import fast
 from ccr_model.config import default_system_path, load_system
+from ccr_model.fast import constraints as fast_constraints
+from ccr_model.fast import dynamics as fast_dynamics
+from ccr_model.fast import kinematics as fast_kinematics
+from ccr_model.fast import linalg, tendons
 from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 
@@ -62,23 +65,23 @@ def _inside(code, reps, pk, cfg, mem, kin, q, qd, theta_p, M, f, A, Adot_qd, e, 
     ones = np.ones(PB.shape[1])
     for _ in range(reps):
         if code == 0:
-            acc += fast.chain_kinematics(pk, q, qd)[2][0, 1, 0, 0]
+            acc += fast_kinematics.chain_kinematics(pk, q, qd)[2][0, 1, 0, 0]
         elif code == 1:
-            acc += fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)[1][0]
+            acc += fast_dynamics.inertial_terms(pk, G, J, Jd, q, qd, theta_p)[1][0]
         elif code == 2:
-            acc += fast.constraint_terms(pk, G, J, Jd, qd)[1][0]
+            acc += fast_constraints.constraint_terms(pk, G, J, Jd, qd)[1][0]
         elif code == 3:
-            acc += fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)[0, 0]
+            acc += fast_dynamics.chain_regressor(pk, G, J, Jd, qd, qd, qd)[0, 0]
         elif code == 4:
-            acc += fast.tendon_terms(pk, q, ones)[0][0]
+            acc += tendons.tendon_terms(pk, q, ones)[0][0]
         elif code == 5:
-            acc += fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)[0][0]
+            acc += linalg.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)[0][0]
         elif code == 6:
-            acc += kernel.projector(A, 1e-9)[0][0, 0]
+            acc += linalg.projector(A, 1e-9)[0][0, 0]
         elif code == 7:
             acc += kernel.allocate(PB, f, 20.0, 1e-10)[0][0]
         elif code == 9:
-            acc += fused._task(pk, G, J, task_body, task_node, q.shape[0])[0][0]
+            acc += fast_kinematics.task_point(pk, G, J, task_body, task_node)[0][0]
         elif code == 10:
             acc += kernel.law_begin(cfg, mem, 3.5e-4, q, qd, ref_x, ref_x, ref_xd, Jt, P)[3][0]
         elif code == 11:
@@ -120,9 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     n, m = chain.n, len(chain.actuated)
     pk = chain.pack()
     theta_p = 0.7 * chain.theta_nominal
-    G, J, Jd = fast.chain_kinematics(pk, q, qd)
-    A, Adot_qd, e = fast.constraint_terms(pk, G, J, Jd, qd)
-    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)
+    G, J, Jd = fast_kinematics.chain_kinematics(pk, q, qd)
+    A, Adot_qd, e = fast_constraints.constraint_terms(pk, G, J, Jd, qd)
+    M, f = fast_dynamics.inertial_terms(pk, G, J, Jd, q, qd, theta_p)
     gains = default_gains("regulation", "plant").gains(n, chain.n_theta, adaptation.law)
     sample = scenario_reference("regulation", "equilibrium", chain.task(chain.kinematics(q))[0])
     ref = sample(0.0)
@@ -132,11 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     mem = ctrl.memory._replace(has_prev=True)
     step_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, 3.5e-4, 3.5e-4, ref.x, ref.xd,
                  ref.x, fused.X_MODEL, chain.task_point.body, tn, 0.01, 0)
-    P, _ = kernel.projector(A, 1e-9)
-    _, dS = fast.tendon_terms(pk, q, np.ones(m))
+    P, _ = linalg.projector(A, 1e-9)
+    _, dS = tendons.tendon_terms(pk, q, np.ones(m))
     PB = P @ np.ascontiguousarray(dS.T)
-    _, Jt = fused._task(pk, G, J, chain.task_point.body, tn, n)  # noqa: SLF001
-    Y = fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)
+    _, Jt = fast_kinematics.task_point(pk, G, J, chain.task_point.body, tn)
+    Y = fast_dynamics.chain_regressor(pk, G, J, Jd, qd, qd, qd)
 
     def harness_step(chain_b, ctrl_b) -> Callable[[], None]:
         def step() -> None:
@@ -169,17 +172,19 @@ def main(argv: list[str] | None = None) -> int:
     # (label, key of the stage in INSIDE or None, the call from Python)
     stages = [
         ("kinematics (3 bodies, 7 points each)", "kinematics",
-         lambda: fast.chain_kinematics(pk, q, qd)),
+         lambda: fast_kinematics.chain_kinematics(pk, q, qd)),
         ("M, C qd, F_g, K q, D qd", "inertial",
-         lambda: fast.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
-        ("A, Adot qd, e", "constraints", lambda: fast.constraint_terms(pk, G, J, Jd, qd)),
-        ("regressor Y", "regressor", lambda: fast.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
-        ("tendon map B, S", "tendon", lambda: fast.tendon_terms(pk, q, np.ones(m))),
-        ("KKT solve", "kkt", lambda: fast.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
-        ("projector P", "projector", lambda: kernel.projector(A, 1e-9)),
+         lambda: fast_dynamics.inertial_terms(pk, G, J, Jd, q, qd, theta_p)),
+        ("A, Adot qd, e", "constraints",
+         lambda: fast_constraints.constraint_terms(pk, G, J, Jd, qd)),
+        ("regressor Y", "regressor",
+         lambda: fast_dynamics.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
+        ("tendon map B, S", "tendon", lambda: tendons.tendon_terms(pk, q, np.ones(m))),
+        ("KKT solve", "kkt", lambda: linalg.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
+        ("projector P", "projector", lambda: linalg.projector(A, 1e-9)),
         ("allocation", "allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
         ("task point x and its Jacobian", "task",
-         lambda: fused._task(pk, G, J, chain.task_point.body, tn, n)),  # noqa: SLF001
+         lambda: fast_kinematics.task_point(pk, G, J, chain.task_point.body, tn)),
         ("law before the regressors (e, qdot_r, s)", "law_begin",
          lambda: kernel.law_begin(ctrl.config, mem, 3.5e-4, q, qd, ref.x, ref.x, ref.xd, Jt, P)),
         ("law after them (tau_p, rate, allocation)", "law_end",

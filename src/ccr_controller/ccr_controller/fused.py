@@ -4,12 +4,12 @@ The paper's single loop (Section V) as simulation.py runs it with ProjectedContr
 plant of ccr_model (that path is the reference this one is tested against), with the same law:
 both run kernel.py's law_begin / law_end. Per step the chain's kinematics are evaluated once and
 serve the controller (theta_hat) and the plant (true theta); the previous step's kinematics give
-the composite law its prediction regressor. Then the plant's Baumgarte KKT solve
-(fast.kkt_accelerations) and one step of the integrator (fast.step_state, classical RK4 with
-the tensions held, or the linearly implicit step of the controller's own model). Used when the
-run fits it: plant state source, control at every step, tendon forces linear in u, and a task
-point on a kinematic node (the rig's midpoint is a Gauss point); and for the `model` state
-source's periods (run_model_period).
+the composite law its prediction regressor. Then the plant's step (ccr_model.fast.plant's
+plant_step: the Baumgarte KKT solve and one step of the integrator, the law's force held over
+it) or the linearly implicit step of the controller's own model. Used when the run fits it:
+plant state source, control at every step, tendon forces linear in u, and a task point on a
+kinematic node (the rig's midpoint is a Gauss point); and for the `model` state source's
+periods (run_model_period).
 """
 
 from __future__ import annotations
@@ -19,18 +19,18 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ccr_model import fast
 from ccr_model.chain import ClosedChain
+from ccr_model.fast import constraints, dynamics, kinematics, linalg, plant, tendons
+from ccr_model.fast.integrators import INTEGRATOR_CODES as PLANT_INTEGRATORS
 
 from . import kernel
 from .terms import tendon_force_is_linear
 
-#: integrator codes of closed_loop_step: fast.step_state's single-stage ones, classical RK4
-#: with the tensions held, and the model source's linearly implicit step (_implicit_step)
-RK4 = 2
-LINEAR_IMPLICIT = 3
-INTEGRATOR_CODES = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT, "rk4": RK4,
-                    "linear_implicit": LINEAR_IMPLICIT}
+#: integrator codes of closed_loop_step: the plant's (ccr_model.fast.integrators: the
+#: single-stage ones and classical RK4, the law's force held over the step) and the model
+#: source's linearly implicit step (_implicit_step)
+LINEAR_IMPLICIT = max(PLANT_INTEGRATORS.values()) + 1
+INTEGRATOR_CODES = {**PLANT_INTEGRATORS, "linear_implicit": LINEAR_IMPLICIT}
 
 #: status codes of a run: 0 ok, then kernel.RANK_LOST, kernel.NON_FINITE (controller), and
 PLANT_NON_FINITE = 3
@@ -94,64 +94,17 @@ def supports(chain: ClosedChain) -> bool:
 
 
 @njit(cache=True)
-def _task(pk, G, J, task_body, task_node, n):
-    """Task point x and its Jacobian R J_v (3 x n)."""
-    o, nb = pk.offset[task_body], pk.ndof[task_body]
-    Rt = np.ascontiguousarray(G[task_body, task_node, :3, :3])
-    Jt = np.zeros((3, n))
-    Jt[:, o:o + nb] = Rt @ np.ascontiguousarray(J[task_body, task_node, 3:, :nb])
-    return G[task_body, task_node, :3, 3].copy(), Jt
-
-
-@njit(cache=True)
-def _plant_qdd(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time):
-    """The plant's qddot at the state whose kinematics and constraint terms are given."""
-    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)
-    A, Adot_qd, e_c = constraints
-    qdd, _ = fast.kkt_accelerations(M, f + tau, A, Adot_qd, e_c, qd, baumgarte_time)
-    return qdd, M
-
-
-@njit(cache=True)
-def _stage_qdd(pk, q, qd, theta, tau, baumgarte_time):
-    """qddot at an intermediate RK4 state (its own kinematics)."""
-    G, J, Jd = fast.chain_kinematics(pk, q, qd)
-    return _plant_qdd(pk, G, J, Jd, fast.constraint_terms(pk, G, J, Jd, qd), q, qd, theta, tau,
-                      baumgarte_time)[0]
-
-
-@njit(cache=True)
-def _plant_step(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time, integrator, h):
-    """One plant step from (q, qd), whose kinematics and constraint terms are given; returns
-    (q, qd, M(q))."""
-    qdd, M = _plant_qdd(pk, G, J, Jd, constraints, q, qd, theta, tau, baumgarte_time)
-    if integrator != RK4:
-        q_new, qd_new = fast.step_state(integrator, q, qd, qdd, h)
-        return q_new, qd_new, M
-    # classical RK4 (plant.integrate's), the tensions held over the step
-    q2, v2 = q + 0.5 * h * qd, qd + 0.5 * h * qdd
-    a2 = _stage_qdd(pk, q2, v2, theta, tau, baumgarte_time)
-    q3, v3 = q + 0.5 * h * v2, qd + 0.5 * h * a2
-    a3 = _stage_qdd(pk, q3, v3, theta, tau, baumgarte_time)
-    q4, v4 = q + h * v3, qd + h * a3
-    a4 = _stage_qdd(pk, q4, v4, theta, tau, baumgarte_time)
-    q_new = q + h / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-    qd_new = qd + h / 6.0 * (qdd + 2.0 * a2 + 2.0 * a3 + a4)
-    return q_new, qd_new, M
-
-
-@njit(cache=True)
-def _implicit_step(pk, G, J, Jd, constraints, q, qd, theta, tau, Fv, baumgarte_time, h):
+def _implicit_step(pk, G, J, Jd, constraint_terms, q, qd, theta, tau, Fv, baumgarte_time, h):
     """The linearly implicit step of the controller's model under the law (linearized backward
     Euler in the velocity): (M - h Fv) qdd = f(q, qd) + tau + A^T lambda with the Baumgarte
     closure, then qd' = qd + h qdd, q' = q + h qd'. Fv = dF/dqdot of the loop's velocity
     feedback (the model's damping and kernel.control_velocity_jacobian), so those act at the
     new velocity and their fast modes cannot grow; the rest of the law is held over the step.
     Returns (q, qd, M(q))."""
-    M, f = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)
-    A, Adot_qd, e_c = constraints
-    qdd = fast.kkt_accelerations_general(M - h * Fv, f + tau, A, Adot_qd, e_c, qd,
-                                         baumgarte_time)
+    M, f = dynamics.inertial_terms(pk, G, J, Jd, q, qd, theta)
+    A, Adot_qd, e_c = constraint_terms
+    qdd = linalg.kkt_accelerations_general(M - h * Fv, f + tau, A, Adot_qd, e_c, qd,
+                                           baumgarte_time)
     qd_new = qd + h * qdd
     return q + h * qd_new, qd_new, M
 
@@ -169,17 +122,18 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
     """
     n = q.shape[0]
     p = mem.theta_hat.shape[0]
-    G, J, Jd = fast.chain_kinematics(pk, q, qd)
-    x_model, Jt = _task(pk, G, J, task_body, task_node, n)
+    G, J, Jd = kinematics.chain_kinematics(pk, q, qd)
+    x_model, Jt = kinematics.task_point(pk, G, J, task_body, task_node)
     if x_source == X_MEASURED:
         x = x_meas.copy()
     elif x_source == X_OBSERVED:
         x = x_model + x_meas
     else:
         x = x_model.copy()
-    constraints = fast.constraint_terms(pk, G, J, Jd, qd)
-    P, ok = kernel.projector(constraints[0], cfg.projector_rcond)
-    S_abs, dS = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
+    con = constraints.constraint_terms(pk, G, J, Jd, qd)
+    A, _, _ = con
+    P, ok = linalg.projector(A, cfg.projector_rcond)
+    S_abs, dS = tendons.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
     m = dS.shape[0]
     if not ok:
         return LoopStep(q, qd, mem, (G, J, Jd), kernel.RANK_LOST, np.zeros((n, n)), x, x_model,
@@ -188,27 +142,27 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
     theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
         cfg, mem, dt_ctrl, q, qd, x, x_d, xd_d, Jt, P)
     if cfg.use_model:
-        Y = fast.chain_regressor(pk, G, J, Jd, qd, qd_r, qdd_r)
+        Y = dynamics.chain_regressor(pk, G, J, Jd, qd, qd_r, qdd_r)
     else:
         Y = np.zeros((n, p))
     if has_pred:
         Gp, Jp, Jdp = kin_prev
-        Y_pred = fast.chain_regressor(pk, Gp, Jp, Jdp, mem.qd_prev, mem.qd_prev, qdd_meas)
+        Y_pred = dynamics.chain_regressor(pk, Gp, Jp, Jdp, mem.qd_prev, mem.qd_prev, qdd_meas)
     else:
         Y_pred = np.zeros((n, p))
     memory, tau_p, u_raw, u, saturated, tau, status = kernel.law_end(
         cfg, mem, dt_ctrl, theta_hat, q, qd, s, qd_r, qdd_r, P, Y, Y_pred, has_pred, dS)
     if integrator == LINEAR_IMPLICIT:
         Fv = kernel.control_velocity_jacobian(cfg, P, dS, saturated) - cfg.D
-        q_new, qd_new, M = _implicit_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
-                                          Fv, baumgarte_time, h)
+        q_new, qd_new, M = _implicit_step(pk, G, J, Jd, con, q, qd, theta_plant, tau, Fv,
+                                          baumgarte_time, h)
         # what acted over the step beside the explicit f(q, qd): the law's force plus the
         # implicit part, so that the prediction error of the next update sees the model's
         # own dynamics exactly (theta_hat stays put on a model at its own parameters)
         memory = kernel.with_applied_force(memory, tau + Fv @ (qd_new - qd))
     else:
-        q_new, qd_new, M = _plant_step(pk, G, J, Jd, constraints, q, qd, theta_plant, tau,
-                                       baumgarte_time, integrator, h)
+        q_new, qd_new, M = plant.plant_step(pk, G, J, Jd, con, q, qd, theta_plant, tau,
+                                            baumgarte_time, integrator, h)
     return LoopStep(q_new, qd_new, memory, (G, J, Jd), status, M, x, x_model, e, xd_r, s, tau_p,
                     u_raw, u, saturated, tau, S_abs)
 
@@ -240,7 +194,7 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
     r = 0
     n_steps = x_d.shape[0] - 1
     k_done = 0
-    kin = fast.chain_kinematics(pk, q, qd)
+    kin = kinematics.chain_kinematics(pk, q, qd)
     for k in range(n_steps + 1):
         out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_true, h if k > 0 else 0.0, h,
                                x_d[k], xd_d[k], x_d[k], X_MODEL, task_body, task_node,
@@ -291,7 +245,7 @@ def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x
     x_model = np.zeros((n_sub, 3))
     q_last = q.copy()
     qd_last = qd.copy()
-    kin = fast.chain_kinematics(pk, mem.q_prev, mem.qd_prev)
+    kin = kinematics.chain_kinematics(pk, mem.q_prev, mem.qd_prev)
     out = closed_loop_step(pk, cfg, mem, kin, q, qd, theta_model, dt_first, h, x_d[0], xd_d[0],
                            x_meas, x_source, task_body, task_node, baumgarte_time, integrator)
     for k in range(n_sub):
@@ -310,5 +264,5 @@ def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x
         qd_last = qd
         q = out.q
         qd = out.qd
-    S_end, _ = fast.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
+    S_end, _ = tendons.tendon_terms(pk, q, np.ones(pk.t_body.shape[0]))
     return ModelPeriod(q, qd, q_last, qd_last, out, mem, 0, events, previous, x_model, S_end)

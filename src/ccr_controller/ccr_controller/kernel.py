@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ccr_model import fast
+from ccr_model.fast import linalg
 
 #: adaptation laws (theta_hat_dot); the paper's eq. 46 and the composite law of adaptation.py
 ADAPTATION_LAWS = ("paper", "composite")
@@ -58,7 +58,7 @@ class LawConfig(NamedTuple):
     filter_time: float  # s, first-order filter of the prediction-error regression
     bound: float  # N, tension bound
     rcond: float  # allocation: relative singular-value cutoff of lstsq
-    projector_rcond: float  # rank test of A (see projector)
+    projector_rcond: float  # rank test of A (ccr_model.fast.linalg.projector)
     task_inverse: int  # PROJECTED_INVERSE (eq. 37) or CONSTRAINED_INVERSE (reference_velocity)
 
 
@@ -98,29 +98,6 @@ def with_applied_force(mem, tau_prev):
 
 
 @njit(cache=True)
-def projector(A, rcond):
-    """P = I - A^+ A with A^+ = A^T (A A^T)^-1 (eq. 20), and whether A has full row rank.
-
-    The rank test is on the Cholesky factor L of A A^T: a failed factorization, or a pivot
-    L_ii below rcond times the largest, means A lost row rank and P is undefined.
-    """
-    n = A.shape[1]
-    nc = A.shape[0]
-    P = np.eye(n)
-    if nc == 0:
-        return P, True
-    L, ok = fast.cholesky_factor(A @ A.T)
-    if not ok:
-        return P, False
-    piv = np.diag(L)
-    if piv.min() <= rcond * piv.max():
-        return P, False
-    # A^T (A A^T)^-1 A = Z^T Z with Z = L^-1 A: one forward substitution, a symmetric product
-    P -= fast.gram(fast.forward_substitution(L, A))
-    return P, True
-
-
-@njit(cache=True)
 def _spd_solve_columns(N, rhs, max_cond):
     """N^-1 rhs (a matrix of right-hand sides) for a symmetric positive definite N by Cholesky,
     and whether N passed: positive definite with (L_max / L_min)^2 < max_cond.
@@ -131,13 +108,13 @@ def _spd_solve_columns(N, rhs, max_cond):
     well-spread pivots can pass it, which costs accuracy of the solution, not safety: the
     callers clip and check what they return.
     """
-    L, ok = fast.cholesky_factor(N)
+    L, ok = linalg.cholesky_factor(N)
     if not ok:
         return np.zeros(rhs.shape), False
     piv = np.diag(L)
     if not (piv.max() / piv.min()) ** 2 < max_cond:
         return np.zeros(rhs.shape), False
-    return fast.cholesky_solve_factored(L, rhs), True
+    return linalg.cholesky_solve_factored(L, rhs), True
 
 
 @njit(cache=True)

@@ -25,8 +25,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ccr_model import fast
 from ccr_model.chain import ClosedChain
+from ccr_model.fast import integrators, linalg
 from ccr_model.rig import BAUMGARTE_TIME
 
 from . import fused as compiled
@@ -167,7 +167,7 @@ class ModelPropagator:
                     step.saturated) - ctrl.config.D
                 M = terms.mass_matrix(self.theta)
                 A, Adot_qd, e_c = terms.constraints
-                qdd = fast.kkt_accelerations_general(
+                qdd = linalg.kkt_accelerations_general(
                     M - h * Fv, terms.free_force(self.theta) + force, A, Adot_qd, e_c,
                     terms.qd, self.baumgarte_time)
                 qd_new = self.qd + h * qdd
@@ -177,8 +177,8 @@ class ModelPropagator:
                 if not self.linear_tendons:
                     ctrl.record_applied(force)
                 qdd = constrained_accelerations(terms, self.theta, force, self.baumgarte_time)
-                q_new, qd_new = fast.step_state(compiled.INTEGRATOR_CODES[self.integrator],
-                                                self.q, self.qd, qdd, h)
+                q_new, qd_new = integrators.step_state(compiled.INTEGRATOR_CODES[self.integrator],
+                                                       self.q, self.qd, qdd, h)
             if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(qd_new))):
                 self.q, self.qd, self._terms = q_start, qd_start, None
                 raise ControllerFaultError(f"the controller's model diverged at t = {t:.6f} s")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ccr_model.chain import ClosedChain
+from ccr_model.fast.kinematics import chain_kinematics
 from ccr_model.rig import BAUMGARTE_TIME
 
 from . import fused
@@ -77,7 +78,5 @@ class CompiledPlantUpdate:
 
 def _no_kinematics(pk, q: np.ndarray, qd: np.ndarray):
     """Arrays of the kinematics' shapes for the first update, which does not read them."""
-    from ccr_model import fast
-
-    return fast.chain_kinematics(pk, np.ascontiguousarray(q, dtype=float),
-                                 np.ascontiguousarray(qd, dtype=float))
+    return chain_kinematics(pk, np.ascontiguousarray(q, dtype=float),
+                            np.ascontiguousarray(qd, dtype=float))

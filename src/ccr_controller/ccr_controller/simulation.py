@@ -23,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from ccr_model import fast, plant_run, statics
+from ccr_model import plant_run, statics
 from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.fast.kinematics import chain_kinematics
+from ccr_model.fast.tendons import tendon_terms
 from ccr_model.plant import INTEGRATORS, SINGLE_STAGE, integrate
 from ccr_model.rig import (
     BAUMGARTE_TIME,
@@ -288,7 +290,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     qd = np.zeros(chain.n)
     # the servos' zero is that rest (their zero ticks are set on the rig at rest), not the
     # controller model's: a plant heavier than the model needs other displacements
-    S_zero = fast.tendon_terms(pk, q, np.ones(m))[0]
+    S_zero, _ = tendon_terms(pk, q, np.ones(m))
     goal = np.zeros(m)  # what the servos are told, relative to the rest (S_rest)
     position = np.zeros(m)  # where they are
     pending: list[tuple[int, float, np.ndarray]] = []  # (step it takes effect, stamp, goal)
@@ -300,7 +302,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     try:
         for k in range(n_steps + 1):
             t = k * dt
-            G, _, _ = fast.chain_kinematics(pk, q, qd)
+            G, _, _ = chain_kinematics(pk, q, qd)
             x = G[tb, tn, :3, 3].copy()  # the midpoint: a kinematic node (fused.supports)
             if k % per == 0:
                 answer = core.on_midpoint(t, x)
@@ -312,9 +314,9 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                 _, stamp, goal = pending.pop(0)
                 core.on_command_applied(stamp, t)
             if k % rec == 0 and r < len(out["t"]):
-                S_now = fast.tendon_terms(pk, q, np.ones(m))[0] - S_zero
+                S_now, _ = tendon_terms(pk, q, np.ones(m))
                 _record(out, sat, r, t, x, core.reference(t).x, step_info.u,
-                        step_info.saturated, S_now, step_info.theta_hat, step_info.V)
+                        step_info.saturated, S_now - S_zero, step_info.theta_hat, step_info.V)
                 r += 1
             k_done = k
             if progress is not None:

@@ -16,8 +16,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ccr_model import fast
 from ccr_model.chain import ClosedChain
+from ccr_model.fast.kinematics import chain_kinematics
 
 from . import fused, kernel
 from .gains import Gains
@@ -50,7 +50,7 @@ def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
         # the previous update, one step ago, produced qdr (ProjectedController.set_history)
         mem = kernel.initial_memory(theta, n)._replace(qd_r=qdr, has_prev=True,
                                                        qd_prev=np.zeros(n))
-        kin = fast.chain_kinematics(pk, q, qd)  # read only by the composite law's prediction
+        kin = chain_kinematics(pk, q, qd)  # read only by the composite law's prediction
         out = fused.closed_loop_step(pk, ctrl.config, mem, kin, q, qd, theta, dt, dt, x_target,
                                      still, x_target, fused.X_MODEL, *task, baumgarte_time, code)
         return np.concatenate([out.q, out.qd, out.memory.qd_r])

@@ -7,22 +7,21 @@ from __future__ import annotations
 import numpy as np
 
 from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.fast import linalg
 from ccr_model.plant import constrained_accelerations as plant_accelerations
 from ccr_model.state import ChainState
-
-from . import kernel
 
 #: Strain modes under which a tendon's generalized force is exactly B u for either sign of u
 #: (the tendon stays parallel to the backbone; see ClosedChain.tendon_force).
 _BENDING_MODES = frozenset({"ky", "kz"})
 
-#: rank test of the constraint Jacobian (kernel.projector)
+#: rank test of the constraint Jacobian (linalg.projector)
 PROJECTOR_RCOND = 1e-9
 
 
 def projector(A: np.ndarray, rcond: float) -> np.ndarray:
-    """kernel.projector, raising ConstraintRankError when A lost row rank."""
-    P, ok = kernel.projector(np.ascontiguousarray(A, dtype=float), rcond)
+    """linalg.projector, raising ConstraintRankError when A lost row rank."""
+    P, ok = linalg.projector(np.ascontiguousarray(A, dtype=float), rcond)
     if not ok:
         sv = np.linalg.svd(A, compute_uv=False)
         raise ConstraintRankError(
@@ -39,7 +38,7 @@ def tendon_force_is_linear(chain: ClosedChain) -> bool:
 
 class StepTerms(ChainState):
     """ccr_model's per-state workspace (ChainState) with the law's projector: P comes from
-    kernel.projector and its rank test (ConstraintRankError), not from ClosedChain.projector."""
+    linalg.projector and its rank test (ConstraintRankError), not from ClosedChain.projector."""
 
     def projector(self, A: np.ndarray) -> np.ndarray:
         return projector(A, PROJECTOR_RCOND)

@@ -101,15 +101,15 @@ def test_compiled_loop_equals_the_reference(geometry, integrator, mode, adaptati
 
 
 def test_the_law_projector_and_its_rank_test() -> None:
-    """kernel.projector (both paths' P): an orthogonal projector onto the null space of A, and
+    """linalg.projector (both paths' P): an orthogonal projector onto the null space of A, and
     'rank lost' for an A with dependent rows, where the reference path raises."""
-    from ccr_controller import kernel
     from ccr_controller.terms import projector
     from ccr_model.chain import ConstraintRankError
+    from ccr_model.fast import linalg
 
     rng = np.random.default_rng(7)
     A = rng.normal(size=(12, 16))
-    P, ok = kernel.projector(A, 1e-9)
+    P, ok = linalg.projector(A, 1e-9)
     assert ok
     np.testing.assert_allclose(P @ P, P, atol=1e-12)
     np.testing.assert_allclose(P, P.T, atol=1e-12)
@@ -117,7 +117,7 @@ def test_the_law_projector_and_its_rank_test() -> None:
     assert np.linalg.matrix_rank(P) == 4
     bad = A.copy()
     bad[5] = bad[2] + 1e-14 * bad[7]
-    assert not kernel.projector(bad, 1e-9)[1]
+    assert not linalg.projector(bad, 1e-9)[1]
     with pytest.raises(ConstraintRankError, match="lost row rank"):
         projector(bad, 1e-9)
-    np.testing.assert_array_equal(kernel.projector(np.zeros((0, 5)), 1e-9)[0], np.eye(5))
+    np.testing.assert_array_equal(linalg.projector(np.zeros((0, 5)), 1e-9)[0], np.eye(5))

@@ -1,14 +1,13 @@
-"""The compiled backend of ClosedChain: backend_reference's functions on fast.py's kernels.
-
-Importing it needs numba (fast.py).
+"""The compiled backend of ClosedChain: backend_reference's functions on the kernels of
+ccr_model.fast (kinematics, dynamics, constraints, tendons).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import fast
 from .body import Body
+from .fast import constraints, dynamics, kinematics, tendons
 from .kinematics import BodyKinematics
 
 NAME = "fast"
@@ -17,18 +16,18 @@ _c = np.ascontiguousarray
 
 
 def body_kinematics(body: Body, q: np.ndarray, qd: np.ndarray) -> BodyKinematics:
-    """g, J, Jdot at the body's nodes (fast.body_kinematics)."""
+    """g, J, Jdot at the body's nodes (fast.kinematics.body_kinematics)."""
     qb, qdb = _c(q), _c(qd)
-    G, J, Jd = fast.body_kinematics(body.free_base, body.base_pose, body.phi_zanna, body.steps,
-                                    qb, qdb)
+    G, J, Jd = kinematics.body_kinematics(body.free_base, body.base_pose, body.phi_zanna,
+                                          body.steps, qb, qdb)
     return BodyKinematics(body, qb, qdb, G, J, Jd)
 
 
-# The kernels themselves: numba accepts any layout, and every array ClosedChain passes is
+# The kernels themselves: numba accepts any layout, and every array the algorithms pass is
 # contiguous already (slices of q, the body kinematics' arrays, the frozen body and joint data).
-body_mass = fast.body_mass
-body_coriolis = fast.body_coriolis
-body_gravity = fast.body_gravity
-body_regressor = fast.body_regressor
-joint_error = fast.joint_error
-tendon_length_change = fast.tendon_length_change
+body_mass = dynamics.body_mass
+body_coriolis = dynamics.body_coriolis
+body_gravity = dynamics.body_gravity
+body_regressor = dynamics.body_regressor
+joint_error = constraints.joint_error
+tendon_length_change = tendons.tendon_length_change

@@ -13,24 +13,16 @@ import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from . import backend_reference, se3
+from . import backend_fast, backend_reference, se3
 from .backend_reference import PARAMETER_ROWS
 from .body import Body, frozen_array
+from .fast.packed import PackedChain
 from .kinematics import BodyKinematics, NodeState
 from .state import ChainState
-
-try:  # the compiled backend; the plain one stays the reference and the fallback
-    from . import backend_fast, fast
-except ImportError:  # pragma: no cover - numba missing
-    backend_fast = None
-    fast = None
-
-if TYPE_CHECKING:
-    from .fast import PackedChain
 
 BACKENDS = ("fast", "reference")
 
@@ -42,12 +34,12 @@ __all__ = ["BACKENDS", "PARAMETER_NAMES", "PARAMETER_ROWS", "BodyEnd", "ChainSta
 
 
 def backend_module(name: str) -> ModuleType:
-    """The backend module of a name in BACKENDS ('fast' needs numba)."""
+    """The backend module of a name in BACKENDS."""
     if name == "reference":
         return backend_reference
-    if name == "fast" and backend_fast is not None:
+    if name == "fast":
         return backend_fast
-    raise ValueError(f"backend '{name}' unavailable (choose from {BACKENDS}; 'fast' needs numba)")
+    raise ValueError(f"backend '{name}' unavailable (choose from {BACKENDS})")
 
 
 class UnseatedBaseError(ValueError):
@@ -154,8 +146,7 @@ class ClosedChain:
         #: indices of the actuated tendons (an index array: rows of dS/dq select with it)
         put("actuated", frozen_array([i for i, t in enumerate(self.tendons) if t.actuated],
                                      dtype=int))
-        name = ("fast" if backend_fast is not None else "reference") if backend is None \
-            else backend
+        name = "fast" if backend is None else backend
         put("backend_module", backend_module(name))
         put("backend", name)
         put("_packed", None)
@@ -405,13 +396,11 @@ class ClosedChain:
 
     # ------------------------------------------------------------------ fused fast path
     def pack(self) -> PackedChain:
-        """The chain's data as padded arrays for the fused kernels of ccr_model.fast.
+        """The chain's data as padded arrays for the compiled kernels (ccr_model.fast).
 
         Built on the first call and cached: the chain is immutable, so it cannot go stale.
         """
         if self._packed is None:
-            if fast is None:  # pragma: no cover - numba missing
-                raise RuntimeError("ClosedChain.pack needs numba (ccr_model.fast)")
             self._put("_packed", self._build_pack())
         return self._packed
 
@@ -435,7 +424,7 @@ class ClosedChain:
             return 0 if end.end == "base" else nodes[end.body]
 
         as_int = np.int64
-        return fast.PackedChain(
+        return PackedChain(
             np.array([1 if b.free_base else 0 for b in self.bodies], dtype=as_int),
             np.array([b.base_pose for b in self.bodies]),
             phi_z, steps, np.array(nodes, dtype=as_int),

@@ -26,7 +26,7 @@ from typing import TextIO
 
 import numpy as np
 
-from .chain import ClosedChain, ConstraintRankError
+from .chain import BACKENDS, ClosedChain, ConstraintRankError
 from .config import SystemConfigError, load_system
 from .modes import natural_frequencies
 from .plant import INTEGRATORS, Plant
@@ -190,13 +190,6 @@ def _time_calls(fn: Callable[[], object], calls: int, warmup: int = 5) -> np.nda
 def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
     chain = _load(args.system)
     if args.backend is not None:
-        from . import chain as chain_module
-
-        available = [b for b in getattr(chain_module, "BACKENDS", ("reference",))
-                     if b != "fast" or getattr(chain_module, "fast", None) is not None]
-        if args.backend not in available:
-            raise UsageError(f"--backend {args.backend}: not available here "
-                             f"(available: {', '.join(available)})")
         chain = chain.with_backend(args.backend)
     eq = _equilibrium(chain, np.zeros(len(chain.actuated)))
     rng = np.random.default_rng(0)
@@ -231,7 +224,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
     stats = {name: {"median": float(np.median(t)), "p90": float(np.percentile(t, 90)),
                     "calls": int(args.calls)}
              for name, t in (("dynamics_us", t_dyn), ("plant_step_us", t_step))}
-    backend = getattr(chain, "backend", "reference")
+    backend = chain.backend
     if args.json:
         json.dump({**stats, "backend": backend, "integrator": args.integrator, "dt": args.dt,
                    "n": chain.n, "n_c": chain.n_c}, out)
@@ -343,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=INTEGRATORS, default="semi_implicit",
                    help="plant integrator (default semi_implicit)")
     p.add_argument("--dt", type=_positive, default=1e-3, help="plant step, s (default 0.001)")
-    p.add_argument("--backend", default=None, help="model backend: fast or reference")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="model backend (default fast)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=cmd_bench)
 

@@ -37,12 +37,9 @@ import numpy as np
 
 from . import se3
 from .chain import ClosedChain
+from .fast import constraints as fast_constraints
+from .fast import kinematics as fast_kinematics
 from .statics import solve_equilibrium
-
-try:  # the compiled kernels: one dispatch for the kinematics, one for the constraints
-    from . import fast
-except ImportError:  # pragma: no cover - numba missing
-    fast = None
 
 #: m/rad: rotation errors against position errors. A rigid fit of 4 markers 0.5 mm noisy has
 #: about 0.25 mm of position and 15 mrad of rotation noise per tip; their ratio is 0.017 m/rad.
@@ -198,10 +195,10 @@ class ConfigurationEstimator:
         self._rows = 6 * len(names)
         # the compiled path packs the chain once: build the estimator again after changing
         # the chain's joints or bases
-        self._packed = chain.pack() if (chain.backend == "fast" and fast is not None) else None
+        self._packed = chain.pack() if chain.backend == "fast" else None
         self._zero = np.zeros(chain.n)
         if self._packed is not None:
-            nsteps = self._packed[4]  # nodes per body: the tip is the last
+            nsteps = self._packed.nsteps  # nodes per body: the tip is the last
             self._tip_nodes = [(b, int(nsteps[b]), chain.bodies[b].ndof) for b in self.body_ids]
 
     def reset(self, q0: np.ndarray | None = None) -> None:
@@ -216,8 +213,8 @@ class ConfigurationEstimator:
         q = np.asarray(q, dtype=float).copy()
         for _ in range(max_iterations + 1):
             if self._packed is not None:
-                G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
-                A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+                G, Jn, Jd = fast_kinematics.chain_kinematics(self._packed, q, self._zero)
+                A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             else:
                 A, _, e = self.chain.constraints(self.chain.kinematics(q))
             if float(np.abs(e).max()) < self.constraint_tolerance:
@@ -231,8 +228,8 @@ class ConfigurationEstimator:
         errors delta (k, 6) at q."""
         ch = self.chain
         if self._packed is not None:
-            G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
-            A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+            G, Jn, Jd = fast_kinematics.chain_kinematics(self._packed, q, self._zero)
+            A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             ends = [(G[b, node], Jn[b, node, :, :nb]) for b, node, nb in self._tip_nodes]
         else:
             kin = ch.kinematics(q)

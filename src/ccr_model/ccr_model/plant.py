@@ -12,12 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .chain import ClosedChain, fast
+from .chain import ClosedChain
+from .fast import integrators, linalg
+from .fast.plant import plant_accelerations
 from .rig import BAUMGARTE_TIME
 
-INTEGRATORS = ("euler", "semi_implicit", "rk4")
-#: the integrators that take one acceleration per step, with their codes in fast.step_state
-SINGLE_STAGE = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT}
+INTEGRATORS = tuple(integrators.INTEGRATOR_CODES)
+#: the integrators that take one acceleration per step, with their codes in step_state
+SINGLE_STAGE = {name: integrators.INTEGRATOR_CODES[name] for name in ("euler", "semi_implicit")}
 
 
 @dataclass
@@ -42,7 +44,7 @@ class Plant:
         self.theta = inertia_scale * base
         self.baumgarte_time = baumgarte_time
         self.integrator = integrator
-        # the fused kernel needs joints to close loops (the Schur complement); cheap to build
+        # the packed kernel needs joints to close loops (the Schur complement); cheap to build
         self._packed = chain.pack() if chain.backend == "fast" and chain.n_c else None
 
     def accelerations(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray,
@@ -51,9 +53,9 @@ class Plant:
         ch = self.chain
         if self._packed is not None and external is None:
             u = np.zeros(0) if len(tensions) == 0 else np.asarray(tensions, dtype=float)
-            qdd, lam, e = fast.plant_accelerations(self._packed, np.asarray(q, dtype=float),
-                                                   np.asarray(qd, dtype=float), self.theta, u,
-                                                   self.baumgarte_time)
+            qdd, lam, e = plant_accelerations(self._packed, np.asarray(q, dtype=float),
+                                              np.asarray(qd, dtype=float), self.theta, u,
+                                              self.baumgarte_time)
             return Accelerations(qdd, lam, e)
         state = ch.kinematics(q, qd)
         M = state.mass_matrix(self.theta)
@@ -85,11 +87,11 @@ def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_
                               e: np.ndarray, qd: np.ndarray, baumgarte_time: float
                               ) -> tuple[np.ndarray, np.ndarray]:
     """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0
-    (fast.kkt_accelerations, the one KKT solve)."""
+    (fast.linalg.kkt_accelerations, the one KKT solve)."""
     c = np.ascontiguousarray
-    return fast.kkt_accelerations(c(M, dtype=float), c(f, dtype=float), c(A, dtype=float),
-                                  c(Adot_qd, dtype=float), c(e, dtype=float), c(qd, dtype=float),
-                                  float(baumgarte_time))
+    return linalg.kkt_accelerations(c(M, dtype=float), c(f, dtype=float), c(A, dtype=float),
+                                    c(Adot_qd, dtype=float), c(e, dtype=float),
+                                    c(qd, dtype=float), float(baumgarte_time))
 
 
 def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,
@@ -97,19 +99,16 @@ def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q:
     """One step of a second-order ODE qdd = f(q, qd).
 
     euler: y_{k+1} = y_k + dt f(y_k) (the paper's); semi_implicit: velocity first, then the
-    position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta.
+    position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta
+    (fast.integrators.rk4_slope), its first stage at (q, qd) themselves.
     """
     if method in SINGLE_STAGE:
-        return fast.step_state(SINGLE_STAGE[method], q, qd, f(q, qd), dt)
-    if method == "rk4":
-        a1 = f(q, qd)
-        q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
-        a2 = f(q2, v2)
-        q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
-        a3 = f(q3, v3)
-        q4, v4 = q + dt * v3, qd + dt * a3
-        a4 = f(q4, v4)
-        q_new = q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd_new = qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q_new, qd_new
-    raise ValueError(f"unknown integrator '{method}', expected one of {INTEGRATORS}")
+        return integrators.step_state(SINGLE_STAGE[method], q, qd, f(q, qd), dt)
+    if method != "rk4":
+        raise ValueError(f"unknown integrator '{method}', expected one of {INTEGRATORS}")
+    V = np.empty((4, len(q)))
+    Acc = np.empty((4, len(q)))
+    qs, vs = q, qd
+    for stage in range(4):
+        qs, vs = integrators.rk4_slope(q, qd, V, Acc, stage, vs, f(qs, vs), dt)
+    return qs, vs

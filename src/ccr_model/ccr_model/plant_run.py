@@ -18,8 +18,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import fast
 from .chain import ClosedChain
+from .fast.integrators import step_state
+from .fast.plant import plant_accelerations
+from .fast.tendons import tendon_terms
 from .plant import SINGLE_STAGE
 from .servo_motion import follow
 
@@ -32,7 +34,7 @@ def supported(chain: ClosedChain, integrator: str) -> bool:
 @njit(cache=True)
 def servo_tension(pk, q, qd, S_cmd, S_rest, stiffness, damping, bound):
     """TendonServo.tension at (q, qd): both sides of each pair routed at +r, as S(q) is."""
-    S, dS = fast.tendon_terms(pk, q, np.ones(S_cmd.shape[0]))
+    S, dS = tendon_terms(pk, q, np.ones(S_cmd.shape[0]))
     u = stiffness * (S_cmd - (S - S_rest)) - damping * (dS @ qd)
     return np.minimum(np.maximum(u, -bound), bound)
 
@@ -50,8 +52,8 @@ def run_steps(pk, q, qd, theta, baumgarte_time, integrator, dt, n, servo, u_held
     for _ in range(n):
         if servo:
             u = servo_tension(pk, q, qd, S_cmd, S_rest, stiffness, damping, bound)
-        qdd = fast.plant_accelerations(pk, q, qd, theta, u, baumgarte_time)[0]
-        q, qd = fast.step_state(integrator, q, qd, qdd, dt)
+        qdd = plant_accelerations(pk, q, qd, theta, u, baumgarte_time)[0]
+        q, qd = step_state(integrator, q, qd, qdd, dt)
         if moving:
             S_cmd = follow(S_cmd, S_goal, dt, time_constant, max_speed)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):

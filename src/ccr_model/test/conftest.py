@@ -11,14 +11,11 @@ import numpy as np
 import pytest
 import yaml
 
-from ccr_model import chain as chain_module
-from ccr_model.chain import ClosedChain
+from ccr_model.chain import BACKENDS, ClosedChain
 from ccr_model.config import load_system, system_from_dict
 from ccr_model.statics import Equilibrium, solve_equilibrium
 
 RIG_YAML = Path(__file__).resolve().parents[1] / "config" / "ccr_two_arm.yaml"
-#: backends the identity tests run on: the plain reference always, the compiled one if present
-BACKENDS = ["reference"] + (["fast"] if chain_module.fast is not None else [])
 
 
 def beam(name: str = "beam", length: float = 1.0, radius: float = 0.01, density: float = 7800.0,
@@ -95,7 +92,7 @@ def chain_from() -> Callable[..., ClosedChain]:
     return _make
 
 
-@pytest.fixture(params=BACKENDS)
+@pytest.fixture(params=BACKENDS)  # the identity tests run on both
 def backend(request: pytest.FixtureRequest) -> str:
     return request.param
 

@@ -1,10 +1,12 @@
-"""The fused plant kernel (ccr_model.fast.plant_accelerations) against the reference path."""
+"""The packed plant kernel (ccr_model.fast.plant.plant_accelerations) against the reference path,
+and the KKT solve."""
 
 
 import numpy as np
 import pytest
 
 from ccr_model.config import default_system_path, load_system
+from ccr_model.fast import linalg
 from ccr_model.plant import Plant
 from ccr_model.statics import solve_equilibrium
 
@@ -49,11 +51,9 @@ def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None
 
 @pytest.mark.parametrize("nc", [0, 1, 5])
 def test_kkt_solve_equals_the_dense_saddle_point_system(nc) -> None:
-    """fast.kkt_accelerations (forward substitutions, Schur complement Z^T Z) against the
+    """fast.linalg.kkt_accelerations (forward substitutions, Schur complement Z^T Z) against the
     whole system [[M, -A^T], [A, 0]] [qdd; lambda] = [f; gamma] solved densely, with M block
     diagonal as the chain's is (its envelope skips the zero blocks)."""
-    from ccr_model import fast as kernels
-
     rng = np.random.default_rng(nc)
     n, T = 9, 0.02
     M = np.zeros((n, n))
@@ -62,7 +62,7 @@ def test_kkt_solve_equals_the_dense_saddle_point_system(nc) -> None:
         M[lo:hi, lo:hi] = B @ B.T + (hi - lo) * np.eye(hi - lo)
     f, qd = rng.normal(size=n), rng.normal(size=n)
     A, Adot_qd, e = rng.normal(size=(nc, n)), rng.normal(size=nc), rng.normal(size=nc)
-    qdd, lam = kernels.kkt_accelerations(M, f, A, Adot_qd, e, qd, T)
+    qdd, lam = linalg.kkt_accelerations(M, f, A, Adot_qd, e, qd, T)
     gamma = -Adot_qd - 2.0 / T * (A @ qd) - e / T**2
     K = np.block([[M, -A.T], [A, np.zeros((nc, nc))]])
     x = np.linalg.solve(K, np.concatenate([f, gamma]))
@@ -70,4 +70,4 @@ def test_kkt_solve_equals_the_dense_saddle_point_system(nc) -> None:
     np.testing.assert_allclose(lam, x[n:], rtol=0, atol=1e-11 * np.max(np.abs(x[n:]), initial=1.0))
     assert lam.shape == (nc,)
     with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
-        kernels.kkt_accelerations(-M, f, A, Adot_qd, e, qd, T)
+        linalg.kkt_accelerations(-M, f, A, Adot_qd, e, qd, T)

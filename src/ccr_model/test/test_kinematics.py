@@ -79,10 +79,6 @@ def test_jacobian_and_rate_against_finite_differences(free: bool, backend: str, 
 
 def test_backends_agree(make_beam, chain_from, rig_dict, rng) -> None:
     """The compiled kinematics and dynamic terms equal the reference implementation."""
-    from ccr_model import chain as chain_module
-
-    if chain_module.fast is None:
-        pytest.skip("numba not installed: only the reference backend exists")
     ref, fast = chain_from(rig_dict, "reference"), chain_from(rig_dict, "fast")
     q, qd = _random_state(ref, rng)
     qr, qdr = rng.standard_normal(ref.n), rng.standard_normal(ref.n)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from ccr_model import chain as chain_module
 from ccr_model import se3
+from ccr_model.fast import se3 as fast_se3
 
 # rotation angles from zero through both series switches to a half turn
 ANGLES = [0.0, 1e-12, 1e-8, 1e-5, 0.999e-4, 1.001e-4, 1e-3, 0.1, se3.SERIES_SWITCH * (1 - 1e-9),
@@ -57,11 +57,8 @@ def test_log_inverts_exp(angle: float, rng: np.random.Generator) -> None:
 
 
 def _logs() -> list:
-    """se3.log_se3 and, when numba is present, its compiled twin (the joint error uses it)."""
-    out = [pytest.param(se3.log_se3, id="se3")]
-    if chain_module.fast is not None:
-        out.append(pytest.param(chain_module.fast.log_se3, id="fast"))
-    return out
+    """se3.log_se3 and its compiled twin (the joint error uses it)."""
+    return [pytest.param(se3.log_se3, id="se3"), pytest.param(fast_se3.log_se3, id="fast")]
 
 
 @pytest.mark.parametrize("log", _logs())

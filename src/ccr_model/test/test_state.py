@@ -55,7 +55,6 @@ def test_variants_are_new_chains(rig) -> None:
         rig.replace(stiffness=1.0)
 
 
-@pytest.mark.skipif(chain_module.fast is None, reason="numba not installed")
 def test_the_packed_chain_is_built_once(rig) -> None:
     assert rig.pack() is rig.pack()
     np.testing.assert_array_equal(rig.pack().K, rig.K)
@@ -126,7 +125,6 @@ def test_the_workspace_equals_the_chain_terms(rig, rng) -> None:
     assert st.potential_energy(th) == rig.potential_energy(st, th)
 
 
-@pytest.mark.skipif(chain_module.fast is None, reason="numba not installed")
 def test_backends_agree_through_the_workspace(chain_from, rig_dict, rng) -> None:
     ref, fast = chain_from(rig_dict, "reference"), chain_from(rig_dict, "fast")
     assert fast.backend_module is chain_module.backend_fast

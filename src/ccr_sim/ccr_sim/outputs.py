@@ -14,8 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ccr_model import fast
 from ccr_model.chain import ClosedChain
+from ccr_model.fast.constraints import constraint_terms
+from ccr_model.fast.dynamics import inertial_terms
+from ccr_model.fast.kinematics import chain_kinematics
 
 
 def task_node(chain: ClosedChain) -> int | None:
@@ -34,9 +36,9 @@ def supported(chain: ClosedChain) -> bool:
 @njit(cache=True)
 def plant_outputs(pk, q, qd, theta, task_body, task_node):
     """(midpoint (3,), |loop-closure error|, kinetic energy, potential energy) at (q, qd)."""
-    G, J, Jd = fast.chain_kinematics(pk, q, qd)
-    e = fast.constraint_terms(pk, G, J, Jd, qd)[2]
-    M = fast.inertial_terms(pk, G, J, Jd, q, qd, theta)[0]
+    G, J, Jd = chain_kinematics(pk, q, qd)
+    _, _, e = constraint_terms(pk, G, J, Jd, qd)
+    M, _ = inertial_terms(pk, G, J, Jd, q, qd, theta)
     kinetic = 0.5 * (qd @ (M @ qd))
     potential = 0.5 * (q @ (pk.K @ q))
     g = pk.gravity

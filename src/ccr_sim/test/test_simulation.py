@@ -271,12 +271,12 @@ def test_the_plant_kernels_are_loaded_when_the_simulation_is_built() -> None:
 
     code = (
         "import numpy as np\n"
-        "from ccr_model import fast\n"
+        "from ccr_model.fast import plant\n"
         "from ccr_sim.params import SimParams\n"
         "from ccr_sim.simulation import Simulation\n"
-        "before = len(fast.plant_accelerations.signatures)\n"
+        "before = len(plant.plant_accelerations.signatures)\n"
         "sim = Simulation(SimParams.from_mapping({}))\n"
-        "assert before == 0 and len(fast.plant_accelerations.signatures) > 0\n"
+        "assert before == 0 and len(plant.plant_accelerations.signatures) > 0\n"
         "assert sim.k == 0 and np.array_equal(sim.q, sim.q_start) and not sim.qd.any()\n"
         "print('warm')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
