@@ -19,6 +19,8 @@ import argparse
 
 import numpy as np
 
+from ccr_model.state import ChainState
+from ccr_model.task import task
 from ccr_sim.params import SimParams
 from ccr_sim.simulation import Simulation
 from ccr_vicon_bridge.core import BridgeCore
@@ -50,8 +52,8 @@ def run(scenario: str, seconds: float, seed: int, bandwidths: list[float], settl
     for _ in range(int(seconds * 25.0)):
         frame = sim.marker_frame()
         t = sim.t
-        kin_true = ch.kinematics(sim.q, sim.qd)
-        x_true, J_true, _ = ch.task(kin_true)
+        kin_true = ChainState(ch, sim.q, sim.qd)
+        x_true, J_true, _ = task(ch, kin_true)
         v_true = J_true @ sim.qd
         for name, core in cores.items():
             o = core.process(frame.names, frame.positions, frame.occluded, t, frame.frame_number)
@@ -61,7 +63,7 @@ def run(scenario: str, seconds: float, seed: int, bandwidths: list[float], settl
             r["mid"].append(np.linalg.norm(o.midpoint - x_true))
             r["cost"].append(o.estimate.seconds)
             if o.chain_state is not None:
-                J = ch.task(ch.kinematics(o.chain_state.q))[1]
+                J = task(ch, ChainState(ch, o.chain_state.q)).J
                 r["vel"].append(np.linalg.norm(J @ o.chain_state.qdot - v_true))
                 r["speed"].append(np.linalg.norm(v_true))
         for _ in range(steps):  # the tension held over each 1 ms step

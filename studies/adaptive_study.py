@@ -23,7 +23,9 @@ from ccr_controller.reference import WaypointReference
 from ccr_controller.simulation import SimulationConfig, SimulationResult, simulate
 from ccr_model.config import default_system_path, load_system
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 
 CONTROLLERS = ("adaptive", "nominal", "oracle")
 
@@ -49,7 +51,7 @@ def reachable_reference(chain, q0: np.ndarray, theta: np.ndarray, rng: np.random
         t = k * h
         if k % every == 0:
             times.append(t)
-            points.append(chain.task(chain.kinematics(q))[0])
+            points.append(task(chain, ChainState(chain, q)).x)
         u = a[0] * (1.0 - np.cos(w[0] * t)) + a[1] * np.sin(w[1] * t)
         q, qd = plant.step(q, qd, u, h)
     return WaypointReference(np.array(times), np.array(points), interpolation="cubic")

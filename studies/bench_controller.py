@@ -7,7 +7,7 @@ ways: called from Python (what a node pays per call, the boxing of its arguments
 included) and repeated inside one compiled loop ("inside": what the step costs in ccr-simulate's
 run, where nothing crosses into Python), and where a stage has a plain numpy counterpart
 (ccr_model's reference backend) that too, as a ratio to "inside". The same step is also timed
-through the plain harness (StepTerms + ProjectedController.update + the KKT solve), once on the
+through the plain harness (ChainState + ProjectedController.update + the KKT solve), once on the
 compiled backend and once on the plain numpy reference backend (ccr_model's backend_reference,
 what runs without numba); the ratios are printed from the same run. Figures are medians over N
 calls after a warm-up, in microseconds; the machine's other load shows up in the p90.
@@ -30,14 +30,17 @@ from ccr_controller.kernel import ADAPTATION_LAWS
 from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
 from ccr_controller.simulation import SimulationConfig, simulate
-from ccr_controller.terms import StepTerms, constrained_accelerations
+from ccr_model import dynamics
 from ccr_model.config import default_system_path, load_system
+from ccr_model.constraints import PROJECTOR_RCOND, constraints
 from ccr_model.fast import constraints as fast_constraints
 from ccr_model.fast import dynamics as fast_dynamics
 from ccr_model.fast import kinematics as fast_kinematics
 from ccr_model.fast import linalg, tendons
 from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task, task_node
+from ccr_model.tendons import tendon_map
 
 
 def _time(fn: Callable[[], object], calls: int) -> tuple[float, float]:
@@ -77,7 +80,7 @@ def _inside(code, reps, pk, cfg, mem, kin, q, qd, theta_p, M, f, A, Adot_qd, e, 
         elif code == 5:
             acc += linalg.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)[0][0]
         elif code == 6:
-            acc += linalg.projector(A, 1e-9)[0][0, 0]
+            acc += linalg.projector(A, PROJECTOR_RCOND)[0][0, 0]
         elif code == 7:
             acc += kernel.allocate(PB, f, 20.0, 1e-10)[0][0]
         elif code == 9:
@@ -127,15 +130,15 @@ def main(argv: list[str] | None = None) -> int:
     A, Adot_qd, e = fast_constraints.constraint_terms(pk, G, J, Jd, qd)
     M, f = fast_dynamics.inertial_terms(pk, G, J, Jd, q, qd, theta_p)
     gains = default_gains("regulation", "plant").gains(n, chain.n_theta, adaptation.law)
-    sample = scenario_reference("regulation", "equilibrium", chain.task(chain.kinematics(q))[0])
+    sample = scenario_reference("regulation", "equilibrium", task(chain, ChainState(chain, q)).x)
     ref = sample(0.0)
-    tn = fused.task_node(chain)
+    tn = task_node(chain)
     ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta_p,
                                adaptation=adaptation)
     mem = ctrl.memory._replace(has_prev=True)
     step_args = (pk, ctrl.config, mem, (G, J, Jd), q, qd, theta_p, 3.5e-4, 3.5e-4, ref.x, ref.xd,
                  ref.x, fused.X_MODEL, chain.task_point.body, tn, 0.01, 0)
-    P, _ = linalg.projector(A, 1e-9)
+    P, _ = linalg.projector(A, PROJECTOR_RCOND)
     _, dS = tendons.tendon_terms(pk, q, np.ones(m))
     PB = P @ np.ascontiguousarray(dS.T)
     _, Jt = fast_kinematics.task_point(pk, G, J, chain.task_point.body, tn)
@@ -143,9 +146,10 @@ def main(argv: list[str] | None = None) -> int:
 
     def harness_step(chain_b, ctrl_b) -> Callable[[], None]:
         def step() -> None:
-            terms = StepTerms.at(chain_b, q, qd)
-            info = ctrl_b.update(0.0, terms, ref)
-            constrained_accelerations(terms, theta_p, terms.B @ info.u, 0.01)
+            state = ChainState(chain_b, q, qd)
+            info = ctrl_b.update(0.0, state, ref)
+            dynamics.accelerations(chain_b, state, theta_p,
+                                   tendon_map(chain_b, state) @ info.u, 0.01)
         return step
 
     plain = chain.with_backend("reference")
@@ -154,19 +158,23 @@ def main(argv: list[str] | None = None) -> int:
 
     # the same stages on the reference backend (ccr_model's plain numpy per-body terms); the
     # KKT solve, the projector and the allocation are the same compiled kernels on both paths
-    kin_p = plain.kinematics(q, qd)
+    kin_p = ChainState(plain, q, qd)
+
+    def fresh() -> ChainState:
+        """The reference kinematics in a new state: its terms not computed yet."""
+        return ChainState(plain, q, qd, bodies=kin_p.bodies)
 
     def plain_inertial() -> None:
-        state = ChainState(plain, q, qd, bodies=kin_p.bodies)  # fresh: it caches its terms
-        state.mass_matrix(theta_p)
-        state.free_force(theta_p)
+        state = fresh()
+        dynamics.mass_matrix(plain, state, theta_p)
+        dynamics.free_force(plain, state, theta_p)
 
     reference_stages = {
-        "kinematics": lambda: plain.kinematics(q, qd),
+        "kinematics": lambda: ChainState(plain, q, qd),
         "inertial": plain_inertial,
-        "constraints": lambda: plain.constraints(kin_p),
-        "regressor": lambda: plain.regressor(kin_p, qd, qd),
-        "tendon": lambda: plain.tendon_map(kin_p),
+        "constraints": lambda: constraints(plain, fresh()),
+        "regressor": lambda: dynamics.regressor(plain, fresh(), qd, qd),
+        "tendon": lambda: tendon_map(plain, fresh()),
     }
 
     # (label, key of the stage in INSIDE or None, the call from Python)
@@ -181,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
          lambda: fast_dynamics.chain_regressor(pk, G, J, Jd, qd, qd, qd)),
         ("tendon map B, S", "tendon", lambda: tendons.tendon_terms(pk, q, np.ones(m))),
         ("KKT solve", "kkt", lambda: linalg.kkt_accelerations(M, f, A, Adot_qd, e, qd, 0.01)),
-        ("projector P", "projector", lambda: linalg.projector(A, 1e-9)),
+        ("projector P", "projector", lambda: linalg.projector(A, PROJECTOR_RCOND)),
         ("allocation", "allocation", lambda: kernel.allocate(PB, f, 20.0, 1e-10)),
         ("task point x and its Jacobian", "task",
          lambda: fast_kinematics.task_point(pk, G, J, chain.task_point.body, tn)),

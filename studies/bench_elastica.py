@@ -53,6 +53,8 @@ import numpy as np
 
 from ccr_model.config import system_from_dict
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
+from ccr_model.task import task
 
 #: the arm of Table I (effective density of backbone + tendons + disks)
 ARM = {"length": 0.4, "radius": 0.0009, "density": 39317.0, "youngs_modulus": 120e9,
@@ -186,18 +188,18 @@ def run_ours(order: int, dt: float, integrator: str = "rk4", quadrature_points: 
     def simulate() -> np.ndarray:
         q, qd = np.zeros(chain.n), np.zeros(chain.n)
         if per_sample:
-            tips = [chain.task(chain.kinematics(q, qd))[0]]
+            tips = [task(chain, ChainState(chain, q, qd)).x]
             for i in range(1, n_steps + 1):
                 q, qd = plant.step(q, qd, u, dt)
                 if i % per_sample == 0:
-                    tips.append(chain.task(chain.kinematics(q, qd))[0])
+                    tips.append(task(chain, ChainState(chain, q, qd)).x)
             return np.array(tips)[:, [0, 2]]
         x = np.empty((n_steps + 1, 3))
         v = np.empty((n_steps + 1, 3))
         for i in range(n_steps + 1):
             if i:
                 q, qd = plant.step(q, qd, u, dt)
-            p, Jp, _ = chain.task(chain.kinematics(q, qd))
+            p, Jp, _ = task(chain, ChainState(chain, q, qd))
             x[i], v[i] = p, Jp @ qd
         t_steps = dt * np.arange(n_steps + 1)
         t_samples = SAMPLE_PERIOD * np.arange(sample_count(duration))

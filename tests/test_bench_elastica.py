@@ -10,7 +10,10 @@ import pytest
 import scipy.linalg as sla
 
 from ccr_model.config import system_from_dict
+from ccr_model.dynamics import mass_matrix
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 from studies import bench_elastica as bench
 
 L = bench.ARM["length"]
@@ -27,7 +30,7 @@ def _gravity_for(beta: float) -> float:
 def _static_tip(order: int, gravity: float) -> np.ndarray:
     chain = system_from_dict(bench.cantilever_system(order, 7, gravity), "<test>")
     eq = solve_equilibrium(chain)
-    return chain.task(chain.kinematics(eq.q))[0]
+    return task(chain, ChainState(chain, eq.q)).x
 
 
 def test_the_benchmark_load_is_large_deflection() -> None:
@@ -54,8 +57,8 @@ def test_cantilever_matches_the_elastica_at_the_benchmark_load() -> None:
 
 def test_first_bending_frequencies_match_euler_bernoulli() -> None:
     chain = system_from_dict(bench.cantilever_system(3, 7), "<test>")
-    kin = chain.kinematics(np.zeros(chain.n))
-    omega = np.sqrt(sla.eigh(chain.K, chain.mass_matrix(kin), eigvals_only=True))
+    kin = ChainState(chain, np.zeros(chain.n))
+    omega = np.sqrt(sla.eigh(chain.K, mass_matrix(chain, kin), eigvals_only=True))
     scale = math.sqrt(EI / RHO_A) / L**2
     assert omega[0] == pytest.approx(1.8751041**2 * scale, rel=1e-3)
     assert omega[1] == pytest.approx(4.6940911**2 * scale, rel=1e-2)

@@ -22,6 +22,7 @@ from netns import Network, unavailable
 
 from ccr_bringup.bag_reader import BagReader
 from ccr_common import topics
+from ccr_model.state import ChainState
 from ros_helpers import console_script
 
 REASON = unavailable()
@@ -37,7 +38,7 @@ def rest_bodies() -> str:
     from ccr_model.statics import solve_equilibrium
 
     chain = load_system(default_system_path())
-    kin = chain.kinematics(solve_equilibrium(chain).q)
+    kin = ChainState(chain, solve_equilibrium(chain).q)
     poses = {"base_plate": np.eye(4), **{f"{b.name}_tip": kin.bodies[i].tip.g
                                          for i, b in enumerate(chain.bodies) if b.name != "rod"}}
     items = []

@@ -19,6 +19,7 @@ from ccr_common import topics
 from ccr_common.shape_markers import shape_markers
 from ccr_model.backbone import chain_shape
 from ccr_model.config import default_system_path, load_system
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 from ccr_msgs.msg import ControllerState, TendonCommand
 
@@ -40,7 +41,7 @@ def bag(tmp_path_factory) -> tuple[Path, list[np.ndarray], list[np.ndarray]]:
     with BagWriter(path) as w:
         for k in range(SHAPES):
             q = solve_equilibrium(chain, tensions=np.array([1.5 * k, 0.0, 0.0]), q0=q).q
-            shape = chain_shape(chain.kinematics(q))
+            shape = chain_shape(chain, ChainState(chain, q))
             mids.append(shape.task_point)
             tips.append(shape.bodies[0].tip)
             ns = 2_000_000_000 + 100_000_000 * k

@@ -12,6 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ccr_common.shape_markers import ShapeMessageError, shape_markers, shape_of
 from ccr_model.backbone import chain_shape
 from ccr_model.config import default_system_path, load_system
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 
 
@@ -19,7 +20,7 @@ from ccr_model.statics import solve_equilibrium
 def shape():
     chain = load_system(default_system_path())
     q = solve_equilibrium(chain, tensions=np.array([10.0, -8.0, 6.0])).q
-    return chain_shape(chain.kinematics(q))
+    return chain_shape(chain, ChainState(chain, q))
 
 
 @pytest.mark.parametrize("style", ["true", "estimate"])

@@ -23,15 +23,18 @@ import numpy as np
 
 from ccr_model import config as model_config
 from ccr_model import statics
-from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.chain import ClosedChain
+from ccr_model.constraints import ConstraintRankError
 from ccr_model.held_modes import held_modes
+from ccr_model.state import ChainState
+from ccr_model.task import task
+from ccr_model.tendons import tendons
 
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .model_source import DelayEstimate, ModelPropagator, ModelSource, Shaper
 from .params import ControllerParameters
 from .plant_update import CompiledPlantUpdate, supported
 from .reference import Reference, load_reference, scenario_reference
-from .terms import StepTerms
 
 
 @dataclass(frozen=True)
@@ -69,9 +72,9 @@ class ControllerCore:
         ch = self.chain
         self.q_rest = (statics.solve_equilibrium(ch).q if q_rest is None
                        else np.asarray(q_rest, dtype=float))
-        rest = StepTerms.at(ch, self.q_rest, np.zeros(ch.n))
-        self.rest_midpoint = rest.task[0].copy()
-        self.S_rest = rest.tendons[0].copy()
+        rest = ChainState(ch, self.q_rest)
+        self.rest_midpoint = task(ch, rest).x.copy()
+        self.S_rest = tendons(ch, rest).S.copy()
         self.names = [ch.tendons[i].name for i in ch.actuated]
         self.reference = self._reference()
         theta_true = (params.true_inertia_scale * ch.theta_nominal
@@ -238,8 +241,8 @@ class ControllerCore:
             if self.compiled is not None:
                 step = self.compiled.update(tr, q, qd, self.reference(tr), self.midpoint)
             else:
-                terms = StepTerms.at(self.chain, q, qd)
-                step = self.controller.update(tr, terms, self.reference(tr), x=self.midpoint)
+                state = ChainState(self.chain, q, qd)
+                step = self.controller.update(tr, state, self.reference(tr), x=self.midpoint)
         except _FAULTS as exc:
             return self._latch(f"{type(exc).__name__}: {exc}")
         return self._emit(t, step, step.S)

@@ -22,9 +22,10 @@ from numba import njit
 from ccr_model.chain import ClosedChain
 from ccr_model.fast import constraints, dynamics, kinematics, linalg, plant, tendons
 from ccr_model.fast.integrators import INTEGRATOR_CODES as PLANT_INTEGRATORS
+from ccr_model.task import task_node
+from ccr_model.tendons import force_is_linear
 
 from . import kernel
-from .terms import tendon_force_is_linear
 
 #: integrator codes of closed_loop_step: the plant's (ccr_model.fast.integrators: the
 #: single-stage ones and classical RK4, the law's force held over the step) and the model
@@ -78,18 +79,10 @@ class ModelPeriod(NamedTuple):
     S_end: np.ndarray  # tendon displacements at the period's end
 
 
-def task_node(chain: ClosedChain) -> int | None:
-    """Index of the kinematic node at the task point, or None when it lies between nodes."""
-    tp = chain.task_point
-    nodes = chain.bodies[tp.body].nodes
-    k = int(np.argmin(np.abs(nodes - tp.X)))
-    return k if abs(nodes[k] - tp.X) <= 1e-12 else None
-
-
 def supports(chain: ClosedChain) -> bool:
     """Whether the compiled kernels model this chain exactly: the fast backend, tendon forces
     linear in u (bending-only bases) and the task point on a kinematic node."""
-    return (chain.backend == "fast" and tendon_force_is_linear(chain)
+    return (chain.backend == "fast" and force_is_linear(chain)
             and task_node(chain) is not None)
 
 

@@ -29,15 +29,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model.chain import ClosedChain
+from ccr_model.constraints import PROJECTOR_RCOND, ConstraintRankError, projector
+from ccr_model.dynamics import mass_matrix, regressor
 from ccr_model.state import ChainState
+from ccr_model.task import task
+from ccr_model.tendons import tendons
 
 from . import kernel
 from .adaptation import COMPOSITE, Adaptation
 from .allocation import Allocation, TensionAllocator
 from .gains import Gains
 from .reference import ReferenceSample
-from .terms import PROJECTOR_RCOND, StepTerms
 
 MODES = ("adaptive", "nominal", "baseline", "oracle")
 
@@ -190,9 +193,10 @@ class ProjectedController:
             raise ValueError(f"update time went backwards ({t} after {self.t_prev})")
         return dt
 
-    def update(self, t: float, terms: StepTerms, ref: ReferenceSample,
+    def update(self, t: float, state: ChainState, ref: ReferenceSample,
                x: np.ndarray | None = None) -> ControlStep:
-        """One control update at time t; x defaults to the model's midpoint at terms.q.
+        """One control update at time t at the state of the chain; x defaults to the model's
+        midpoint there.
 
         The controller's state (theta_hat, the qdot_r history, saturation counters) changes only
         if every output is finite; otherwise ControllerFaultError is raised.
@@ -200,30 +204,32 @@ class ProjectedController:
         t = float(t)
         dt = self.elapsed(t)
         chain, cfg, mem = self.chain, self.config, self.memory
-        q, qd = terms.q, terms.qd
-        x_meas = terms.task[0] if x is None else np.asarray(x, dtype=float)
-        P = terms.P
-        Jt = np.ascontiguousarray(terms.task[1])
+        q, qd = state.q, state.qd
+        point = task(chain, state)
+        x_meas = point.x if x is None else np.asarray(x, dtype=float)
+        P = projector(chain, state)
+        Jt = np.ascontiguousarray(point.J)
         x_d = np.asarray(ref.x, dtype=float)
         theta_hat, e, xd_r, qd_r, qdd_r, s, qdd_meas, has_pred = kernel.law_begin(
             cfg, mem, dt, q, qd, x_meas, x_d, np.asarray(ref.xd, dtype=float), Jt, P)
         p = chain.n_theta
-        Y = (terms.regressor(qd_r, qdd_r) if cfg.use_model
+        Y = (regressor(chain, state, qd_r, qdd_r) if cfg.use_model
              else np.zeros((chain.n, p)))
         Y_pred = np.zeros((chain.n, p))
         if has_pred and self._kin_prev is not None:
             # the previous state's kinematics carry qdot_prev, so this is Y(., qdot, qddot)
-            Y_pred = self._kin_prev.regressor(mem.qd_prev, qdd_meas)
+            Y_pred = regressor(chain, self._kin_prev, mem.qd_prev, qdd_meas)
         else:
             has_pred = False
+        tendon_terms = tendons(chain, state)
         memory, tau_p, u_raw, _, _, tau, status = kernel.law_end(
             cfg, mem, dt, theta_hat, q, qd, s, qd_r, qdd_r, P, np.ascontiguousarray(Y),
-            np.ascontiguousarray(Y_pred), has_pred, np.ascontiguousarray(terms.tendons[1]))
+            np.ascontiguousarray(Y_pred), has_pred, np.ascontiguousarray(tendon_terms.dS))
         step = self.finish_update(t, status, memory, x=x_meas, x_d=x_d, e=e, xd_r=xd_r, s=s,
                                   tau_p=tau_p, u_raw=u_raw, tau=tau,
-                                  S=terms.tendons[0] - self.S_ref,
-                                  mass_true=lambda: terms.mass_matrix(self.theta_true))
-        self._kin_prev = terms
+                                  S=tendon_terms.S - self.S_ref,
+                                  mass_true=lambda: mass_matrix(chain, state, self.theta_true))
+        self._kin_prev = state
         return step
 
     def finish_update(self, t: float, status: int, memory: kernel.LawMemory, *, x: np.ndarray,

@@ -25,16 +25,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ccr_model import dynamics
 from ccr_model.chain import ClosedChain
+from ccr_model.constraints import constraints, projector
 from ccr_model.fast import integrators, linalg
 from ccr_model.rig import BAUMGARTE_TIME
+from ccr_model.state import ChainState
+from ccr_model.task import task, task_node
+from ccr_model.tendons import force_is_linear, tendon_force, tendons
 
 from . import fused as compiled
 from . import kernel
 from .law import ControllerFaultError, ControlStep, ProjectedController
 from .reference import Reference
 from .rig_observer import MidpointObserver, RigObserver
-from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
 #: the model's integrators (fused.INTEGRATOR_CODES' names a model may use)
 MODEL_INTEGRATORS = ("linear_implicit", "semi_implicit", "euler")
@@ -67,34 +71,34 @@ class ModelPropagator:
         self.integrator = integrator
         self.max_substeps = max_substeps
         self.observer = MidpointObserver(observer if observer is not None else RigObserver())
-        self.linear_tendons = tendon_force_is_linear(chain)
+        self.linear_tendons = force_is_linear(chain)
         # the compiled period of fused.py when the chain allows it (else the reference loop)
         self._fused = fused and compiled.supports(chain)
         if self._fused:
             self._pk = chain.pack()
-            self._task = (chain.task_point.body, compiled.task_node(chain))
+            self._task = (chain.task_point.body, task_node(chain))
         self.reset(q0, qd0)
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray | None = None) -> None:
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.chain.n) if qd0 is None else np.array(qd0, dtype=float)
-        self._terms: StepTerms | None = None
+        self._terms: ChainState | None = None
         self._S_abs: np.ndarray | None = None
         self._hist_t = np.zeros(0)
         self._hist_x = np.zeros((0, 3))
         self.observer.reset()
 
     @property
-    def terms(self) -> StepTerms:
-        """Model terms at the current model state (cached until the state moves)."""
+    def terms(self) -> ChainState:
+        """The current model state (its terms cached until the state moves)."""
         if self._terms is None:
-            self._terms = StepTerms.at(self.chain, self.q, self.qd)
+            self._terms = ChainState(self.chain, self.q, self.qd)
         return self._terms
 
     @property
     def displacement(self) -> np.ndarray:
         """S(q_model) relative to the controller's displacement reference [m]."""
-        S_abs = self._S_abs if self._S_abs is not None else self.terms.tendons[0]
+        S_abs = self._S_abs if self._S_abs is not None else tendons(self.chain, self.terms).S
         return S_abs - self.controller.S_ref
 
     def midpoint_at(self, t: float) -> np.ndarray:
@@ -104,7 +108,7 @@ class ModelPropagator:
         if ht.shape[0] == 0 or t > ht[-1] or t < ht[0]:
             if ht.shape[0] and t < ht[0]:
                 return self._hist_x[0].copy()
-            return self.terms.task[0].copy()
+            return task(self.chain, self.terms).x.copy()
         return np.array([np.interp(t, ht, self._hist_x[:, k]) for k in range(3)])
 
     def _remember(self, times: np.ndarray, x_model: np.ndarray) -> None:
@@ -156,27 +160,28 @@ class ModelPropagator:
         step: ControlStep | None = None
         for k in range(n_sub):
             t = float(times[k])
-            terms = self.terms
-            x_model[k] = terms.task[0]
-            x = x_measured if offset is None else terms.task[0] + offset
+            ch, terms = self.chain, self.terms
+            x_model[k] = task(ch, terms).x
+            x = x_measured if offset is None else x_model[k] + offset
             step = ctrl.update(t, terms, reference(t), x=x)
-            force = terms.tendon_force(step.u, self.linear_tendons)
+            force = tendon_force(ch, terms, step.u, self.linear_tendons)
             if self.integrator == "linear_implicit":
                 Fv = kernel.control_velocity_jacobian(
-                    ctrl.config, terms.P, np.ascontiguousarray(terms.tendons[1]),
+                    ctrl.config, projector(ch, terms), np.ascontiguousarray(tendons(ch, terms).dS),
                     step.saturated) - ctrl.config.D
-                M = terms.mass_matrix(self.theta)
-                A, Adot_qd, e_c = terms.constraints
+                M = dynamics.mass_matrix(ch, terms, self.theta)
+                con = constraints(ch, terms)
                 qdd = linalg.kkt_accelerations_general(
-                    M - h * Fv, terms.free_force(self.theta) + force, A, Adot_qd, e_c,
-                    terms.qd, self.baumgarte_time)
+                    M - h * Fv, dynamics.free_force(ch, terms, self.theta) + force, con.A,
+                    con.Adot_qd, con.e, terms.qd, self.baumgarte_time)
                 qd_new = self.qd + h * qdd
                 q_new = self.q + h * qd_new
                 ctrl.record_applied(force + Fv @ (qd_new - self.qd))
             else:
                 if not self.linear_tendons:
                     ctrl.record_applied(force)
-                qdd = constrained_accelerations(terms, self.theta, force, self.baumgarte_time)
+                qdd = dynamics.accelerations(ch, terms, self.theta, force,
+                                             self.baumgarte_time).qdd
                 q_new, qd_new = integrators.step_state(compiled.INTEGRATOR_CODES[self.integrator],
                                                        self.q, self.qd, qdd, h)
             if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(qd_new))):
@@ -211,8 +216,8 @@ class ModelPropagator:
                 t_last, per.status, per.memory, x=last.x, x_d=x_d[-1].copy(), e=last.e,
                 xd_r=last.xd_r, s=last.s, tau_p=last.tau_p, u_raw=last.u_raw, tau=last.tau,
                 S=last.S_abs - ctrl.S_ref, counted=(per.events, per.previous),
-                mass_true=lambda: self.chain.mass_matrix(
-                    self.chain.kinematics(per.q_last, per.qd_last), ctrl.theta_true))
+                mass_true=lambda: dynamics.mass_matrix(
+                    self.chain, ChainState(self.chain, per.q_last, per.qd_last), ctrl.theta_true))
         except ControllerFaultError as exc:
             raise ControllerFaultError(f"the controller's model diverged in the period from "
                                        f"t = {t0:.6f} s ({exc})") from None

@@ -20,6 +20,7 @@ import numpy as np
 from ccr_model.chain import ClosedChain
 from ccr_model.fast.kinematics import chain_kinematics
 from ccr_model.rig import BAUMGARTE_TIME
+from ccr_model.task import task_node
 
 from . import fused
 from .law import ControlStep, ProjectedController
@@ -41,7 +42,7 @@ class CompiledPlantUpdate:
         self.chain = chain
         self.controller = controller
         self._pk = chain.pack()
-        self._task = (chain.task_point.body, fused.task_node(chain))
+        self._task = (chain.task_point.body, task_node(chain))
         self._euler = fused.INTEGRATOR_CODES["euler"]
         self.reset()
 

@@ -3,7 +3,7 @@
 The paper's single loop (Section V): at every step the controller reads the plant's (q, qdot) and
 midpoint, the tensions act on the plant over the step, and the plant is integrated with explicit
 Euler. One kinematics evaluation per step serves both: the plant's terms at the true theta and
-the controller's at theta_hat come from the same StepTerms.
+the controller's at theta_hat come from the same ChainState.
 
 State sources: ``plant`` (the controller reads the plant state; the tensions drive the plant) and
 ``model`` (the rig's loop: the controller of the node, ControllerCore with its model source,
@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from ccr_model import plant_run, statics
-from ccr_model.chain import ClosedChain, ConstraintRankError
+from ccr_model import dynamics, plant_run, statics
+from ccr_model.chain import ClosedChain
+from ccr_model.constraints import ConstraintRankError, projector
 from ccr_model.fast.kinematics import chain_kinematics
 from ccr_model.fast.tendons import tendon_terms
 from ccr_model.plant import INTEGRATORS, SINGLE_STAGE, integrate
@@ -37,7 +38,10 @@ from ccr_model.rig import (
     TENSION_BOUND,
     TRUE_INERTIA_SCALE,
 )
+from ccr_model.state import ChainState
+from ccr_model.task import task, task_node
 from ccr_model.tendon_servo import TendonServo
+from ccr_model.tendons import force_is_linear, tendon_force, tendons
 
 from . import fused, kernel
 from .adaptation import COMPOSITE, Adaptation
@@ -45,7 +49,6 @@ from .gains import SCENARIO_DEFAULTS, Gains, default_gains
 from .law import ControllerFaultError, ProjectedController
 from .metrics import run_metrics
 from .reference import Reference, scenario_reference
-from .terms import StepTerms, constrained_accelerations, tendon_force_is_linear
 
 STATE_SOURCES = ("plant", "model")
 
@@ -156,14 +159,14 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
                else np.asarray(theta_true, dtype=float))
     if cfg.state_source == "model":
         return _simulate_rig(chain, cfg, q0, reference, theta_p, progress)
-    terms0 = StepTerms.at(chain, q0, np.zeros(chain.n))
+    terms0 = ChainState(chain, q0)
     ref = reference if reference is not None else scenario_reference(
-        cfg.scenario, cfg.reference_frame, terms0.task[0])
-    S_ref = terms0.tendons[0].copy()
+        cfg.scenario, cfg.reference_frame, task(chain, terms0).x)
+    S_ref = tendons(chain, terms0).S.copy()
     assert cfg.gains is not None
     ctrl = ProjectedController(chain, cfg.gains, cfg.mode, cfg.tension_bound, theta_true=theta_p,
                                displacement_reference=S_ref, adaptation=cfg.adaptation)
-    linear = tendon_force_is_linear(chain)
+    linear = force_is_linear(chain)
     n_steps = int(round(cfg.duration / dt))
     every = 1 if cfg.control_period is None else max(1, int(round(cfg.control_period / dt)))
     rec = max(1, int(cfg.record_every))
@@ -187,19 +190,19 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
         for k in range(n_steps + 1):
             t = k * dt
             if k > 0:
-                terms = StepTerms.at(chain, q, qd)
-            x = terms.task[0]
+                terms = ChainState(chain, q, qd)
+            x = task(chain, terms).x
             if k % every == 0:
                 step_info = ctrl.update(t, terms, ref(t), x=x)
                 u = step_info.u
                 force = (step_info.tau_p if cfg.ideal_actuation
-                         else terms.tendon_force(u, linear))
+                         else tendon_force(chain, terms, u, linear))
                 if cfg.ideal_actuation or not linear:
                     ctrl.record_applied(force)
             if k % rec == 0 and r < len(out["t"]):
                 xd = ref(t).x
                 _record(out, sat, r, t, x, xd, u, step_info.saturated,
-                        terms.tendons[0] - S_ref, step_info.theta_hat, step_info.V)
+                        tendons(chain, terms).S - S_ref, step_info.theta_hat, step_info.V)
                 r += 1
             k_done = k
             if progress is not None:
@@ -274,7 +277,7 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     dt = float(cfg.dt)
     pk = chain.pack()
     code = fused.INTEGRATOR_CODES[cfg.integrator]
-    tb, tn = chain.task_point.body, fused.task_node(chain)
+    tb, tn = chain.task_point.body, task_node(chain)
     servo = cfg.servo
     tau, speed = ((SERVO_TIME_CONSTANT, SERVO_SPEED * SHAFT_DIAMETER / 2.0) if cfg.servo_motion
                   else (0.0, 0.0))
@@ -365,7 +368,7 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
     """simulate() with the compiled loop: the same recording, metrics and failure reporting."""
     pk = chain.pack()
     dt = float(cfg.dt)
-    tb, tn = chain.task_point.body, fused.task_node(chain)
+    tb, tn = chain.task_point.body, task_node(chain)
     integ = fused.INTEGRATOR_CODES[cfg.integrator]
     q = np.array(q0, dtype=float)
     args = (pk, ctrl.config, ctrl.memory, q, theta_p, ctrl._Gamma_inv)
@@ -394,23 +397,25 @@ def _simulate_fused(chain: ClosedChain, cfg: SimulationConfig, ctrl: ProjectedCo
     return _result(cfg, out, sat, r, events, theta_p, k_done, wall, failure)
 
 
-def _warm_up(chain: ClosedChain, terms: StepTerms, theta: np.ndarray) -> None:
+def _warm_up(chain: ClosedChain, terms: ChainState, theta: np.ndarray) -> None:
     """Evaluate every term once so that lazy compilation stays out of the timed loop."""
     n = chain.n
-    t = StepTerms(chain, terms.q, terms.qd, terms.bodies)  # fresh terms, same kinematics
-    _ = (t.P, t.task, t.tendons)
-    t.regressor(np.zeros(n), np.zeros(n))
-    constrained_accelerations(t, theta, np.zeros(n), 0.01)
-    t.tendon_force(np.zeros(len(chain.actuated)))
+    t = ChainState(chain, terms.q, terms.qd, terms.bodies)  # fresh terms, same kinematics
+    projector(chain, t)
+    task(chain, t)
+    tendons(chain, t)
+    dynamics.regressor(chain, t, np.zeros(n), np.zeros(n))
+    dynamics.accelerations(chain, t, theta, np.zeros(n), 0.01)
+    tendon_force(chain, t, np.zeros(len(chain.actuated)))
 
 
-def _accelerations(chain: ClosedChain, terms: StepTerms, theta: np.ndarray, force: np.ndarray,
+def _accelerations(chain: ClosedChain, terms: ChainState, theta: np.ndarray, force: np.ndarray,
                    T: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """qdd(q, qd) for ccr_model.plant.integrate, the force held over the step; the first stage
     is at the state whose terms the controller already evaluated, so those are reused."""
 
     def acc(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        st = terms if (qq is terms.q and vv is terms.qd) else StepTerms.at(chain, qq, vv)
-        return constrained_accelerations(st, theta, force, T)
+        st = terms if (qq is terms.q and vv is terms.qd) else ChainState(chain, qq, vv)
+        return dynamics.accelerations(chain, st, theta, force, T).qdd
 
     return acc

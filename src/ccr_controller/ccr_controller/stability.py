@@ -18,6 +18,8 @@ import numpy as np
 
 from ccr_model.chain import ClosedChain
 from ccr_model.fast.kinematics import chain_kinematics
+from ccr_model.state import ChainState
+from ccr_model.task import task, task_node
 
 from . import fused, kernel
 from .gains import Gains
@@ -40,7 +42,7 @@ def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
     ctrl = ProjectedController(chain, gains, mode, tension_bound=_NO_BOUND,
                                task_inverse=task_inverse)
     pk = chain.pack()
-    task = (chain.task_point.body, fused.task_node(chain))
+    at = (chain.task_point.body, task_node(chain))
     code = fused.INTEGRATOR_CODES[integrator]
     x_target = np.asarray(x_target, dtype=float)
     still = np.zeros(3)
@@ -52,7 +54,7 @@ def step_map(chain: ClosedChain, gains: Gains, dt: float, x_target: np.ndarray,
                                                        qd_prev=np.zeros(n))
         kin = chain_kinematics(pk, q, qd)  # read only by the composite law's prediction
         out = fused.closed_loop_step(pk, ctrl.config, mem, kin, q, qd, theta, dt, dt, x_target,
-                                     still, x_target, fused.X_MODEL, *task, baumgarte_time, code)
+                                     still, x_target, fused.X_MODEL, *at, baumgarte_time, code)
         return np.concatenate([out.q, out.qd, out.memory.qd_r])
 
     return F
@@ -63,7 +65,7 @@ def spectral_radius(chain: ClosedChain, q_rest: np.ndarray, gains: Gains, dt: fl
                     task_inverse: str = "projected") -> tuple[float, np.ndarray]:
     """Largest |eigenvalue| of the loop's Jacobian about the rest state q_rest, and all of them."""
     n = chain.n
-    x_rest = chain.task(chain.kinematics(q_rest))[0]
+    x_rest = task(chain, ChainState(chain, q_rest)).x
     F = step_map(chain, gains, dt, x_rest, integrator=integrator, task_inverse=task_inverse,
                  mode=mode)
     z0 = np.concatenate([q_rest, np.zeros(2 * n)])

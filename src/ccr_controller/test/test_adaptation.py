@@ -12,7 +12,9 @@ from ccr_controller.gains import GainError, Gains, default_gains
 from ccr_controller.law import ProjectedController
 from ccr_controller.reference import scenario_reference
 from ccr_controller.simulation import SimulationConfig, simulate
-from ccr_controller.terms import StepTerms, constrained_accelerations
+from ccr_model.dynamics import accelerations
+from ccr_model.state import ChainState
+from ccr_model.task import task
 
 
 def _tail(res, t0: float) -> float:
@@ -28,12 +30,12 @@ def test_prediction_regression_holds_with_the_applied_force(rig) -> None:
     gains = default_gains("regulation").gains(chain.n, chain.n_theta)
     ctrl = ProjectedController(chain, gains, "adaptive", theta_true=theta, adaptation=COMPOSITE)
     ref = scenario_reference("regulation", "equilibrium",
-                             StepTerms.at(chain, q0, np.zeros(chain.n)).task[0])
+                             task(chain, ChainState(chain, q0)).x)
     q, qd, dt = q0.copy(), np.zeros(chain.n), 3.5e-4
     for k in range(60):
-        terms = StepTerms.at(chain, q, qd)
+        terms = ChainState(chain, q, qd)
         step = ctrl.update(k * dt, terms, ref(k * dt))
-        qdd = constrained_accelerations(terms, theta, step.tau, 0.01)
+        qdd = accelerations(chain, terms, theta, step.tau, 0.01).qdd
         q, qd = q + dt * qd, qd + dt * qdd
     mem = ctrl.memory
     assert mem.has_filter

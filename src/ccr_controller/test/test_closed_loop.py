@@ -1,6 +1,6 @@
 """Closed loops on the shipped rig: Lyapunov function, adaptation, harness and model source.
 
-Short horizons only (the loop runs at ~1 ms per step on this machine).
+Short horizons only: the reference harness steps in Python.
 """
 
 from __future__ import annotations
@@ -11,8 +11,12 @@ import pytest
 from ccr_controller.gains import Gains
 from ccr_controller.reference import ConstantReference
 from ccr_controller.simulation import SimulationConfig, simulate
-from ccr_controller.terms import StepTerms, constrained_accelerations
+from ccr_model.constraints import projector
+from ccr_model.dynamics import accelerations, gravity_force
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
+from ccr_model.task import task
+from ccr_model.tendons import tendon_force
 
 
 def test_shared_terms_give_the_plants_accelerations(rig) -> None:
@@ -23,12 +27,12 @@ def test_shared_terms_give_the_plants_accelerations(rig) -> None:
     u = np.array([3.0, -7.0, 12.0])
     plant = Plant(chain, inertia_scale=0.7)
     ref = plant.accelerations(q, qd, u).qdd
-    terms = StepTerms.at(chain, q, qd)
-    ours = constrained_accelerations(terms, plant.theta, chain.tendon_force(terms, u),
-                                     plant.baumgarte_time)
+    terms = ChainState(chain, q, qd)
+    ours = accelerations(chain, terms, plant.theta, tendon_force(chain, terms, u),
+                         plant.baumgarte_time).qdd
     assert ours == pytest.approx(ref, rel=1e-9, abs=1e-9 * np.abs(ref).max())
-    assert terms.tendon_force(u, linear=True) == pytest.approx(
-        chain.tendon_force(terms, u), abs=1e-15)
+    assert tendon_force(chain, terms, u, linear=True) == pytest.approx(
+        tendon_force(chain, terms, u), abs=1e-15)
 
 
 def test_lyapunov_non_increasing_with_exact_model(rig) -> None:
@@ -51,17 +55,17 @@ def test_theta_hat_moves_toward_the_true_inertia(rig) -> None:
     """True theta = 0.7 nominal; held at rest, the gravity mismatch is the excitation."""
     chain, q0 = rig
     th = chain.theta_nominal
-    terms0 = StepTerms.at(chain, q0, np.zeros(chain.n))
+    terms0 = ChainState(chain, q0)
     # Gamma relative to each parameter (rho J and rho A differ by 7 orders of magnitude)
     gains = Gains.make([9e5, 4.5e4, 2.25e5], 1e-3, 1e4 * th**2, chain.n, chain.n_theta)
     cfg = SimulationConfig(mode="adaptive", duration=0.2, gains=gains, ideal_actuation=True,
                            tension_bound=1e9, inertia_scale=0.7)
-    r = simulate(chain, cfg, q0, reference=ConstantReference(terms0.task[0]))
+    r = simulate(chain, cfg, q0, reference=ConstantReference(task(chain, terms0).x))
     assert r.failure is None
 
     def gravity_mismatch(theta_hat: np.ndarray) -> float:
-        dF = chain.gravity_force(terms0, theta_hat) - chain.gravity_force(terms0, 0.7 * th)
-        return float(np.linalg.norm(terms0.P @ dF))
+        dF = gravity_force(chain, terms0, theta_hat) - gravity_force(chain, terms0, 0.7 * th)
+        return float(np.linalg.norm(projector(chain, terms0) @ dF))
 
     g = np.array([gravity_mismatch(t) for t in r.theta_hat[::50]])
     assert np.all(np.diff(g) < 0), g  # the projected gravity model error shrinks throughout
@@ -71,7 +75,7 @@ def test_theta_hat_moves_toward_the_true_inertia(rig) -> None:
     assert np.all(arms_A[-1] < 0.96) and np.all(arms_A[-1] > 0.7)
     for other in ("nominal", "baseline"):  # they never move
         cfg.mode = other
-        r2 = simulate(chain, cfg, q0, reference=ConstantReference(terms0.task[0]))
+        r2 = simulate(chain, cfg, q0, reference=ConstantReference(task(chain, terms0).x))
         assert np.all(r2.theta_hat == th)
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ccr_controller import fused
 from ccr_controller.simulation import SimulationConfig, _fused_eligible, simulate
 from ccr_model.config import default_system_path, load_system
+from ccr_model.task import task_node
 
 
 @pytest.mark.parametrize("scenario", ["regulation", "tracking"])
@@ -29,7 +29,7 @@ def test_fused_loop_equals_the_reference_harness(rig, scenario, mode) -> None:
 
 def test_the_fused_loop_needs_a_task_point_on_a_node(rig) -> None:
     chain, _ = rig
-    assert fused.task_node(chain) == 4  # the rod's midpoint is its middle Gauss point
+    assert task_node(chain) == 4  # the rod's midpoint is its middle Gauss point
     moved = load_system(default_system_path()).with_task_point(X=0.1)
-    assert fused.task_node(moved) is None
+    assert task_node(moved) is None
     assert not _fused_eligible(moved, SimulationConfig())

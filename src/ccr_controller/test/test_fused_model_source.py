@@ -8,6 +8,8 @@ from ccr_controller.law import ProjectedController
 from ccr_controller.model_source import ModelPropagator
 from ccr_controller.reference import scenario_reference
 from ccr_controller.rig_observer import MidpointObserver, ObserverConfigError, RigObserver
+from ccr_model.state import ChainState
+from ccr_model.task import task
 
 
 def _run(chain, q0, mode, fused, periods=3, observer=None, integrator="euler", dt=4e-4):
@@ -16,7 +18,7 @@ def _run(chain, q0, mode, fused, periods=3, observer=None, integrator="euler", d
     prop = ModelPropagator(chain, ctrl, q0, dt=dt, fused=fused, observer=observer,
                            integrator=integrator)
     assert prop._fused == fused
-    x0 = chain.task(chain.kinematics(q0))[0]
+    x0 = task(chain, ChainState(chain, q0)).x
     ref = scenario_reference("tracking", "equilibrium", x0)
     steps = []
     for k in range(periods):
@@ -57,13 +59,13 @@ def test_the_observer_puts_the_model_midpoint_plus_the_offset_in_e(rig) -> None:
     gains = default_gains("tracking", "model").gains(chain.n, chain.n_theta)
     ctrl = ProjectedController(chain, gains, "nominal")
     prop = ModelPropagator(chain, ctrl, q0, dt=4e-4, observer=RigObserver(tau))
-    x0 = chain.task(chain.kinematics(q0))[0]
+    x0 = task(chain, ChainState(chain, q0)).x
     ref = scenario_reference("tracking", "equilibrium", x0)
     held = ModelPropagator(chain, ProjectedController(chain, gains, "nominal"), q0, dt=4e-4)
     c = None
     for k in range(4):
         x_meas = x0 + np.array([0.0, 1e-3, -2e-3]) * (k + 1)
-        d = x_meas - prop.terms.task[0]
+        d = x_meas - task(chain, prop.terms).x
         c = d if c is None else c + (1.0 - np.exp(-0.04 / tau)) * (d - c)
         step = prop.advance(0.04 * k, 0.04 * (k + 1), x_meas, ref)
         held.advance(0.04 * k, 0.04 * (k + 1), x_meas, ref)

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
+from ccr_model.state import ChainState
+from ccr_model.task import task
 from ros_helpers import venv_bin, wait_until
 
 NODE_ARGS = ["--ros-args", "--params-file"]
@@ -176,7 +178,7 @@ def test_plant_source_answers_each_plant_state(spawn, probe, tmp_path: Path) -> 
     proc.wait_for_output(r"ccr_controller_node ready", timeout=READY_TIMEOUT)
     probe.spin_until(lambda: probe.pub_plant.get_subscription_count() > 0
                      and probe.pub_mid.get_subscription_count() > 0, 20, "discovery")
-    x = chain.task(chain.kinematics(q))[0]
+    x = task(chain, ChainState(chain, q)).x
     # discovery can drop the very first samples: warm up until one pair is answered
     for k in range(100):
         probe.plant_state(4.0 + 1e-3 * k, q, np.zeros(chain.n))

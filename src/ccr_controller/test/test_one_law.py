@@ -103,13 +103,12 @@ def test_compiled_loop_equals_the_reference(geometry, integrator, mode, adaptati
 def test_the_law_projector_and_its_rank_test() -> None:
     """linalg.projector (both paths' P): an orthogonal projector onto the null space of A, and
     'rank lost' for an A with dependent rows, where the reference path raises."""
-    from ccr_controller.terms import projector
-    from ccr_model.chain import ConstraintRankError
+    from ccr_model.constraints import PROJECTOR_RCOND, ConstraintRankError, null_space_projector
     from ccr_model.fast import linalg
 
     rng = np.random.default_rng(7)
     A = rng.normal(size=(12, 16))
-    P, ok = linalg.projector(A, 1e-9)
+    P, ok = linalg.projector(A, PROJECTOR_RCOND)
     assert ok
     np.testing.assert_allclose(P @ P, P, atol=1e-12)
     np.testing.assert_allclose(P, P.T, atol=1e-12)
@@ -117,7 +116,13 @@ def test_the_law_projector_and_its_rank_test() -> None:
     assert np.linalg.matrix_rank(P) == 4
     bad = A.copy()
     bad[5] = bad[2] + 1e-14 * bad[7]
-    assert not linalg.projector(bad, 1e-9)[1]
+    assert not linalg.projector(bad, PROJECTOR_RCOND)[1]
+    # rounding leaves a repeated row a pivot near sqrt(eps), not 0: the test must see past it
+    for _ in range(50):
+        twice = rng.normal(size=(12, 16))
+        i, j = rng.choice(12, 2, replace=False)
+        twice[i] = twice[j]
+        assert not linalg.projector(twice, PROJECTOR_RCOND)[1]
     with pytest.raises(ConstraintRankError, match="lost row rank"):
-        projector(bad, 1e-9)
-    np.testing.assert_array_equal(linalg.projector(np.zeros((0, 5)), 1e-9)[0], np.eye(5))
+        null_space_projector(bad)
+    np.testing.assert_array_equal(linalg.projector(np.zeros((0, 5)), PROJECTOR_RCOND)[0], np.eye(5))

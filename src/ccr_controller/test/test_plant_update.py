@@ -7,7 +7,8 @@ import pytest
 
 from ccr_controller.core import ControllerCore
 from ccr_controller.params import validate
-from ccr_controller.terms import StepTerms
+from ccr_model.state import ChainState
+from ccr_model.task import task
 
 
 @pytest.mark.parametrize("mode", ["adaptive", "nominal", "baseline", "oracle"])
@@ -74,5 +75,5 @@ def test_the_midpoint_from_the_state_needs_no_midpoint_sample() -> None:
     out = core.on_plant_state(0.0, core.q_rest, np.zeros(n), midpoint=core.rest_midpoint)
     assert out is not None
     np.testing.assert_array_equal(out.step.x, core.rest_midpoint)
-    terms = StepTerms.at(core.chain, core.q_rest, np.zeros(n))
-    np.testing.assert_allclose(out.step.x, terms.task[0], atol=1e-12)
+    rest = ChainState(core.chain, core.q_rest)
+    np.testing.assert_allclose(out.step.x, task(core.chain, rest).x, atol=1e-12)

@@ -19,7 +19,9 @@ import numpy as np
 
 from . import se3
 from .body import XI_STAR, ZANNA_C, Body
+from .chain import ClosedChain
 from .state import ChainState
+from .task import task
 
 #: an X this close to a node is that node (as in BodyKinematics.at)
 _NODE_TOL = 1e-12
@@ -86,7 +88,8 @@ def _translation_coefficients(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return b, c
 
 
-def backbone_curve(state: ChainState, body: int, samples: int = DEFAULT_SAMPLES) -> BodyCurve:
+def backbone_curve(chain: ClosedChain, state: ChainState, body: int,
+                   samples: int = DEFAULT_SAMPLES) -> BodyCurve:
     """The backbone of body ``body`` at the state, sampled at ``samples`` >= 2 arc lengths."""
     if samples < 2:
         raise ValueError(f"samples: expected at least 2 points per body, got {samples}")
@@ -111,7 +114,8 @@ def backbone_curve(state: ChainState, body: int, samples: int = DEFAULT_SAMPLES)
     return BodyCurve(bk.body.name, points, bk.base.g.copy(), bk.tip.g.copy())
 
 
-def chain_shape(state: ChainState, samples: int = DEFAULT_SAMPLES) -> ChainShape:
+def chain_shape(chain: ClosedChain, state: ChainState, samples: int = DEFAULT_SAMPLES
+                ) -> ChainShape:
     """Every body's backbone and the task point of the state."""
-    curves = tuple(backbone_curve(state, i, samples) for i in range(len(state.bodies)))
-    return ChainShape(curves, np.array(state.task[0], dtype=float))
+    curves = tuple(backbone_curve(chain, state, i, samples) for i in range(len(chain.bodies)))
+    return ChainShape(curves, np.array(task(chain, state).x, dtype=float))

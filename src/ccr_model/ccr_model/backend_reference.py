@@ -1,8 +1,8 @@
 """The plain-numpy backend of ClosedChain: per-body terms, the test oracle of backend_fast.
 
 backend_fast defines the same functions with the same signatures on the compiled kernels of
-ccr_model.fast; a ClosedChain holds one of the two modules and calls nothing else for these
-terms.
+ccr_model.fast; a ClosedChain holds one of the two modules, and the algorithms (kinematics,
+dynamics, constraints, tendons) call nothing else for these terms.
 """
 
 from __future__ import annotations

@@ -26,11 +26,15 @@ from typing import TextIO
 
 import numpy as np
 
-from .chain import BACKENDS, ClosedChain, ConstraintRankError
+from . import dynamics
+from .chain import BACKENDS, ClosedChain
 from .config import SystemConfigError, load_system
+from .constraints import ConstraintRankError, constraints, projector
 from .modes import natural_frequencies
 from .plant import INTEGRATORS, Plant
+from .state import ChainState
 from .statics import Equilibrium, EquilibriumError, solve_equilibrium
+from .task import task
 
 PROG = "ccr-model"
 #: exit status for bad input (argparse uses the same) and for a model that cannot answer
@@ -129,11 +133,11 @@ def cmd_equilibrium(args: argparse.Namespace, out: TextIO) -> int:
     chain = _load(args.system)
     u = _tensions(chain, args.tension, args.system)
     eq = _equilibrium(chain, u)
-    kin = chain.kinematics(eq.q)
-    tips = {b.name: kin.bodies[i].tip.g[:3, 3].tolist() for i, b in enumerate(chain.bodies)}
-    task = chain.task(kin)[0]
+    state = ChainState(chain, eq.q)
+    tips = {b.name: state.bodies[i].tip.g[:3, 3].tolist() for i, b in enumerate(chain.bodies)}
+    x = task(chain, state).x
     if args.json:
-        json.dump({"q": eq.q.tolist(), "tips": tips, "task_point": task.tolist(),
+        json.dump({"q": eq.q.tolist(), "tips": tips, "task_point": x.tolist(),
                    "multipliers": eq.multipliers.tolist(), "residual": float(eq.residual)}, out)
         out.write("\n")
         return 0
@@ -143,12 +147,12 @@ def cmd_equilibrium(args: argparse.Namespace, out: TextIO) -> int:
     out.write("tensions: " + (", ".join(f"{n} = {x:g} N" for n, x in zip(names, u, strict=True))
                               or "none") + "\n")
     out.write(f"residual: {eq.residual:.3e} after {eq.iterations} Newton iterations\n")
-    out.write(f"task point ({chain.bodies[tp.body].name}, X = {tp.X:g} m): {_fmt(task)} m\n")
+    out.write(f"task point ({chain.bodies[tp.body].name}, X = {tp.X:g} m): {_fmt(x)} m\n")
     for name, p in tips.items():
         out.write(f"tip of {name}: {_fmt(p)} m\n")
     for j, joint in enumerate(chain.joints):
         # the multipliers are the wrench on side a's end in side b's frame; show world axes
-        R = (chain.end_state(kin, joint.a).g @ joint.offset)[:3, :3]
+        R = (state.end_state(joint.a).g @ joint.offset)[:3, :3]
         lam = eq.multipliers[6 * j:6 * j + 6]
         out.write(f"joint {j} ({_end_name(chain, joint.a)} - {_end_name(chain, joint.b)}): on "
                   f"{_end_name(chain, joint.a)} force {_fmt(R @ lam[3:], 4)} N, moment "
@@ -193,22 +197,19 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
         chain = chain.with_backend(args.backend)
     eq = _equilibrium(chain, np.zeros(len(chain.actuated)))
     rng = np.random.default_rng(0)
-    A0 = chain.constraints(chain.kinematics(eq.q))[0]
     q = eq.q
-    qd = chain.projector(A0) @ rng.standard_normal(chain.n) * 0.1 if chain.n_c else (
-        rng.standard_normal(chain.n) * 0.1)
+    qd = projector(chain, ChainState(chain, q)) @ rng.standard_normal(chain.n) * 0.1
     qd_r, qdd_r = rng.standard_normal(chain.n) * 0.1, rng.standard_normal(chain.n)
 
-    def dynamics() -> None:
-        kin = chain.kinematics(q, qd)
-        chain.mass_matrix(kin)
-        chain.coriolis_matrix(kin)
+    def evaluate() -> None:
+        state = ChainState(chain, q, qd)  # a new state: every term computed again
+        dynamics.mass_matrix(chain, state)
+        dynamics.coriolis_matrix(chain, state)
         chain.K @ q
         chain.D @ qd
-        chain.gravity_force(kin)
-        A, _, _ = chain.constraints(kin)
-        chain.projector(A)
-        chain.regressor(kin, qd_r, qdd_r)
+        dynamics.gravity_force(chain, state)
+        projector(chain, state)  # and the constraint terms it needs
+        dynamics.regressor(chain, state, qd_r, qdd_r)
 
     plant = Plant(chain, integrator=args.integrator)
     u = np.zeros(len(chain.actuated))
@@ -217,7 +218,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
         plant.step(q, qd, u, args.dt)
 
     try:
-        t_dyn = _time_calls(dynamics, args.calls)
+        t_dyn = _time_calls(evaluate, args.calls)
         t_step = _time_calls(step, args.calls)
     except ConstraintRankError as exc:
         raise ModelError(str(exc)) from None
@@ -256,7 +257,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO) -> int:
     else:
         q = np.zeros(chain.n)
         if chain.n_c:
-            e = chain.constraints(chain.kinematics(q))[2].reshape(-1, 6)
+            e = constraints(chain, ChainState(chain, q)).e.reshape(-1, 6)
             j = int(np.argmax(np.abs(e).max(axis=1)))
             if np.abs(e[j]).max() > 1e-6:
                 # Baumgarte would have to snap the loop shut from a finite gap: not a meaningful
@@ -282,7 +283,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO) -> int:
         writer.writerow(["t", "x", "y", "z"])
 
         def sample(k: int) -> None:
-            p = chain.task(chain.kinematics(q))[0]
+            p = task(chain, ChainState(chain, q)).x
             writer.writerow([f"{k * args.dt:.9g}"] + [f"{x:.9g}" for x in p])
 
         sample(0)

@@ -13,16 +13,9 @@ import yaml
 
 from . import se3
 from .body import MODE_NAMES, Body, Section, StrainBasis
-from .chain import (
-    BodyEnd,
-    ClosedChain,
-    FixedJoint,
-    TaskPoint,
-    Tendon,
-    UnseatedBaseError,
-    seat_free_bases,
-)
+from .chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint, Tendon
 from .paths import package_config_file
+from .seating import UnseatedBaseError, seat_free_bases
 from .yaml_keys import KeyReader
 
 

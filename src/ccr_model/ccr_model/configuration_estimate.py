@@ -16,7 +16,7 @@ the linearized problem with the linearized constraint,
 
 by dq = -A^+ e + N dz, where N spans the null space of A (from its SVD) and dz is the least
 squares solution of (J_r N) dz = -(r - J_r A^+ e). The first term is a Newton step back onto the
-manifold (de/dq = A at e = 0, ClosedChain.constraints), the second the Gauss-Newton step along
+manifold (de/dq = A at e = 0, constraints.constraints), the second the Gauss-Newton step along
 it: one kinematics pass per iteration. Frames are warm-started from the previous estimate; the
 first from the zero-tension equilibrium (ccr_model.statics) or the caller's q.
 
@@ -37,8 +37,10 @@ import numpy as np
 
 from . import se3
 from .chain import ClosedChain
+from .constraints import constraints, null_space_projector
 from .fast import constraints as fast_constraints
 from .fast import kinematics as fast_kinematics
+from .state import ChainState
 from .statics import solve_equilibrium
 
 #: m/rad: rotation errors against position errors. A rigid fit of 4 markers 0.5 mm noisy has
@@ -73,7 +75,7 @@ class ConfigurationEstimate:
 
 
 @dataclass(frozen=True)
-class ChainState:
+class StateEstimate:
     """The estimated state (q, qdot) at one stamp, with the configuration fit behind it."""
 
     stamp: float
@@ -216,11 +218,12 @@ class ConfigurationEstimator:
                 G, Jn, Jd = fast_kinematics.chain_kinematics(self._packed, q, self._zero)
                 A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             else:
-                A, _, e = self.chain.constraints(self.chain.kinematics(q))
+                con = constraints(self.chain, ChainState(self.chain, q))
+                A, e = con.A, con.e
             if float(np.abs(e).max()) < self.constraint_tolerance:
                 break
             q -= np.linalg.lstsq(A, e, rcond=None)[0]
-        return q, ClosedChain.projector(A)
+        return q, null_space_projector(A)
 
     def tip_residual(self, q: np.ndarray, tips: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -232,9 +235,10 @@ class ConfigurationEstimator:
             A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             ends = [(G[b, node], Jn[b, node, :, :nb]) for b, node, nb in self._tip_nodes]
         else:
-            kin = ch.kinematics(q)
-            A, _, e = ch.constraints(kin)
-            ends = [(kin.bodies[b].tip.g, kin.bodies[b].tip.J) for b in self.body_ids]
+            state = ChainState(ch, q)
+            con = constraints(ch, state)
+            A, e = con.A, con.e
+            ends = [(state.bodies[b].tip.g, state.bodies[b].tip.J) for b in self.body_ids]
         r = np.empty(self._rows)
         Jr = np.zeros((self._rows, ch.n))
         deltas = np.empty((len(self.body_ids), 6))
@@ -328,10 +332,11 @@ def restore_constraints(chain: ClosedChain, q: np.ndarray, tolerance: float = 1e
     the tolerance."""
     q = np.asarray(q, dtype=float).copy()
     for _ in range(max_iterations):
-        A, _, e = chain.constraints(chain.kinematics(q))
+        con = constraints(chain, ChainState(chain, q))
+        e = con.e
         if float(np.abs(e).max()) < tolerance:
             return q
-        q -= np.linalg.lstsq(A, e, rcond=None)[0]
+        q -= np.linalg.lstsq(con.A, e, rcond=None)[0]
     raise RuntimeError(f"restore_constraints: |e| = {float(np.abs(e).max()):.3e} after "
                        f"{max_iterations} Newton steps (q too far from the manifold)")
 
@@ -426,18 +431,18 @@ class ChainStateEstimator:
         self._last_q: np.ndarray | None = None
 
     def update(self, tips: Mapping[str, np.ndarray] | Sequence[np.ndarray], stamp: float
-               ) -> ChainState:
+               ) -> StateEstimate:
         """Fit the frame's tips and advance the filter. On a failed fit the state is the last
         good one with qdot = 0, and the filter restarts at the next good frame."""
         fit = self.configuration.estimate(tips)
         if fit.failed:
             self.filter.reset()
             q = fit.q if self._last_q is None else self._last_q
-            return ChainState(stamp, q.copy(), np.zeros(self.chain.n), fit)
+            return StateEstimate(stamp, q.copy(), np.zeros(self.chain.n), fit)
         qdot = self.filter.update(fit.q, None, stamp)
         if not self.filtered_q:
             # tangent at the fit, the q given out (the filter made it tangent at q_f)
             qdot = self.configuration.project(fit.q)[1] @ qdot
             self.filter.v = qdot.copy()
         self._last_q = (self.filter.q_f if self.filtered_q else fit.q).copy()
-        return ChainState(stamp, self._last_q.copy(), qdot, fit)
+        return StateEstimate(stamp, self._last_q.copy(), qdot, fit)

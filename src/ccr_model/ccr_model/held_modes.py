@@ -18,6 +18,10 @@ import numpy as np
 import scipy.linalg as sl
 
 from .chain import ClosedChain
+from .constraints import constraints
+from .dynamics import free_force, mass_matrix
+from .state import ChainState
+from .tendons import tendons
 
 #: rad of the central differences of the free force (its curvature over them is below 1e-9)
 _STEP = 1e-7
@@ -39,8 +43,8 @@ def held_modes(chain: ClosedChain, q: np.ndarray, theta: np.ndarray | None = Non
     th = chain.theta_nominal if theta is None else np.asarray(theta, dtype=float)
     q = np.asarray(q, dtype=float)
     n = chain.n
-    state = chain.kinematics(q, np.zeros(n))
-    held = np.vstack([state.constraints[0], state.tendons[1]])
+    state = ChainState(chain, q)
+    held = np.vstack([constraints(chain, state).A, tendons(chain, state).dS])
     N = sl.null_space(held)
     if N.shape[1] == 0:
         return []
@@ -48,10 +52,10 @@ def held_modes(chain: ClosedChain, q: np.ndarray, theta: np.ndarray | None = Non
     for i in range(n):
         dq = np.zeros(n)
         dq[i] = _STEP
-        Kt[:, i] = -(chain.kinematics(q + dq, np.zeros(n)).free_force(th)
-                     - chain.kinematics(q - dq, np.zeros(n)).free_force(th)) / (2 * _STEP)
+        Kt[:, i] = -(free_force(chain, ChainState(chain, q + dq), th)
+                     - free_force(chain, ChainState(chain, q - dq), th)) / (2 * _STEP)
     Kn = N.T @ (0.5 * (Kt + Kt.T)) @ N
-    Mn = N.T @ state.mass_matrix(th) @ N
+    Mn = N.T @ mass_matrix(chain, state, th) @ N
     Dn = N.T @ np.asarray(chain.D, dtype=float) @ N
     w2, V = sl.eigh(Kn, Mn)
     modes = []

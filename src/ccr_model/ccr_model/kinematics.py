@@ -1,4 +1,5 @@
-"""GVS kinematics of one body: poses g(X), Jacobians J(q, X) and their rates along the backbone.
+"""GVS kinematics: a body's poses g(X), Jacobians J(q, X) and their rates along the backbone, and
+the chain's (every body by the chain's backend: what a ChainState holds).
 
 Between nodes the strain is integrated with the fourth-order Zanna/Magnus step
   Omega = h/2 (xi1 + xi2) + sqrt(3) h^2 / 12 ad_xi1 xi2,   g(X + h) = g(X) exp(Omega^),
@@ -13,11 +14,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from . import se3
 from .body import XI_STAR, ZANNA_C, Body
+
+if TYPE_CHECKING:
+    from .chain import ClosedChain
 
 _MAGNUS = np.sqrt(3.0) / 12.0
 
@@ -71,6 +76,14 @@ def _step(state: NodeState, h: float, phi1: np.ndarray, phi2: np.ndarray, q_s: n
     return NodeState(state.g @ E, J, Jdot)
 
 
+class QuadratureTerms(NamedTuple):
+    """A body's kinematics at its quadrature points (the nodes between base and tip)."""
+
+    J: np.ndarray  # (N, 6, ndof)
+    Jdot: np.ndarray  # (N, 6, ndof)
+    R: np.ndarray  # (N, 3, 3) rotations, contiguous
+
+
 @dataclass
 class BodyKinematics:
     """Kinematics of one body at its nodes [base, quadrature points..., tip].
@@ -89,11 +102,11 @@ class BodyKinematics:
         return NodeState(self.G[k], self.J[k], self.Jdot[k])
 
     @cached_property
-    def quadrature_terms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """J, Jdot (N, 6, ndof), R (N, 3, 3) and weights at the quadrature points, built once:
-        every dynamic term of the state integrates over them."""
-        return (self.J[1:-1], self.Jdot[1:-1], np.ascontiguousarray(self.G[1:-1, :3, :3]),
-                self.body.quad_w)
+    def quadrature_terms(self) -> QuadratureTerms:
+        """J, Jdot and R at the quadrature points, built once: every dynamic term of the state
+        integrates over them (one cached attribute: each costs a lock on first access)."""
+        return QuadratureTerms(self.J[1:-1], self.Jdot[1:-1],
+                               np.ascontiguousarray(self.G[1:-1, :3, :3]))
 
     @property
     def nodes(self) -> list[NodeState]:
@@ -130,6 +143,15 @@ class BodyKinematics:
 
 #: an X this close to a node is that node (the rod midpoint is a Gauss point)
 _NODE_TOL = 1e-12
+
+
+def chain_kinematics(chain: ClosedChain, q: np.ndarray, qd: np.ndarray) -> list[BodyKinematics]:
+    """Kinematics of every body of the chain at (q, qdot) of shape (n,) each, by the chain's
+    backend (what a ChainState holds)."""
+    if q.shape != (chain.n,) or qd.shape != (chain.n,):
+        raise ValueError(f"q and qdot must have shape ({chain.n},), got {q.shape}, {qd.shape}")
+    op = chain.backend_module.body_kinematics
+    return [op(b, q[sl], qd[sl]) for b, sl in zip(chain.bodies, chain.slices, strict=True)]
 
 
 def body_kinematics(body: Body, q: np.ndarray, qd: np.ndarray) -> BodyKinematics:

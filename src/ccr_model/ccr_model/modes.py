@@ -12,6 +12,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from .chain import ClosedChain
+from .constraints import constraints
+from .dynamics import mass_matrix
+from .state import ChainState
 from .statics import equilibrium_residual
 
 
@@ -35,12 +38,11 @@ def natural_frequencies(chain: ClosedChain, q: np.ndarray, multipliers: np.ndarr
                         theta: np.ndarray | None = None, tensions: np.ndarray | None = None
                         ) -> np.ndarray:
     """Frequencies (Hz, ascending) of the constrained linearisation about (q, multipliers)."""
-    kin = chain.kinematics(q)
-    M = chain.mass_matrix(kin, theta)
+    state = ChainState(chain, q)
+    M = mass_matrix(chain, state, theta)
     Kt = tangent_stiffness(chain, q, multipliers, tensions, theta)
     if chain.n_c:
-        A, _, _ = chain.constraints(kin)
-        N = sla.null_space(A)
+        N = sla.null_space(constraints(chain, state).A)
     else:
         N = np.eye(chain.n)
     Mr = N.T @ M @ N

@@ -1,32 +1,28 @@
-"""Constrained forward dynamics of the closed chain and its time integrators.
+"""The simulated closed chain under tendon tensions, and its time integrators.
 
-M qdd + C qd + K q + D qd = tau + F_g + A^T lambda (eq. 19) with the
-loop constraints kept by Baumgarte stabilisation, A qdd + Adot qd + 2/T A qd + e/T^2 = 0, and
-lambda from the Schur complement of the KKT system [M A^T; A 0].
+Its accelerations are dynamics.accelerations' (the KKT system with Baumgarte stabilisation), or,
+on a packed chain, fast.plant.plant_accelerations' (the same in one compiled call); the
+integrators' formulas are fast.integrators'.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
+from . import dynamics
 from .chain import ClosedChain
-from .fast import integrators, linalg
+from .dynamics import Accelerations
+from .fast import integrators
 from .fast.plant import plant_accelerations
 from .rig import BAUMGARTE_TIME
+from .state import ChainState
+from .tendons import tendon_force
 
 INTEGRATORS = tuple(integrators.INTEGRATOR_CODES)
 #: the integrators that take one acceleration per step, with their codes in step_state
 SINGLE_STAGE = {name: integrators.INTEGRATOR_CODES[name] for name in ("euler", "semi_implicit")}
-
-
-@dataclass
-class Accelerations:
-    qdd: np.ndarray
-    multipliers: np.ndarray
-    constraint_error: np.ndarray
 
 
 class Plant:
@@ -57,18 +53,11 @@ class Plant:
                                               np.asarray(qd, dtype=float), self.theta, u,
                                               self.baumgarte_time)
             return Accelerations(qdd, lam, e)
-        state = ch.kinematics(q, qd)
-        M = state.mass_matrix(self.theta)
-        f = state.free_force(self.theta)
+        state = ChainState(ch, q, qd)
+        force = np.zeros(ch.n) if external is None else np.asarray(external, dtype=float)
         if len(tensions):
-            f = f + state.tendon_force(tensions)
-        if external is not None:
-            f = f + external
-        if ch.n_c == 0:
-            return Accelerations(np.linalg.solve(M, f), np.zeros(0), np.zeros(0))
-        A, Adot_qd, e = state.constraints
-        qdd, lam = constrained_accelerations(M, f, A, Adot_qd, e, qd, self.baumgarte_time)
-        return Accelerations(qdd, lam, e)
+            force = force + tendon_force(ch, state, tensions)
+        return dynamics.accelerations(ch, state, self.theta, force, self.baumgarte_time)
 
     def step(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray, dt: float
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -79,19 +68,9 @@ class Plant:
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
         """Kinetic and potential (elastic + gravity) energy with the true parameters."""
-        state = self.chain.kinematics(q, qd)
-        return state.kinetic_energy(self.theta), state.potential_energy(self.theta)
-
-
-def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_qd: np.ndarray,
-                              e: np.ndarray, qd: np.ndarray, baumgarte_time: float
-                              ) -> tuple[np.ndarray, np.ndarray]:
-    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0
-    (fast.linalg.kkt_accelerations, the one KKT solve)."""
-    c = np.ascontiguousarray
-    return linalg.kkt_accelerations(c(M, dtype=float), c(f, dtype=float), c(A, dtype=float),
-                                    c(Adot_qd, dtype=float), c(e, dtype=float),
-                                    c(qd, dtype=float), float(baumgarte_time))
+        state = ChainState(self.chain, q, qd)
+        return (dynamics.kinetic_energy(self.chain, state, self.theta),
+                dynamics.potential_energy(self.chain, state, self.theta))
 
 
 def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,

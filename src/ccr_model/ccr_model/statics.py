@@ -17,6 +17,10 @@ import numpy as np
 
 from . import se3
 from .chain import ClosedChain
+from .constraints import constraints
+from .dynamics import gravity_force
+from .state import ChainState
+from .tendons import tendon_force
 
 #: weight of the constraint rows (m, rad) against the force rows (N, N m) in the merit function
 _CONSTRAINT_WEIGHT = 1.0
@@ -38,12 +42,12 @@ def equilibrium_residual(chain: ClosedChain, q: np.ndarray, lam: np.ndarray,
                          tensions: np.ndarray, gravity_scale: float = 1.0,
                          theta: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """[F_g + tau - K q + A^T lambda; e] and A at q (gravity with the parameters theta)."""
-    kin = chain.kinematics(q)
-    A, _, e = chain.constraints(kin)
-    F = gravity_scale * chain.gravity_force(kin, theta) - chain.K @ q + A.T @ lam
+    state = ChainState(chain, q)
+    con = constraints(chain, state)
+    F = gravity_scale * gravity_force(chain, state, theta) - chain.K @ q + con.A.T @ lam
     if len(tensions):
-        F += chain.tendon_force(kin, tensions)
-    return np.concatenate([F, _CONSTRAINT_WEIGHT * e]), A
+        F += tendon_force(chain, state, tensions)
+    return np.concatenate([F, _CONSTRAINT_WEIGHT * con.e]), con.A
 
 
 def _newton(chain: ClosedChain, q: np.ndarray, lam: np.ndarray, tensions: np.ndarray,
@@ -105,14 +109,14 @@ class _Assembly:
 
     def __init__(self, chain: ClosedChain) -> None:
         self.chain = chain
-        kin = chain.kinematics(np.zeros(chain.n))
+        state = ChainState(chain, np.zeros(chain.n))
         self.paths = []
         for joint in chain.joints:
-            g_a = chain.end_state(kin, joint.a).g
+            g_a = state.end_state(joint.a).g
             if joint.b is None:
                 start, target = g_a @ joint.offset, joint.world_pose
             else:
-                g_b = chain.end_state(kin, joint.b).g
+                g_b = state.end_state(joint.b).g
                 start, target = se3.inv(g_a) @ g_b, joint.offset
             travel = target[:3, 3] - start[:3, 3]
             w = _rotation_path(start[:3, :3], target[:3, :3], travel)

@@ -17,7 +17,9 @@ import yaml
 from ccr_model.cli import main
 from ccr_model.modes import natural_frequencies
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 
 
 def _run(argv: list[str]) -> tuple[int, str]:
@@ -44,8 +46,8 @@ def test_equilibrium_json(rig_path: Path, rig, rig_eq) -> None:
     np.testing.assert_allclose(data["q"], rig_eq.q, atol=1e-9)
     assert len(data["multipliers"]) == 12 and data["residual"] < 1e-8
     assert set(data["tips"]) == {"arm1", "arm2", "rod"}
-    kin = rig.kinematics(rig_eq.q)
-    np.testing.assert_allclose(data["task_point"], rig.task(kin)[0], atol=1e-9)
+    kin = ChainState(rig, rig_eq.q)
+    np.testing.assert_allclose(data["task_point"], task(rig, kin).x, atol=1e-9)
     np.testing.assert_allclose(data["tips"]["arm2"], kin.bodies[1].tip.g[:3, 3], atol=1e-9)
     assert data["task_point"][2] == pytest.approx(0.3509, abs=1e-3)
 
@@ -114,7 +116,7 @@ def test_simulate_cantilever_from_straight(tmp_path: Path, make_beam) -> None:
     q, qd = np.zeros(chain.n), np.zeros(chain.n)
     for _ in range(50):
         q, qd = plant.step(q, qd, np.array([0.2]), 0.001)
-    np.testing.assert_allclose(data[-1, 1:], chain.task(chain.kinematics(q))[0], atol=1e-8)
+    np.testing.assert_allclose(data[-1, 1:], task(chain, ChainState(chain, q)).x, atol=1e-8)
     assert data[-1, 3] != 0.0 and abs(data[-1, 2]) < 1e-12
 
 
@@ -126,7 +128,7 @@ def test_simulate_rig_from_equilibrium(rig_path: Path, rig, rig_eq) -> None:
     rows = list(csv.reader(io.StringIO(out.getvalue())))
     assert rows[0] == ["t", "x", "y", "z"] and len(rows) == 4
     start = np.array(rows[1][1:], dtype=float)
-    np.testing.assert_allclose(start, rig.task(rig.kinematics(rig_eq.q))[0], atol=1e-8)
+    np.testing.assert_allclose(start, task(rig, ChainState(rig, rig_eq.q)).x, atol=1e-8)
     assert np.linalg.norm(np.array(rows[-1][1:], dtype=float) - start) > 1e-7  # u1 acts
 
 

@@ -12,6 +12,8 @@ import pytest
 import yaml
 
 from ccr_model.config import SystemConfigError, default_system_path, load_system, system_from_dict
+from ccr_model.constraints import constraints
+from ccr_model.state import ChainState
 
 
 def _set(path: str, value: Any) -> Callable[[dict], None]:
@@ -161,9 +163,9 @@ def test_world_joint_on_side_a_is_swapped(make_beam) -> None:
     chain = system_from_dict(data, "swap")
     (joint,) = chain.joints
     assert joint.b is None and joint.a.end == "base"
-    kin = chain.kinematics(np.zeros(chain.n))
+    kin = ChainState(chain, np.zeros(chain.n))
     np.testing.assert_allclose(kin.bodies[0].base.g[:3, 3], [1.0, 2.0, 3.0], atol=1e-15)
-    _, _, e = chain.constraints(kin)
+    _, _, e = constraints(chain, kin)
     np.testing.assert_allclose(e, 0.0, atol=1e-15)
 
 

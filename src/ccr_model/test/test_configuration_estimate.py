@@ -16,20 +16,23 @@ from ccr_model.configuration_estimate import (
     marker_sqrt_information,
     restore_constraints,
 )
+from ccr_model.constraints import constraints, null_space_projector
 from ccr_model.marker_set import load_marker_set
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 
 DT = 0.04  # the rig's 25 Hz Vicon frames
 
 
 def tips_of(chain: ClosedChain, q: np.ndarray) -> dict[str, np.ndarray]:
-    kin = chain.kinematics(q)
+    kin = ChainState(chain, q)
     return {b.name: kin.bodies[i].tip.g.copy() for i, b in enumerate(chain.bodies)
             if not b.free_base}
 
 
 def constraint_error(chain: ClosedChain, q: np.ndarray) -> float:
-    return float(np.abs(chain.constraints(chain.kinematics(q))[2]).max())
+    return float(np.abs(constraints(chain, ChainState(chain, q)).e).max())
 
 
 @pytest.fixture(scope="module")
@@ -50,8 +53,8 @@ def test_exact_tips_of_an_equilibrium_give_back_its_configuration(rig, rig_eq, t
     assert np.abs(fit.q - q_true).max() < 1e-8, np.abs(fit.q - q_true).max()
     assert fit.constraint_error < 1e-10 and constraint_error(rig, fit.q) < 1e-10
     assert fit.residual < 1e-10
-    moved = np.linalg.norm(rig.task(rig.kinematics(q_true))[0]
-                           - rig.task(rig.kinematics(rig_eq.q))[0])
+    moved = np.linalg.norm(task(rig, ChainState(rig, q_true)).x
+                           - task(rig, ChainState(rig, rig_eq.q)).x)
     assert moved > 5e-3  # the start was far from the answer
     # a second frame of the same tips: warm, one or two iterations
     again = est.estimate([tips_of(rig, q_true)["arm1"], tips_of(rig, q_true)["arm2"]])
@@ -74,7 +77,7 @@ def test_noisy_tips_stay_on_the_manifold_near_the_truth_and_cost_little(rig, rig
     rng = np.random.default_rng(5)
     est = ConfigurationEstimator(rig, q0=rig_eq.q)
     truth = tips_of(rig, tensioned)
-    mid = rig.task(rig.kinematics(tensioned))[0]
+    mid = task(rig, ChainState(rig, tensioned)).x
     errs, costs = [], []
     for _ in range(60):
         noisy = {b: g @ se3.pose(0.25e-3 * rng.standard_normal(3),
@@ -85,7 +88,7 @@ def test_noisy_tips_stay_on_the_manifold_near_the_truth_and_cost_little(rig, rig
         assert not fit.failed
         assert constraint_error(rig, fit.q) < 1e-10
         assert 1e-5 < fit.position_rms < 2e-3 and 1e-3 < fit.rotation_rms < 0.1
-        errs.append(np.linalg.norm(rig.task(rig.kinematics(fit.q))[0] - mid))
+        errs.append(np.linalg.norm(task(rig, ChainState(rig, fit.q)).x - mid))
         costs.append(fit.seconds)
     rms = float(np.sqrt(np.mean(np.square(errs))))
     print(f"noisy tips: midpoint RMS {1e3 * rms:.3f} mm; cost median "
@@ -192,9 +195,9 @@ def test_chain_state_recovers_a_constant_rate_motion_on_the_manifold(rig, rig_eq
     configuration moved along one tangent direction, restored onto the manifold), 25 Hz: after
     1 s the estimated qdot is the path's to 1 % and tangent (A qdot = 0); the filtered q
     (filtered_q) is on the manifold and on the path to 1e-5, the default q is the fit."""
-    kin = rig.kinematics(rig_eq.q)
-    A = rig.constraints(kin)[0]
-    P = ClosedChain.projector(A)
+    kin = ChainState(rig, rig_eq.q)
+    A = constraints(rig, kin).A
+    P = null_space_projector(A)
     direction = P @ np.linspace(-1.0, 1.0, rig.n)
     direction *= 0.2 / np.abs(direction).max()  # 0.2 per s in the largest coordinate
     est = ChainStateEstimator(rig, q0=rig_eq.q, filter_bandwidth=3.0, filtered_q=True)
@@ -211,13 +214,13 @@ def test_chain_state_recovers_a_constant_rate_motion_on_the_manifold(rig, rig_eq
         assert not state.fit.failed
         assert np.array_equal(unfiltered.q, unfiltered.fit.q)
     np.testing.assert_allclose(unfiltered.qdot, state.qdot, rtol=0, atol=1e-6)
-    A_fit = rig.constraints(rig.kinematics(unfiltered.q))[0]
+    A_fit = constraints(rig, ChainState(rig, unfiltered.q)).A
     assert np.abs(A_fit @ unfiltered.qdot).max() < 1e-12
     h = 1e-4
     true_rate = (path(t + h) - path(t - h)) / (2 * h)
     err = np.abs(state.qdot - true_rate).max() / np.abs(true_rate).max()
     assert err < 1e-2, err
-    assert np.abs(est.chain.constraints(est.chain.kinematics(state.q))[0] @ state.qdot).max() \
+    assert np.abs(constraints(est.chain, ChainState(est.chain, state.q)).A @ state.qdot).max() \
         < 1e-9
     assert np.abs(state.fit.q - path(t)).max() < 1e-8  # the frame's fit: exact
     # the filtered q lags only by the path's curvature (its acceleration)

@@ -7,8 +7,25 @@ import pytest
 
 from ccr_model import se3
 from ccr_model.chain import ClosedChain
+from ccr_model.constraints import (
+    ConstraintRankError,
+    constraints,
+    null_space_projector,
+    projector,
+)
+from ccr_model.dynamics import (
+    coriolis_matrix,
+    gravity_force,
+    mass_matrix,
+    potential_energy,
+    regressor,
+    screw_inertia,
+)
 from ccr_model.plant import INTEGRATORS, Plant, integrate
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
+from ccr_model.tendons import tendon_force
 
 
 def _state(chain: ClosedChain, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -23,8 +40,8 @@ def _state(chain: ClosedChain, rng: np.random.Generator) -> tuple[np.ndarray, np
 def _mass_rate(chain: ClosedChain, q: np.ndarray, qd: np.ndarray, h: float = 1e-5) -> np.ndarray:
     """dM/dt along qd: central differences with one Richardson step (error ~h^4)."""
     def central(step: float) -> np.ndarray:
-        Mp = chain.mass_matrix(chain.kinematics(q + step * qd))
-        Mm = chain.mass_matrix(chain.kinematics(q - step * qd))
+        Mp = mass_matrix(chain, ChainState(chain, q + step * qd))
+        Mm = mass_matrix(chain, ChainState(chain, q - step * qd))
         return (Mp - Mm) / (2 * step)
     return (4.0 * central(h / 2) - central(h)) / 3.0
 
@@ -35,7 +52,7 @@ def _literal_coriolis(chain: ClosedChain, kin) -> np.ndarray:
     th = chain.theta_nominal.reshape(len(chain.bodies), 4)
     for i, bk in enumerate(kin.bodies):
         sl = chain.slices[i]
-        Ms = np.diag(chain.screw_inertia(th[i]))
+        Ms = np.diag(screw_inertia(th[i]))
         for w, st in zip(bk.body.quad_w, bk.quadrature, strict=True):
             eta = st.J @ kin.qd[sl]
             C[sl, sl] += w * st.J.T @ (Ms @ st.Jdot + se3.coad(eta) @ Ms @ st.J)
@@ -47,8 +64,8 @@ def test_lemma2_mdot_minus_2c_is_skew(rig_dict, chain_from, backend, rng) -> Non
     assert (chain.n, chain.n_c) == (16, 12)
     for _ in range(3):
         q, qd = _state(chain, rng)
-        kin = chain.kinematics(q, qd)
-        C = chain.coriolis_matrix(kin)
+        kin = ChainState(chain, q, qd)
+        C = coriolis_matrix(chain, kin)
         Mdot = _mass_rate(chain, q, qd)
         scale = float(np.abs(Mdot).max())
         assert scale > 1e-6  # the state really moves the mass matrix
@@ -63,8 +80,8 @@ def test_paper_literal_coriolis_has_the_same_product_but_is_not_skew(rig, rng) -
     """Why C is factorized with -Abar(M_s eta) J: the literal ad*_eta M_s J breaks Lemma 2 once
     the section inertia is anisotropic (Jx = 2 Jy) and has a linear part."""
     q, qd = _state(rig, rng)
-    kin = rig.kinematics(q, qd)
-    C = rig.coriolis_matrix(kin)
+    kin = ChainState(rig, q, qd)
+    C = coriolis_matrix(rig, kin)
     C_lit = _literal_coriolis(rig, kin)
     np.testing.assert_allclose(C_lit @ qd, C @ qd, rtol=1e-11, atol=1e-14 * abs(C @ qd).max())
     Mdot = _mass_rate(rig, q, qd)
@@ -82,13 +99,13 @@ def test_regressor_identity_per_body(rig_dict, chain_from, backend, rng) -> None
     for _ in range(3):
         q, qd = _state(chain, rng)
         qd_r, qdd_r = rng.standard_normal(chain.n), rng.standard_normal(chain.n) * 5.0
-        kin = chain.kinematics(q, qd)
-        Y = chain.regressor(kin, qd_r, qdd_r)
+        kin = ChainState(chain, q, qd)
+        Y = regressor(chain, kin, qd_r, qdd_r)
         assert Y.shape == (16, 12)
 
         def rhs(theta: np.ndarray, kin=kin, qd_r=qd_r, qdd_r=qdd_r) -> np.ndarray:
-            return (chain.mass_matrix(kin, theta) @ qdd_r
-                    + chain.coriolis_matrix(kin, theta) @ qd_r - chain.gravity_force(kin, theta))
+            return (mass_matrix(chain, kin, theta) @ qdd_r
+                    + coriolis_matrix(chain, kin, theta) @ qd_r - gravity_force(chain, kin, theta))
 
         for i in range(len(chain.bodies)):
             theta = np.zeros(chain.n_theta)
@@ -118,19 +135,19 @@ def test_potential_energy_gradient_is_the_static_force(rig, rng) -> None:
     for i in range(rig.n):
         dq = np.zeros(rig.n)
         dq[i] = h
-        grad[i] = (rig.potential_energy(rig.kinematics(q + dq))
-                   - rig.potential_energy(rig.kinematics(q - dq))) / (2 * h)
-    expected = rig.K @ q - rig.gravity_force(rig.kinematics(q))
+        grad[i] = (potential_energy(rig, ChainState(rig, q + dq))
+                   - potential_energy(rig, ChainState(rig, q - dq))) / (2 * h)
+    expected = rig.K @ q - gravity_force(rig, ChainState(rig, q))
     np.testing.assert_allclose(grad, expected, rtol=0, atol=1e-7 * abs(expected).max())
 
 
 def _joint_gaps(chain: ClosedChain, q: np.ndarray) -> tuple[float, float]:
     """Largest position (m) and rotation (rad) mismatch over the joints."""
-    kin = chain.kinematics(q)
+    kin = ChainState(chain, q)
     pos = rot = 0.0
     for joint in chain.joints:
-        g_a = chain.end_state(kin, joint.a).g @ joint.offset
-        g_b = joint.world_pose if joint.b is None else chain.end_state(kin, joint.b).g
+        g_a = kin.end_state(joint.a).g @ joint.offset
+        g_b = joint.world_pose if joint.b is None else kin.end_state(joint.b).g
         pos = max(pos, float(np.linalg.norm(g_a[:3, 3] - g_b[:3, 3])))
         rot = max(rot, float(np.linalg.norm(se3.log_so3(g_b[:3, :3].T @ g_a[:3, :3]))))
     return pos, rot
@@ -145,10 +162,10 @@ def test_energy_is_conserved_without_damping(rig_dict, chain_from, rng) -> None:
     chain = chain_from(data)
     assert np.abs(chain.D).max() == 0.0
     eq = solve_equilibrium(chain)
-    kin = chain.kinematics(eq.q)
-    A, _, _ = chain.constraints(kin)
-    qd = chain.projector(A) @ rng.standard_normal(chain.n)
-    qd *= 0.05 / np.linalg.norm(chain.task(kin)[1] @ qd)  # the midpoint starts at 5 cm/s
+    kin = ChainState(chain, eq.q)
+    A, _, _ = constraints(chain, kin)
+    qd = null_space_projector(A) @ rng.standard_normal(chain.n)
+    qd *= 0.05 / np.linalg.norm(task(chain, kin).J @ qd)  # the midpoint starts at 5 cm/s
     assert np.abs(A @ qd).max() < 1e-12
     plant = Plant(chain, integrator="rk4")
     q = eq.q.copy()
@@ -156,7 +173,7 @@ def test_energy_is_conserved_without_damping(rig_dict, chain_from, rng) -> None:
     U_eq = plant.energy(eq.q, np.zeros(chain.n))[1]
     moving = E0 - U_eq  # the energy that actually sloshes between kinetic and potential
     assert moving > 1e-6
-    x0 = chain.task(kin)[0]
+    x0 = task(chain, kin).x
     drift = gap_p = gap_r = travel = 0.0
     dt = 2e-3
     for k in range(1000):
@@ -165,7 +182,7 @@ def test_energy_is_conserved_without_damping(rig_dict, chain_from, rng) -> None:
             drift = max(drift, abs(sum(plant.energy(q, qd)) - E0))
             p, r = _joint_gaps(chain, q)
             gap_p, gap_r = max(gap_p, p), max(gap_r, r)
-            travel = max(travel, float(np.linalg.norm(chain.task(chain.kinematics(q))[0] - x0)))
+            travel = max(travel, float(np.linalg.norm(task(chain, ChainState(chain, q)).x - x0)))
     assert travel > 1e-3  # it did move (a few mm)
     assert drift < 1e-3 * abs(E0)
     assert drift < 1e-3 * moving  # 0.1 % of the sloshing energy, not only of the total
@@ -173,8 +190,8 @@ def test_energy_is_conserved_without_damping(rig_dict, chain_from, rng) -> None:
 
 
 def test_damping_dissipates(rig, rig_eq, rng) -> None:
-    kin = rig.kinematics(rig_eq.q)
-    qd = rig.projector(rig.constraints(kin)[0]) @ rng.standard_normal(rig.n)
+    kin = ChainState(rig, rig_eq.q)
+    qd = null_space_projector(constraints(rig, kin).A) @ rng.standard_normal(rig.n)
     plant = Plant(rig, integrator="rk4")
     q = rig_eq.q.copy()
     energies = [sum(plant.energy(q, qd))]
@@ -194,12 +211,12 @@ def test_plant_solves_the_kkt_system_with_baumgarte(rig, rng) -> None:
     q *= 0.3
     u = np.array([1.0, -0.5, 2.0])
     acc = plant.accelerations(q, qd, u)
-    kin = rig.kinematics(q, qd)
+    kin = ChainState(rig, q, qd)
     th = plant.theta
-    M = rig.mass_matrix(kin, th)
-    f = (rig.gravity_force(kin, th) - rig.K @ q - rig.D @ qd - rig.coriolis_matrix(kin, th) @ qd
-         + rig.tendon_force(kin, u))
-    A, Adot_qd, e = rig.constraints(kin)
+    M = mass_matrix(rig, kin, th)
+    f = (gravity_force(rig, kin, th) - rig.K @ q - rig.D @ qd - coriolis_matrix(rig, kin, th) @ qd
+         + tendon_force(rig, kin, u))
+    A, Adot_qd, e = constraints(rig, kin)
     assert np.abs(e).max() > 1e-3  # an open configuration: stabilisation matters
     reaction = A.T @ acc.multipliers
     # tolerances: round-off through the Schur complement A M^-1 A^T at a far-open state
@@ -235,10 +252,11 @@ def test_integrator_orders(method: str, order: int) -> None:
 def test_projector_and_its_rank_error(rig, rig_eq) -> None:
     """P = I - A^+ A (Lemma 1): symmetric, idempotent, A P = 0, rank n - n_c; a rank-deficient A
     is refused with ConstraintRankError."""
-    from ccr_model.chain import ConstraintRankError
-
-    A = rig.constraints(rig.kinematics(rig_eq.q))[0]
-    P = rig.projector(A)
+    state = ChainState(rig, rig_eq.q)
+    A = constraints(rig, state).A
+    P = projector(rig, state)
+    assert projector(rig, state) is P  # once per state
+    np.testing.assert_array_equal(P, null_space_projector(A))
     np.testing.assert_allclose(P, P.T, atol=1e-14)
     np.testing.assert_allclose(P @ P, P, atol=1e-13)
     np.testing.assert_allclose(A @ P, 0.0, atol=1e-13)
@@ -246,5 +264,9 @@ def test_projector_and_its_rank_error(rig, rig_eq) -> None:
     bad = A.copy()
     bad[7] = bad[2]  # two equal rows
     with pytest.raises(ConstraintRankError, match="lost row rank"):
-        rig.projector(bad)
-    np.testing.assert_allclose(ClosedChain.projector(np.zeros((0, 5))), np.eye(5))
+        null_space_projector(bad)
+    np.testing.assert_allclose(null_space_projector(np.zeros((0, 5))), np.eye(5))
+    # a joint twice: its rows repeat, and the state's projector refuses them
+    doubled = rig.replace(joints=(*rig.joints, rig.joints[0]))
+    with pytest.raises(ConstraintRankError, match="lost row rank"):
+        projector(doubled, ChainState(doubled, rig_eq.q))

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from ccr_model.config import default_system_path, load_system
+from ccr_model.constraints import constraints, null_space_projector
+from ccr_model.dynamics import mass_matrix
 from ccr_model.fast import linalg
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 
 
@@ -25,8 +28,8 @@ def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None
     # states about the rig's rest shape, moved along the loop-closure manifold (far off it the
     # Baumgarte term makes qdd ~1e6 and both paths lose digits to the conditioning of
     # A M^-1 A^T)
-    A = fast.constraints(fast.kinematics(q_eq))[0]
-    q = q_eq + fast.projector(A) @ rng.normal(0.0, 0.05, fast.n)
+    A = constraints(fast, ChainState(fast, q_eq)).A
+    q = q_eq + null_space_projector(A) @ rng.normal(0.0, 0.05, fast.n)
     qd = rng.normal(0.0, 1.0, fast.n)
     u = rng.uniform(-20.0, 20.0, len(fast.actuated))  # both sides of the pairs
     pf = Plant(fast, inertia_scale=0.7)
@@ -39,8 +42,8 @@ def test_fused_plant_equals_the_reference_on_random_states(chains, seed) -> None
     assert np.max(np.abs(a.qdd - b.qdd)) < 1e-8 * np.max(np.abs(b.qdd))
     assert np.max(np.abs(a.constraint_error - b.constraint_error)) < 1e-12
     assert np.max(np.abs(a.multipliers - b.multipliers)) < 1e-8 * np.max(np.abs(b.multipliers))
-    kin = fast.kinematics(q, qd)
-    M = fast.mass_matrix(kin, pf.theta)
+    kin = ChainState(fast, q, qd)
+    M = mass_matrix(fast, kin, pf.theta)
     assert np.linalg.cond(M) > 1e7  # why the tolerance is what it is
     # and so do whole steps
     qa, va = pf.step(q, qd, u, 3.5e-4)

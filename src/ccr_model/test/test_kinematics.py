@@ -10,8 +10,13 @@ import pytest
 
 from ccr_model import se3
 from ccr_model.chain import ClosedChain
+from ccr_model.constraints import constraints
+from ccr_model.dynamics import coriolis_matrix, gravity_force, mass_matrix, regressor
 from ccr_model.kinematics import integrate_pose
+from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium
+from ccr_model.task import point, task
+from ccr_model.tendons import length_change, tendon_force, tendon_map, tendons
 
 # strain scale per mode (kx ky kz in 1/m, ex gy gz dimensionless): large, but a sane rod
 MODE_SCALE = {"kx": 3.0, "ky": 6.0, "kz": 6.0, "ex": 0.1, "gy": 0.05, "gz": 0.05}
@@ -41,14 +46,14 @@ def _random_state(chain: ClosedChain, rng: np.random.Generator) -> tuple[np.ndar
 
 def _body_twist_fd(chain: ClosedChain, q: np.ndarray, X: float, h: float = 1e-6) -> np.ndarray:
     """6 x n: column i is the body twist of g(q, X) per unit q_i (central differences)."""
-    g = chain.kinematics(q).bodies[0].at(X).g
+    g = ChainState(chain, q).bodies[0].at(X).g
     g_inv = se3.inv(g)
     out = np.zeros((6, chain.n))
     for i in range(chain.n):
         dq = np.zeros(chain.n)
         dq[i] = h
-        gp = chain.kinematics(q + dq).bodies[0].at(X).g
-        gm = chain.kinematics(q - dq).bodies[0].at(X).g
+        gp = ChainState(chain, q + dq).bodies[0].at(X).g
+        gm = ChainState(chain, q - dq).bodies[0].at(X).g
         out[:, i] = se3.vee6(g_inv @ (gp - gm) / (2 * h))
     return out
 
@@ -61,15 +66,15 @@ def test_jacobian_and_rate_against_finite_differences(free: bool, backend: str, 
     h = 1e-6
     for _ in range(2):
         q, qd = _random_state(chain, rng)
-        kin = chain.kinematics(q, qd)
+        kin = ChainState(chain, q, qd)
         # the base, a quadrature node, points between nodes and the tip
         for X in (0.0, float(chain.bodies[0].quad_X[2]), 0.0123, 0.1771, L):
             st = kin.bodies[0].at(X)
             J_fd = _body_twist_fd(chain, q, X)
             np.testing.assert_allclose(st.J, J_fd, rtol=0, atol=1e-7 * max(1.0, abs(J_fd).max()))
             # Jdot = d/dt J(q + t qd) at t = 0
-            Jp = chain.kinematics(q + h * qd, qd).bodies[0].at(X).J
-            Jm = chain.kinematics(q - h * qd, qd).bodies[0].at(X).J
+            Jp = ChainState(chain, q + h * qd, qd).bodies[0].at(X).J
+            Jm = ChainState(chain, q - h * qd, qd).bodies[0].at(X).J
             Jdot_fd = (Jp - Jm) / (2 * h)
             np.testing.assert_allclose(st.Jdot, Jdot_fd, rtol=0,
                                        atol=1e-6 * max(1.0, abs(Jdot_fd).max()))
@@ -82,20 +87,20 @@ def test_backends_agree(make_beam, chain_from, rig_dict, rng) -> None:
     ref, fast = chain_from(rig_dict, "reference"), chain_from(rig_dict, "fast")
     q, qd = _random_state(ref, rng)
     qr, qdr = rng.standard_normal(ref.n), rng.standard_normal(ref.n)
-    kr, kf = ref.kinematics(q, qd), fast.kinematics(q, qd)
+    kr, kf = ChainState(ref, q, qd), ChainState(fast, q, qd)
     for br, bf in zip(kr.bodies, kf.bodies, strict=True):
         for X in (0.0, 0.07, br.body.length):
             np.testing.assert_allclose(bf.at(X).g, br.at(X).g, rtol=0, atol=1e-13)
             np.testing.assert_allclose(bf.at(X).J, br.at(X).J, rtol=0, atol=1e-12)
             np.testing.assert_allclose(bf.at(X).Jdot, br.at(X).Jdot, rtol=0, atol=1e-11)
     pairs = [
-        (ref.mass_matrix(kr), fast.mass_matrix(kf)),
-        (ref.coriolis_matrix(kr), fast.coriolis_matrix(kf)),
-        (ref.gravity_force(kr), fast.gravity_force(kf)),
-        (ref.regressor(kr, qr, qdr), fast.regressor(kf, qr, qdr)),
-        (ref.tendon_map(kr), fast.tendon_map(kf)),
-        (ref.tendon_geometry(kr)[0], fast.tendon_geometry(kf)[0]),
-        *zip(ref.constraints(kr), fast.constraints(kf), strict=True),
+        (mass_matrix(ref, kr), mass_matrix(fast, kf)),
+        (coriolis_matrix(ref, kr), coriolis_matrix(fast, kf)),
+        (gravity_force(ref, kr), gravity_force(fast, kf)),
+        (regressor(ref, kr, qr, qdr), regressor(fast, kf, qr, qdr)),
+        (tendon_map(ref, kr), tendon_map(fast, kf)),
+        (tendons(ref, kr).S, tendons(fast, kf).S),
+        *zip(constraints(ref, kr), constraints(fast, kf), strict=True),
     ]
     for a, b in pairs:
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-14 * max(1.0, abs(a).max()))
@@ -124,42 +129,42 @@ def test_magnus_step_is_fourth_order() -> None:
 
 def test_task_point_jacobian_and_rate(rig: ClosedChain, rng) -> None:
     q, qd = _random_state(rig, rng)
-    kin = rig.kinematics(q, qd)
-    p, Jp, Jdot_qd = rig.task(kin)
+    kin = ChainState(rig, q, qd)
+    p, Jp, Jdot_qd = task(rig, kin)
     h = 1e-6
     Jp_fd = np.zeros_like(Jp)
     for i in range(rig.n):
         dq = np.zeros(rig.n)
         dq[i] = h
-        Jp_fd[:, i] = (rig.task(rig.kinematics(q + dq))[0] - rig.task(rig.kinematics(q - dq))[0]
+        Jp_fd[:, i] = (task(rig, ChainState(rig, q + dq)).x - task(rig, ChainState(rig, q - dq)).x
                        ) / (2 * h)
     np.testing.assert_allclose(Jp, Jp_fd, rtol=0, atol=1e-7)
     # Jdot qdot = d/dt (J qdot) along q + t qdot with qdot constant
-    Jpp = rig.task(rig.kinematics(q + h * qd, qd))[1]
-    Jpm = rig.task(rig.kinematics(q - h * qd, qd))[1]
+    Jpp = task(rig, ChainState(rig, q + h * qd, qd)).J
+    Jpm = task(rig, ChainState(rig, q - h * qd, qd)).J
     np.testing.assert_allclose(Jdot_qd, (Jpp - Jpm) @ qd / (2 * h), rtol=0,
                                atol=1e-6 * max(1.0, abs(Jdot_qd).max()))
     # the task point is the rod midpoint and point() agrees with task()
     assert rig.bodies[rig.task_point.body].name == "rod"
     assert rig.task_point.X == pytest.approx(0.11)
-    np.testing.assert_allclose(rig.point(kin, rig.task_point.body, 0.11)[0], p, atol=0)
+    np.testing.assert_allclose(point(rig, kin, rig.task_point.body, 0.11)[0], p, atol=0)
 
 
 def test_constraint_rate_terms(rig: ClosedChain, rig_eq: Equilibrium, rng) -> None:
     """Adot qdot against finite differences of A; at a closed configuration de/dt = A qdot."""
     h = 1e-6
     q, qd = _random_state(rig, rng)
-    A, Adot_qd, _ = rig.constraints(rig.kinematics(q, qd))
-    Ap = rig.constraints(rig.kinematics(q + h * qd))[0]
-    Am = rig.constraints(rig.kinematics(q - h * qd))[0]
+    A, Adot_qd, _ = constraints(rig, ChainState(rig, q, qd))
+    Ap = constraints(rig, ChainState(rig, q + h * qd)).A
+    Am = constraints(rig, ChainState(rig, q - h * qd)).A
     np.testing.assert_allclose(Adot_qd, (Ap - Am) @ qd / (2 * h), rtol=0,
                                atol=1e-6 * max(1.0, abs(Adot_qd).max()))
     q0 = rig_eq.q
-    A0, _, e0 = rig.constraints(rig.kinematics(q0))
+    A0, _, e0 = constraints(rig, ChainState(rig, q0))
     assert np.abs(e0).max() < 1e-9
     qd = rng.standard_normal(rig.n)
-    ep = rig.constraints(rig.kinematics(q0 + h * qd))[2]
-    em = rig.constraints(rig.kinematics(q0 - h * qd))[2]
+    ep = constraints(rig, ChainState(rig, q0 + h * qd)).e
+    em = constraints(rig, ChainState(rig, q0 - h * qd)).e
     np.testing.assert_allclose(A0 @ qd, (ep - em) / (2 * h), rtol=0, atol=1e-7)
 
 
@@ -167,14 +172,21 @@ def test_tendon_geometry(rig: ClosedChain, rng) -> None:
     """dS/dq against finite differences of S; for bending-only arms S = int (kz ry - ky rz) dX."""
     h = 1e-7
     q, _ = _random_state(rig, rng)
-    kin = rig.kinematics(q)
-    which = list(range(len(rig.tendons)))
-    S, dS = rig.tendon_geometry(kin, which)
+    kin = ChainState(rig, q)
+    def every_tendon(state: ChainState) -> tuple[np.ndarray, np.ndarray]:
+        """S and dS/dq of every tendon, actuated or not (u4 has no motor)."""
+        rows = [length_change(rig, state, i) for i in range(len(rig.tendons))]
+        return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+    S, dS = every_tendon(kin)
+    actuated = tendons(rig, kin)
+    np.testing.assert_array_equal(actuated.S, S[rig.actuated])
+    np.testing.assert_array_equal(actuated.dS, dS[rig.actuated])
     for i in range(rig.n):
         dq = np.zeros(rig.n)
         dq[i] = h
-        Sp = rig.tendon_geometry(rig.kinematics(q + dq), which)[0]
-        Sm = rig.tendon_geometry(rig.kinematics(q - dq), which)[0]
+        Sp, _ = every_tendon(ChainState(rig, q + dq))
+        Sm, _ = every_tendon(ChainState(rig, q - dq))
         np.testing.assert_allclose(dS[:, i], (Sp - Sm) / (2 * h), rtol=0, atol=1e-9)
     for row, t in enumerate(rig.tendons):
         body, sl = rig.bodies[t.body], rig.slices[t.body]
@@ -183,8 +195,8 @@ def test_tendon_geometry(rig: ClosedChain, rng) -> None:
         expected = float(body.quad_w @ (k[:, 2] * ry - k[:, 1] * rz))
         assert S[row] == pytest.approx(expected, rel=1e-12, abs=1e-15)
     # B is dS/dq^T of the actuated tendons, and tau = B u for bending-only bases
-    B = rig.tendon_map(kin)
+    B = tendon_map(rig, kin)
     assert B.shape == (rig.n, 3)
     np.testing.assert_allclose(B, dS[rig.actuated].T, atol=0)
     u = np.array([1.5, -2.0, 0.7])
-    np.testing.assert_allclose(rig.tendon_force(kin, u), B @ u, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(tendon_force(rig, kin, u), B @ u, rtol=1e-12, atol=1e-15)

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from ccr_model.constraints import constraints
+from ccr_model.dynamics import mass_matrix
 from ccr_model.modes import natural_frequencies, tangent_stiffness
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
 
 # beta_n L of the first bending modes: cantilever and clamped-clamped
@@ -70,9 +73,9 @@ def test_rig_first_mode_matches_free_oscillation(rig_dict, chain_from) -> None:
     assert len(f) == chain.n - chain.n_c == 4
     assert np.all(f > 0.5) and np.all(np.diff(f) >= 0)
     # mode shape on the constraint manifold, as natural_frequencies builds it
-    kin = chain.kinematics(eq.q)
-    N = sla.null_space(chain.constraints(kin)[0])
-    M = chain.mass_matrix(kin)
+    kin = ChainState(chain, eq.q)
+    N = sla.null_space(constraints(chain, kin).A)
+    M = mass_matrix(chain, kin)
     Kt = tangent_stiffness(chain, eq.q, eq.multipliers)
     lam, V = sla.eigh(N.T @ Kt @ N, N.T @ M @ N)
     assert np.sqrt(lam[0]) / (2 * np.pi) == pytest.approx(f[0], rel=1e-9)

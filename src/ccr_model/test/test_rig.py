@@ -17,7 +17,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
 from ccr_model.chain import ClosedChain
+from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
+from ccr_model.task import task
 
 SPAN = 0.629
 
@@ -94,7 +96,7 @@ def test_rig_parameters_are_the_papers(rig: ClosedChain) -> None:
     assert [rig.tendons[i].name for i in rig.actuated] == ["u1", "u2", "u3"]
     for t in rig.tendons:
         assert float(np.hypot(*t.offset)) == pytest.approx(0.0018)
-    kin = rig.kinematics(np.zeros(rig.n))
+    kin = ChainState(rig, np.zeros(rig.n))
     np.testing.assert_allclose(kin.bodies[1].base.g[:3, 3], [SPAN, 0.0, 0.0], atol=1e-15)
     for i in (0, 1):  # both arms point up
         np.testing.assert_allclose(kin.bodies[i].base.g[:3, 0], [0.0, 0.0, 1.0], atol=1e-15)
@@ -114,8 +116,8 @@ def test_shooting_solution_is_the_symmetric_arch(elastica: Elastica) -> None:
 def test_rig_equilibrium_matches_the_elastica(rig: ClosedChain, rig_eq: Equilibrium,
                                               elastica: Elastica) -> None:
     assert rig_eq.residual < 1e-8
-    kin = rig.kinematics(rig_eq.q)
-    mid = rig.task(kin)[0]
+    kin = ChainState(rig, rig_eq.q)
+    mid = task(rig, kin).x
     np.testing.assert_allclose(mid[[0, 2]], elastica.midpoint, rtol=0, atol=1e-3)
     # x and y of the paper's reference centre hold; its z (0.3323 m) does not (see above)
     np.testing.assert_allclose(mid[:2], [0.3146, 0.0], rtol=0, atol=5e-3)
@@ -136,7 +138,7 @@ def _tip_wrench_world(rig: ClosedChain, kin, lam: np.ndarray, j: int) -> tuple[n
                                                                             np.ndarray]:
     """Moment and force of joint j on its side-a end (an arm tip), in world axes."""
     joint = rig.joints[j]
-    R = (rig.end_state(kin, joint.a).g @ joint.offset)[:3, :3]
+    R = (kin.end_state(joint.a).g @ joint.offset)[:3, :3]
     w = lam[6 * j:6 * j + 6]
     return R @ w[:3], R @ w[3:]
 
@@ -145,7 +147,7 @@ def test_rig_internal_forces_from_the_multipliers(rig: ClosedChain, rig_eq: Equi
                                                   elastica: Elastica) -> None:
     """The rod pulls each arm tip toward the other with the arch's horizontal force H, carries
     half its own weight into each tip, and bends each tip with the arch's moment there."""
-    kin = rig.kinematics(rig_eq.q)
+    kin = ChainState(rig, rig_eq.q)
     _, w_r, L_r = _props(rig, "rod")
     M1, F1 = _tip_wrench_world(rig, kin, rig_eq.multipliers, 0)
     M2, F2 = _tip_wrench_world(rig, kin, rig_eq.multipliers, 1)
@@ -169,8 +171,8 @@ def test_finer_basis_converges_to_the_elastica(rig_dict, chain_from, elastica: E
                                "quadrature_points": 12})
     chain = chain_from(data)
     eq = solve_equilibrium(chain)
-    kin = chain.kinematics(eq.q)
-    np.testing.assert_allclose(chain.task(kin)[0][[0, 2]], elastica.midpoint, atol=5e-5)
+    kin = ChainState(chain, eq.q)
+    np.testing.assert_allclose(task(chain, kin).x[[0, 2]], elastica.midpoint, atol=5e-5)
     np.testing.assert_allclose(kin.bodies[0].tip.g[[0, 2], 3], elastica.tip, atol=5e-5)
     _, F1 = _tip_wrench_world(chain, kin, eq.multipliers, 0)
     assert F1[0] == pytest.approx(elastica.H, rel=1e-3)
@@ -187,7 +189,7 @@ def test_rig_tendon_directions(rig_dict, chain_from) -> None:
         tendon = {**next(t for t in rig_dict["tendons"] if t["name"] == name), "actuated": True}
         chain = chain_from({"gravity": [0.0, 0.0, 0.0], "bodies": [body], "tendons": [tendon]})
         eq = solve_equilibrium(chain, np.array([0.5]))
-        kin0 = chain.kinematics(np.zeros(chain.n))
-        d = chain.kinematics(eq.q).bodies[0].tip.g[:3, 3] - kin0.bodies[0].tip.g[:3, 3]
+        kin0 = ChainState(chain, np.zeros(chain.n))
+        d = ChainState(chain, eq.q).bodies[0].tip.g[:3, 3] - kin0.bodies[0].tip.g[:3, 3]
         assert sign[name] * d[axis] > 1e-3, (name, d)
         assert abs(d[1 - axis]) < 1e-9, (name, d)

@@ -1,4 +1,4 @@
-"""The model is immutable, the per-state workspace computes each term once, backends agree."""
+"""The model is immutable, a state computes each term once, the backends agree."""
 
 from __future__ import annotations
 
@@ -10,7 +10,20 @@ import pytest
 from ccr_model import backend_reference
 from ccr_model import chain as chain_module
 from ccr_model.chain import ClosedChain, FrozenChainError
+from ccr_model.constraints import constraints, null_space_projector, projector
+from ccr_model.dynamics import (
+    coriolis_force,
+    coriolis_matrix,
+    free_force,
+    gravity_force,
+    kinetic_energy,
+    mass_matrix,
+    potential_energy,
+    regressor,
+)
 from ccr_model.state import ChainState
+from ccr_model.task import task
+from ccr_model.tendons import tendon_force, tendon_map, tendons
 
 
 def _state(chain: ClosedChain, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -60,13 +73,21 @@ def test_the_packed_chain_is_built_once(rig) -> None:
     np.testing.assert_array_equal(rig.pack().K, rig.K)
 
 
-def test_kinematics_is_the_workspace(rig, rng) -> None:
+def test_a_state_holds_the_kinematics(rig, rng) -> None:
     q, qd = _state(rig, rng)
-    st = rig.kinematics(q, qd)
-    assert isinstance(st, ChainState) and st.chain is rig
-    assert st.q is not None and len(st.bodies) == len(rig.bodies)
+    st = ChainState(rig, q, qd)
+    assert st.chain is rig and st.q is q and st.qd is qd
+    assert len(st.bodies) == len(rig.bodies)
+    np.testing.assert_array_equal(ChainState(rig, q).qd, np.zeros(rig.n))
     with pytest.raises(ValueError, match="shape"):
-        rig.kinematics(np.zeros(rig.n + 1))
+        ChainState(rig, np.zeros(rig.n + 1))
+
+
+def test_a_state_answers_for_its_own_chain_only(rig, rng) -> None:
+    """A variant is a new chain: a state of the rig is not one of it (its terms would differ)."""
+    st = ChainState(rig, *_state(rig, rng))
+    with pytest.raises(ValueError, match="another chain"):
+        mass_matrix(rig.with_backend("reference"), st)
 
 
 def test_each_term_is_computed_once(chain_from, rig_dict, rng, monkeypatch) -> None:
@@ -84,62 +105,68 @@ def test_each_term_is_computed_once(chain_from, rig_dict, rng, monkeypatch) -> N
 
         monkeypatch.setattr(backend_reference, name, counted)
     q, qd = _state(chain, rng)
-    st = chain.kinematics(q, qd)
+    st = ChainState(chain, q, qd)
     nb, m = len(chain.bodies), len(chain.actuated)
     theta_hat, theta_true = 0.7 * chain.theta_nominal, chain.theta_nominal.copy()
     qd_r, qdd_r = rng.standard_normal(chain.n), rng.standard_normal(chain.n)
     for _ in range(3):
         for theta in (theta_hat, theta_true):
-            M = st.mass_matrix(theta)
-            st.coriolis_force(theta)
-            st.coriolis_matrix(theta)
-            st.gravity_force(theta)
-            st.free_force(theta)
-        _ = (st.constraints, st.task, st.tendons, st.P, st.B)
-        Y = st.regressor(qd_r, qdd_r)
+            M = mass_matrix(chain, st, theta)
+            coriolis_force(chain, st, theta)
+            coriolis_matrix(chain, st, theta)
+            gravity_force(chain, st, theta)
+            free_force(chain, st, theta)
+            potential_energy(chain, st, theta)
+        constraints(chain, st)
+        task(chain, st)
+        tendons(chain, st)
+        projector(chain, st)
+        tendon_map(chain, st)
+        Y = regressor(chain, st, qd_r, qdd_r)
     assert calls == {"body_kinematics": nb, "body_mass": 2 * nb, "body_coriolis": 2 * nb,
                      "body_gravity": 2 * nb, "body_regressor": nb,
                      "joint_error": len(chain.joints), "tendon_length_change": m}
-    assert st.mass_matrix(theta_true.copy()) is M  # same value, same entry
-    assert st.regressor(qd_r.copy(), qdd_r.copy()) is Y
-    st.regressor(qd_r, 2.0 * qdd_r)
+    assert mass_matrix(chain, st, theta_true.copy()) is M  # same value, same entry
+    assert projector(chain, st) is projector(chain, st)
+    assert regressor(chain, st, qd_r.copy(), qdd_r.copy()) is Y
+    regressor(chain, st, qd_r, 2.0 * qdd_r)
     assert calls["body_regressor"] == 2 * nb  # another argument: computed again
 
 
-def test_the_workspace_equals_the_chain_terms(rig, rng) -> None:
+def test_the_terms_are_the_formulas(rig, rng) -> None:
+    """The derived terms are what their definitions say, from the cached parts."""
     q, qd = _state(rig, rng)
-    st = rig.kinematics(q, qd)
+    st = ChainState(rig, q, qd)
     th = 0.8 * rig.theta_nominal
-    np.testing.assert_array_equal(st.mass_matrix(th), rig.mass_matrix(st, th))
-    np.testing.assert_array_equal(st.coriolis_force(th), rig.coriolis_matrix(st, th) @ qd)
+    np.testing.assert_array_equal(coriolis_force(rig, st, th), coriolis_matrix(rig, st, th) @ qd)
     np.testing.assert_array_equal(
-        st.free_force(th),
-        rig.gravity_force(st, th) - rig.K @ q - rig.D @ qd - rig.coriolis_matrix(st, th) @ qd)
-    for mine, theirs in zip(st.constraints, rig.constraints(st), strict=True):
-        np.testing.assert_array_equal(mine, theirs)
-    np.testing.assert_array_equal(st.P, rig.projector(st.constraints[0]))
-    np.testing.assert_array_equal(st.B, rig.tendon_map(st))
+        free_force(rig, st, th),
+        gravity_force(rig, st, th) - rig.K @ q - rig.D @ qd - coriolis_matrix(rig, st, th) @ qd)
+    np.testing.assert_array_equal(projector(rig, st),
+                                  null_space_projector(constraints(rig, st).A))
+    np.testing.assert_array_equal(tendon_map(rig, st), tendons(rig, st).dS.T)
     u = np.array([1.0, -2.0, 0.5])
-    np.testing.assert_array_equal(st.tendon_force(u), rig.tendon_force(st, u))
-    assert st.kinetic_energy(th) == rig.kinetic_energy(st, th)
-    assert st.potential_energy(th) == rig.potential_energy(st, th)
+    np.testing.assert_array_equal(tendon_force(rig, st, u, linear=True), tendon_map(rig, st) @ u)
+    assert kinetic_energy(rig, st, th) == 0.5 * qd @ mass_matrix(rig, st, th) @ qd
+    assert mass_matrix(rig, st) is mass_matrix(rig, st, rig.theta_nominal)  # default nominal
+    with pytest.raises(ValueError, match="theta must have shape"):
+        mass_matrix(rig, st, np.ones(3))
 
 
-def test_backends_agree_through_the_workspace(chain_from, rig_dict, rng) -> None:
+def test_backends_agree_through_the_state(chain_from, rig_dict, rng) -> None:
     ref, fast = chain_from(rig_dict, "reference"), chain_from(rig_dict, "fast")
     assert fast.backend_module is chain_module.backend_fast
     q, qd = _state(ref, rng)
     qd_r, qdd_r = rng.standard_normal(ref.n), rng.standard_normal(ref.n)
-    sr, sf = ref.kinematics(q, qd), fast.kinematics(q, qd)
+    sr, sf = ChainState(ref, q, qd), ChainState(fast, q, qd)
     th = 0.9 * ref.theta_nominal
-    pairs = [(sr.mass_matrix(th), sf.mass_matrix(th)),
-             (sr.coriolis_force(th), sf.coriolis_force(th)),
-             (sr.gravity_force(th), sf.gravity_force(th)),
-             (sr.free_force(th), sf.free_force(th)),
-             (sr.regressor(qd_r, qdd_r), sf.regressor(qd_r, qdd_r)),
-             *zip(sr.constraints, sf.constraints, strict=True),
-             *zip(sr.task, sf.task, strict=True),
-             *zip(sr.tendons, sf.tendons, strict=True),
-             (sr.P, sf.P)]
+
+    def both(term, *args):
+        return term(ref, sr, *args), term(fast, sf, *args)
+
+    pairs = [both(mass_matrix, th), both(coriolis_force, th), both(gravity_force, th),
+             both(free_force, th), both(regressor, qd_r, qdd_r), both(projector),
+             *zip(*both(constraints), strict=True), *zip(*both(task), strict=True),
+             *zip(*both(tendons), strict=True)]
     for a, b in pairs:
         np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(a).max()))

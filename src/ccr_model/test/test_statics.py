@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.tendons import tendons
 
 VERTICAL = {"position": [0.0, 0.0, 0.0], "rotation_rpy": [0.0, -np.pi / 2, 0.0]}  # local x = +z
 
@@ -19,7 +21,7 @@ def _props(chain, i: int = 0) -> tuple[float, float, float]:
 
 
 def _tip(chain, q: np.ndarray) -> np.ndarray:
-    return chain.kinematics(q).bodies[0].tip.g
+    return ChainState(chain, q).bodies[0].tip.g
 
 
 def test_cantilever_small_self_weight_deflection(make_beam, chain_from) -> None:
@@ -66,7 +68,7 @@ def test_cantilever_under_tendon_is_an_exact_arc(offset, direction, sign, make_b
     curv = np.array([b.basis(X) @ eq.q for X in np.linspace(0.0, L, 5)])
     np.testing.assert_allclose(np.linalg.norm(curv[:, 1:3], axis=1), kappa, rtol=1e-8)
     # the tendon is pulled in by r kappa L (the pulling side of the pair)
-    S, _ = chain.tendon_geometry(chain.kinematics(eq.q))
+    S, _ = tendons(chain, ChainState(chain, eq.q))
     assert S[0] == pytest.approx(sign * r * kappa * L, rel=1e-8)
 
 
@@ -110,7 +112,7 @@ def test_clamped_clamped_rod_deflection_and_reactions(clamped_clamped, chain_fro
     assert (chain.n, chain.n_c) == (30, 12)
     eq = solve_equilibrium(chain)
     w, EI, _ = _props(chain)
-    kin = chain.kinematics(eq.q)
+    kin = ChainState(chain, eq.q)
     mid = kin.bodies[0].tip.g[:3, 3]
     delta = w * L**4 / (384 * EI)
     assert mid[0] == pytest.approx(L / 2, abs=1e-9)

@@ -28,7 +28,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from ccr_model.servo_motion import follow
+from ccr_model.state import ChainState
 from ccr_model.tendon_servo import DEFAULT_BOUND, DEFAULT_DAMPING, DEFAULT_STIFFNESS, TendonServo
+from ccr_model.tendons import tendons
 
 MODES: tuple[str, ...] = ("tension", "displacement")
 
@@ -110,8 +112,8 @@ class Actuator:
 
     def tendon_state(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """S(q) - S_rest and Sdot = dS/dq qdot of the actuated pairs."""
-        S, dS = self.chain.tendon_geometry(self.chain.kinematics(q, qd))
-        return S - self.S_rest, dS @ qd
+        t = tendons(self.chain, ChainState(self.chain, q, qd))
+        return t.S - self.S_rest, t.dS @ qd
 
     def hold(self, values: np.ndarray) -> None:
         """Apply a parsed command (values for the current mode) until the next one."""

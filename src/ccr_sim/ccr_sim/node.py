@@ -193,7 +193,7 @@ class SimNode(Node):
             sent.extend((self._marker_pub, marker_msg(c.frame, c.stamp_ns))
                         for c in sim.capture.pop(sim.k))
         if self._shape_pub is not None and "shape" in due:
-            sent.append((self._shape_pub, shape_markers(chain_shape(sim.kinematics()),
+            sent.append((self._shape_pub, shape_markers(chain_shape(sim.chain, sim.kinematics()),
                                                         stamps.from_ns(stamp_ns), WORLD_FRAME)))
         self._republish(sent)
         return sent

@@ -18,14 +18,7 @@ from ccr_model.chain import ClosedChain
 from ccr_model.fast.constraints import constraint_terms
 from ccr_model.fast.dynamics import inertial_terms
 from ccr_model.fast.kinematics import chain_kinematics
-
-
-def task_node(chain: ClosedChain) -> int | None:
-    """The kinematic node at the task point, or None when it lies between nodes."""
-    tp = chain.task_point
-    nodes = chain.bodies[tp.body].nodes
-    k = int(np.argmin(np.abs(nodes - tp.X)))
-    return k if abs(nodes[k] - tp.X) <= 1e-12 else None
+from ccr_model.task import task_node
 
 
 def supported(chain: ClosedChain) -> bool:

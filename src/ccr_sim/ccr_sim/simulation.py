@@ -18,12 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccr_model import plant_run, se3
+from ccr_model import dynamics, plant_run, se3
 from ccr_model.chain import ClosedChain
 from ccr_model.config import load_system
+from ccr_model.constraints import constraints
 from ccr_model.plant import SINGLE_STAGE, Plant
 from ccr_model.state import ChainState
 from ccr_model.statics import Equilibrium, solve_equilibrium
+from ccr_model.task import task, task_node
+from ccr_model.tendons import tendons
 
 from . import outputs
 from .actuation import Actuator
@@ -82,7 +85,7 @@ class Simulation:
         # the servos' zero is the rest state the plant starts from
         self.actuator = Actuator(ch, params.actuation_mode, params.tension_bound,
                                  params.tendon_stiffness, params.tendon_damping,
-                                 rest_displacement=ch.tendon_geometry(ch.kinematics(self.q_start))[0],
+                                 rest_displacement=tendons(ch, ChainState(ch, self.q_start)).S,
                                  servo_motion=params.servo_motion_model)
         index = {b.name: i for i, b in enumerate(ch.bodies)}
         wv = params.world_to_vicon
@@ -110,7 +113,7 @@ class Simulation:
             self._run_compiled(self.q.copy(), self.qd.copy(), 1, self.actuator.per_step)
         self._outputs = None
         if outputs.supported(ch):
-            self._outputs = (ch.pack(), ch.task_point.body, outputs.task_node(ch))
+            self._outputs = (ch.pack(), ch.task_point.body, task_node(ch))
             self.snapshot()  # the same for the compiled outputs of every plant state
         self.diverged: str | None = None
         self._state: ChainState | None = None
@@ -234,12 +237,12 @@ class Simulation:
         """The plant's current state (q, qdot) with its terms, evaluated once per state."""
         key = (self.k, self._version)
         if self._state is None or self._state_key != key:
-            self._state = self.chain.kinematics(self.q, self.qd)
+            self._state = ChainState(self.chain, self.q, self.qd)
             self._state_key = key
         return self._state
 
     def midpoint(self) -> np.ndarray:
-        return self.kinematics().task[0].copy()
+        return task(self.chain, self.kinematics()).x.copy()
 
     def tip_poses(self) -> list[np.ndarray]:
         return [bk.tip.g for bk in self.kinematics().bodies]
@@ -266,14 +269,14 @@ class Simulation:
                 tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float))
         state = self.kinematics()
         theta = self.plant.theta
-        e = state.constraints[2] if self.chain.n_c else np.zeros(0)
+        e = constraints(self.chain, state).e
         return PlantSnapshot(
             stamp_ns=self.stamp_ns,
             q=self.q.copy(),
             qd=self.qd.copy(),
             midpoint=self.midpoint(),
             constraint_error=float(np.linalg.norm(e)),
-            kinetic_energy=state.kinetic_energy(theta),
-            potential_energy=state.potential_energy(theta),
+            kinetic_energy=dynamics.kinetic_energy(self.chain, state, theta),
+            potential_energy=dynamics.potential_energy(self.chain, state, theta),
             tension=np.array(self.actuator.tensions(self.q, self.qd), dtype=float),
         )

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
+from ccr_model.tendons import tendons
 from ccr_sim.actuation import Actuator, CommandError, parse_command
 
 NAMES = ("u1", "u2", "u3")
@@ -60,7 +62,7 @@ def test_displacement_mode_is_the_documented_spring_damper(chain, true_start) ->
     assert act.per_step
     q = true_start + np.random.default_rng(1).normal(0.0, 0.05, chain.n)
     qd = np.random.default_rng(2).normal(0.0, 0.5, chain.n)
-    S, dS = chain.tendon_geometry(chain.kinematics(q, qd))
+    S, dS = tendons(chain, ChainState(chain, q, qd))
     Sdot = dS @ qd
     offset = np.array([2e-6, -1e-6, 5e-7])  # m of commanded stretch
     act.hold(S + offset)
@@ -94,14 +96,14 @@ def test_a_stretched_tendon_pulls_the_arm_toward_the_commanded_length(chain, tru
     plant = Plant(chain, inertia_scale=0.7)
     act = Actuator(chain, "displacement")
     q, qd = true_start.copy(), np.zeros(chain.n)
-    S0 = chain.tendon_geometry(chain.kinematics(q))[0]
+    S0 = tendons(chain, ChainState(chain, q)).S
     step = np.array([5e-6, 0.0, 0.0])
     act.hold(S0 + step)
     u0 = act.tensions(q, qd)
     np.testing.assert_allclose(u0, act.stiffness * step, atol=1e-9)
     for _ in range(150):  # 0.15 s at dt = 1 ms
         q, qd = plant.step(q, qd, act.tensions(q, qd), 1e-3)
-    S = chain.tendon_geometry(chain.kinematics(q))[0]
+    S = tendons(chain, ChainState(chain, q)).S
     u = act.tensions(q, np.zeros(chain.n))
     assert S[0] - S0[0] > 0.7 * step[0]  # the arm took up most of the commanded length
     assert 0.0 < u[0] < 0.3 * u0[0]  # so the stretch, and the tension, came down
@@ -112,7 +114,7 @@ def test_displacement_commands_are_measured_from_the_rest_state(chain, true_star
     """TendonCommand.displacement is zero at the zero-tension rest (the servos' zero), as the
     driver and the controller read it: a zero command there pulls nothing."""
     q, qd = true_start, np.zeros(chain.n)
-    S_rest = chain.tendon_geometry(chain.kinematics(q))[0]
+    S_rest = tendons(chain, ChainState(chain, q)).S
     assert np.max(np.abs(S_rest)) > 1e-4  # the arch bends the arms: S itself is not zero
     act = Actuator(chain, "displacement", rest_displacement=S_rest)
     act.hold(np.zeros(3))

@@ -14,6 +14,7 @@ from ccr_model.marker_set import (
     load_marker_set,
     marker_set_from_dict,
 )
+from ccr_model.state import ChainState
 from ccr_sim.markers import MarkerConfig, MarkerConfigError, MarkerModel
 
 BODIES = {"arm1": 0, "arm2": 1, "rod": 2}
@@ -45,7 +46,7 @@ def some_poses(seed: int = 1) -> list[np.ndarray]:
 def test_noise_free_markers_reproduce_tip_poses_and_base_frame(chain) -> None:
     rng = np.random.default_rng(4)
     q = rng.normal(0.0, 0.5, chain.n)  # any configuration: markers only read the tip poses
-    kin = chain.kinematics(q)
+    kin = ChainState(chain, q)
     tips = [bk.tip.g for bk in kin.bodies]
     model = MarkerModel(MarkerConfig(world_to_vicon=T_VW, noise_mm=0.0), BODIES)
     frame = model.frame(tips)

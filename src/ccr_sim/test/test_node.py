@@ -30,7 +30,9 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from ccr_common import topics
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 from ccr_msgs.msg import ControllerState, MarkerArray, PlantState, TendonCommand
 
 REPO = Path(__file__).resolve().parents[3]
@@ -420,7 +422,7 @@ def test_constant_tensions_settle_at_the_static_equilibrium(start_sim, ros_peer,
     x0 = np.array([states[0].midpoint.x, states[0].midpoint.y, states[0].midpoint.z])
     xs = np.array([[s.midpoint.x, s.midpoint.y, s.midpoint.z] for s in states[111:121]])
     eq = solve_equilibrium(chain, tensions=np.array(u), q0=np.array(states[0].q))
-    x_eq = chain.task(chain.kinematics(eq.q))[0]
+    x_eq = task(chain, ChainState(chain, eq.q)).x
     assert np.linalg.norm(x_eq - x0) > 3e-3  # the tensions move the midpoint by mm
     err = np.linalg.norm(xs - x_eq, axis=1)
     assert err.max() < 0.5e-3, f"settled {1e3 * err.max():.3f} mm from the equilibrium"

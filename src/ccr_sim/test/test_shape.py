@@ -12,6 +12,7 @@ from visualization_msgs.msg import MarkerArray
 from ccr_common import topics
 from ccr_common.shape_markers import shape_of
 from ccr_model.backbone import chain_shape
+from ccr_model.state import ChainState
 from ccr_msgs.msg import PlantState
 
 
@@ -49,7 +50,7 @@ def test_shape_comes_at_the_set_rate_in_realtime_and_is_the_plant_state(
         st = states.get(round(_t(msg.markers[0].header.stamp), 6))
         if st is None:
             continue
-        want = chain_shape(chain.kinematics(np.array(st.q)))
+        want = chain_shape(chain, ChainState(chain, np.array(st.q)))
         got = shape_of(msg)
         for g, w in zip(got.bodies, want.bodies, strict=True):
             np.testing.assert_allclose(g.points, w.points, rtol=0, atol=1e-12)

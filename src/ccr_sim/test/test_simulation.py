@@ -10,7 +10,9 @@ import yaml
 
 from ccr_common.params import ParameterError, load_param_file
 from ccr_model.plant import Plant
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 from ccr_sim.lockstep import LockstepGate
 from ccr_sim.pacing import Pacer, RtfMeter
 from ccr_sim.params import DEFAULTS, NODE_NAME, SimParams, default_param_file
@@ -177,7 +179,7 @@ def test_held_tension_drives_the_plant_like_plant_step(chain, true_start) -> Non
     snap = sim.snapshot()
     assert snap.stamp_ns == 30_000_000
     np.testing.assert_array_equal(snap.tension, u)
-    np.testing.assert_allclose(snap.midpoint, chain.task(chain.kinematics(q, qd))[0], atol=0)
+    np.testing.assert_allclose(snap.midpoint, task(chain, ChainState(chain, q, qd)).x, atol=0)
     assert snap.kinetic_energy > 0.0 and snap.constraint_error < 1e-6
 
 

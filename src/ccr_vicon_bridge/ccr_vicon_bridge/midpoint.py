@@ -39,11 +39,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ccr_model import se3
+from ccr_model import dynamics, se3
 from ccr_model.chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint
 from ccr_model.config import load_system
 from ccr_model.configuration_estimate import DEFAULT_FILTER_BANDWIDTH, ChainStateEstimator
+from ccr_model.constraints import constraints
+from ccr_model.state import ChainState
 from ccr_model.statics import equilibrium_residual
+from ccr_model.task import task
 
 ESTIMATORS: tuple[str, ...] = ("model", "chain", "chord")
 
@@ -257,7 +260,7 @@ class RodModelEstimator(ChordEstimator):
         self._lam = lam.copy()
         self._Jq = Jq
         self._warm = True
-        point = ch.task(ch.kinematics(q))[0]
+        point = task(ch, ChainState(ch, q)).x
         return Estimate(point, self.name, time.perf_counter() - t0, it, clamp_error, True)
 
     def _jacobian_q(self, q: np.ndarray, lam: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -305,9 +308,9 @@ class ChainEstimator(ChordEstimator):
         frame of a run is then as fast as the others (its kernels loaded, its paths taken once)
         instead of several times slower, at the moment the controller's first answer waits
         for it."""
-        kin = self.chain.kinematics(self.state.configuration.q_start)
+        start = ChainState(self.chain, self.state.configuration.q_start)
         names = [b.name for b in self.chain.bodies]
-        tips = {name: bk.tip.g for name, bk in zip(names, kin.bodies, strict=True)
+        tips = {name: bk.tip.g for name, bk in zip(names, start.bodies, strict=True)
                 if name in (self.base.body, self.tip.body)}
         self.estimate(tips, stamp=0.0)
         self.reset()
@@ -329,12 +332,12 @@ class ChainEstimator(ChordEstimator):
             return Estimate(fallback.point, "chord", time.perf_counter() - t0, fit.iterations,
                             float("nan"), False)
         ch = self.chain
-        kin = ch.kinematics(st.q, st.qdot)
-        point = ch.task(kin)[0]
-        e = ch.constraints(kin)[2]
+        kin = ChainState(ch, st.q, st.qdot)
+        point = task(ch, kin).x
+        e = constraints(ch, kin).e
         state = ChainStateEstimate(st.q.copy(), st.qdot.copy(), float(np.linalg.norm(e)),
-                                   ch.kinetic_energy(kin, self.theta),
-                                   ch.potential_energy(kin, self.theta))
+                                   dynamics.kinetic_energy(ch, kin, self.theta),
+                                   dynamics.potential_energy(ch, kin, self.theta))
         return Estimate(point, self.name, time.perf_counter() - t0, fit.iterations,
                         fit.position_rms, True, state)
 

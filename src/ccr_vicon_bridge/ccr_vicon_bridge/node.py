@@ -45,6 +45,7 @@ from ccr_common.shape_markers import shape_markers
 from ccr_model.backbone import chain_shape
 from ccr_model.config import SystemConfigError
 from ccr_model.marker_set import MarkerSetError
+from ccr_model.state import ChainState
 from ccr_msgs.msg import MarkerArray, PlantState
 
 from .core import BridgeCore, BridgeOutput
@@ -155,7 +156,8 @@ class BridgeNode(Node):
         period = 1.0 / self.params.shape_rate
         late = t - self._next_shape
         self._next_shape = self._next_shape + period if late < period else t + period
-        shape = chain_shape(self.core.chain.kinematics(out.chain_state.q))
+        chain = self.core.chain
+        shape = chain_shape(chain, ChainState(chain, out.chain_state.q))
         self.pub_shape.publish(shape_markers(shape, stamp, self.params.frame_id, "estimate"))
 
     def _publish(self, stamp, out: BridgeOutput, received: float) -> None:

@@ -16,7 +16,9 @@ import pytest
 
 from ccr_model.config import default_system_path, load_system
 from ccr_model.marker_set import MarkerSet, load_marker_set
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.task import task
 from ros_helpers import RosPeer
 
 TENSIONS = np.array([10.0, 10.0, 10.0])
@@ -32,9 +34,9 @@ class Pose:
 
 
 def truth(chain, q: np.ndarray) -> Pose:
-    kin = chain.kinematics(q)
+    kin = ChainState(chain, q)
     tips = {b.name: kin.bodies[i].tip.g.copy() for i, b in enumerate(chain.bodies)}
-    return Pose(np.asarray(q), tips, chain.task(kin)[0].copy())
+    return Pose(np.asarray(q), tips, task(chain, kin).x.copy())
 
 
 @pytest.fixture(scope="session")

@@ -7,6 +7,8 @@ import pytest
 
 from ccr_common.params import load_param_file
 from ccr_model import se3
+from ccr_model.state import ChainState
+from ccr_model.task import task
 from ccr_vicon_bridge.core import BridgeCore
 from ccr_vicon_bridge.params import (
     DEFAULTS,
@@ -146,8 +148,8 @@ def test_chain_estimator_gives_the_chain_state_and_a_midpoint_as_good_as_model(
                 assert st.constraint_error < 1e-9
                 assert np.all(np.isfinite(st.qdot)) and st.kinetic_energy >= 0.0
                 q_errs.append(np.abs(st.q - tensioned.q).max())
-                kin = chain.kinematics(st.q)
-                np.testing.assert_allclose(chain.task(kin)[0], out.midpoint, atol=1e-12)
+                kin = ChainState(chain, st.q)
+                np.testing.assert_allclose(task(chain, kin).x, out.midpoint, atol=1e-12)
             else:
                 assert out.chain_state is None
     rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errs.items()}
@@ -183,9 +185,9 @@ def test_chain_velocity_follows_a_slow_motion_through_noisy_markers(marker_set, 
         assert out.chain_state is not None
         if k * dt < 1.0:
             continue
-        J = chain.task(chain.kinematics(qs[k]))[1]
+        J = task(chain, ChainState(chain, qs[k])).J
         v = J @ (qs[k + 1] - qs[k - 1]) / (2 * dt)
-        J_est = chain.task(chain.kinematics(out.chain_state.q))[1]
+        J_est = task(chain, ChainState(chain, out.chain_state.q)).J
         v_err.append(np.linalg.norm(J_est @ out.chain_state.qdot - v))
         v_true.append(np.linalg.norm(v))
     err, speed = (float(np.sqrt(np.mean(np.square(x)))) for x in (v_err, v_true))

@@ -7,6 +7,8 @@ import pytest
 
 from ccr_model import se3
 from ccr_model.config import system_from_dict
+from ccr_model.dynamics import potential_energy
+from ccr_model.state import ChainState
 from ccr_vicon_bridge.midpoint import (
     ChainEstimator,
     ChordEstimator,
@@ -58,7 +60,7 @@ def test_chain_estimator_gives_back_the_chain_configuration(chain, marker_set, s
         assert np.abs(st.q - pose.q).max() < 1e-8
         assert np.linalg.norm(out.point - pose.midpoint) < 1e-9
         assert st.constraint_error < 1e-10 and np.abs(st.qdot).max() < 1e-6
-    assert st.potential_energy == pytest.approx(chain.potential_energy(chain.kinematics(pose.q)))
+    assert st.potential_energy == pytest.approx(potential_energy(chain, ChainState(chain, pose.q)))
 
 
 def test_chain_estimator_filters_the_velocity_unless_restarted(chain, rest, tensioned) -> None:

@@ -18,6 +18,8 @@ from geometry_msgs.msg import Point, PointStamped, PoseArray
 
 from ccr_common import topics
 from ccr_model import se3
+from ccr_model.state import ChainState
+from ccr_model.task import task
 from ccr_msgs.msg import MarkerArray, PlantState, TendonCommand
 
 #: the first node start in a fresh environment compiles the model's numba kernels
@@ -252,8 +254,8 @@ def check_chain_estimates(estimates, states, mids) -> None:
         x_est = np.array([m.midpoint.x, m.midpoint.y, m.midpoint.z])
         if ns(m) in mid_at:
             np.testing.assert_allclose(x_est, mid_at[ns(m)], atol=1e-12)
-        J_est = chain.task(chain.kinematics(q))[1]
-        J_true = chain.task(chain.kinematics(np.array(s.q)))[1]
+        J_est = task(chain, ChainState(chain, q)).J
+        J_true = task(chain, ChainState(chain, np.array(s.q))).J
         rows.append((ns(m), J_est @ qd, J_true @ np.array(s.qdot), np.abs(q - np.array(s.q))))
     assert len(rows) >= 80, f"only {len(rows)} chain estimates at plant-state stamps"
     rows.sort(key=lambda r: r[0])
