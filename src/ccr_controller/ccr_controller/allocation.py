@@ -12,8 +12,36 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .kernel import least_squares
+
+
+@njit(cache=True)
+def count_transitions(saturated, previous, events):
+    """Saturation events of one update: events[t] += 1 for each tendon t that is saturated now
+    and was not at the previous update; previous becomes saturated (both updated in place).
+    The one count of the stack: the allocator's, the compiled loops' (fused.py) and the
+    metrics' over a recorded history (transitions_per_sample)."""
+    for t in range(previous.shape[0]):
+        if saturated[t] and not previous[t]:
+            events[t] += 1
+        previous[t] = saturated[t]
+
+
+@njit(cache=True)
+def transitions_per_sample(flags):
+    """The saturation events of each sample of an (N, m) history of saturated flags, the
+    history starting from unsaturated as the allocator does (count_transitions, row by row)."""
+    n, m = flags.shape
+    previous = np.zeros(m, dtype=np.bool_)
+    events = np.zeros(m, dtype=np.int64)
+    entered = np.zeros(n, dtype=np.int64)
+    for k in range(n):
+        before = events.sum()
+        count_transitions(flags[k], previous, events)
+        entered[k] = events.sum() - before
+    return entered
 
 
 @dataclass(frozen=True)
@@ -36,7 +64,7 @@ class TensionAllocator:
 
     def reset(self) -> None:
         self.previous = np.zeros(self.m, dtype=bool)
-        self.events_per_tendon = np.zeros(self.m, dtype=int)
+        self.events_per_tendon = np.zeros(self.m, dtype=np.int64)
 
     @property
     def events(self) -> int:
@@ -51,8 +79,7 @@ class TensionAllocator:
         u_raw = np.asarray(u_raw, dtype=float)
         saturated = np.abs(u_raw) >= self.bound
         if count:
-            self.events_per_tendon += saturated & ~self.previous
-            self.previous = saturated.copy()
+            count_transitions(saturated, self.previous, self.events_per_tendon)
         return Allocation(u_raw, np.clip(u_raw, -self.bound, self.bound), saturated)
 
     def allocate(self, PB: np.ndarray, tau_p: np.ndarray, count: bool = True) -> Allocation:

@@ -26,6 +26,7 @@ from ccr_model.task import task_node
 from ccr_model.tendons import force_is_linear
 
 from . import kernel
+from .allocation import count_transitions
 
 #: integrator codes of closed_loop_step: the plant's (ccr_model.fast.integrators: the
 #: single-stage ones and classical RK4, the law's force held over the step) and the model
@@ -161,15 +162,6 @@ def closed_loop_step(pk, cfg, mem, kin_prev, q, qd, theta_plant, dt_ctrl, h, x_d
 
 
 @njit(cache=True)
-def _count_transitions(saturated, previous, events):
-    """Saturation events: transitions of each tendon into its bound (allocation.py's count)."""
-    for t in range(previous.shape[0]):
-        if saturated[t] and not previous[t]:
-            events[t] += 1
-        previous[t] = saturated[t]
-
-
-@njit(cache=True)
 def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref, task_body,
                     task_node, baumgarte_time, integrator, rec, out_t, out_x, out_xd, out_e,
                     out_u, out_sat, out_S, out_theta, out_V):
@@ -195,7 +187,7 @@ def run_closed_loop(pk, cfg, mem, q0, theta_true, Gamma_inv, x_d, xd_d, h, S_ref
         kin = out.kinematics
         if out.status != 0:
             return k_done, r, events.sum(), out.status
-        _count_transitions(out.saturated, previous, events)
+        count_transitions(out.saturated, previous, events)
         tt = out.memory.theta_hat - theta_true
         V = 0.5 * (out.s @ (out.M @ out.s)) + 0.5 * (tt @ (Gamma_inv @ tt))
         if not np.isfinite(V):
@@ -252,7 +244,7 @@ def run_model_period(pk, cfg, mem, q, qd, theta_model, dt_first, h, x_d, xd_d, x
                                x_model, out.S_abs)
         mem = out.memory
         kin = out.kinematics
-        _count_transitions(out.saturated, previous, events)
+        count_transitions(out.saturated, previous, events)
         q_last = q
         qd_last = qd
         q = out.q

@@ -11,6 +11,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .allocation import transitions_per_sample
+
 #: Metric keys in the order they are printed.
 METRIC_KEYS = ("rmse_mm", "tail_rmse_mm", "final_error_mm", "tv_e", "tv_s", "saturation_events",
                "sat_events_first_s", "sat_events_after", "samples_at_bound", "rhoA_error_pct")
@@ -58,16 +60,19 @@ def total_variation(signal: np.ndarray) -> float:
     return float(np.abs(np.diff(y)).sum())
 
 
-def saturation_events(saturated: np.ndarray) -> int:
-    """Transitions into the bound, per tendon, summed, of an (N, m) flag history.
-
-    The history is taken to start from unsaturated, as the controller's counter does.
-    """
-    flags = np.asarray(saturated, dtype=bool)
+def saturation_entries(saturated: np.ndarray) -> np.ndarray:
+    """Transitions into the bound of each sample of an (N, m) flag history, summed over the
+    tendons (allocation.transitions_per_sample: the controller's own count, the history
+    taken to start from unsaturated as the controller's counter does)."""
+    flags = np.ascontiguousarray(saturated, dtype=bool)
     if flags.size == 0:
-        return 0
-    prev = np.vstack([np.zeros((1, flags.shape[1]), dtype=bool), flags[:-1]])
-    return int(np.sum(flags & ~prev))
+        return np.zeros(len(flags), dtype=np.int64)
+    return transitions_per_sample(flags)
+
+
+def saturation_events(saturated: np.ndarray) -> int:
+    """Transitions into the bound, per tendon, summed, of an (N, m) flag history."""
+    return int(saturation_entries(saturated).sum())
 
 
 def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray,
@@ -83,13 +88,14 @@ def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray,
     """
     e_mm = 1e3 * np.asarray(e, dtype=float)
     flags = np.asarray(saturated, dtype=bool)
+    entered = saturation_entries(flags)
     out: dict[str, object] = {
         "rmse_mm": rmse(e_mm),
         "tail_rmse_mm": None,
         "final_error_mm": float(np.linalg.norm(e_mm[-1])) if len(e_mm) else float("nan"),
         "tv_e": total_variation(e_mm),
         "tv_s": total_variation(1e3 * np.asarray(S, dtype=float)),
-        "saturation_events": saturation_events(flags),
+        "saturation_events": int(entered.sum()),
         "sat_events_first_s": None,
         "sat_events_after": None,
         "samples_at_bound": int(flags.any(axis=1).sum()) if flags.size else 0,
@@ -101,8 +107,6 @@ def run_metrics(e: np.ndarray, S: np.ndarray, saturated: np.ndarray,
         if tail.any():
             out["tail_rmse_mm"] = rmse(e_mm[tail])
         if flags.size:
-            prev = np.vstack([np.zeros((1, flags.shape[1]), dtype=bool), flags[:-1]])
-            entered = (flags & ~prev).sum(axis=1)
             out["sat_events_first_s"] = int(entered[t < SATURATION_SPLIT].sum())
             out["sat_events_after"] = int(entered[t >= SATURATION_SPLIT].sum())
     if theta_hat is not None and theta_true is not None and len(theta_hat):
