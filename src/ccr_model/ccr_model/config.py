@@ -9,14 +9,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from . import se3
 from .body import MODE_NAMES, Body, Section, StrainBasis
 from .chain import BodyEnd, ClosedChain, FixedJoint, TaskPoint, Tendon
 from .paths import package_config_file
 from .seating import UnseatedBaseError, seat_free_bases
-from .yaml_keys import KeyReader
+from .yaml_keys import KeyReader, read_yaml
 
 
 class SystemConfigError(ValueError):
@@ -194,15 +193,7 @@ def system_from_dict(data: Any, source: str = "<system>") -> ClosedChain:
 def load_system(path: str | Path) -> ClosedChain:
     """Read and validate a system YAML file."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SystemConfigError(f"{path}: cannot read the system file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SystemConfigError(f"{path}: not valid YAML ({exc})") from None
-    return system_from_dict(data, str(path))
+    return system_from_dict(read_yaml(path, SystemConfigError, "system file"), str(path))
 
 
 def default_system_path() -> Path:

@@ -20,10 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .paths import package_config_file
-from .yaml_keys import KeyReader
+from .yaml_keys import KeyReader, read_yaml
 
 #: how far (m, and rad-like for the axes) the base markers' frame may be from the identity
 FRAME_TOLERANCE = 1e-9
@@ -150,15 +149,7 @@ def marker_set_from_dict(data: Any, source: str = "<marker set>") -> MarkerSet:
 def load_marker_set(path: str | Path | None = None) -> MarkerSet:
     """Read and validate a marker-set file; None or '' is the shipped rig layout."""
     path = default_marker_set_path() if path in (None, "") else Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise MarkerSetError(f"{path}: cannot read the marker-set file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise MarkerSetError(f"{path}: not valid YAML ({exc})") from None
-    return marker_set_from_dict(data, str(path))
+    return marker_set_from_dict(read_yaml(path, MarkerSetError, "marker-set file"), str(path))
 
 
 def default_marker_set_path() -> Path:

@@ -6,9 +6,24 @@ file always fails the same way.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
+
+
+def read_yaml(path: Path, error: type[ValueError], what: str) -> Any:
+    """The parsed contents of a YAML file; ``error`` naming the file (the ``what``: "system
+    file", ...) when it cannot be read or is not YAML."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{path}: not valid YAML ({exc})") from None
 
 
 class KeyReader:
