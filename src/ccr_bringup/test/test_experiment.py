@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from ccr_bringup.bag_reader import BagReader
+from ccr_common.stamps import to_seconds
+from ros_helpers import node_command
 
 
 def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None:
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "adaptive", "--duration", "4", "--out", str(out),
                   "--quiet", "--timeout", "300"], name="ccr-experiment")
@@ -51,7 +52,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
 
     run = from_bag(out / "regulation_adaptive.mcap")
     mids = [m for m in BagReader(out / "regulation_adaptive.mcap").messages(["/ccr/midpoint"])
-            if run.t[0] <= m.message.header.stamp.sec + 1e-9 * m.message.header.stamp.nanosec
+            if run.t[0] <= to_seconds(m.message.header.stamp)
             <= run.t[-1]]
     assert run.t[-1] - run.t[0] >= 4.0 and len(mids) >= 95, (len(mids), run.t[[0, -1]])
     # (on a quiet machine all but a few; with /clock at 1 kHz it was half; two test suites at
@@ -60,8 +61,7 @@ def test_one_sim_rig_run_is_recorded_and_analysed(spawn, tmp_path: Path) -> None
 
 
 def test_forced_progress_shows_the_sim_time_of_control_done(spawn, tmp_path: Path) -> None:
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     proc = spawn([*cmd, "--controller", "nominal", "--duration", "1.5", "--out",
                   str(tmp_path / "runs"), "--quiet", "--timeout", "300", "--progress", "always"],
                  name="ccr-experiment")
@@ -81,8 +81,7 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
                              capture_output=True, text=True, timeout=300, check=False)
     assert offline.returncode == 0, offline.stderr[-2000:]
     want = json.loads(offline.stdout)
-    exe = bindir / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--graph", "sim", "--controller", "adaptive", "--duration", "0.3",
                   "--out", str(out), "--quiet", "--timeout", "300"], name="ccr-experiment")
@@ -99,13 +98,8 @@ def test_the_lockstep_graph_reproduces_the_offline_run(spawn, tmp_path: Path) ->
 
 def test_experiment_flags_and_the_truth_of_each_graph(tmp_path: Path) -> None:
     """No graph runs: what ccr-experiment derives from its flags and the launch file."""
-    from ccr_bringup.experiment_cli import (
-        bag_path,
-        graph_truth,
-        launch_arguments,
-        main,
-        study_modes,
-    )
+    from ccr_bringup.experiment_cli import main
+    from ccr_bringup.experiment_plan import bag_path, graph_truth, launch_arguments, study_modes
     from ccr_bringup.launch_cli import resolve_launch_file
     from ccr_bringup.launch_file import LaunchFileError, load_launch
     from ccr_bringup.report import true_parameters
@@ -154,8 +148,7 @@ def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path
     marker noise), mean ± std and the true midpoint's errors in the summary, the figure."""
     from ccr_bringup.bag_reader import BagReader
 
-    exe = Path(sys.executable).parent / "ccr-experiment"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "ccr_bringup.experiment_cli"]
+    cmd = node_command("ccr-experiment", "ccr_bringup.experiment_cli")
     out = tmp_path / "runs"
     proc = spawn([*cmd, "--controller", "nominal", "--trials", "2", "--seed", "5",
                   "--duration", "2.5", "--out", str(out), "--quiet", "--timeout", "300"],
@@ -189,7 +182,7 @@ def test_trials_vary_the_marker_noise_and_report_mean_and_spread(spawn, tmp_path
 
 def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
     """No sim starts (no run counts) before every lifecycle node is active."""
-    from ccr_bringup.experiment_cli import RunGate
+    from ccr_bringup.graph_run import RunGate
 
     class Watch:
         started = 0
@@ -214,7 +207,8 @@ def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
 def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> None:
     """A subscription in the ROS graph is not yet matched to its publishers: with the bag
     given, the wiring also wants the recorder's status (of that bag) to show the matches."""
-    from ccr_bringup.experiment_cli import GraphWatch, RunGate
+    from ccr_bringup.graph_run import RunGate
+    from ccr_bringup.graph_watch import GraphWatch
 
     bag = tmp_path / "run.mcap"
     watch = GraphWatch("/")
@@ -258,7 +252,8 @@ def test_the_watch_takes_the_first_and_latest_controller_states_off_its_executor
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from ccr_bringup.experiment_cli import STATE_QUEUE, GraphWatch, RunGate
+    from ccr_bringup.graph_run import RunGate
+    from ccr_bringup.graph_watch import STATE_QUEUE, GraphWatch
     from ccr_common import topics
     from ccr_msgs.msg import ControllerState
 
@@ -305,7 +300,7 @@ def test_a_closed_watch_leaves_the_graph_of_a_peer_that_saw_it(ros_domain_id) ->
     on the un-namespaced controller states)."""
     import time
 
-    from ccr_bringup.experiment_cli import WATCH_NODE, GraphWatch
+    from ccr_bringup.graph_watch import WATCH_NODE, GraphWatch
     from ccr_bringup.recording import TAKER_SUFFIX
     from ccr_common import topics
     from ros_helpers import RosPeer
@@ -337,7 +332,8 @@ def test_a_bag_without_the_first_update_is_named_and_a_dead_worker_redone() -> N
     from concurrent.futures import Future
     from concurrent.futures.process import BrokenProcessPool
 
-    from ccr_bringup.experiment_cli import job_result, missed_start
+    from ccr_bringup.analysis_pool import job_result
+    from ccr_bringup.graph_run import missed_start
 
     assert missed_start(0.36, 0.36) == "" and missed_start(0.36, None) == ""
     assert missed_start(0.30, 0.36) == ""  # this node missed one the recorder has
@@ -355,7 +351,7 @@ def test_a_run_is_stopped_only_after_the_drain_time_past_its_duration() -> None:
     """Reaching `duration` does not stop the graph at once: the recorder gets DRAIN s more."""
     import time
 
-    from ccr_bringup.experiment_cli import RunGate
+    from ccr_bringup.graph_run import RunGate
 
     class Watch:
         t = 0.0

@@ -85,15 +85,15 @@ def test_a_containers_nodes_ask_for_the_same_scheduling(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("graph", ["hardware", "rehearsal"])
-def test_the_rig_graphs_run_the_bridge_and_controller_at_fifo_50(graph: str) -> None:
+def test_the_rig_graphs_run_the_bridge_controller_and_driver_at_fifo_50(graph: str) -> None:
     desc = load_launch(resolve_launch_file(graph))
     prio = {n.name: n.scheduling.priority for n in desc.nodes}
     assert prio["bridge"] == 50 and prio["controller"] == 50
-    # the driver's is an argument, off while the SDK busy-waits on the port
-    assert prio["driver"] == 0
-    assert load_launch(resolve_launch_file(graph), {"driver_rt_priority": "50"}).spec(
-        "driver").scheduling.priority == 50
-    assert all(p == 0 for n, p in prio.items() if n not in ("bridge", "controller"))
+    # the driver's is an argument of its own (its port handler sleeps on the port)
+    assert prio["driver"] == 50
+    assert load_launch(resolve_launch_file(graph), {"driver_rt_priority": "0"}).spec(
+        "driver").scheduling.priority == 0
+    assert all(p == 0 for n, p in prio.items() if n not in ("bridge", "controller", "driver"))
 
 
 # ---------------------------------------------------------------------------- hosts
@@ -157,14 +157,19 @@ def test_discovery_follows_the_host_choice(tmp_path: Path) -> None:
     path = split_graph(tmp_path)
     whole, part = load_launch(path), load_launch(path, hosts=["control"])
     peers = {"ROS_STATIC_PEERS": "10.0.0.2;10.0.0.3"}
+    # UDP sends that never wait for a link that is down, in every case
+    sends = {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT?non_blocking=true"}
     # the whole graph: this host only, whatever static peers the shell has
     assert discovery_environment(whole, peers) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                                                   "ROS_STATIC_PEERS": ""}
+                                                   "ROS_STATIC_PEERS": "", **sends}
     assert discovery_environment(part, {}) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
-                                               "ROS_STATIC_PEERS": ""}
+                                               "ROS_STATIC_PEERS": "", **sends}
     # static peers: only those hosts (LOCALHOST drops multicast, the peers are unicast)
     assert discovery_environment(part, peers) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                                                  **peers}
+                                                  **peers, **sends}
+    # a lab's own choice of transports is kept
+    own = {"FASTDDS_BUILTIN_TRANSPORTS": "LARGE_DATA"}
+    assert discovery_environment(part, own)["FASTDDS_BUILTIN_TRANSPORTS"] == "LARGE_DATA"
     assert discovery_environment(whole, {}, "SUBNET")["ROS_AUTOMATIC_DISCOVERY_RANGE"] == \
         "SUBNET"
     with pytest.raises(LaunchFileError, match="discovery range 'WIDE'"):

@@ -96,7 +96,8 @@ class ControllerCore:
                 compensate=params.compensate_delay, servo_lag=v["delay.servo_lag"],
                 delay=DelayEstimate(v["delay.initial"], v["delay.window"]),
                 tendon_stiffness=v["tendon_stiffness"],
-                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None)
+                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None,
+                servo_inverse=v["delay.servo_inverse"])
         elif supported(ch):
             self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)
@@ -256,11 +257,12 @@ class ControllerCore:
             return self._latch(f"{type(exc).__name__}: {exc}")
         return self._emit(t, step, S)
 
-    def on_command_applied(self, stamp: float, applied: float) -> None:
-        """A command stamped ``stamp`` took effect at ``applied`` (ccr/command_applied, s on the
-        stamps' clock): one sample of the model source's delay estimate."""
+    def on_command_applied(self, delay: float) -> None:
+        """A command took effect ``delay`` s after the stamp it answers (ccr/command_applied:
+        applied - stamp, on the stamps' clock): one sample of the model source's delay
+        estimate."""
         if self.model is not None:
-            self.model.delay.add(float(applied) - float(stamp))
+            self.model.delay.add(float(delay))
 
     @property
     def horizon(self) -> float:

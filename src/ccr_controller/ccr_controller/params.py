@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ccr_common.params import Param, ParameterError, Schema
-from ccr_model.rig import SERVO_TIME_CONSTANT
+from ccr_model.rig import SERVO_TIME_CONSTANT, TENSION_BOUND
 from ccr_model.tendon_servo import DEFAULT_STIFFNESS
 
 from .adaptation import COMPOSITE, Adaptation, AdaptationConfigError
@@ -35,7 +35,7 @@ from .rig_observer import RigObserver
 NODE_NAME = "ccr_controller"
 STATE_SOURCES = ("plant", "model")
 SCENARIOS = ("regulation", "tracking", "trajectory")
-#: the model source's schemes (docs/adaptive_control.md): the law closed on the model's own
+#: the model source's schemes (docs/rig_loop.md): the law closed on the model's own
 #: midpoint with the measurement as the observer's slow offset and the delay compensated, or the
 #: paper's (the measured midpoint held over each period)
 SCHEMES = ("two_dof", "paper")
@@ -49,9 +49,10 @@ LINEAR_IMPLICIT_DT = 4e-3
 SCHEME_DEFAULTS = {
     "two_dof": {"observer.time_constant": 0.5, "delay.compensate": True,
                 "task_inverse": "constrained", "tendon_stiffness": DEFAULT_STIFFNESS,
-                "shaper.enabled": True},
+                "shaper.enabled": True, "delay.servo_inverse": False},
     "paper": {"observer.time_constant": 0.0, "delay.compensate": False,
-              "task_inverse": "projected", "tendon_stiffness": 0.0, "shaper.enabled": False},
+              "task_inverse": "projected", "tendon_stiffness": 0.0, "shaper.enabled": False,
+              "delay.servo_inverse": False},
 }
 
 #: The node's parameters. A default of None means "not set": a gain then takes the default of
@@ -99,6 +100,10 @@ SCHEMA = Schema(NODE_NAME, [
     Param("delay.servo_lag", "double", SERVO_TIME_CONSTANT,
           "s, model source: how long the servos take to follow a goal, added to the measured "
           "delay (the AX-12A's position loop: about 30 ms)", minimum=0.0),
+    Param("delay.servo_inverse", "bool", None,
+          "model source, with the compensation: the servos' lag taken by sending the goal that "
+          "brings a first-order servo of that lag to the displacement by the period's end, "
+          "instead of aiming servo_lag further ahead; unset: the scheme's (false in both)"),
     Param("delay.initial", "double", 0.02,
           "s, model source: the delay from capture to actuation assumed until ccr/"
           "command_applied reports one", minimum=0.0),
@@ -128,7 +133,7 @@ SCHEMA = Schema(NODE_NAME, [
     Param("shaper.damping_ratio", "double", None,
           "model source: that mode's damping ratio; unset: the model's (with shaper.frequency "
           "0) or 0", minimum=0.0, maximum=0.99),
-    Param("tension_bound", "double", 20.0, "N, per tendon pair", positive=True),
+    Param("tension_bound", "double", TENSION_BOUND, "N, per tendon pair", positive=True),
     Param("model_integrator", "string", "linear_implicit",
           "model source: linear_implicit (the law's velocity feedback at the new velocity, "
           "stable to 8 ms) | semi_implicit | euler (the paper's)", choices=MODEL_INTEGRATORS),
