@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from ccr_model.chain import ClosedChain
+from ccr_model.fast.kinematics import chain_kinematics
 from ccr_model.rig import BAUMGARTE_TIME
+from ccr_model.task import task_node
 
 from . import fused
 from .law import ControlStep, ProjectedController
@@ -40,7 +42,7 @@ class CompiledPlantUpdate:
         self.chain = chain
         self.controller = controller
         self._pk = chain.pack()
-        self._task = (chain.task_point.body, fused.task_node(chain))
+        self._task = (chain.task_point.body, task_node(chain))
         self._euler = fused.INTEGRATOR_CODES["euler"]
         self.reset()
 
@@ -77,7 +79,5 @@ class CompiledPlantUpdate:
 
 def _no_kinematics(pk, q: np.ndarray, qd: np.ndarray):
     """Arrays of the kinematics' shapes for the first update, which does not read them."""
-    from ccr_model import fast
-
-    return fast.chain_kinematics(pk, np.ascontiguousarray(q, dtype=float),
-                                 np.ascontiguousarray(qd, dtype=float))
+    return chain_kinematics(pk, np.ascontiguousarray(q, dtype=float),
+                            np.ascontiguousarray(qd, dtype=float))

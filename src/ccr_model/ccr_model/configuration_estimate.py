@@ -16,7 +16,7 @@ the linearized problem with the linearized constraint,
 
 by dq = -A^+ e + N dz, where N spans the null space of A (from its SVD) and dz is the least
 squares solution of (J_r N) dz = -(r - J_r A^+ e). The first term is a Newton step back onto the
-manifold (de/dq = A at e = 0, ClosedChain.constraints), the second the Gauss-Newton step along
+manifold (de/dq = A at e = 0, constraints.constraints), the second the Gauss-Newton step along
 it: one kinematics pass per iteration. Frames are warm-started from the previous estimate; the
 first from the zero-tension equilibrium (ccr_model.statics) or the caller's q.
 
@@ -37,12 +37,11 @@ import numpy as np
 
 from . import se3
 from .chain import ClosedChain
+from .constraints import constraints, null_space_projector
+from .fast import constraints as fast_constraints
+from .fast import kinematics as fast_kinematics
+from .state import ChainState
 from .statics import solve_equilibrium
-
-try:  # the compiled kernels: one dispatch for the kinematics, one for the constraints
-    from . import fast
-except ImportError:  # pragma: no cover - numba missing
-    fast = None
 
 #: m/rad: rotation errors against position errors. A rigid fit of 4 markers 0.5 mm noisy has
 #: about 0.25 mm of position and 15 mrad of rotation noise per tip; their ratio is 0.017 m/rad.
@@ -76,7 +75,7 @@ class ConfigurationEstimate:
 
 
 @dataclass(frozen=True)
-class ChainState:
+class StateEstimate:
     """The estimated state (q, qdot) at one stamp, with the configuration fit behind it."""
 
     stamp: float
@@ -198,10 +197,10 @@ class ConfigurationEstimator:
         self._rows = 6 * len(names)
         # the compiled path packs the chain once: build the estimator again after changing
         # the chain's joints or bases
-        self._packed = chain.pack() if (chain.backend == "fast" and fast is not None) else None
+        self._packed = chain.pack() if chain.backend == "fast" else None
         self._zero = np.zeros(chain.n)
         if self._packed is not None:
-            nsteps = self._packed[4]  # nodes per body: the tip is the last
+            nsteps = self._packed.nsteps  # nodes per body: the tip is the last
             self._tip_nodes = [(b, int(nsteps[b]), chain.bodies[b].ndof) for b in self.body_ids]
 
     def reset(self, q0: np.ndarray | None = None) -> None:
@@ -216,14 +215,15 @@ class ConfigurationEstimator:
         q = np.asarray(q, dtype=float).copy()
         for _ in range(max_iterations + 1):
             if self._packed is not None:
-                G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
-                A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+                G, Jn, Jd = fast_kinematics.chain_kinematics(self._packed, q, self._zero)
+                A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             else:
-                A, _, e = self.chain.constraints(self.chain.kinematics(q))
+                con = constraints(self.chain, ChainState(self.chain, q))
+                A, e = con.A, con.e
             if float(np.abs(e).max()) < self.constraint_tolerance:
                 break
             q -= np.linalg.lstsq(A, e, rcond=None)[0]
-        return q, ClosedChain.projector(A)
+        return q, null_space_projector(A)
 
     def tip_residual(self, q: np.ndarray, tips: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -231,13 +231,14 @@ class ConfigurationEstimator:
         errors delta (k, 6) at q."""
         ch = self.chain
         if self._packed is not None:
-            G, Jn, Jd = fast.chain_kinematics(self._packed, q, self._zero)
-            A, _, e = fast.constraint_terms(self._packed, G, Jn, Jd, self._zero)
+            G, Jn, Jd = fast_kinematics.chain_kinematics(self._packed, q, self._zero)
+            A, _, e = fast_constraints.constraint_terms(self._packed, G, Jn, Jd, self._zero)
             ends = [(G[b, node], Jn[b, node, :, :nb]) for b, node, nb in self._tip_nodes]
         else:
-            kin = ch.kinematics(q)
-            A, _, e = ch.constraints(kin)
-            ends = [(kin.bodies[b].tip.g, kin.bodies[b].tip.J) for b in self.body_ids]
+            state = ChainState(ch, q)
+            con = constraints(ch, state)
+            A, e = con.A, con.e
+            ends = [(state.bodies[b].tip.g, state.bodies[b].tip.J) for b in self.body_ids]
         r = np.empty(self._rows)
         Jr = np.zeros((self._rows, ch.n))
         deltas = np.empty((len(self.body_ids), 6))
@@ -331,10 +332,11 @@ def restore_constraints(chain: ClosedChain, q: np.ndarray, tolerance: float = 1e
     the tolerance."""
     q = np.asarray(q, dtype=float).copy()
     for _ in range(max_iterations):
-        A, _, e = chain.constraints(chain.kinematics(q))
+        con = constraints(chain, ChainState(chain, q))
+        e = con.e
         if float(np.abs(e).max()) < tolerance:
             return q
-        q -= np.linalg.lstsq(A, e, rcond=None)[0]
+        q -= np.linalg.lstsq(con.A, e, rcond=None)[0]
     raise RuntimeError(f"restore_constraints: |e| = {float(np.abs(e).max()):.3e} after "
                        f"{max_iterations} Newton steps (q too far from the manifold)")
 
@@ -429,18 +431,18 @@ class ChainStateEstimator:
         self._last_q: np.ndarray | None = None
 
     def update(self, tips: Mapping[str, np.ndarray] | Sequence[np.ndarray], stamp: float
-               ) -> ChainState:
+               ) -> StateEstimate:
         """Fit the frame's tips and advance the filter. On a failed fit the state is the last
         good one with qdot = 0, and the filter restarts at the next good frame."""
         fit = self.configuration.estimate(tips)
         if fit.failed:
             self.filter.reset()
             q = fit.q if self._last_q is None else self._last_q
-            return ChainState(stamp, q.copy(), np.zeros(self.chain.n), fit)
+            return StateEstimate(stamp, q.copy(), np.zeros(self.chain.n), fit)
         qdot = self.filter.update(fit.q, None, stamp)
         if not self.filtered_q:
             # tangent at the fit, the q given out (the filter made it tangent at q_f)
             qdot = self.configuration.project(fit.q)[1] @ qdot
             self.filter.v = qdot.copy()
         self._last_q = (self.filter.q_f if self.filtered_q else fit.q).copy()
-        return ChainState(stamp, self._last_q.copy(), qdot, fit)
+        return StateEstimate(stamp, self._last_q.copy(), qdot, fit)

@@ -1,30 +1,28 @@
-"""Constrained forward dynamics of the closed chain and its time integrators.
+"""The simulated closed chain under tendon tensions, and its time integrators.
 
-M qdd + C qd + K q + D qd = tau + F_g + A^T lambda (eq. 19) with the
-loop constraints kept by Baumgarte stabilisation, A qdd + Adot qd + 2/T A qd + e/T^2 = 0, and
-lambda from the Schur complement of the KKT system [M A^T; A 0].
+Its accelerations are dynamics.accelerations' (the KKT system with Baumgarte stabilisation), or,
+on a packed chain, fast.plant.plant_accelerations' (the same in one compiled call); the
+integrators' formulas are fast.integrators'.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from .chain import ClosedChain, fast
+from . import dynamics
+from .chain import ClosedChain
+from .dynamics import Accelerations
+from .fast import integrators
+from .fast.plant import plant_accelerations
 from .rig import BAUMGARTE_TIME
+from .state import ChainState
+from .tendons import tendon_force
 
-INTEGRATORS = ("euler", "semi_implicit", "rk4")
-#: the integrators that take one acceleration per step, with their codes in fast.step_state
-SINGLE_STAGE = {"euler": fast.EULER, "semi_implicit": fast.SEMI_IMPLICIT}
-
-
-@dataclass
-class Accelerations:
-    qdd: np.ndarray
-    multipliers: np.ndarray
-    constraint_error: np.ndarray
+INTEGRATORS = tuple(integrators.INTEGRATOR_CODES)
+#: the integrators that take one acceleration per step, with their codes in step_state
+SINGLE_STAGE = {name: integrators.INTEGRATOR_CODES[name] for name in ("euler", "semi_implicit")}
 
 
 class Plant:
@@ -42,7 +40,7 @@ class Plant:
         self.theta = inertia_scale * base
         self.baumgarte_time = baumgarte_time
         self.integrator = integrator
-        # the fused kernel needs joints to close loops (the Schur complement); cheap to build
+        # the packed kernel needs joints to close loops (the Schur complement); cheap to build
         self._packed = chain.pack() if chain.backend == "fast" and chain.n_c else None
 
     def accelerations(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray,
@@ -51,22 +49,15 @@ class Plant:
         ch = self.chain
         if self._packed is not None and external is None:
             u = np.zeros(0) if len(tensions) == 0 else np.asarray(tensions, dtype=float)
-            qdd, lam, e = fast.plant_accelerations(self._packed, np.asarray(q, dtype=float),
-                                                   np.asarray(qd, dtype=float), self.theta, u,
-                                                   self.baumgarte_time)
+            qdd, lam, e = plant_accelerations(self._packed, np.asarray(q, dtype=float),
+                                              np.asarray(qd, dtype=float), self.theta, u,
+                                              self.baumgarte_time)
             return Accelerations(qdd, lam, e)
-        state = ch.kinematics(q, qd)
-        M = state.mass_matrix(self.theta)
-        f = state.free_force(self.theta)
+        state = ChainState(ch, q, qd)
+        force = np.zeros(ch.n) if external is None else np.asarray(external, dtype=float)
         if len(tensions):
-            f = f + state.tendon_force(tensions)
-        if external is not None:
-            f = f + external
-        if ch.n_c == 0:
-            return Accelerations(np.linalg.solve(M, f), np.zeros(0), np.zeros(0))
-        A, Adot_qd, e = state.constraints
-        qdd, lam = constrained_accelerations(M, f, A, Adot_qd, e, qd, self.baumgarte_time)
-        return Accelerations(qdd, lam, e)
+            force = force + tendon_force(ch, state, tensions)
+        return dynamics.accelerations(ch, state, self.theta, force, self.baumgarte_time)
 
     def step(self, q: np.ndarray, qd: np.ndarray, tensions: np.ndarray, dt: float
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -77,19 +68,9 @@ class Plant:
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
         """Kinetic and potential (elastic + gravity) energy with the true parameters."""
-        state = self.chain.kinematics(q, qd)
-        return state.kinetic_energy(self.theta), state.potential_energy(self.theta)
-
-
-def constrained_accelerations(M: np.ndarray, f: np.ndarray, A: np.ndarray, Adot_qd: np.ndarray,
-                              e: np.ndarray, qd: np.ndarray, baumgarte_time: float
-                              ) -> tuple[np.ndarray, np.ndarray]:
-    """qdd and lambda of M qdd = f + A^T lambda with A qdd + Adot qd + 2/T A qd + e/T^2 = 0
-    (fast.kkt_accelerations, the one KKT solve)."""
-    c = np.ascontiguousarray
-    return fast.kkt_accelerations(c(M, dtype=float), c(f, dtype=float), c(A, dtype=float),
-                                  c(Adot_qd, dtype=float), c(e, dtype=float), c(qd, dtype=float),
-                                  float(baumgarte_time))
+        state = ChainState(self.chain, q, qd)
+        return (dynamics.kinetic_energy(self.chain, state, self.theta),
+                dynamics.potential_energy(self.chain, state, self.theta))
 
 
 def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q: np.ndarray,
@@ -97,19 +78,16 @@ def integrate(method: str, f: Callable[[np.ndarray, np.ndarray], np.ndarray], q:
     """One step of a second-order ODE qdd = f(q, qd).
 
     euler: y_{k+1} = y_k + dt f(y_k) (the paper's); semi_implicit: velocity first, then the
-    position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta.
+    position with the new velocity (symplectic Euler); rk4: classical Runge-Kutta
+    (fast.integrators.rk4_slope), its first stage at (q, qd) themselves.
     """
     if method in SINGLE_STAGE:
-        return fast.step_state(SINGLE_STAGE[method], q, qd, f(q, qd), dt)
-    if method == "rk4":
-        a1 = f(q, qd)
-        q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
-        a2 = f(q2, v2)
-        q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
-        a3 = f(q3, v3)
-        q4, v4 = q + dt * v3, qd + dt * a3
-        a4 = f(q4, v4)
-        q_new = q + dt / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd_new = qd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q_new, qd_new
-    raise ValueError(f"unknown integrator '{method}', expected one of {INTEGRATORS}")
+        return integrators.step_state(SINGLE_STAGE[method], q, qd, f(q, qd), dt)
+    if method != "rk4":
+        raise ValueError(f"unknown integrator '{method}', expected one of {INTEGRATORS}")
+    V = np.empty((4, len(q)))
+    Acc = np.empty((4, len(q)))
+    qs, vs = q, qd
+    for stage in range(4):
+        qs, vs = integrators.rk4_slope(q, qd, V, Acc, stage, vs, f(qs, vs), dt)
+    return qs, vs

@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ccr_model.constraints import constraints
 from ccr_model.held_modes import held_modes
+from ccr_model.state import ChainState
 from ccr_model.statics import solve_equilibrium
+from ccr_model.tendons import tendons
 
 
 def test_the_rig_keeps_one_held_mode_moving_neither_loops_nor_tendons(rig, rig_eq) -> None:
@@ -15,10 +18,10 @@ def test_the_rig_keeps_one_held_mode_moving_neither_loops_nor_tendons(rig, rig_e
     assert len(modes) == chain.n - chain.n_c - len(chain.actuated) == 1
     m = modes[0]
     assert 3.0 < m.frequency < 7.0 and 0.0 < m.damping_ratio < 0.1
-    state = chain.kinematics(rest)
+    state = ChainState(chain, rest)
     v = m.shape / np.linalg.norm(m.shape)
-    assert np.abs(state.constraints[0] @ v).max() < 1e-10  # the loops stay closed
-    assert np.abs(state.tendons[1] @ v).max() < 1e-10  # no tendon moves
+    assert np.abs(constraints(chain, state).A @ v).max() < 1e-10  # the loops stay closed
+    assert np.abs(tendons(chain, state).dS @ v).max() < 1e-10  # no tendon moves
 
 
 def test_a_heavier_chain_rings_lower_about_as_the_square_root_of_its_inertia(rig) -> None:
