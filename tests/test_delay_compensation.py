@@ -50,7 +50,10 @@ def test_a_delay_estimate_that_ignores_the_reports_aims_wrong(rig, compensated,
     assert _tail(rig) >= 1.5 * compensated
 
 
-def test_the_servos_inverse_takes_their_lag_better_than_a_later_aim(rig, compensated) -> None:
+def test_the_servos_inverse_takes_their_lag_better_than_a_later_aim(rig) -> None:
     """delay.servo_inverse: the goal that brings a first-order servo to the displacement by
-    the period's end, instead of aiming servo_lag further ahead (the AX-12A's 30 ms)."""
-    assert _tail(rig, **{"delay.servo_inverse": True}) <= 0.8 * compensated
+    the period's end, instead of aiming servo_lag further ahead (the AX-12A's 30 ms). Both with
+    the start shaped like the motion after it: the ZV start's ringing of the 0.7 x plant's mode,
+    the same in both and still there at 2 s, would hide a difference made while tracking."""
+    same = {"shaper.start": "same"}
+    assert _tail(rig, **same, **{"delay.servo_inverse": True}) <= 0.8 * _tail(rig, **same)

@@ -96,8 +96,8 @@ class ControllerCore:
                 compensate=params.compensate_delay, servo_lag=v["delay.servo_lag"],
                 delay=DelayEstimate(v["delay.initial"], v["delay.window"]),
                 tendon_stiffness=v["tendon_stiffness"],
-                shaper=self._shaper(propagator.theta) if v["shaper.enabled"] else None,
-                servo_inverse=v["delay.servo_inverse"])
+                servo_inverse=v["delay.servo_inverse"],
+                **self._shapers(propagator.theta))
         elif supported(ch):
             self.compiled = CompiledPlantUpdate(ch, self.controller)
         m = len(ch.actuated)
@@ -107,19 +107,26 @@ class ControllerCore:
         self.restarts = 0
         self.reset()
 
-    def _shaper(self, theta: np.ndarray) -> Shaper | None:
-        """The ZVD shaper of shaper.frequency, or of the model's own held mode at rest (None
-        when the model keeps no such mode)."""
+    def _shapers(self, theta: np.ndarray) -> dict[str, Shaper | None]:
+        """ModelSource's ``shaper`` (shaper.kind) and ``start_shaper`` (shaper.start) of
+        shaper.frequency, or of the model's own held mode at rest; none when shaper.enabled
+        is off or the model keeps no such mode."""
         v = self.params.values
+        none: dict[str, Shaper | None] = {"shaper": None, "start_shaper": None}
+        if not v["shaper.enabled"]:
+            return none
         frequency, zeta = v["shaper.frequency"], v["shaper.damping_ratio"]
         if frequency == 0.0:
             modes = held_modes(self.chain, self.q_rest, theta)
             if not modes:
-                return None
+                return none
             frequency = modes[0].frequency
             zeta = modes[0].damping_ratio if zeta is None else zeta
-        make = Shaper.zvd if v["shaper.kind"] == "zvd" else Shaper.zv
-        return make(frequency, 0.0 if zeta is None else zeta)
+        zeta = 0.0 if zeta is None else zeta
+        make = {"zvd": Shaper.zvd, "zv": Shaper.zv}
+        shaper = make[v["shaper.kind"]](frequency, zeta)
+        start = None if v["shaper.start"] == "same" else make[v["shaper.start"]](frequency, zeta)
+        return {"shaper": shaper, "start_shaper": start}
 
     def _reference(self) -> Reference:
         p = self.params

@@ -297,6 +297,11 @@ class Shaper:
         root = np.sqrt(1.0 - damping_ratio ** 2)
         return 1.0 / (frequency * root), float(np.exp(-damping_ratio * np.pi / root))
 
+    def share(self, t: float, t_step: float) -> float:
+        """The share of a step at ``t_step`` that the shaped command holds at ``t``."""
+        return float(sum(w for w, d in zip(self.weights, self.delays, strict=True)
+                         if t - d >= t_step))
+
     @property
     def mean_delay(self) -> float:
         """s, the weighted mean of the delays: the lag the shaping adds to a ramp."""
@@ -322,7 +327,8 @@ class ModelSource:
     def __init__(self, propagator: ModelPropagator, measurement_period: float = 0.04,
                  max_period: float = 0.2, compensate: bool = False, servo_lag: float = 0.0,
                  delay: DelayEstimate | None = None, tendon_stiffness: float = 0.0,
-                 shaper: Shaper | None = None, servo_inverse: bool = False) -> None:
+                 shaper: Shaper | None = None, servo_inverse: bool = False,
+                 start_shaper: Shaper | None = None) -> None:
         if not measurement_period > 0.0:
             raise ValueError(f"measurement_period must be positive, got {measurement_period}")
         if not max_period >= measurement_period:
@@ -340,6 +346,7 @@ class ModelSource:
             raise ValueError(f"tendon stiffness must be >= 0 N/m, got {tendon_stiffness}")
         self.tendon_stiffness = float(tendon_stiffness)
         self.shaper = shaper if shaper is not None else Shaper()
+        self.start_shaper = start_shaper
         self.servo_inverse = bool(servo_inverse) and self.servo_lag > 0.0
         self.reset()
 
@@ -350,6 +357,7 @@ class ModelSource:
         # the model's displacements at each measurement's aim plus the shaper's mean delay
         # (what is sent unshaped), by measurement time, as far back as the shaper reaches
         self._previews: list[tuple[float, np.ndarray]] = []
+        self._first: tuple[float, np.ndarray] | None = None  # the first of them
         self.t_aim: float | None = None  # the model time the last preview was taken at, less
         # the shaper's mean delay
         self.delay.reset()
@@ -392,8 +400,15 @@ class ModelSource:
     def _shaped(self, t: float) -> np.ndarray:
         """The shaped displacement at measurement time t: the previews at the shaper's
         delays, weighted."""
-        return sum(w * self._preview_at(t - d)
-                   for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+        S = sum(w * self._preview_at(t - d)
+                for w, d in zip(self.shaper.weights, self.shaper.delays, strict=True))
+        if self.start_shaper is None or self._first is None:
+            return S
+        # the first preview is a step from rest (the shaper's length is all it can gain on
+        # it): the shaper's share of it replaced by the start shaper's, the motion after it
+        # shaped as before (shaping is linear)
+        t0, S0 = self._first
+        return S + (self.start_shaper.share(t, t0) - self.shaper.share(t, t0)) * S0
 
     @property
     def displacement(self) -> np.ndarray:
@@ -445,4 +460,6 @@ class ModelSource:
         reach = self.shaper.delays[-1] + 2.0 * self.period
         self._previews = [(tk, S) for tk, S in self._previews if tk >= t - reach]
         self._previews.append((t, self.propagator.displacement))
+        if self._first is None:
+            self._first = self._previews[-1]
         return step

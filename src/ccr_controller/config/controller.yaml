@@ -66,6 +66,11 @@
       kind: zvd                  # model source: zvd (three impulses over a period of the mode:
                                  # robust to 20 % off its frequency) | zv (two, over half a period:
                                  # a faster start, less robust)
+      start: zv                  # model source: the shaper of the first step from rest (the
+                                 # displacement the first measurement asks for), the motion after it
+                                 # shaped by shaper.kind: zv (half a period: the start a ZVD would
+                                 # spend a whole period on, its ringing of a mode off the model's
+                                 # decayed by the tail) | same (shaper.kind's)
       frequency: 0.0             # Hz, model source: the mode the shaper is for; 0 = the
                                  # controller's model's own with the displacements held, at its rest
                                  # state (ccr_model/held_modes.py); >= 0

@@ -96,12 +96,19 @@ def test_the_horizon_and_the_plant_lead() -> None:
 def test_the_first_command_from_rest_is_shaped_and_the_aim_never_goes_back() -> None:
     core = _core(tendon_stiffness=0.0, **{"delay.initial": 0.12})
     ms = core.model
-    w0 = ms.shaper.weights[0]
     assert len(ms.shaper.weights) == 3  # ZVD by default
+    assert len(ms.start_shaper.weights) == 2  # the first step by a ZV
+    w0 = ms.start_shaper.weights[0]
     x = core.rest_midpoint
     out = core.on_midpoint(1.0, x)
     preview = ms._previews[-1][1]  # the model's displacement at the aim + mean delay
     np.testing.assert_allclose(out.command.displacement, w0 * preview, rtol=0, atol=1e-15)
+    same = _core(tendon_stiffness=0.0, **{"shaper.start": "same"})
+    assert same.model.start_shaper is None
+    out = same.on_midpoint(1.0, x)
+    np.testing.assert_allclose(out.command.displacement,
+                               same.model.shaper.weights[0] * same.model._previews[-1][1],
+                               rtol=0, atol=1e-15)
     aims = [ms.t_aim]
     for k in range(1, 12):
         if k == 6:  # the delay estimate falls by 120 ms at once (reports fill the window):
@@ -112,3 +119,26 @@ def test_the_first_command_from_rest_is_shaped_and_the_aim_never_goes_back() -> 
         aims.append(ms.t_aim)
     assert all(b >= a for a, b in zip(aims, aims[1:], strict=False)), np.diff(aims)
     assert ms.horizon == pytest.approx(0.04 + 0.0 + 0.03)  # the estimate now 0
+
+
+@pytest.mark.parametrize("start", ["zv", "same"])
+def test_the_start_shaper_takes_the_first_step_and_the_shaper_the_motion_after(start) -> None:
+    """Previews that step to S0 at t0 and then ramp: the commands are the start shaper's
+    staircase of S0 plus the ZVD-shaped ramp (r (t - t0 - mean delay) once the ZVD has
+    reached it), whatever the start shaper."""
+    ms = _core(tendon_stiffness=0.0, **{"shaper.start": start}).model
+    zvd = ms.shaper
+    first = ms.start_shaper if start == "zv" else zvd
+    t0, T = 1.0, 0.04
+    S0, r = np.array([-1.4e-4, 2e-5, -3e-5]), np.array([1e-4, -2e-5, 0.0])
+    ms._previews = [(t0 + T * k, S0 + r * T * k) for k in range(20)]
+    ms._first = ms._previews[0]
+    for t in t0 + np.linspace(0.0, 0.7, 71):
+        ramp = sum(w * r * max(0.0, t - d - t0) for w, d in
+                   zip(zvd.weights, zvd.delays, strict=True))
+        expected = S0 * first.share(t, t0) + ramp
+        np.testing.assert_allclose(ms._shaped(t), expected, rtol=0, atol=1e-15)
+        if t - t0 >= zvd.delays[-1]:
+            np.testing.assert_allclose(ms._shaped(t), S0 + r * (t - t0 - zvd.mean_delay),
+                                       rtol=0, atol=1e-15)
+    assert first.share(t0 + 0.5 * (zvd.delays[1]), t0) == pytest.approx(first.weights[0])
