@@ -11,6 +11,7 @@ from ccr_bringup.launch_file import namespace_remaps
 from ccr_bringup.recording import NODE_NAME, TAKER_SUFFIX
 from ccr_bringup.rosutil import take_serialized
 from ccr_common import stamps, topics
+from ccr_controller.params import NODE_NAME as CONTROLLER_NODE
 
 #: topics whose recording a run cannot do without (the recorder must be on them first)
 RECORDED = (topics.MARKERS, topics.MIDPOINT, topics.TENDON_COMMAND, topics.CONTROLLER_STATE,
@@ -72,6 +73,9 @@ class GraphWatch:
         #: the recorder's newest status values, by its output (each run has its own bag)
         self.recorder_values: dict[str, dict[str, str]] = {}
         self._recorder_status = f"{self.namespace.rstrip('/')}/{RECORDER_NODE}: recording"
+        #: the controller's newest status values (its /diagnostics)
+        self.controller_values: dict[str, str] | None = None
+        self._controller_status = f"{self.namespace.rstrip('/')}/{CONTROLLER_NODE}: control"
         # the states' subscription: on a node nobody spins, taken in _spin (class docstring)
         self._taker = rclpy.create_node(WATCH_NODE + TAKER_SUFFIX, context=self._context,
                                         namespace=namespace, start_parameter_services=False,
@@ -106,6 +110,8 @@ class GraphWatch:
         for st in msg.status:
             if st.name == self._recorder_status:
                 self.recorder_values[st.hardware_id] = {kv.key: kv.value for kv in st.values}
+            elif st.name == self._controller_status:
+                self.controller_values = {kv.key: kv.value for kv in st.values}
 
     def elapsed(self) -> float:
         """Sim time the controller has run: the stamps of its first and latest updates (its
@@ -121,7 +127,10 @@ class GraphWatch:
         subscription in the ROS graph may not have matched its publishers yet (the first
         samples were lost so): with `bag` (the recorder's output), the recorder's status must
         also show each of those subscriptions matched to every publisher this node sees, and
-        this node's own subscription must have matched the controller."""
+        this node's own subscription must have matched the controller, and the controller's
+        command writer every subscriber of its commands (the sim or the driver among them: a
+        command sent before it matched its applier would be lost, and the run would start
+        with the plant at rest while the reference runs)."""
         node = self._node
         name = node.resolve_topic_name  # relative names in this namespace, remaps applied
         recorded = [t for t in RECORDED
@@ -143,6 +152,14 @@ class GraphWatch:
                     if have < need:
                         out.append(f"{RECORDER_NODE} matched to {need} publisher(s) of "
                                    f"{name(t)} ({have} so far)")
+            cmd = name(topics.TENDON_COMMAND)
+            want = node.count_subscribers(cmd)
+            have = (self.controller_values or {}).get("command_subscribers")
+            if have is None:
+                out.append(f"the status of {CONTROLLER_NODE}")
+            elif int(have) < want:
+                out.append(f"{CONTROLLER_NODE} matched to {want} subscriber(s) of {cmd} "
+                           f"({have} so far)")
             if self._states.get_publisher_count() == 0:
                 out.append(f"this node matched to the publisher of {name(topics.CONTROLLER_STATE)}")
         if not self._pause.service_is_ready():
@@ -165,6 +182,7 @@ class GraphWatch:
         self.first_update = None
         self.last_update = -1.0
         self.recorder_values.clear()
+        self.controller_values = None
 
     def close(self) -> None:
         """Leave the graph: the nodes go before the context, or their endpoints stay in

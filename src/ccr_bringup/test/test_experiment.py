@@ -206,7 +206,8 @@ def test_a_run_waits_for_the_graphs_lifecycle_nodes() -> None:
 
 def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> None:
     """A subscription in the ROS graph is not yet matched to its publishers: with the bag
-    given, the wiring also wants the recorder's status (of that bag) to show the matches."""
+    given, the wiring also wants the recorder's status (of that bag) to show the matches, and
+    the controller's to show its commands' writer matched to every subscriber of them."""
     from ccr_bringup.graph_run import RunGate
     from ccr_bringup.graph_watch import GraphWatch
 
@@ -225,8 +226,20 @@ def test_a_run_waits_for_the_recorders_matched_subscriptions(tmp_path: Path) -> 
         assert not any("matched to 1 publisher(s) of /ccr/controller_state" in m
                        for m in missing), missing
         assert "this node matched to the publisher of /ccr/controller_state" in missing
+        # the controller's command writer must have matched each subscriber the graph shows
+        from ccr_msgs.msg import TendonCommand
+
+        assert "the status of ccr_controller" in missing
+        watch._node.create_subscription(TendonCommand, "/ccr/tendon_command",
+                                        lambda _m: None, 10)
+        watch.controller_values = {"command_subscribers": "0"}
+        assert ("ccr_controller matched to 1 subscriber(s) of /ccr/tendon_command (0 so far)"
+                in watch.missing((), bag))
+        watch.controller_values = {"command_subscribers": "1"}
+        assert not any("ccr_controller" in m for m in watch.missing((), bag))
         watch.reset()  # the next run waits for its own recorder's status
         assert f"the status of ccr_recorder recording {bag}" in watch.missing((), bag)
+        assert "the status of ccr_controller" in watch.missing((), bag)
     finally:
         watch.close()
 

@@ -277,6 +277,9 @@ class ControllerNode(Node):
             kv("midpoint_age_s", "inf" if last is None else f"{age:.3f}"),
             kv("refused_inputs", self.refused),
             kv("saturation_events", self.core.controller.saturation_events),
+            # matched by this writer: a run waits for every subscriber the graph shows
+            # (ccr_bringup/graph_watch.py), or its first commands may reach no one
+            kv("command_subscribers", self.pub_cmd.get_subscription_count()),
             *self.stats.key_values(),
         ]
         if self.core.model is not None:
