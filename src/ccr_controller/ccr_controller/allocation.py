@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .kernel import least_squares
+from .kernel import clip_tensions, least_squares
 
 
 @njit(cache=True)
@@ -75,12 +75,24 @@ class TensionAllocator:
         return least_squares(np.ascontiguousarray(PB, dtype=float),
                              np.asarray(tau_p, dtype=float), self.rcond)
 
-    def clip(self, u_raw: np.ndarray, count: bool = True) -> Allocation:
+    def clip(self, u_raw: np.ndarray) -> Allocation:
+        """u_raw clipped (kernel.clip_tensions), its saturation events counted."""
         u_raw = np.asarray(u_raw, dtype=float)
-        saturated = np.abs(u_raw) >= self.bound
-        if count:
-            count_transitions(saturated, self.previous, self.events_per_tendon)
-        return Allocation(u_raw, np.clip(u_raw, -self.bound, self.bound), saturated)
+        return self.record(u_raw, *clip_tensions(u_raw, self.bound))
 
-    def allocate(self, PB: np.ndarray, tau_p: np.ndarray, count: bool = True) -> Allocation:
-        return self.clip(self.solve(PB, tau_p), count)
+    def allocate(self, PB: np.ndarray, tau_p: np.ndarray) -> Allocation:
+        return self.clip(self.solve(PB, tau_p))
+
+    def record(self, u_raw: np.ndarray, u: np.ndarray, saturated: np.ndarray,
+               counted: tuple[np.ndarray, np.ndarray] | None = None) -> Allocation:
+        """The Allocation of tensions the law already clipped (kernel.law_end's u and
+        saturated), so that no update path clips twice, with its saturation events counted:
+        here (count_transitions), or added from ``counted`` = (events per tendon, saturated
+        flags of the last update) when a compiled loop counted several updates itself."""
+        if counted is None:
+            count_transitions(saturated, self.previous, self.events_per_tendon)
+        else:
+            events, previous = counted
+            self.events_per_tendon += events
+            self.previous = previous.copy()
+        return Allocation(u_raw, u, saturated)

@@ -166,14 +166,21 @@ def least_squares(PB, tau_p, rcond):
 
 
 @njit(cache=True)
+def clip_tensions(u_raw, bound):
+    """(u, saturated): u_raw clipped to [-bound, bound], saturated meaning |u_raw| >= bound.
+    The one clipping of the control paths (allocate here, TensionAllocator.clip)."""
+    return np.minimum(np.maximum(u_raw, -bound), bound), np.abs(u_raw) >= bound
+
+
+@njit(cache=True)
 def allocate(PB, tau_p, bound, rcond):
     """Tensions for the underactuated chain: least squares of P B u = tau_p, clipped.
 
     Returns (u_raw, u, saturated), saturated meaning |u_raw| >= bound.
     """
     u_raw = least_squares(PB, tau_p, rcond)
-    u = np.minimum(np.maximum(u_raw, -bound), bound)
-    return u_raw, u, np.abs(u_raw) >= bound
+    u, saturated = clip_tensions(u_raw, bound)
+    return u_raw, u, saturated
 
 
 @njit(cache=True)

@@ -11,7 +11,8 @@ kernel.py's, shared with the compiled loops of fused.py):
 - s = qdot - qdot_r,
 - tau_p = P K q + P D qdot - P F_ext + P Y(q, qdot, qdot_r, qddot_r) theta_hat - K_s s
   (eq. 43),
-- tensions: least squares of P B u = tau_p, clipped (allocation.py),
+- tensions: least squares of P B u = tau_p, clipped (kernel.allocate; the saturation events
+  counted in allocation.py),
 - theta_hat: explicit Euler of theta_hat_dot between updates: eq. 46 (-Gamma Y^T P s, the
   ``paper`` law) or the scaled, projected composite law (adaptation.py).
 
@@ -222,11 +223,11 @@ class ProjectedController:
         else:
             has_pred = False
         tendon_terms = tendons(chain, state)
-        memory, tau_p, u_raw, _, _, tau, status = kernel.law_end(
+        memory, tau_p, u_raw, u, saturated, tau, status = kernel.law_end(
             cfg, mem, dt, theta_hat, q, qd, s, qd_r, qdd_r, P, np.ascontiguousarray(Y),
             np.ascontiguousarray(Y_pred), has_pred, np.ascontiguousarray(tendon_terms.dS))
         step = self.finish_update(t, status, memory, x=x_meas, x_d=x_d, e=e, xd_r=xd_r, s=s,
-                                  tau_p=tau_p, u_raw=u_raw, tau=tau,
+                                  tau_p=tau_p, u_raw=u_raw, u=u, saturated=saturated, tau=tau,
                                   S=tendon_terms.S - self.S_ref,
                                   mass_true=lambda: mass_matrix(chain, state, self.theta_true))
         self._kin_prev = state
@@ -234,12 +235,14 @@ class ProjectedController:
 
     def finish_update(self, t: float, status: int, memory: kernel.LawMemory, *, x: np.ndarray,
                       x_d: np.ndarray, e: np.ndarray, xd_r: np.ndarray, s: np.ndarray,
-                      tau_p: np.ndarray, u_raw: np.ndarray, tau: np.ndarray, S: np.ndarray,
+                      tau_p: np.ndarray, u_raw: np.ndarray, u: np.ndarray,
+                      saturated: np.ndarray, tau: np.ndarray, S: np.ndarray,
                       mass_true: Callable[[], np.ndarray],
                       counted: tuple[np.ndarray, np.ndarray] | None = None) -> ControlStep:
         """The end of every update path (this class's, the compiled plant update's, the model
-        source's periods): check the outputs, write the law's memory back, clip the tensions
-        and count saturation events, and build the ControlStep.
+        source's periods): check the outputs, write the law's memory back, count saturation
+        events and build the ControlStep. u and saturated are kernel.law_end's (the tensions
+        clipped there, once); u_raw the least-squares tensions before clipping.
 
         ``status``: kernel.py's (RANK_LOST raises ConstraintRankError); a non-finite output raises
         ControllerFaultError naming it, with the controller's state left unchanged.
@@ -260,13 +263,7 @@ class ProjectedController:
         V = float("nan")
         if self.theta_true is not None:
             V = self.lyapunov(mass_true(), s, theta_hat)
-        if counted is None:
-            alloc = self.allocator.clip(u_raw)
-        else:
-            events, previous = counted
-            self.allocator.events_per_tendon += events
-            self.allocator.previous = previous.copy()
-            alloc = self.allocator.clip(u_raw, count=False)
+        alloc = self.allocator.record(u_raw, u, saturated, counted)
         self.memory = memory
         self.t_prev = float(t)
         self._kin_prev = None  # a path that keeps kinematics for the next update sets them

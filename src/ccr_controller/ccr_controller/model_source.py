@@ -214,8 +214,9 @@ class ModelPropagator:
         try:
             step = ctrl.finish_update(
                 t_last, per.status, per.memory, x=last.x, x_d=x_d[-1].copy(), e=last.e,
-                xd_r=last.xd_r, s=last.s, tau_p=last.tau_p, u_raw=last.u_raw, tau=last.tau,
-                S=last.S_abs - ctrl.S_ref, counted=(per.events, per.previous),
+                xd_r=last.xd_r, s=last.s, tau_p=last.tau_p, u_raw=last.u_raw, u=last.u,
+                saturated=last.saturated, tau=last.tau, S=last.S_abs - ctrl.S_ref,
+                counted=(per.events, per.previous),
                 mass_true=lambda: dynamics.mass_matrix(
                     self.chain, ChainState(self.chain, per.q_last, per.qd_last), ctrl.theta_true))
         except ControllerFaultError as exc:

@@ -72,7 +72,8 @@ class CompiledPlantUpdate:
             BAUMGARTE_TIME, self._euler)  # a step of h = 0: only M is used
         step = ctrl.finish_update(t, out.status, out.memory, x=out.x, x_d=x_d, e=out.e,
                                   xd_r=out.xd_r, s=out.s, tau_p=out.tau_p, u_raw=out.u_raw,
-                                  tau=out.tau, S=out.S_abs - ctrl.S_ref, mass_true=lambda: out.M)
+                                  u=out.u, saturated=out.saturated, tau=out.tau,
+                                  S=out.S_abs - ctrl.S_ref, mass_true=lambda: out.M)
         self._kin_prev = out.kinematics
         return step
 
