@@ -198,7 +198,9 @@ def control_velocity_jacobian(cfg, P, dS, saturated):
     PB = P @ B
     X, ok = _spd_solve_columns(PB.T @ PB, np.ascontiguousarray(PB.T), 1e8)
     if not ok:
-        X = np.linalg.pinv(PB)
+        # pinv's result is not typed C-contiguous: X would unify to layout 'A', and the product
+        # below copy it (and warn) on every call
+        X = np.ascontiguousarray(np.linalg.pinv(PB))
     for t in range(saturated.shape[0]):
         if saturated[t]:
             X[t, :] = 0.0
