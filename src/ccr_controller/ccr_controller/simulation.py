@@ -172,52 +172,75 @@ def simulate(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     rec = max(1, int(cfg.record_every))
     out, sat = _recording(chain, n_steps // rec + 1)
     q, qd = np.array(q0, dtype=float), np.zeros(chain.n)
-    u = np.zeros(len(chain.actuated))
-    force = np.zeros(chain.n)
-    step_info = None
-    failure: str | None = None
-    terms = terms0
-    k_done = 0
-    r = 0
     if _fused_eligible(chain, cfg):
         res = _simulate_fused(chain, cfg, ctrl, ref, q0, theta_p, S_ref, n_steps, rec, out, sat)
         if progress is not None:
             progress(res.steps * dt)
         return res
     _warm_up(chain, terms0, theta_p)
+    terms = terms0
+    u = np.zeros(len(chain.actuated))
+    force = np.zeros(chain.n)
+    step_info = None
+
+    def update(k: int, t: float, q: np.ndarray, qd: np.ndarray, slot: int | None) -> None:
+        nonlocal terms, u, force, step_info
+        if k > 0:
+            terms = ChainState(chain, q, qd)
+        x = task(chain, terms).x
+        if k % every == 0:
+            step_info = ctrl.update(t, terms, ref(t), x=x)
+            u = step_info.u
+            force = (step_info.tau_p if cfg.ideal_actuation
+                     else tendon_force(chain, terms, u, linear))
+            if cfg.ideal_actuation or not linear:
+                ctrl.record_applied(force)
+        if slot is not None:
+            _record(out, sat, slot, t, x, ref(t).x, u, step_info.saturated,
+                    tendons(chain, terms).S - S_ref, step_info.theta_hat, step_info.V)
+
+    def advance(t: float, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return integrate(cfg.integrator, _accelerations(chain, terms, theta_p, force,
+                                                        cfg.baumgarte_time), q, qd, dt)
+
+    return _run_loop(cfg, q, qd, n_steps, rec, update, advance, progress, out, sat,
+                     lambda: ctrl.saturation_events, theta_p)
+
+
+def _run_loop(cfg: SimulationConfig, q: np.ndarray, qd: np.ndarray, n_steps: int, rec: int,
+              update: Callable[[int, float, np.ndarray, np.ndarray, int | None], None],
+              advance: Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+              progress: Callable[[float], None] | None, out: dict[str, np.ndarray],
+              sat: np.ndarray, events: Callable[[], int], theta_p: np.ndarray
+              ) -> SimulationResult:
+    """The Python loops' common frame: for k = 0..n_steps at t = k dt, update(k, t, q, qd,
+    slot) (the controller, and the recording into row ``slot`` on every rec-th step while rows
+    remain, else slot None), progress(t), then the plant over dt (advance: the next q, qd).
+    Stops at a non-finite plant state or a controller fault, reported as the result's failure."""
+    dt = float(cfg.dt)
+    failure: str | None = None
+    k_done = r = 0
     wall0 = time.perf_counter()
     try:
         for k in range(n_steps + 1):
             t = k * dt
-            if k > 0:
-                terms = ChainState(chain, q, qd)
-            x = task(chain, terms).x
-            if k % every == 0:
-                step_info = ctrl.update(t, terms, ref(t), x=x)
-                u = step_info.u
-                force = (step_info.tau_p if cfg.ideal_actuation
-                         else tendon_force(chain, terms, u, linear))
-                if cfg.ideal_actuation or not linear:
-                    ctrl.record_applied(force)
-            if k % rec == 0 and r < len(out["t"]):
-                xd = ref(t).x
-                _record(out, sat, r, t, x, xd, u, step_info.saturated,
-                        tendons(chain, terms).S - S_ref, step_info.theta_hat, step_info.V)
+            slot = r if k % rec == 0 and r < len(out["t"]) else None
+            update(k, t, q, qd, slot)
+            if slot is not None:
                 r += 1
             k_done = k
             if progress is not None:
                 progress(t)
             if k == n_steps:
                 break
-            q, qd = integrate(cfg.integrator, _accelerations(chain, terms, theta_p, force,
-                                                             cfg.baumgarte_time), q, qd, dt)
+            q, qd = advance(t, q, qd)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
                 failure = f"plant state became non-finite at t = {t + dt:.6f} s"
                 break
     except (ControllerFaultError, ConstraintRankError, np.linalg.LinAlgError) as exc:
         failure = f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - wall0
-    return _result(cfg, out, sat, r, ctrl.saturation_events, theta_p, k_done, wall, failure)
+    return _result(cfg, out, sat, r, events(), theta_p, k_done, wall, failure)
 
 
 def _recording(chain: ClosedChain, n_rec: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -299,43 +322,34 @@ def _simulate_rig(chain: ClosedChain, cfg: SimulationConfig, q0: np.ndarray,
     pending: list[tuple[int, float, np.ndarray]] = []  # (step it takes effect, stamp, goal)
     no_u = np.zeros(m)
     step_info = None
-    failure: str | None = None
-    k_done = r = 0
-    wall0 = time.perf_counter()
-    try:
-        for k in range(n_steps + 1):
-            t = k * dt
-            G, _, _ = chain_kinematics(pk, q, qd)
-            x = G[tb, tn, :3, 3].copy()  # the midpoint: a kinematic node (fused.supports)
-            if k % per == 0:
-                answer = core.on_midpoint(t, x)
-                if answer is None:
-                    raise ControllerFaultError(core.fault or f"no command at t = {t:.6f} s")
-                step_info = answer.step
-                pending.append((k + late, t, answer.command.displacement.copy()))
-            while pending and pending[0][0] <= k:
-                _, stamp, goal = pending.pop(0)
-                core.on_command_applied(t - stamp)
-            if k % rec == 0 and r < len(out["t"]):
-                S_now, _ = tendon_terms(pk, q, np.ones(m))
-                _record(out, sat, r, t, x, core.reference(t).x, step_info.u,
-                        step_info.saturated, S_now - S_zero, step_info.theta_hat, step_info.V)
-                r += 1
-            k_done = k
-            if progress is not None:
-                progress(t)
-            if k == n_steps:
-                break
-            q, qd, position = plant_run.run_steps(
-                pk, q, qd, theta_p, cfg.baumgarte_time, code, dt, 1, True, no_u, position,
-                S_zero, servo.stiffness, servo.damping, servo.bound, True, goal, tau, speed)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-                failure = f"plant state became non-finite at t = {t + dt:.6f} s"
-                break
-    except (ControllerFaultError, ConstraintRankError, np.linalg.LinAlgError) as exc:
-        failure = f"{type(exc).__name__}: {exc}"
-    wall = time.perf_counter() - wall0
-    return _result(cfg, out, sat, r, ctrl.saturation_events, theta_p, k_done, wall, failure)
+
+    def update(k: int, t: float, q: np.ndarray, qd: np.ndarray, slot: int | None) -> None:
+        nonlocal step_info, goal
+        G, _, _ = chain_kinematics(pk, q, qd)
+        x = G[tb, tn, :3, 3].copy()  # the midpoint: a kinematic node (fused.supports)
+        if k % per == 0:
+            answer = core.on_midpoint(t, x)
+            if answer is None:
+                raise ControllerFaultError(core.fault or f"no command at t = {t:.6f} s")
+            step_info = answer.step
+            pending.append((k + late, t, answer.command.displacement.copy()))
+        while pending and pending[0][0] <= k:
+            _, stamp, goal = pending.pop(0)
+            core.on_command_applied(t - stamp)
+        if slot is not None:
+            S_now, _ = tendon_terms(pk, q, np.ones(m))
+            _record(out, sat, slot, t, x, core.reference(t).x, step_info.u,
+                    step_info.saturated, S_now - S_zero, step_info.theta_hat, step_info.V)
+
+    def advance(t: float, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal position
+        q, qd, position = plant_run.run_steps(
+            pk, q, qd, theta_p, cfg.baumgarte_time, code, dt, 1, True, no_u, position,
+            S_zero, servo.stiffness, servo.damping, servo.bound, True, goal, tau, speed)
+        return q, qd
+
+    return _run_loop(cfg, q, qd, n_steps, rec, update, advance, progress, out, sat,
+                     lambda: ctrl.saturation_events, theta_p)
 
 
 def _result(cfg: SimulationConfig, out: dict[str, np.ndarray], sat: np.ndarray, r: int,
