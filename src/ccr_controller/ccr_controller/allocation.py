@@ -14,8 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .kernel import clip_tensions, least_squares
-
 
 @njit(cache=True)
 def count_transitions(saturated, previous, events):
@@ -52,7 +50,8 @@ class Allocation:
 
 
 class TensionAllocator:
-    """u = argmin |P B u - tau_p|, clipped to [-bound, bound], with a saturation-event counter."""
+    """The bound and rcond of the law's allocation (kernel.allocate: u = argmin |P B u - tau_p|,
+    clipped to [-bound, bound], inside kernel.law_end) and its saturation-event counter."""
 
     def __init__(self, n_tendons: int, bound: float = 20.0, rcond: float = 1e-10) -> None:
         if not np.isfinite(bound) or bound <= 0.0:
@@ -69,19 +68,6 @@ class TensionAllocator:
     @property
     def events(self) -> int:
         return int(self.events_per_tendon.sum())
-
-    def solve(self, PB: np.ndarray, tau_p: np.ndarray) -> np.ndarray:
-        """Least-squares tensions (minimum norm if P B loses rank), kernel.least_squares."""
-        return least_squares(np.ascontiguousarray(PB, dtype=float),
-                             np.asarray(tau_p, dtype=float), self.rcond)
-
-    def clip(self, u_raw: np.ndarray) -> Allocation:
-        """u_raw clipped (kernel.clip_tensions), its saturation events counted."""
-        u_raw = np.asarray(u_raw, dtype=float)
-        return self.record(u_raw, *clip_tensions(u_raw, self.bound))
-
-    def allocate(self, PB: np.ndarray, tau_p: np.ndarray) -> Allocation:
-        return self.clip(self.solve(PB, tau_p))
 
     def record(self, u_raw: np.ndarray, u: np.ndarray, saturated: np.ndarray,
                counted: tuple[np.ndarray, np.ndarray] | None = None) -> Allocation:

@@ -168,7 +168,7 @@ def least_squares(PB, tau_p, rcond):
 @njit(cache=True)
 def clip_tensions(u_raw, bound):
     """(u, saturated): u_raw clipped to [-bound, bound], saturated meaning |u_raw| >= bound.
-    The one clipping of the control paths (allocate here, TensionAllocator.clip)."""
+    The one clipping of the control paths (allocate, inside law_end)."""
     return np.minimum(np.maximum(u_raw, -bound), bound), np.abs(u_raw) >= bound
 
 

@@ -7,6 +7,7 @@ import pytest
 
 from ccr_controller.allocation import TensionAllocator
 from ccr_controller.gains import GainError, Gains, gain_matrix
+from ccr_controller.kernel import allocate, clip_tensions
 from ccr_controller.metrics import rmse, run_metrics, saturation_events, total_variation
 
 
@@ -14,19 +15,20 @@ def test_least_squares_of_projected_map_by_hand() -> None:
     # 3 equations, 2 tensions: P B = [[1, 0], [0, 2], [0, 0]] (third row projected out)
     PB = np.array([[1.0, 0.0], [0.0, 2.0], [0.0, 0.0]])
     tau_p = np.array([3.0, -4.0, 7.0])  # the third component is unreachable
-    alloc = TensionAllocator(2, bound=20.0).allocate(PB, tau_p)
-    assert alloc.u == pytest.approx([3.0, -2.0], abs=1e-14)
-    assert not alloc.saturated.any()
+    _, u, saturated = allocate(PB, tau_p, 20.0, 1e-10)
+    assert u == pytest.approx([3.0, -2.0], abs=1e-14)
+    assert not saturated.any()
     # a coupled overdetermined case: normal equations by hand
     PB = np.array([[1.0, 1.0], [1.0, -1.0], [2.0, 0.0]])
     tau_p = np.array([1.0, 2.0, 3.0])
     # normal equations: PB^T PB = diag(6, 2), PB^T tau = (9, -1)  =>  u = (1.5, -0.5)
-    assert TensionAllocator(2).allocate(PB, tau_p).u == pytest.approx([1.5, -0.5], abs=1e-14)
+    assert allocate(PB, tau_p, 20.0, 1e-10)[1] == pytest.approx([1.5, -0.5], abs=1e-14)
 
 
 def test_clipping_and_saturation_flags() -> None:
     a = TensionAllocator(3, bound=20.0)
-    out = a.clip(np.array([25.0, -20.0, 19.999]))
+    u_raw = np.array([25.0, -20.0, 19.999])
+    out = a.record(u_raw, *clip_tensions(u_raw, a.bound))
     assert out.u == pytest.approx([20.0, -20.0, 19.999])
     assert out.u_raw == pytest.approx([25.0, -20.0, 19.999])
     assert out.saturated.tolist() == [True, True, False]  # at the bound counts as saturated
@@ -38,7 +40,8 @@ def test_saturation_events_count_transitions_into_the_bound() -> None:
     seq = [(0.5, 0.0), (2.0, 0.0), (3.0, 0.0), (0.1, -5.0), (2.0, -5.0), (0.0, 0.0), (0.0, 1.0)]
     counts = []
     for u in seq:
-        a.clip(np.array(u))
+        u_raw = np.array(u)
+        a.record(u_raw, *clip_tensions(u_raw, a.bound))
         counts.append(a.events)
     # tendon 0 enters at steps 1 and 4; tendon 1 at steps 3 and 6 (staying saturated is one)
     assert counts == [0, 1, 1, 2, 3, 3, 4]
